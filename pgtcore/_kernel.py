@@ -401,6 +401,27 @@ def _period_of(points, count, n_max, tol):
 
 
 @njit(**_fast)
+def _project_on_constraint(n, d):
+    """Orthogonal projection onto x_s,i + x_r,i = x_s,j + x_r,j (and velocities), renormalised."""
+    for off in (0, n):
+        mean = 0.0
+        for i in range(n):
+            mean += d[off + i] + d[2 * n + off + i]
+        mean /= n
+        for i in range(n):
+            excess = 0.5 * (d[off + i] + d[2 * n + off + i] - mean)
+            d[off + i] -= excess
+            d[2 * n + off + i] -= excess
+    norm = 0.0
+    for q in range(4 * n):
+        norm += d[q] * d[q]
+    norm = math.sqrt(norm)
+    if norm > 0.0:
+        for q in range(4 * n):
+            d[q] /= norm
+
+
+@njit(**_fast)
 def _constrained_direction(n, out):
     """A fixed unit perturbation that respects x_s,i + x_r,i = x_s,j + x_r,j (and for the
     velocities), so the Lyapunov estimate never sees the neutral modes."""
@@ -449,6 +470,7 @@ def integrate_cell(y0, n_transient, n_record, early_stop, es_tol, es_min, period
                         offsets, model, locate, ws, cw, False, dummy, dense[:0], 0, 0.0)
         k += 1
         if not _bounded(y, bound):
+            poincare[:, :] = np.nan
             return 0, M_UNBOUNDED, np.nan, k, n_dense
         if early_stop and transient_end == n_transient:
             for q in range(nd):
@@ -501,8 +523,14 @@ def integrate_cell(y0, n_transient, n_record, early_stop, es_tol, es_min, period
         if dist > 0.0 and math.isfinite(dist):
             log_sum += math.log(dist / lyap_d0)
             for q in range(nd):
-                yp[q] = y[q] + (yp[q] - y[q]) * (lyap_d0 / dist)
+                direction[q] = (yp[q] - y[q]) / dist
+            # Round-off leaks into the neutral modes (planet differences of x_s + x_r) and
+            # renormalisation would amplify that leak every period: project it out.
+            _project_on_constraint(n, direction)
+            for q in range(nd):
+                yp[q] = y[q] + lyap_d0 * direction[q]
         else:
+            _constrained_direction(n, direction)
             for q in range(nd):
                 yp[q] = y[q] + lyap_d0 * direction[q]
         for m in range(2 * n):

@@ -25,7 +25,7 @@ class Integration:
     early_stop: bool = True
     event_location: bool = True
     period_tol: float = 1e-6  # Poincare repeat tolerance, relative to max(1, |P|)
-    early_stop_tol: float = 1e-9
+    early_stop_tol: float = 1e-8  # repeat tolerance that ends the transient early
     early_stop_min: int = 16  # periods before the early-stop test starts
     max_period: int = 32
     chaos_tol: float = 0.01  # chaotic if lambda * T > chaos_tol

@@ -1,0 +1,1 @@
+"""The FastAPI service, job registry and campaign orchestration (arrives with the service issue)."""
