@@ -15,7 +15,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import literally, njit, prange
 
 # model scalar vector indices
 P_N, P_OS, P_OP, P_OC, P_F1, P_F2, P_A1, P_A2, P_D1, P_D2, P_ZS, P_ZR, P_T, P_MUS, P_MUR, P_BOUND = range(16)
@@ -42,9 +42,9 @@ def _chebval(u, c):
 
 
 @njit(**_fast)
-def coefficients_at(tau, piece, wrap, breaks, coeffs, offsets, model, out):
+def coefficients_at(n, tau, piece, wrap, breaks, coeffs, offsets, model, out):
     """Fill c at period fraction `tau` for a step whose meshes sit on pieces `piece`."""
-    n = int(model[P_N])
+    literally(n)
     mus = model[P_MUS]
     mur = model[P_MUR]
     for m in range(2 * n):
@@ -69,9 +69,8 @@ def coefficients_at(tau, piece, wrap, breaks, coeffs, offsets, model, out):
     out[7 * n] = math.cos(2.0 * math.pi * tau)
 
 
-@njit(**_fast)
-def _rhs(y, c, regime, model, fs, fr, out):
-    n = int(model[P_N])
+@njit(inline="always", **_fast)
+def _rhs(n, y, c, regime, model, fs, fr, out):
     d1 = model[P_D1]
     d2 = model[P_D2]
     zs = model[P_ZS]
@@ -110,19 +109,19 @@ def _rhs(y, c, regime, model, fs, fr, out):
         out[3 * n + i] = base_r + planet
 
 
-@njit(**_fast)
-def _rk4(y, h, c0, cm, c1, regime, model, k1, k2, k3, k4, tmp, fs, fr, out):
-    nd = y.shape[0]
-    _rhs(y, c0, regime, model, fs, fr, k1)
+@njit(inline="always", **_fast)
+def _rk4(n, y, h, c0, cm, c1, regime, model, k1, k2, k3, k4, tmp, fs, fr, out):
+    nd = 4 * n
+    _rhs(n, y, c0, regime, model, fs, fr, k1)
     for q in range(nd):
         tmp[q] = y[q] + 0.5 * h * k1[q]
-    _rhs(tmp, cm, regime, model, fs, fr, k2)
+    _rhs(n, tmp, cm, regime, model, fs, fr, k2)
     for q in range(nd):
         tmp[q] = y[q] + 0.5 * h * k2[q]
-    _rhs(tmp, cm, regime, model, fs, fr, k3)
+    _rhs(n, tmp, cm, regime, model, fs, fr, k3)
     for q in range(nd):
         tmp[q] = y[q] + h * k3[q]
-    _rhs(tmp, c1, regime, model, fs, fr, k4)
+    _rhs(n, tmp, c1, regime, model, fs, fr, k4)
     for q in range(nd):
         out[q] = y[q] + h / 6.0 * (k1[q] + 2.0 * k2[q] + 2.0 * k3[q] + k4[q])
 
@@ -202,9 +201,9 @@ def _violation(x, r, d):
 
 
 @njit(**_fast)
-def _record(y0, y1, h, regime, model, stats):
+def _record(n, y0, y1, h, regime, model, stats):
     """Accumulate regime times (all meshes) and the x_s1 range over an accepted substep."""
-    n = int(model[P_N])
+    literally(n)
     for m in range(2 * n):
         r = regime[m]
         col = DRIVE if r == 1 else (BACK if r == -1 else GAP)
@@ -246,11 +245,11 @@ def _record(y0, y1, h, regime, model, stats):
 
 
 @njit(**_fast)
-def _advance_step(y, regime, s, grid_tau0, grid_dtau, grid_piece, grid_wrap, table,
-                  breaks, coeffs, offsets, model, T, locate, ws, cw, recording, stats, dense, n_dense, t_base):
+def _advance_step(n, y, regime, s, grid_tau0, grid_dtau, grid_piece, grid_wrap, table,
+                  breaks, coeffs, offsets, model, T, locate, ws, cw, iws, recording, stats, dense, n_dense, t_base):
     """Advance `y` over grid step `s`; returns the number of dense samples written."""
-    nd = y.shape[0]
-    n = int(model[P_N])
+    literally(n)
+    nd = 4 * n
     k1, k2, k3, k4, tmp, ynew = ws[0], ws[1], ws[2], ws[3], ws[4], ws[5]
     fs = ws[6]
     fr = ws[7]
@@ -266,15 +265,15 @@ def _advance_step(y, regime, s, grid_tau0, grid_dtau, grid_piece, grid_wrap, tab
     while True:
         h = (tau_b - tau_a) * T
         if regular:
-            _rk4(y, h, table[s, 0], table[s, 1], table[s, 2], regime, model, k1, k2, k3, k4, tmp, fs, fr, ynew)
+            _rk4(n, y, h, table[s, 0], table[s, 1], table[s, 2], regime, model, k1, k2, k3, k4, tmp, fs, fr, ynew)
         else:
-            coefficients_at(tau_a, piece, wrap, breaks, coeffs, offsets, model, c0)
-            coefficients_at(0.5 * (tau_a + tau_b), piece, wrap, breaks, coeffs, offsets, model, cm)
-            coefficients_at(tau_b, piece, wrap, breaks, coeffs, offsets, model, c1)
-            _rk4(y, h, c0, cm, c1, regime, model, k1, k2, k3, k4, tmp, fs, fr, ynew)
+            coefficients_at(n, tau_a, piece, wrap, breaks, coeffs, offsets, model, c0)
+            coefficients_at(n, 0.5 * (tau_a + tau_b), piece, wrap, breaks, coeffs, offsets, model, cm)
+            coefficients_at(n, tau_b, piece, wrap, breaks, coeffs, offsets, model, c1)
+            _rk4(n, y, h, c0, cm, c1, regime, model, k1, k2, k3, k4, tmp, fs, fr, ynew)
         if not locate:  # reference mode: regimes re-read from the state after each step
             if recording:
-                _record(y, ynew, h, regime, model, stats)
+                _record(n, y, ynew, h, regime, model, stats)
             for q in range(nd):
                 y[q] = ynew[q]
             for m in range(2 * n):
@@ -301,7 +300,7 @@ def _advance_step(y, regime, s, grid_tau0, grid_dtau, grid_piece, grid_wrap, tab
                     r_new = r2
         if m_min < 0 or events >= MAX_EVENTS_PER_STEP:
             if recording:
-                _record(y, ynew, h, regime, model, stats)
+                _record(n, y, ynew, h, regime, model, stats)
             for q in range(nd):
                 y[q] = ynew[q]
             if m_min >= 0:  # event budget spent: resynchronise regimes with the state
@@ -316,15 +315,15 @@ def _advance_step(y, regime, s, grid_tau0, grid_dtau, grid_piece, grid_wrap, tab
             if th_min < 1.0:
                 tau_e = tau_a + th_min * (tau_b - tau_a)
                 h_e = (tau_e - tau_a) * T
-                coefficients_at(tau_a, piece, wrap, breaks, coeffs, offsets, model, c0)
-                coefficients_at(0.5 * (tau_a + tau_e), piece, wrap, breaks, coeffs, offsets, model, cm)
-                coefficients_at(tau_e, piece, wrap, breaks, coeffs, offsets, model, c1)
-                _rk4(y, h_e, c0, cm, c1, regime, model, k1, k2, k3, k4, tmp, fs, fr, ynew)
+                coefficients_at(n, tau_a, piece, wrap, breaks, coeffs, offsets, model, c0)
+                coefficients_at(n, 0.5 * (tau_a + tau_e), piece, wrap, breaks, coeffs, offsets, model, cm)
+                coefficients_at(n, tau_e, piece, wrap, breaks, coeffs, offsets, model, c1)
+                _rk4(n, y, h_e, c0, cm, c1, regime, model, k1, k2, k3, k4, tmp, fs, fr, ynew)
             else:
                 tau_e = tau_b
                 h_e = h
             if recording:
-                _record(y, ynew, h_e, regime, model, stats)
+                _record(n, y, ynew, h_e, regime, model, stats)
             for q in range(nd):
                 y[q] = ynew[q]
             tau_a = tau_e
@@ -354,12 +353,13 @@ def _advance_step(y, regime, s, grid_tau0, grid_dtau, grid_piece, grid_wrap, tab
 
 
 @njit(**_fast)
-def _advance_period(y, regime, grid_tau0, grid_dtau, grid_piece, grid_wrap, table, breaks, coeffs,
-                    offsets, model, locate, ws, cw, recording, stats, dense, n_dense, t_base):
+def _advance_period(n, y, regime, grid_tau0, grid_dtau, grid_piece, grid_wrap, table, breaks, coeffs,
+                    offsets, model, locate, ws, cw, iws, recording, stats, dense, n_dense, t_base):
+    literally(n)
     T = model[P_T]
     for s in range(grid_tau0.shape[0]):
-        n_dense = _advance_step(y, regime, s, grid_tau0, grid_dtau, grid_piece, grid_wrap, table,
-                                breaks, coeffs, offsets, model, T, locate, ws, cw, recording, stats, dense,
+        n_dense = _advance_step(n, y, regime, s, grid_tau0, grid_dtau, grid_piece, grid_wrap, table,
+                                breaks, coeffs, offsets, model, T, locate, ws, cw, iws, recording, stats, dense,
                                 n_dense, t_base)
     return n_dense
 
@@ -441,17 +441,18 @@ def _constrained_direction(n, out):
 
 
 @njit(**_fast)
-def integrate_cell(y0, n_transient, n_record, early_stop, es_tol, es_min, period_tol, n_max, chaos_tol,
+def integrate_cell(n, y0, n_transient, n_record, early_stop, es_tol, es_min, period_tol, n_max, chaos_tol,
                    lyap_d0, grid_tau0, grid_dtau, grid_piece, grid_wrap, table, breaks, coeffs, offsets,
                    model, locate, poincare, stats, dense):
     """One cell. Fills poincare (n_record, 4N), stats; returns (period, motion, lyapunov,
     transient periods run, dense samples written)."""
-    nd = y0.shape[0]
-    n = int(model[P_N])
+    literally(n)
+    nd = 4 * n
     T = model[P_T]
     bound = model[P_BOUND]
     ws = np.empty((9, nd))  # state-sized work rows; 2N <= 4N fits fs, fr, cross_th
     cw = np.empty((3, 7 * n + 1))  # coefficient vectors at the three RK4 stage times
+    iws = np.empty(2 * n, dtype=np.int64)
     y = y0.copy()
     regime = np.empty(2 * n, dtype=np.int64)
     for m in range(2 * n):
@@ -466,8 +467,8 @@ def integrate_cell(y0, n_transient, n_record, early_stop, es_tol, es_min, period
     transient_end = n_transient
     k = 0
     while k < transient_end:
-        _advance_period(y, regime, grid_tau0, grid_dtau, grid_piece, grid_wrap, table, breaks, coeffs,
-                        offsets, model, locate, ws, cw, False, dummy, dense[:0], 0, 0.0)
+        _advance_period(n, y, regime, grid_tau0, grid_dtau, grid_piece, grid_wrap, table, breaks, coeffs,
+                        offsets, model, locate, ws, cw, iws, False, dummy, dense[:0], 0, 0.0)
         k += 1
         if not _bounded(y, bound):
             poincare[:, :] = np.nan
@@ -504,10 +505,10 @@ def integrate_cell(y0, n_transient, n_record, early_stop, es_tol, es_min, period
         regime_p[m] = _regime_of(yp[q], d)
     log_sum = 0.0
     for j in range(n_record):
-        n_dense = _advance_period(y, regime, grid_tau0, grid_dtau, grid_piece, grid_wrap, table, breaks, coeffs,
-                                  offsets, model, locate, ws, cw, True, stats, dense, n_dense, (k + j) * T)
-        _advance_period(yp, regime_p, grid_tau0, grid_dtau, grid_piece, grid_wrap, table, breaks, coeffs,
-                        offsets, model, locate, ws, cw, False, dummy, dense[:0], 0, 0.0)
+        n_dense = _advance_period(n, y, regime, grid_tau0, grid_dtau, grid_piece, grid_wrap, table, breaks, coeffs,
+                                  offsets, model, locate, ws, cw, iws, True, stats, dense, n_dense, (k + j) * T)
+        _advance_period(n, yp, regime_p, grid_tau0, grid_dtau, grid_piece, grid_wrap, table, breaks, coeffs,
+                        offsets, model, locate, ws, cw, iws, False, dummy, dense[:0], 0, 0.0)
         if not _bounded(y, bound):
             for jj in range(j, n_record):
                 for q in range(nd):
@@ -549,12 +550,14 @@ def integrate_cell(y0, n_transient, n_record, early_stop, es_tol, es_min, period
 
 
 @njit(parallel=True, nogil=True, cache=True, error_model="numpy")
-def integrate_batch(y0, n_transient, n_record, early_stop, es_tol, es_min, period_tol, n_max, chaos_tol,
+def integrate_batch(n, y0, n_transient, n_record, early_stop, es_tol, es_min, period_tol, n_max, chaos_tol,
                     lyap_d0, grid_tau0, grid_dtau, grid_piece, grid_wrap, table, breaks, coeffs, offsets,
                     model, locate, poincare, stats, period, motion, lyapunov, transient):
+    literally(n)
     empty = np.empty((0, y0.shape[1] + 1))
     for c in prange(y0.shape[0]):
         per, mot, lyap, k, _ = integrate_cell(
+            n,
             y0[c], n_transient, n_record, early_stop, es_tol, es_min, period_tol, n_max, chaos_tol, lyap_d0,
             grid_tau0, grid_dtau, grid_piece, grid_wrap, table, breaks, coeffs, offsets, model, locate,
             poincare[c], stats[c], empty,
@@ -566,13 +569,14 @@ def integrate_batch(y0, n_transient, n_record, early_stop, es_tol, es_min, perio
 
 
 @njit(nogil=True, cache=True, error_model="numpy")
-def coefficient_table(grid_tau0, grid_dtau, grid_piece, grid_wrap, breaks, coeffs, offsets, model, ncoef):
+def coefficient_table(n, grid_tau0, grid_dtau, grid_piece, grid_wrap, breaks, coeffs, offsets, model, ncoef):
+    literally(n)
     n_steps = grid_tau0.shape[0]
     table = np.empty((n_steps, 3, ncoef))
     for s in range(n_steps):
         a = grid_tau0[s]
         b = a + grid_dtau[s]
-        coefficients_at(a, grid_piece[s], grid_wrap[s], breaks, coeffs, offsets, model, table[s, 0])
-        coefficients_at(0.5 * (a + b), grid_piece[s], grid_wrap[s], breaks, coeffs, offsets, model, table[s, 1])
-        coefficients_at(b, grid_piece[s], grid_wrap[s], breaks, coeffs, offsets, model, table[s, 2])
+        coefficients_at(n, a, grid_piece[s], grid_wrap[s], breaks, coeffs, offsets, model, table[s, 0])
+        coefficients_at(n, 0.5 * (a + b), grid_piece[s], grid_wrap[s], breaks, coeffs, offsets, model, table[s, 1])
+        coefficients_at(n, b, grid_piece[s], grid_wrap[s], breaks, coeffs, offsets, model, table[s, 2])
     return table

@@ -114,7 +114,7 @@ def _prepare(p: Params, steps_per_period: int, bound: float) -> _Prepared:
     model = _model_vector(p, bound)
     offsets = np.concatenate([tables.sun_phases, tables.ring_phases])
     table = K.coefficient_table(
-        grid.tau0, grid.dtau, grid.piece, grid.wrap, tables.breaks, tables.coeffs, offsets, model, 7 * p.n_planets + 1
+        p.n_planets, grid.tau0, grid.dtau, grid.piece, grid.wrap, tables.breaks, tables.coeffs, offsets, model, 7 * p.n_planets + 1
     )
     return _Prepared(model, grid, table, tables.breaks, tables.coeffs, offsets)
 
@@ -221,7 +221,7 @@ def evaluate(
     try:
         g = prep.grid
         K.integrate_batch(
-            y0, cfg.n_transient, cfg.n_record, cfg.early_stop, cfg.early_stop_tol, cfg.early_stop_min,
+            n, y0, cfg.n_transient, cfg.n_record, cfg.early_stop, cfg.early_stop_tol, cfg.early_stop_min,
             cfg.period_tol, n_max, cfg.chaos_tol, cfg.lyapunov_d0, g.tau0, g.dtau, g.piece, g.wrap,
             prep.table, prep.breaks, prep.coeffs, prep.offsets, prep.model, cfg.event_location,
             poincare, stats, period, motion, lyapunov, transient,
@@ -301,7 +301,7 @@ def trajectory(
     poincare = np.empty((cfg.n_record, 4 * n))
     stats = np.zeros(6 * n + 4)
     per, mot, lyap, _, count = K.integrate_cell(
-        y0[0], cfg.n_transient, cfg.n_record, cfg.early_stop, cfg.early_stop_tol, cfg.early_stop_min,
+        n, y0[0], cfg.n_transient, cfg.n_record, cfg.early_stop, cfg.early_stop_tol, cfg.early_stop_min,
         cfg.period_tol, min(cfg.max_period, cfg.n_record // 2), cfg.chaos_tol, cfg.lyapunov_d0,
         g.tau0, g.dtau, g.piece, g.wrap, prep.table, prep.breaks, prep.coeffs, prep.offsets, prep.model,
         cfg.event_location, poincare, stats, dense,

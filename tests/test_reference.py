@@ -89,5 +89,5 @@ def test_zero_friction_reduces_exactly_to_the_frictionless_equations():
     n = p.n_planets
     assert np.all(prep.table[:, :, 2 * n : 7 * n] == 1.0)
     c = np.empty(7 * n + 1)
-    K.coefficients_at(0.3, prep.grid.piece[50], prep.grid.wrap[50], prep.breaks, prep.coeffs, prep.offsets, prep.model, c)
+    K.coefficients_at(n, 0.3, prep.grid.piece[50], prep.grid.wrap[50], prep.breaks, prep.coeffs, prep.offsets, prep.model, c)
     assert np.all(c[2 * n : 7 * n] == 1.0)
