@@ -355,12 +355,45 @@ def _advance_step(n, y, regime, s, grid_tau0, grid_dtau, grid_piece, grid_wrap, 
 @njit(**_fast)
 def _advance_period(n, y, regime, grid_tau0, grid_dtau, grid_piece, grid_wrap, table, breaks, coeffs,
                     offsets, model, locate, ws, cw, iws, recording, stats, dense, n_dense, t_base):
+    """One period. The common step (no mesh leaves its regime) is handled here without a
+    call; a step with a crossing is redone by `_advance_step`, which locates the events."""
     literally(n)
     T = model[P_T]
+    nd = 4 * n
+    d1 = model[P_D1]
+    d2 = model[P_D2]
+    k1, k2, k3, k4, tmp, ynew = ws[0], ws[1], ws[2], ws[3], ws[4], ws[5]
+    fs = ws[6]
+    fr = ws[7]
+    want_dense = dense.shape[0] > 0
     for s in range(grid_tau0.shape[0]):
-        n_dense = _advance_step(n, y, regime, s, grid_tau0, grid_dtau, grid_piece, grid_wrap, table,
-                                breaks, coeffs, offsets, model, T, locate, ws, cw, iws, recording, stats, dense,
-                                n_dense, t_base)
+        if not locate:
+            n_dense = _advance_step(n, y, regime, s, grid_tau0, grid_dtau, grid_piece, grid_wrap, table,
+                                    breaks, coeffs, offsets, model, T, locate, ws, cw, iws, recording, stats,
+                                    dense, n_dense, t_base)
+            continue
+        h = grid_dtau[s] * T
+        _rk4(n, y, h, table[s, 0], table[s, 1], table[s, 2], regime, model, k1, k2, k3, k4, tmp, fs, fr, ynew)
+        crossed = False
+        for i in range(n):
+            r, _ = _violation(ynew[i], regime[i], d1)
+            r2, _ = _violation(ynew[2 * n + i], regime[n + i], d2)
+            if r != regime[i] or r2 != regime[n + i]:
+                crossed = True
+        if crossed:
+            n_dense = _advance_step(n, y, regime, s, grid_tau0, grid_dtau, grid_piece, grid_wrap, table,
+                                    breaks, coeffs, offsets, model, T, locate, ws, cw, iws, recording, stats,
+                                    dense, n_dense, t_base)
+            continue
+        if recording:
+            _record(n, y, ynew, h, regime, model, stats)
+        for q in range(nd):
+            y[q] = ynew[q]
+        if want_dense and n_dense < dense.shape[0]:
+            dense[n_dense, 0] = t_base + (grid_tau0[s] + grid_dtau[s]) * T
+            for q in range(nd):
+                dense[n_dense, 1 + q] = y[q]
+            n_dense += 1
     return n_dense
 
 
