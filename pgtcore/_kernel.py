@@ -183,6 +183,13 @@ def _regime_of(x, d):
     return 0
 
 
+@njit(inline="always", **_fast)
+def _regimes_from_state(n, y, model, regime):
+    for i in range(n):
+        regime[i] = _regime_of(y[i], model[P_D1])
+        regime[n + i] = _regime_of(y[2 * n + i], model[P_D2])
+
+
 @njit(**_fast)
 def _violation(x, r, d):
     """(new regime, boundary level) if `x` left regime `r`, else (r, 0)."""
@@ -276,10 +283,7 @@ def _advance_step(n, y, regime, s, grid_tau0, grid_dtau, grid_piece, grid_wrap, 
                 _record(n, y, ynew, h, regime, model, stats)
             for q in range(nd):
                 y[q] = ynew[q]
-            for m in range(2 * n):
-                q = m if m < n else n + m
-                d = model[P_D1] if m < n else model[P_D2]
-                regime[m] = _regime_of(y[q], d)
+            _regimes_from_state(n, y, model, regime)
             break
         # earliest crossing among meshes that left their regime
         th_min = 2.0
@@ -304,10 +308,7 @@ def _advance_step(n, y, regime, s, grid_tau0, grid_dtau, grid_piece, grid_wrap, 
             for q in range(nd):
                 y[q] = ynew[q]
             if m_min >= 0:  # event budget spent: resynchronise regimes with the state
-                for m in range(2 * n):
-                    q = m if m < n else n + m
-                    d = model[P_D1] if m < n else model[P_D2]
-                    regime[m] = _regime_of(y[q], d)
+                _regimes_from_state(n, y, model, regime)
             break
         events += 1
         regular = False
@@ -488,10 +489,7 @@ def integrate_cell(n, y0, n_transient, n_record, early_stop, es_tol, es_min, per
     iws = np.empty(2 * n, dtype=np.int64)
     y = y0.copy()
     regime = np.empty(2 * n, dtype=np.int64)
-    for m in range(2 * n):
-        q = m if m < n else n + m
-        d = model[P_D1] if m < n else model[P_D2]
-        regime[m] = _regime_of(y[q], d)
+    _regimes_from_state(n, y, model, regime)
     dummy = np.zeros(6 * n + 4)
     hist_len = 2 * n_max + 2
     hist = np.empty((hist_len, nd))
@@ -532,10 +530,7 @@ def integrate_cell(n, y0, n_transient, n_record, early_stop, es_tol, es_min, per
     for q in range(nd):
         yp[q] = y[q] + lyap_d0 * direction[q]
     regime_p = np.empty(2 * n, dtype=np.int64)
-    for m in range(2 * n):
-        q = m if m < n else n + m
-        d = model[P_D1] if m < n else model[P_D2]
-        regime_p[m] = _regime_of(yp[q], d)
+    _regimes_from_state(n, yp, model, regime_p)
     log_sum = 0.0
     for j in range(n_record):
         n_dense = _advance_period(n, y, regime, grid_tau0, grid_dtau, grid_piece, grid_wrap, table, breaks, coeffs,
@@ -567,10 +562,7 @@ def integrate_cell(n, y0, n_transient, n_record, early_stop, es_tol, es_min, per
             _constrained_direction(n, direction)
             for q in range(nd):
                 yp[q] = y[q] + lyap_d0 * direction[q]
-        for m in range(2 * n):
-            q = m if m < n else n + m
-            d = model[P_D1] if m < n else model[P_D2]
-            regime_p[m] = _regime_of(yp[q], d)
+        _regimes_from_state(n, yp, model, regime_p)
     lyap = log_sum / (n_record * T)
     per = _period_of(poincare, n_record, n_max, period_tol)
     if per > 0:

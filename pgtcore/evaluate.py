@@ -9,7 +9,7 @@ import numba
 import numpy as np
 
 from . import _kernel as K
-from .mesh import mesh_tables, step_grid
+from .mesh import StepGrid, mesh_tables, step_grid
 from .params import Params
 
 DEFAULT_BOUND = 1.0e3  # |state| beyond which a cell is labelled unbounded
@@ -101,7 +101,7 @@ def _model_vector(p: Params, bound: float) -> np.ndarray:
 @dataclass(frozen=True)
 class _Prepared:
     model: np.ndarray
-    grid: object
+    grid: StepGrid
     table: np.ndarray
     breaks: np.ndarray
     coeffs: np.ndarray

@@ -8,6 +8,7 @@ as documented in docs/model.md. Units: N, mm; stiffness in N/mm.
 from __future__ import annotations
 
 import math
+from typing import Callable
 
 import numpy as np
 
@@ -134,7 +135,7 @@ def pair_stiffness(
     return 1.0 / compliance
 
 
-def mesh_stiffness(pair_k: callable, pair: PairGeometry, phase: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def mesh_stiffness(pair_k: Callable[[np.ndarray], np.ndarray], pair: PairGeometry, phase: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Mesh stiffness over the mesh phase (0..1) and the load share of the pair that
     entered last (L1); single-tooth contact gives L1 = 1."""
     phase = np.asarray(phase, dtype=float)
