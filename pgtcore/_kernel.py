@@ -574,23 +574,46 @@ def integrate_cell(n, y0, n_transient, n_record, early_stop, es_tol, es_min, per
     return per, motion, lyap, k, n_dense
 
 
+@njit(**_fast)
+def _cell_into(n, c, y0, n_transient, n_record, early_stop, es_tol, es_min, period_tol, n_max, chaos_tol,
+               lyap_d0, grid_tau0, grid_dtau, grid_piece, grid_wrap, table, breaks, coeffs, offsets,
+               model, locate, poincare, stats, period, motion, lyapunov, transient):
+    literally(n)
+    empty = np.empty((0, 4 * n + 1))
+    per, mot, lyap, k, _ = integrate_cell(
+        n, y0[c], n_transient, n_record, early_stop, es_tol, es_min, period_tol, n_max, chaos_tol, lyap_d0,
+        grid_tau0, grid_dtau, grid_piece, grid_wrap, table, breaks, coeffs, offsets, model, locate,
+        poincare[c], stats[c], empty,
+    )
+    period[c] = per
+    motion[c] = mot
+    lyapunov[c] = lyap
+    transient[c] = k
+
+
 @njit(parallel=True, nogil=True, cache=True, error_model="numpy")
 def integrate_batch(n, y0, n_transient, n_record, early_stop, es_tol, es_min, period_tol, n_max, chaos_tol,
                     lyap_d0, grid_tau0, grid_dtau, grid_piece, grid_wrap, table, breaks, coeffs, offsets,
                     model, locate, poincare, stats, period, motion, lyapunov, transient):
+    """Cells in parallel on Numba's threads."""
     literally(n)
-    empty = np.empty((0, y0.shape[1] + 1))
     for c in prange(y0.shape[0]):
-        per, mot, lyap, k, _ = integrate_cell(
-            n,
-            y0[c], n_transient, n_record, early_stop, es_tol, es_min, period_tol, n_max, chaos_tol, lyap_d0,
-            grid_tau0, grid_dtau, grid_piece, grid_wrap, table, breaks, coeffs, offsets, model, locate,
-            poincare[c], stats[c], empty,
-        )
-        period[c] = per
-        motion[c] = mot
-        lyapunov[c] = lyap
-        transient[c] = k
+        _cell_into(n, c, y0, n_transient, n_record, early_stop, es_tol, es_min, period_tol, n_max, chaos_tol,
+                   lyap_d0, grid_tau0, grid_dtau, grid_piece, grid_wrap, table, breaks, coeffs, offsets,
+                   model, locate, poincare, stats, period, motion, lyapunov, transient)
+
+
+@njit(nogil=True, cache=True, error_model="numpy")
+def integrate_batch_serial(n, y0, n_transient, n_record, early_stop, es_tol, es_min, period_tol, n_max,
+                           chaos_tol, lyap_d0, grid_tau0, grid_dtau, grid_piece, grid_wrap, table, breaks,
+                           coeffs, offsets, model, locate, poincare, stats, period, motion, lyapunov, transient):
+    """Cells one after another on the calling thread: safe from any number of threads
+    (Dask worker threads), where Numba's workqueue layer must not be entered concurrently."""
+    literally(n)
+    for c in range(y0.shape[0]):
+        _cell_into(n, c, y0, n_transient, n_record, early_stop, es_tol, es_min, period_tol, n_max, chaos_tol,
+                   lyap_d0, grid_tau0, grid_dtau, grid_piece, grid_wrap, table, breaks, coeffs, offsets,
+                   model, locate, poincare, stats, period, motion, lyapunov, transient)
 
 
 @njit(nogil=True, cache=True, error_model="numpy")

@@ -194,12 +194,15 @@ def evaluate(
     steps_per_period: int = 256,
     early_stop: bool = True,
     threads: int | None = None,
+    parallel: bool = True,
     **settings: object,
 ) -> Evaluation:
     """Integrate and analyse a batch of cells (rows of `y0`) at one parameter set.
 
-    Runs in parallel over cells (Numba threads, GIL released). Extra keyword settings are
-    fields of `Integration` (tolerances, event_location, bound, ...).
+    `parallel`: cells run on Numba's threads (`threads` of them, GIL released); with
+    `parallel=False` they run serially on the calling thread, which is what a Dask worker
+    thread wants. Extra keyword settings are fields of `Integration` (tolerances,
+    event_location, bound, ...).
     """
     cfg = Integration(n_transient=n_transient, n_record=n_record, steps_per_period=steps_per_period,
                       early_stop=early_stop, **settings)  # type: ignore[arg-type]
@@ -216,11 +219,12 @@ def evaluate(
     transient = np.zeros(cells, dtype=np.int64)
     n_max = min(cfg.max_period, cfg.n_record // 2)
     previous = numba.get_num_threads()
-    if threads is not None:
+    batch = K.integrate_batch if parallel else K.integrate_batch_serial
+    if threads is not None and parallel:
         numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
     try:
         g = prep.grid
-        K.integrate_batch(
+        batch(
             n, y0, cfg.n_transient, cfg.n_record, cfg.early_stop, cfg.early_stop_tol, cfg.early_stop_min,
             cfg.period_tol, n_max, cfg.chaos_tol, cfg.lyapunov_d0, g.tau0, g.dtau, g.piece, g.wrap,
             prep.table, prep.breaks, prep.coeffs, prep.offsets, prep.model, cfg.event_location,

@@ -1,0 +1,156 @@
+"""The study store: one Zarr (format 3) group per study, readable with xarray.open_zarr.
+
+Arrays are chunked like the study's blocks, so every task writes whole chunks of its own
+(chunk-aligned, idempotent). Block completion is recorded as one small marker object per
+block under `progress/`, written after the block's data: a crash between the two only
+recomputes that block.
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+from dataclasses import dataclass
+from importlib import metadata
+
+import fsspec
+import numpy as np
+import zarr
+from zarr.codecs import BloscCodec
+
+from api.spec import StudySpec
+
+from .study import Study
+
+CELL_DIMS = ("scan", "x", "y")
+FORMAT_VERSION = 1
+
+# name: (dtype, extra dims, fill value, description)
+CELL_VARIABLES: dict[str, tuple[str, tuple[str, ...], object, str]] = {
+    "poincare": ("f8", ("record", "coord"), np.nan, "stroboscopic Poincare points, t = k T (Eq. 38)"),
+    "final_state": ("f8", ("state",), np.nan, "state at the end of the recorded window"),
+    "period": ("i2", (), -1, "n of a period-n response, 0 if not periodic, -1 not computed"),
+    "motion": ("i1", (), -1, "pgtcore.Motion code, -1 not computed"),
+    "lyapunov": ("f8", (), np.nan, "largest Lyapunov exponent per unit dimensionless time"),
+    "dsr": ("f8", (), np.nan, "dynamic stability rate of mesh s1 (Eq. 45)"),
+    "dir": ("f8", (), np.nan, "dynamic instability rate of mesh s1 (Eq. 42)"),
+    "bdir": ("f8", (), np.nan, "back-side dynamic instability rate of mesh s1 (Eq. 46)"),
+    "dsr_mesh": ("f4", ("mesh",), np.nan, "DSR of every mesh (s1..sN, r1..rN)"),
+    "separation": ("bool", (), False, "time spent with |x_s1| < D1 (Pi_s crossed)"),
+    "backside": ("bool", (), False, "time spent with x_s1 <= -D1 (Pi_b crossed)"),
+    "n_separation": ("i4", (), -1, "crossings of Pi_s in the recorded window"),
+    "n_backside": ("i4", (), -1, "crossings of Pi_b in the recorded window"),
+    "xs1_min": ("f8", (), np.nan, "minimum of x_s1 in the recorded window"),
+    "xs1_max": ("f8", (), np.nan, "maximum of x_s1 in the recorded window"),
+    "transient_periods": ("i4", (), -1, "transient periods integrated (early stop)"),
+    "label": ("i4", (), -1, "attractor label within the scan value, -1 before labelling"),
+}
+
+
+def _fs(url: str, storage_options: dict | None = None):
+    fs, path = fsspec.core.url_to_fs(url, **(storage_options or {}))
+    return fs, path.rstrip("/")
+
+
+def code_version() -> str:
+    try:
+        return metadata.version("pgt-study")
+    except metadata.PackageNotFoundError:
+        return "unknown"
+
+
+@dataclass(frozen=True)
+class StudyStore:
+    url: str
+    storage_options: dict | None = None
+
+    # -- creation ---------------------------------------------------------------------------
+    def create(self, study: Study) -> None:
+        """Lay out every array (no data yet) with the spec and model choices in attrs."""
+        fs, path = _fs(self.url, self.storage_options)
+        if fs.exists(f"{path}/zarr.json"):
+            raise FileExistsError(f"{self.url} already holds a study (use resume)")
+        root = zarr.open_group(self._mapper(), mode="w", zarr_format=3)
+        n = study.base.n_planets
+        s, x, y = study.shape
+        cs, cx, cy = study.chunks
+        extra = {"record": study.spec.integration.n_record, "coord": len(study.spec.store.poincare_coords),
+                 "state": 4 * n, "mesh": 2 * n}
+        compressor = BloscCodec(cname="zstd", clevel=5, shuffle="shuffle")
+        for name, (dtype, dims, fill, doc) in CELL_VARIABLES.items():
+            shape = (s, x, y) + tuple(extra[d] for d in dims)
+            chunks = (cs, cx, cy) + tuple(extra[d] for d in dims)
+            arr = root.create_array(name, shape=shape, chunks=chunks, dtype=dtype, fill_value=fill,
+                                    compressors=compressor, dimension_names=CELL_DIMS + dims)
+            arr.attrs["description"] = doc
+        spec = study.spec
+        coords = {
+            "scan": (study.scan_values, spec.scan.name, "dimensionless"),
+            "x": (spec.grid.x.array(), spec.grid.x.coord + "1", "dimensionless (units of D0)"),
+            "y": (spec.grid.y.array(), spec.grid.y.coord + "1", "dimensionless (units of D0)"),
+        }
+        for dim, (values, long_name, units) in coords.items():
+            arr = root.create_array(dim, shape=values.shape, chunks=values.shape, dtype="f8",
+                                    dimension_names=(dim,))
+            arr[:] = values
+            arr.attrs.update({"long_name": long_name, "units": units})
+        for dim, labels in (("coord", spec.store.poincare_coords),
+                            ("mesh", [f"s{i + 1}" for i in range(n)] + [f"r{i + 1}" for i in range(n)])):
+            arr = root.create_array(dim, shape=(len(labels),), chunks=(len(labels),), dtype=str,
+                                    dimension_names=(dim,))
+            arr[:] = np.array(labels)
+        root.attrs.update({
+            "pgt_study_format": FORMAT_VERSION,
+            "spec": json.loads(spec.to_json()),
+            "code_version": code_version(),
+            "base_params": _jsonable(study.base.to_dict()),
+            "model": "docs/model.md: Eq. (18) PGT, piecewise mesh forces, "
+                     f"stiffness={study.base.stiffness}, temperature_effect={study.base.temperature_effect}",
+            "motion_codes": {"0": "undetermined", "1": "periodic", "2": "quasiperiodic", "3": "chaotic", "4": "unbounded"},
+            "scan_targets": list(spec.scan.targets),
+            "block_grid": list(study.block_grid),
+        })
+        with warnings.catch_warnings():  # consolidated metadata is a zarr-python extension for v3
+            warnings.simplefilter("ignore", category=UserWarning)
+            zarr.consolidate_metadata(self._mapper())
+        fs.makedirs(f"{path}/progress", exist_ok=True)
+
+    def _mapper(self):
+        return zarr.storage.FsspecStore.from_url(self.url, storage_options=self.storage_options) \
+            if "://" in self.url else zarr.storage.LocalStore(self.url)
+
+    # -- access -----------------------------------------------------------------------------
+    def group(self, mode: str = "r+") -> zarr.Group:
+        return zarr.open_group(self._mapper(), mode=mode, zarr_format=3, use_consolidated=False)
+
+    def spec(self) -> StudySpec:
+        return StudySpec.model_validate(self.group("r").attrs["spec"])
+
+    def study(self) -> Study:
+        return Study.from_spec(self.spec())
+
+    # -- progress ---------------------------------------------------------------------------
+    def _marker(self, block: tuple[int, ...]) -> str:
+        _, path = _fs(self.url, self.storage_options)
+        return f"{path}/progress/{'.'.join(map(str, block))}"
+
+    def mark_done(self, block: tuple[int, ...], info: dict) -> None:
+        fs, _ = _fs(self.url, self.storage_options)
+        with fs.open(self._marker(block), "w") as f:
+            f.write(json.dumps(info))
+
+    def done_blocks(self) -> set[tuple[int, ...]]:
+        fs, path = _fs(self.url, self.storage_options)
+        if not fs.exists(f"{path}/progress"):
+            return set()
+        return {tuple(int(v) for v in p.rsplit("/", 1)[-1].split(".")) for p in fs.ls(f"{path}/progress", detail=False)}
+
+    def block_info(self) -> list[dict]:
+        fs, path = _fs(self.url, self.storage_options)
+        if not fs.exists(f"{path}/progress"):
+            return []
+        return [json.loads(fs.cat_file(p)) for p in fs.ls(f"{path}/progress", detail=False)]
+
+
+def _jsonable(d: dict) -> dict:
+    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()}
