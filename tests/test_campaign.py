@@ -1,0 +1,157 @@
+"""The campaign engine on a real LocalCluster (worker processes) and real Zarr stores."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import xarray as xr
+from distributed import Client, LocalCluster
+
+import pgtcore
+from api.spec import load_spec
+from service.campaign import pending_blocks, run_study
+from worker.store import StudyStore
+from worker.study import SpecError, Study
+
+ROOT = Path(__file__).resolve().parents[1]
+
+SMALL = {
+    "params": {"eps1": 0.14, "eps2": 0.14, "F1": 0.1, "F2": 0.1},
+    "scan": {"name": "omega", "values": [4.4, 4.2]},
+    "grid": {"x": {"coord": "x_s", "num": 6}, "y": {"coord": "v_s", "num": 5}, "planets": "all"},
+    "integration": {"n_transient": 60, "n_record": 16, "steps_per_period": 128},
+    "store": {"chunk_scan": 1, "chunk_x": 4, "chunk_y": 4},
+}
+
+
+@pytest.fixture(scope="module")
+def client():
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            Client(cluster) as c:
+        yield c
+
+
+def direct(spec: dict, k: int) -> pgtcore.Evaluation:
+    study = Study.from_spec(spec)
+    s, x, y = study.shape
+    y0 = study.initial_states(slice(0, x), slice(0, y))
+    integ = study.spec.integration
+    return pgtcore.evaluate(study.params_at(k), y0, n_transient=integ.n_transient, n_record=integ.n_record,
+                            steps_per_period=integ.steps_per_period, early_stop=integ.early_stop)
+
+
+def test_study_equals_direct_evaluation(client, tmp_path):
+    url = str(tmp_path / "study.zarr")
+    progress = run_study(url, SMALL, client=client)
+    assert progress.cells_done == 60 and progress.blocks_done == progress.blocks_total
+    ds = xr.open_zarr(url)
+    assert ds.attrs["spec"]["scan"]["values"] == [4.4, 4.2]
+    for k in range(2):
+        r = direct(SMALL, k)
+        nx, ny = 6, 5
+        assert np.array_equal(ds.period.values[k].ravel(), r.period)
+        assert np.array_equal(ds.motion.values[k].ravel(), r.motion)
+        np.testing.assert_array_equal(ds.poincare.values[k].reshape(nx * ny, 16, 2), r.poincare[:, :, [0, 3]])
+        np.testing.assert_array_equal(ds.dsr.values[k].ravel(), r.dsr)
+    assert pending_blocks(Study.from_spec(SMALL), StudyStore(url)) == []
+    with pytest.raises(FileExistsError):
+        run_study(url, SMALL, client=client)
+
+
+def test_continuation_follows_each_cell_along_the_scan(client, tmp_path):
+    spec = {**SMALL, "mode": "continuation", "scan": {"name": "eps", "values": [0.005, 0.01, 0.02]},
+            "params": {}, "store": {"chunk_scan": 2, "chunk_x": 3, "chunk_y": 5}}
+    url = str(tmp_path / "cont.zarr")
+    run_study(url, spec, client=client)
+    ds = xr.open_zarr(url)
+    study = Study.from_spec(spec)
+    y0 = study.initial_states(slice(0, 6), slice(0, 5))
+    integ = study.spec.integration
+    for k in range(3):
+        r = pgtcore.evaluate(study.params_at(k), y0, n_transient=integ.n_transient, n_record=integ.n_record,
+                             steps_per_period=integ.steps_per_period)
+        np.testing.assert_array_equal(ds.final_state.values[k].reshape(30, -1), r.poincare[:, -1])
+        y0 = r.poincare[:, -1]
+
+
+def test_spec_errors_name_the_field():
+    with pytest.raises(SpecError) as err:
+        Study.from_spec({**SMALL, "params": {"zeta_s": -1.0}})
+    assert err.value.field == "params.zeta_s"
+    with pytest.raises(SpecError) as err:
+        Study.from_spec({**SMALL, "params": {"bogus": 1.0}})
+    assert err.value.field == "params.bogus"
+    with pytest.raises(SpecError) as err:
+        Study.from_spec({**SMALL, "scan": {"name": "omega", "values": [1.0, -2.0]}})
+    assert err.value.field == "scan.values[1]"
+    with pytest.raises(ValueError, match="max_cells"):
+        load_spec({**SMALL, "max_cells": 10})
+    yaml_text = (ROOT / "tests" / "data" / "paper_fig14.yaml").read_text()
+    spec = load_spec(yaml_text)
+    assert spec.shape == (500, 60, 60) and spec.scan.array()[0] == 5.0
+
+
+def _pgt(*args: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "service.cli", *args], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
+
+
+def test_resume_after_killing_the_client_process(tmp_path):
+    spec_file = tmp_path / "study.json"
+    spec = {**SMALL, "scan": {"name": "omega", "values": [4.4, 4.3, 4.2, 4.1]},
+            "integration": {"n_transient": 150, "n_record": 16, "steps_per_period": 128, "early_stop": False}}
+    import json
+    spec_file.write_text(json.dumps(spec))
+    url = str(tmp_path / "killed.zarr")
+    proc = _pgt("run", str(spec_file), "--store", url, "--workers", "2")
+    store = StudyStore(url)
+    deadline = time.time() + 240
+    while time.time() < deadline:
+        if (tmp_path / "killed.zarr" / "progress").exists() and len(store.done_blocks()) >= 2:
+            break
+        time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGKILL)  # the client, its local cluster and workers: gone
+    proc.wait()
+    done = store.done_blocks()
+    total = len(Study.from_spec(spec).blocks())
+    assert 2 <= len(done) < total
+    marked = {b: os.path.getmtime(store._marker(b)) for b in done}
+    resumed = _pgt("run", "--resume", "--store", url, "--workers", "2")
+    out, err = resumed.communicate(timeout=300)
+    assert resumed.returncode == 0, err.decode()
+    assert len(store.done_blocks()) == total
+    assert all(os.path.getmtime(store._marker(b)) == t for b, t in marked.items())  # nothing recomputed
+    ds = xr.open_zarr(url)
+    for k in (0, 3):
+        r = direct(spec, k)
+        np.testing.assert_array_equal(ds.poincare.values[k].reshape(30, 16, 2), r.poincare[:, :, [0, 3]])
+
+
+def test_a_killed_worker_loses_nothing(tmp_path):
+    spec = {**SMALL, "scan": {"name": "omega", "values": [4.4, 4.3, 4.2, 4.1]},
+            "integration": {"n_transient": 150, "n_record": 16, "steps_per_period": 128, "early_stop": False}}
+    url = str(tmp_path / "worker.zarr")
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            Client(cluster) as c:
+        killed = []
+
+        def kill_one(progress):
+            if not killed and progress.blocks_done >= 2:
+                pid = next(iter(c.run(os.getpid).values()))
+                os.kill(pid, signal.SIGKILL)
+                killed.append(pid)
+
+        run_study(url, spec, client=c, on_progress=kill_one)
+        assert killed
+    ds = xr.open_zarr(url)
+    for k in range(4):
+        r = direct(spec, k)
+        np.testing.assert_array_equal(ds.period.values[k].ravel(), r.period)
+        np.testing.assert_array_equal(ds.poincare.values[k].reshape(30, 16, 2), r.poincare[:, :, [0, 3]])
