@@ -19,6 +19,7 @@ from distributed import Client, LocalCluster, as_completed
 from api.spec import StudySpec
 from worker.blocks import evaluate_block
 from worker.plugins import WarmKernels
+from worker.postprocess import label_store
 from worker.store import StudyStore
 from worker.study import Study
 
@@ -73,7 +74,8 @@ def run_study(
     on_progress: Callable[[Progress], None] | None = None,
     storage_options: dict | None = None,
 ) -> Progress:
-    """Create (or, with resume, reopen) the study at `store_url` and compute what is left."""
+    """Create (or, with resume, reopen) the study at `store_url`, compute what is left, then
+    label attractors, link branches and store the catalogue, events and basin metrics."""
     store = StudyStore(store_url, storage_options)
     if resume:
         study = store.study()
@@ -116,6 +118,7 @@ def _run(study: Study, store: StudyStore, client: Client, on_progress) -> Progre
         for future in list(pipeline.futures):
             future.cancel()
         raise
+    label_store(store.url, client=client, storage_options=store.storage_options)
     return progress
 
 

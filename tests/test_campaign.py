@@ -17,6 +17,7 @@ from distributed import Client, LocalCluster
 import pgtcore
 from api.spec import load_spec
 from service.campaign import pending_blocks, run_study
+from worker import queries
 from worker.store import StudyStore
 from worker.study import SpecError, Study
 
@@ -61,6 +62,16 @@ def test_study_equals_direct_evaluation(client, tmp_path):
         np.testing.assert_array_equal(ds.poincare.values[k].reshape(nx * ny, 16, 2), r.poincare[:, :, [0, 3]])
         np.testing.assert_array_equal(ds.dsr.values[k].ravel(), r.dsr)
     assert pending_blocks(Study.from_spec(SMALL), StudyStore(url)) == []
+    # post-processing: every cell labelled, tables and queries in place
+    assert (ds.label.values >= 0).all() or (ds.label.values[ds.label.values < 0] == -2).all()
+    assert ds.n_attractors.values.min() >= 1
+    fractions = queries.catalogue(ds, 0).fraction.sum()
+    assert fractions == pytest.approx(1.0 - np.mean(ds.label.values[0] == -2))
+    basin = queries.basin(url, 4.35)
+    assert basin.dims == ("x", "y") and basin.shape == (6, 5) and float(basin.scan) == 4.4
+    assert queries.bifurcation(url, x=0.0, y=0.0).dims == ("scan", "record")
+    assert queries.dsr_curve(url).dims == ("branch", "scan")
+    assert set(queries.events(url).columns) >= {"scan", "kind", "branch_from", "branch_to", "fraction"}
     with pytest.raises(FileExistsError):
         run_study(url, SMALL, client=client)
 

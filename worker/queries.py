@@ -1,0 +1,64 @@
+"""Read-side queries on a study store (used by the service; usable from Python)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import xarray as xr
+
+
+def open_study(store: str | xr.Dataset) -> xr.Dataset:
+    return store if isinstance(store, xr.Dataset) else xr.open_zarr(store)
+
+
+def basin(store: str | xr.Dataset, value: float) -> xr.DataArray:
+    """Attractor labels over the initial-value grid at the scan value nearest `value`."""
+    ds = open_study(store)
+    k = int(np.abs(ds.scan.values - value).argmin())
+    labels = ds.label.isel(scan=k).load()
+    labels.attrs["catalogue"] = catalogue(ds, k).to_dict("records")
+    return labels
+
+
+def catalogue(store: str | xr.Dataset, scan_index: int) -> pd.DataFrame:
+    ds = open_study(store)
+    if "attractor_scan" not in ds:
+        return pd.DataFrame()
+    sel = ds.attractor_scan.values == scan_index
+    names = ["label", "branch", "motion", "period", "fraction", "dsr"]
+    return pd.DataFrame({n: ds[f"attractor_{n}"].values[sel] for n in names})
+
+
+def bifurcation(store: str | xr.Dataset, coord: str = "x_s1", x: float | None = None,
+                y: float | None = None) -> xr.DataArray:
+    """Poincare points of `coord` along the scan axis, for all initial values or the one
+    nearest (x, y)."""
+    ds = open_study(store)
+    pts = ds.poincare.sel(coord=coord)
+    if x is not None:
+        pts = pts.sel(x=x, method="nearest")
+    if y is not None:
+        pts = pts.sel(y=y, method="nearest")
+    return pts
+
+
+def dsr_curve(store: str | xr.Dataset) -> xr.DataArray:
+    """Mean DSR of every attractor branch along the scan (NaN where the branch is absent)."""
+    ds = open_study(store)
+    branches = np.unique(ds.attractor_branch.values)
+    curve = np.full((len(branches), ds.sizes["scan"]), np.nan)
+    index = {b: i for i, b in enumerate(branches)}
+    for k, b, d in zip(ds.attractor_scan.values, ds.attractor_branch.values, ds.attractor_dsr.values):
+        curve[index[b], k] = d
+    return xr.DataArray(curve, dims=("branch", "scan"), coords={"branch": branches, "scan": ds.scan.values},
+                        name="dsr")
+
+
+def events(store: str | xr.Dataset) -> pd.DataFrame:
+    ds = open_study(store)
+    if "event_scan" not in ds:
+        return pd.DataFrame(columns=["scan", "kind", "branch_from", "branch_to", "fraction"])
+    k = ds.event_scan.values
+    return pd.DataFrame({"scan": ds.scan.values[k] if len(k) else [], "kind": ds.event_kind.values,
+                         "branch_from": ds.event_from.values, "branch_to": ds.event_to.values,
+                         "fraction": ds.event_fraction.values})
