@@ -79,7 +79,7 @@ def test_study_equals_direct_evaluation(client, tmp_path):
 def test_continuation_follows_each_cell_along_the_scan(client, tmp_path):
     spec = {**SMALL, "mode": "continuation", "scan": {"name": "eps", "values": [0.005, 0.01, 0.02]},
             "params": {}, "store": {"chunk_scan": 2, "chunk_x": 3, "chunk_y": 5}}
-    url = str(tmp_path / "cont.zarr")
+    url = "file://" + str(tmp_path / "cont.zarr")  # an fsspec URL, not a plain path
     run_study(url, spec, client=client)
     ds = xr.open_zarr(url)
     study = Study.from_spec(spec)

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from importlib import metadata
 
 import fsspec
+import fsspec.implementations.local
 import numpy as np
 import zarr
 from zarr.codecs import BloscCodec
@@ -116,8 +117,10 @@ class StudyStore:
         fs.makedirs(f"{path}/progress", exist_ok=True)
 
     def _mapper(self):
-        return zarr.storage.FsspecStore.from_url(self.url, storage_options=self.storage_options) \
-            if "://" in self.url else zarr.storage.LocalStore(self.url)
+        fs, path = _fs(self.url, self.storage_options)
+        if isinstance(fs, fsspec.implementations.local.LocalFileSystem):
+            return zarr.storage.LocalStore(path)
+        return zarr.storage.FsspecStore.from_url(self.url, storage_options=self.storage_options)
 
     # -- access -----------------------------------------------------------------------------
     def group(self, mode: str = "r+") -> zarr.Group:
