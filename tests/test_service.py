@@ -1,0 +1,158 @@
+"""The service end to end over real HTTP: uvicorn in its own process with its LocalCluster,
+SQLite registry and data directory; the Python client; xarray over HTTP."""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import httpx
+import numpy as np
+import pytest
+import xarray as xr
+
+import pgtcore
+from api.client import Client, ServiceError
+from worker.study import Study
+
+ROOT = Path(__file__).resolve().parents[1]
+
+SPEC = {
+    "params": {"eps1": 0.14, "eps2": 0.14, "F1": 0.1, "F2": 0.1},
+    "scan": {"name": "omega", "values": [4.4, 4.3, 4.2]},
+    "grid": {"x": {"coord": "x_s", "num": 6}, "y": {"coord": "v_s", "num": 4}},
+    "integration": {"n_transient": 60, "n_record": 16, "steps_per_period": 128},
+    "store": {"chunk_scan": 1, "chunk_x": 3, "chunk_y": 4},
+}
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Service:
+    def __init__(self, data: Path) -> None:
+        self.data = data
+        self.port = free_port()
+        self.url = f"http://127.0.0.1:{self.port}"
+        self.proc: subprocess.Popen | None = None
+
+    def start(self) -> "Service":
+        env = {**os.environ, "PGT_DATA_ROOT": str(self.data), "PGT_WORKERS": "2"}
+        self.proc = subprocess.Popen([sys.executable, "-m", "service", "--port", str(self.port)], cwd=ROOT, env=env,
+                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+        deadline = time.time() + 120
+        while time.time() < deadline:
+            try:
+                if httpx.get(f"{self.url}/ready", timeout=2).status_code == 200:
+                    return self
+            except httpx.HTTPError:
+                pass
+            time.sleep(0.3)
+        raise RuntimeError("service did not become ready")
+
+    def kill(self) -> None:
+        os.killpg(self.proc.pid, signal.SIGKILL)
+        self.proc.wait()
+
+    def stop(self) -> None:
+        if self.proc and self.proc.poll() is None:
+            os.killpg(self.proc.pid, signal.SIGTERM)
+            try:
+                self.proc.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                self.kill()
+
+
+@pytest.fixture(scope="module")
+def service(tmp_path_factory):
+    svc = Service(tmp_path_factory.mktemp("svc")).start()
+    yield svc
+    svc.stop()
+
+
+def direct(spec, k):
+    study = Study.from_spec(spec)
+    _, nx, ny = study.shape
+    y0 = study.initial_states(slice(0, nx), slice(0, ny))
+    integ = study.spec.integration
+    return pgtcore.evaluate(study.params_at(k), y0, n_transient=integ.n_transient, n_record=integ.n_record,
+                            steps_per_period=integ.steps_per_period, early_stop=integ.early_stop)
+
+
+def test_submit_complete_query_and_open_over_http(service):
+    client = Client(service.url)
+    sid = client.submit(SPEC, key="first-study")
+    assert client.submit(SPEC, key="first-study") == sid  # idempotent
+    final = client.wait(sid, timeout=240, progress=False)
+    assert final["state"] == "done" and final["progress"]["cells_done"] == 72
+    basin = client.basin(sid, 4.3)
+    assert basin.dims == ("x", "y") and basin.shape == (6, 4) and basin.scan == 4.3
+    bif = client.bifurcation(sid, x=0.6, y=1.0)
+    assert bif.dims == ("scan", "record") and bif.shape == (3, 16)
+    remote = client.open(sid)  # xarray over fsspec's HTTP filesystem
+    assert remote.sizes["scan"] == 3
+    r = direct(SPEC, 1)
+    np.testing.assert_array_equal(remote.poincare.values[1].reshape(24, 16, 2), r.poincare[:, :, [0, 3]])
+    np.testing.assert_array_equal(remote.label.values[1], basin.values)
+    for path in ("dsr", "events", "attractors?value=4.4", "trajectory?scan=4.4&x=0&y=0&periods=2"):
+        assert httpx.get(f"{service.url}/studies/{sid}/{path}", timeout=60).status_code == 200
+    listed = httpx.get(f"{service.url}/studies", params={"state": "done"}).json()
+    assert sid in [s["id"] for s in listed["items"]]
+
+
+def test_bad_input_gets_422_with_the_field(service):
+    r = httpx.post(f"{service.url}/studies", json={"spec": {**SPEC, "params": {"D1": -1.0}}})
+    assert r.status_code == 422 and r.json()["detail"][0]["loc"][-2:] == ["params", "D1"]
+    r = httpx.post(f"{service.url}/studies", json={"spec": {**SPEC, "mode": "sideways"}})
+    assert r.status_code == 422 and r.json()["detail"][0]["loc"][:3] == ["body", "spec", "mode"]
+    assert httpx.get(f"{service.url}/studies/nope").status_code == 404
+    assert httpx.get(f"{service.url}/studies", params={"state": "sleeping"}).status_code == 422
+
+
+def test_cancel_and_delete(service):
+    client = Client(service.url)
+    big = {**SPEC, "scan": {"name": "omega", "values": list(np.linspace(4.4, 3.0, 12))},
+           "integration": {"n_transient": 300, "n_record": 32, "steps_per_period": 256, "early_stop": False}}
+    sid = client.submit(big)
+    deadline = time.time() + 60
+    while client.status(sid)["state"] != "running" and time.time() < deadline:
+        time.sleep(0.1)
+    assert httpx.delete(f"{service.url}/studies/{sid}").status_code == 409  # running: cancel first
+    client.cancel(sid)
+    assert client.wait(sid, timeout=120, progress=False)["state"] == "cancelled"
+    with pytest.raises(ServiceError) as err:
+        client.cancel(sid)
+    assert err.value.status == 409
+    assert httpx.delete(f"{service.url}/studies/{sid}").status_code == 204
+    assert httpx.get(f"{service.url}/studies/{sid}").status_code == 404
+
+
+def test_restart_mid_study_resumes_with_identical_results(tmp_path):
+    svc = Service(tmp_path).start()
+    spec = {**SPEC, "scan": {"name": "omega", "values": [4.4, 4.3, 4.2, 4.1, 4.0, 3.9]},
+            "integration": {"n_transient": 200, "n_record": 16, "steps_per_period": 128, "early_stop": False}}
+    client = Client(svc.url)
+    sid = client.submit(spec)
+    deadline = time.time() + 120
+    while time.time() < deadline and client.status(sid)["progress"]["blocks_done"] < 2:
+        time.sleep(0.2)
+    svc.kill()  # the service, its cluster and workers: gone mid-study
+    svc2 = Service(tmp_path)
+    svc2.port, svc2.url = svc.port, svc.url
+    svc2.start()
+    try:
+        final = Client(svc2.url).wait(sid, timeout=300, progress=False)
+        assert final["state"] == "done"
+        ds = xr.open_zarr(str(tmp_path / "studies" / f"{sid}.zarr"))
+        for k in (0, 5):
+            np.testing.assert_array_equal(ds.poincare.values[k].reshape(24, 16, 2), direct(spec, k).poincare[:, :, [0, 3]])
+    finally:
+        svc2.stop()
