@@ -13,7 +13,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 run: $(STAMP)
-	$(PY) -m worker.demo
+	$(PY) -m service
 
 test: $(STAMP)
 	$(PY) -m pytest -q
