@@ -18,9 +18,13 @@ from api.spec import StudySpec
 from worker import queries
 from worker.study import SpecError, Study
 
+from . import plots
 from .orchestrator import Orchestrator
 from .registry import RUNNING, STATES, Registry
 from .settings import Settings
+
+
+Format = Annotated[str, Query(pattern="^(json|png)$", description="json or png")]
 
 
 class Submission(BaseModel):
@@ -138,29 +142,42 @@ def create_app(settings: Settings | None = None, *, start_orchestrator: bool = T
         return Response(status_code=204)
 
     # -- queries --------------------------------------------------------------------------
+    def png(data: bytes) -> Response:
+        return Response(content=data, media_type="image/png")
+
     @app.get("/studies/{study_id}/basin", tags=["queries"], dependencies=[Auth])
-    def basin(study_id: str, value: float) -> dict:
+    def basin(study_id: str, value: float, format: Format = "json"):
         labels = queries.basin(store_of(study_id), value)
+        if format == "png":
+            spec = record_or_404(study_id).spec
+            return png(plots.basin_png(labels, labels.attrs["catalogue"], spec["grid"]["x"]["coord"] + "1",
+                                       spec["grid"]["y"]["coord"] + "1"))
         return _clean({"scan": float(labels.scan), "x": labels.x.values, "y": labels.y.values,
                        "labels": labels.values, "catalogue": labels.attrs["catalogue"]})
 
     @app.get("/studies/{study_id}/bifurcation", tags=["queries"], dependencies=[Auth])
-    def bifurcation(study_id: str, coord: str = "x_s1", x: float | None = None, y: float | None = None) -> dict:
+    def bifurcation(study_id: str, coord: str = "x_s1", x: float | None = None, y: float | None = None,
+                    format: Format = "json"):
         try:
             points = queries.bifurcation(store_of(study_id), coord, x, y).load()
         except KeyError:
             raise HTTPException(status_code=422, detail=[{"loc": ["query", "coord"], "msg": f"{coord} is not stored",
                                                           "type": "value_error"}]) from None
+        if format == "png":
+            return png(plots.bifurcation_png(points, record_or_404(study_id).spec["scan"]["name"], coord))
         return _clean({"scan": points.scan.values, "dims": list(points.dims), "points": points.values})
 
     @app.get("/studies/{study_id}/dsr", tags=["queries"], dependencies=[Auth])
-    def dsr(study_id: str) -> dict:
+    def dsr(study_id: str, format: Format = "json"):
         ds = queries.open_study(store_of(study_id))
-        if "attractor_branch" not in ds:
-            return _clean({"scan": ds.scan.values, "mean_dsr": ds.dsr.mean(dim=("x", "y")).values, "branches": {}})
-        curve = queries.dsr_curve(ds)
-        return _clean({"scan": curve.scan.values, "mean_dsr": ds.dsr.mean(dim=("x", "y")).values,
-                       "branches": {int(b): curve.sel(branch=b).values for b in curve.branch.values}})
+        mean = ds.dsr.mean(dim=("x", "y")).values
+        branches = {}
+        if "attractor_branch" in ds:
+            curve = queries.dsr_curve(ds)
+            branches = {int(b): curve.sel(branch=b).values for b in curve.branch.values}
+        if format == "png":
+            return png(plots.dsr_png(ds.scan.values, mean, branches, record_or_404(study_id).spec["scan"]["name"]))
+        return _clean({"scan": ds.scan.values, "mean_dsr": mean, "branches": branches})
 
     @app.get("/studies/{study_id}/attractors", tags=["queries"], dependencies=[Auth])
     def attractors(study_id: str, value: float) -> dict:
@@ -174,7 +191,7 @@ def create_app(settings: Settings | None = None, *, start_orchestrator: bool = T
 
     @app.get("/studies/{study_id}/trajectory", tags=["queries"], dependencies=[Auth])
     def trajectory(study_id: str, scan: float, x: float, y: float,
-                   periods: Annotated[int, Query(ge=1, le=256)] = 8) -> dict:
+                   periods: Annotated[int, Query(ge=1, le=256)] = 8, format: Format = "json"):
         rec = record_or_404(study_id)
         study = Study.from_spec(rec.spec)
         k = int(np.abs(study.scan_values - scan).argmin())
@@ -185,6 +202,10 @@ def create_app(settings: Settings | None = None, *, start_orchestrator: bool = T
         tr = pgtcore.trajectory(study.params_at(k), y0, n_transient=integ.n_transient, n_periods=periods,
                                 steps_per_period=integ.steps_per_period)
         n = study.base.n_planets
+        if format == "png":
+            label = f"period-{tr.period}" if tr.period else pgtcore.Motion(tr.motion).name.lower()
+            return png(plots.phase_png(tr.y[:, 0], tr.y[:, n], tr.poincare[:, 0], tr.poincare[:, n],
+                                       study.base.D1, f"{study.spec.scan.name} = {study.scan_values[k]:g}: {label}"))
         return _clean({"scan": float(study.scan_values[k]), "x": float(study.spec.grid.x.array()[i]),
                        "y": float(study.spec.grid.y.array()[j]), "t": tr.t, "x_s1": tr.y[:, 0], "v_s1": tr.y[:, n],
                        "poincare": {"x_s1": tr.poincare[:, 0], "v_s1": tr.poincare[:, n]},

@@ -104,6 +104,11 @@ def test_submit_complete_query_and_open_over_http(service):
     np.testing.assert_array_equal(remote.label.values[1], basin.values)
     for path in ("dsr", "events", "attractors?value=4.4", "trajectory?scan=4.4&x=0&y=0&periods=2"):
         assert httpx.get(f"{service.url}/studies/{sid}/{path}", timeout=60).status_code == 200
+    for path in ("basin?value=4.3&format=png", "bifurcation?format=png", "dsr?format=png",
+                 "trajectory?scan=4.4&x=0&y=0&periods=4&format=png"):
+        r = httpx.get(f"{service.url}/studies/{sid}/{path}", timeout=60)
+        assert r.status_code == 200 and r.headers["content-type"] == "image/png" and r.content[:4] == b"\x89PNG"
+        (service.data / path.split("?")[0]).with_suffix(".png").write_bytes(r.content)
     listed = httpx.get(f"{service.url}/studies", params={"state": "done"}).json()
     assert sid in [s["id"] for s in listed["items"]]
 
