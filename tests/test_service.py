@@ -140,6 +140,27 @@ def test_cancel_and_delete(service):
     assert httpx.get(f"{service.url}/studies/{sid}").status_code == 404
 
 
+def test_two_studies_run_at_once_and_both_complete(service):
+    client = Client(service.url)
+    specs = [{**SPEC, "scan": {"name": "omega", "values": list(np.linspace(4.4, 3.6, 6))},
+              "integration": {"n_transient": 250, "n_record": 16, "steps_per_period": 128, "early_stop": False}},
+             {**SPEC, "params": {"F1": 0.1, "F2": 0.1}, "scan": {"name": "eps", "values": [0.005, 0.01, 0.02, 0.03, 0.04, 0.05]},
+              "integration": {"n_transient": 250, "n_record": 16, "steps_per_period": 128, "early_stop": False}}]
+    ids = [client.submit(s) for s in specs]
+    both_running = False
+    deadline = time.time() + 300
+    while time.time() < deadline:
+        states = [client.status(i)["state"] for i in ids]
+        both_running |= states == ["running", "running"]
+        if all(s == "done" for s in states):
+            break
+        time.sleep(0.2)
+    assert both_running and all(client.status(i)["state"] == "done" for i in ids)
+    for spec, sid in zip(specs, ids):
+        ds = client.open(sid)
+        np.testing.assert_array_equal(ds.poincare.values[5].reshape(24, 16, 2), direct(spec, 5).poincare[:, :, [0, 3]])
+
+
 def test_restart_mid_study_resumes_with_identical_results(tmp_path):
     svc = Service(tmp_path).start()
     spec = {**SPEC, "scan": {"name": "omega", "values": [4.4, 4.3, 4.2, 4.1, 4.0, 3.9]},

@@ -63,7 +63,9 @@ class Study:
             if target not in names or target in ("n_planets", "stiffness", "temperature_effect"):
                 raise SpecError("scan.name", f"{self.spec.scan.name!r} is not a scalar model parameter")
         base = self.base
-        for k in range(len(self.scan_values)):
+        # Every scalar constraint of Params is an interval: the smallest and the largest
+        # scan value decide for all of them (a million-value scan validates in microseconds).
+        for k in {int(np.argmin(self.scan_values)), int(np.argmax(self.scan_values))}:
             try:
                 self.params_at(k)
             except pgtcore.ParameterError as err:
