@@ -13,7 +13,6 @@ from fastapi.exceptions import RequestValidationError
 from fastapi.responses import FileResponse, JSONResponse
 from pydantic import BaseModel, Field, ValidationError
 
-import pgtcore
 from api.spec import StudySpec
 from worker import queries
 from worker.study import SpecError, Study
@@ -192,24 +191,11 @@ def create_app(settings: Settings | None = None, *, start_orchestrator: bool = T
     @app.get("/studies/{study_id}/trajectory", tags=["queries"], dependencies=[Auth])
     def trajectory(study_id: str, scan: float, x: float, y: float,
                    periods: Annotated[int, Query(ge=1, le=256)] = 8, format: Format = "json"):
-        rec = record_or_404(study_id)
-        study = Study.from_spec(rec.spec)
-        k = int(np.abs(study.scan_values - scan).argmin())
-        i = int(np.abs(study.spec.grid.x.array() - x).argmin())
-        j = int(np.abs(study.spec.grid.y.array() - y).argmin())
-        y0 = study.initial_states(slice(i, i + 1), slice(j, j + 1))
-        integ = study.spec.integration
-        tr = pgtcore.trajectory(study.params_at(k), y0, n_transient=integ.n_transient, n_periods=periods,
-                                steps_per_period=integ.steps_per_period)
-        n = study.base.n_planets
+        tr = queries.cell_trajectory(record_or_404(study_id).spec, scan, x, y, periods)
         if format == "png":
-            label = f"period-{tr.period}" if tr.period else pgtcore.Motion(tr.motion).name.lower()
-            return png(plots.phase_png(tr.y[:, 0], tr.y[:, n], tr.poincare[:, 0], tr.poincare[:, n],
-                                       study.base.D1, f"{study.spec.scan.name} = {study.scan_values[k]:g}: {label}"))
-        return _clean({"scan": float(study.scan_values[k]), "x": float(study.spec.grid.x.array()[i]),
-                       "y": float(study.spec.grid.y.array()[j]), "t": tr.t, "x_s1": tr.y[:, 0], "v_s1": tr.y[:, n],
-                       "poincare": {"x_s1": tr.poincare[:, 0], "v_s1": tr.poincare[:, n]},
-                       "period": tr.period, "motion": pgtcore.Motion(tr.motion).name.lower()})
+            return png(plots.phase_png(tr["x_s1"], tr["v_s1"], tr["poincare"]["x_s1"], tr["poincare"]["v_s1"],
+                                       tr["backlash"], f"{tr['scan_name']} = {tr['scan']:g}: {tr['motion']}"))
+        return _clean({k: v for k, v in tr.items() if k not in ("backlash", "scan_name")})
 
     # -- the store over HTTP, read-only ------------------------------------------------------
     @app.get("/studies/{study_id}/zarr/{path:path}", tags=["store"], dependencies=[Auth])

@@ -62,3 +62,26 @@ def events(store: str | xr.Dataset) -> pd.DataFrame:
     return pd.DataFrame({"scan": ds.scan.values[k] if len(k) else [], "kind": ds.event_kind.values,
                          "branch_from": ds.event_from.values, "branch_to": ds.event_to.values,
                          "fraction": ds.event_fraction.values})
+
+
+def cell_trajectory(spec: dict, scan: float, x: float, y: float, periods: int = 8) -> dict:
+    """Recompute one cell (nearest grid point and scan value) densely for a phase portrait."""
+    import pgtcore
+
+    from .study import Study
+
+    study = Study.from_spec(spec)
+    k = int(np.abs(study.scan_values - scan).argmin())
+    i = int(np.abs(study.spec.grid.x.array() - x).argmin())
+    j = int(np.abs(study.spec.grid.y.array() - y).argmin())
+    y0 = study.initial_states(slice(i, i + 1), slice(j, j + 1))
+    integ = study.spec.integration
+    params = study.params_at(k)
+    tr = pgtcore.trajectory(params, y0, n_transient=integ.n_transient, n_periods=periods,
+                            steps_per_period=integ.steps_per_period)
+    n = params.n_planets
+    motion = f"period-{tr.period}" if tr.period else pgtcore.Motion(tr.motion).name.lower()
+    return {"scan": float(study.scan_values[k]), "x": float(study.spec.grid.x.array()[i]),
+            "y": float(study.spec.grid.y.array()[j]), "t": tr.t, "x_s1": tr.y[:, 0], "v_s1": tr.y[:, n],
+            "poincare": {"x_s1": tr.poincare[:, 0], "v_s1": tr.poincare[:, n]}, "period": tr.period,
+            "motion": motion, "backlash": params.D1, "scan_name": study.spec.scan.name}
