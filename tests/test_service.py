@@ -109,6 +109,10 @@ def test_submit_complete_query_and_open_over_http(service):
         r = httpx.get(f"{service.url}/studies/{sid}/{path}", timeout=60)
         assert r.status_code == 200 and r.headers["content-type"] == "image/png" and r.content[:4] == b"\x89PNG"
         (service.data / path.split("?")[0]).with_suffix(".png").write_bytes(r.content)
+    # the store is served read-only and confined to the study's directory
+    assert httpx.get(f"{service.url}/studies/{sid}/zarr/zarr.json").status_code == 200
+    assert httpx.get(f"{service.url}/studies/{sid}/zarr/%2e%2e/%2e%2e/registry.db").status_code == 404
+    assert httpx.put(f"{service.url}/studies/{sid}/zarr/zarr.json", content=b"x").status_code == 405
     listed = httpx.get(f"{service.url}/studies", params={"state": "done"}).json()
     assert sid in [s["id"] for s in listed["items"]]
 
@@ -124,13 +128,17 @@ def test_bad_input_gets_422_with_the_field(service):
 
 def test_cancel_and_delete(service):
     client = Client(service.url)
-    big = {**SPEC, "scan": {"name": "omega", "values": list(np.linspace(4.4, 3.0, 12))},
-           "integration": {"n_transient": 300, "n_record": 32, "steps_per_period": 256, "early_stop": False}}
+    big = {**SPEC, "scan": {"name": "omega", "values": list(np.linspace(4.4, 3.0, 60))},
+           "integration": {"n_transient": 600, "n_record": 32, "steps_per_period": 256, "early_stop": False}}
     sid = client.submit(big)
     deadline = time.time() + 60
     while client.status(sid)["state"] != "running" and time.time() < deadline:
         time.sleep(0.1)
     assert httpx.delete(f"{service.url}/studies/{sid}").status_code == 409  # running: cancel first
+    while client.status(sid)["progress"]["blocks_done"] < 1 and time.time() < deadline:
+        time.sleep(0.1)
+    partial = client.basin(sid, 4.4)  # queryable while running: labelled on the fly
+    assert partial.shape == (6, 4) and (partial.values >= 0).any()
     client.cancel(sid)
     assert client.wait(sid, timeout=120, progress=False)["state"] == "cancelled"
     with pytest.raises(ServiceError) as err:

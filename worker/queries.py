@@ -16,8 +16,30 @@ def basin(store: str | xr.Dataset, value: float) -> xr.DataArray:
     ds = open_study(store)
     k = int(np.abs(ds.scan.values - value).argmin())
     labels = ds.label.isel(scan=k).load()
+    if (labels.values == -1).all():
+        return _label_on_the_fly(ds, k)  # a running study: its slice may be computed, not labelled yet
     labels.attrs["catalogue"] = catalogue(ds, k).to_dict("records")
     return labels
+
+
+def _label_on_the_fly(ds: xr.Dataset, k: int) -> xr.DataArray:
+    from .attractors import label_cells
+
+    cut = ds.isel(scan=k)[["poincare", "period", "motion", "dsr"]].load()
+    nx, ny = cut.sizes["x"], cut.sizes["y"]
+    computed = cut.motion.values.ravel() >= 0
+    values = np.full(nx * ny, -1, dtype=np.int32)
+    records = []
+    if computed.any():
+        pts = cut.poincare.values.reshape(nx * ny, *cut.poincare.shape[2:])
+        lab, cat = label_cells(pts[computed], cut.period.values.ravel()[computed], cut.motion.values.ravel()[computed],
+                               cut.dsr.values.ravel()[computed])
+        values[computed] = lab
+        records = [{"label": a.label, "branch": -1, "motion": a.motion, "period": a.period,
+                    "fraction": a.cells / (nx * ny), "dsr": a.dsr} for a in cat]
+    out = xr.DataArray(values.reshape(nx, ny), dims=("x", "y"), coords={"x": cut.x, "y": cut.y, "scan": cut.scan},
+                       name="label", attrs={"catalogue": records, "partial": True})
+    return out
 
 
 def catalogue(store: str | xr.Dataset, scan_index: int) -> pd.DataFrame:
