@@ -21,6 +21,8 @@ from worker import queries
 from worker.store import StudyStore
 from worker.study import SpecError, Study
 
+from helpers import direct
+
 ROOT = Path(__file__).resolve().parents[1]
 
 SMALL = {
@@ -39,13 +41,6 @@ def client():
         yield c
 
 
-def direct(spec: dict, k: int) -> pgtcore.Evaluation:
-    study = Study.from_spec(spec)
-    s, x, y = study.shape
-    y0 = study.initial_states(slice(0, x), slice(0, y))
-    integ = study.spec.integration
-    return pgtcore.evaluate(study.params_at(k), y0, n_transient=integ.n_transient, n_record=integ.n_record,
-                            steps_per_period=integ.steps_per_period, early_stop=integ.early_stop)
 
 
 def test_study_equals_direct_evaluation(client, tmp_path):

@@ -20,6 +20,8 @@ import pgtcore
 from api.client import Client, ServiceError
 from worker.study import Study
 
+from helpers import direct
+
 ROOT = Path(__file__).resolve().parents[1]
 
 SPEC = {
@@ -78,13 +80,6 @@ def service(tmp_path_factory):
     svc.stop()
 
 
-def direct(spec, k):
-    study = Study.from_spec(spec)
-    _, nx, ny = study.shape
-    y0 = study.initial_states(slice(0, nx), slice(0, ny))
-    integ = study.spec.integration
-    return pgtcore.evaluate(study.params_at(k), y0, n_transient=integ.n_transient, n_record=integ.n_record,
-                            steps_per_period=integ.steps_per_period, early_stop=integ.early_stop)
 
 
 def test_submit_complete_query_and_open_over_http(service):
