@@ -69,7 +69,6 @@ def kernel_vs_scipy(quick: bool) -> None:
             chosen = (rtol, err)
             break
     rtol, scipy_err = chosen if chosen else (1e-11, err)
-    import scipy.integrate as si
     import reference as refmod
 
     calls = {"nfev": 0}

@@ -12,10 +12,8 @@ from contextlib import ExitStack
 
 from distributed import Client
 
-from worker.study import Study
-
 from .campaign import Progress, connect, run_study
-from .registry import CANCELLED, DONE, FAILED, QUEUED, RUNNING, Registry, now
+from .registry import CANCELLED, DONE, FAILED, RUNNING, Registry, now
 from .settings import Settings
 
 log = logging.getLogger("pgt.orchestrator")
@@ -103,10 +101,3 @@ class Orchestrator:
         path = self.settings.store_path(study_id)
         if path.exists():
             shutil.rmtree(path)
-
-
-def blocks_total(study: Study) -> int:
-    return len(study.blocks())
-
-
-__all__ = ["Orchestrator", "Cancelled", "QUEUED", "FAILED"]

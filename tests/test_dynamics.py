@@ -26,14 +26,11 @@ def test_equilibrium_matches_the_static_solution(ring_ratio):
     r = pgtcore.evaluate(p, y0, n_transient=600, n_record=4, early_stop=False)
     n = p.n_planets
     final = r.poincare[:, -1]
-    sums = final[:, :n] + final[:, 2 * n : 3 * n]
-    for c in range(2):
-        expected_sum = y0[c, 0] + y0[c, 2 * n]  # conserved planet-difference part decays to a common value
-        assert np.allclose(final[c, :n] - p.D1, delta[0], atol=1e-9) or c == 1
-    assert np.allclose(final[0, :n], p.D1 + delta[0], atol=1e-9)
-    assert np.allclose(final[0, 2 * n : 3 * n], p.D2 + delta[1], atol=1e-9)
+    # both cells, the symmetric one and planet 1 perturbed alone, reach the static solution
+    assert np.allclose(final[:, :n], p.D1 + delta[0], atol=1e-9)
+    assert np.allclose(final[:, 2 * n : 3 * n], p.D2 + delta[1], atol=1e-9)
     assert np.allclose(final[:, n : 2 * n], 0.0, atol=1e-9)
-    assert r.motion[0] == Motion.PERIODIC and r.period[0] == 1
+    assert np.all(r.motion == Motion.PERIODIC) and np.all(r.period == 1)
     assert np.all(r.dsr == 1.0)
 
 

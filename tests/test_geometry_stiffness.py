@@ -1,7 +1,6 @@
 import numpy as np
 import pytest
 
-import pgtcore
 from pgtcore import Params
 from pgtcore.geometry import train_geometry
 from pgtcore.mesh import mesh_tables

@@ -16,9 +16,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-import pgtcore
 from api.client import Client, ServiceError
-from worker.study import Study
 
 from helpers import direct
 

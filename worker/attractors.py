@@ -12,7 +12,7 @@ Tolerances (relative to s = max(1, max |P|) of the two sets compared):
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 

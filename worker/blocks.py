@@ -10,7 +10,6 @@ import numpy as np
 import pgtcore
 
 from .store import CELL_VARIABLES, StudyStore
-from .study import Study
 
 
 def evaluate_block(store_url: str, block: tuple[int, int, int], storage_options: dict | None = None) -> dict:
