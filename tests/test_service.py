@@ -164,14 +164,16 @@ def test_two_studies_run_at_once_and_both_complete(service):
 
 def test_restart_mid_study_resumes_with_identical_results(tmp_path):
     svc = Service(tmp_path).start()
-    spec = {**SPEC, "scan": {"name": "omega", "values": [4.4, 4.3, 4.2, 4.1, 4.0, 3.9]},
-            "integration": {"n_transient": 200, "n_record": 16, "steps_per_period": 128, "early_stop": False}}
+    spec = {**SPEC, "scan": {"name": "omega", "values": list(np.linspace(4.4, 3.3, 12))},
+            "integration": {"n_transient": 600, "n_record": 16, "steps_per_period": 256, "early_stop": False}}
     client = Client(svc.url)
     sid = client.submit(spec)
     deadline = time.time() + 120
     while time.time() < deadline and client.status(sid)["progress"]["blocks_done"] < 2:
-        time.sleep(0.2)
+        time.sleep(0.1)
+    at_kill = client.status(sid)
     svc.kill()  # the service, its cluster and workers: gone mid-study
+    assert at_kill["state"] == "running" and at_kill["progress"]["blocks_done"] < at_kill["progress"]["blocks_total"]
     svc2 = Service(tmp_path)
     svc2.port, svc2.url = svc.port, svc.url
     svc2.start()
@@ -179,7 +181,7 @@ def test_restart_mid_study_resumes_with_identical_results(tmp_path):
         final = Client(svc2.url).wait(sid, timeout=300, progress=False)
         assert final["state"] == "done"
         ds = xr.open_zarr(str(tmp_path / "studies" / f"{sid}.zarr"))
-        for k in (0, 5):
+        for k in (0, 11):
             np.testing.assert_array_equal(ds.poincare.values[k].reshape(24, 16, 2), direct(spec, k).poincare[:, :, [0, 3]])
     finally:
         svc2.stop()
