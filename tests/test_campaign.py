@@ -104,6 +104,17 @@ def test_spec_errors_name_the_field():
     assert spec.shape == (500, 60, 60) and spec.scan.array()[0] == 5.0
 
 
+def test_partial_or_empty_markers_do_not_count_as_done(tmp_path):
+    url = str(tmp_path / "markers.zarr")
+    store = StudyStore(url)
+    store.create(Study.from_spec(SMALL))
+    store.mark_done((0, 0, 0), {"cells": 16})
+    (tmp_path / "markers.zarr" / "progress" / "0.1.0").write_text("")  # a writer killed mid-write
+    (tmp_path / "markers.zarr" / "progress" / "1.0.0.partial-abc").write_text('{"cells": 16}')
+    assert store.done_blocks() == {(0, 0, 0)}
+    assert store.block_info() == [{"cells": 16}]
+
+
 def _pgt(*args: str) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-m", "service.cli", *args], cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)

@@ -9,6 +9,7 @@ recomputes that block.
 from __future__ import annotations
 
 import json
+import uuid
 import warnings
 from dataclasses import dataclass
 from importlib import metadata
@@ -138,21 +139,37 @@ class StudyStore:
         return f"{path}/progress/{'.'.join(map(str, block))}"
 
     def mark_done(self, block: tuple[int, ...], info: dict) -> None:
+        """Write the marker under a temporary name, then rename it: a process killed while
+        writing leaves a temporary object, never an empty or partial marker."""
         fs, _ = _fs(self.url, self.storage_options)
-        with fs.open(self._marker(block), "w") as f:
+        final = self._marker(block)
+        partial = f"{final}.partial-{uuid.uuid4().hex}"
+        with fs.open(partial, "w") as f:
             f.write(json.dumps(info))
+        fs.mv(partial, final)
+
+    def _markers(self) -> dict[tuple[int, ...], dict]:
+        """Finished blocks and their info; a marker that cannot be read counts as not done
+        (its block is recomputed, which is harmless: blocks are idempotent)."""
+        fs, path = _fs(self.url, self.storage_options)
+        if not fs.exists(f"{path}/progress"):
+            return {}
+        found = {}
+        for p in fs.ls(f"{path}/progress", detail=False):
+            name = p.rsplit("/", 1)[-1]
+            if ".partial-" in name:
+                continue
+            try:
+                found[tuple(int(v) for v in name.split("."))] = json.loads(fs.cat_file(p))
+            except (ValueError, OSError):
+                continue
+        return found
 
     def done_blocks(self) -> set[tuple[int, ...]]:
-        fs, path = _fs(self.url, self.storage_options)
-        if not fs.exists(f"{path}/progress"):
-            return set()
-        return {tuple(int(v) for v in p.rsplit("/", 1)[-1].split(".")) for p in fs.ls(f"{path}/progress", detail=False)}
+        return set(self._markers())
 
     def block_info(self) -> list[dict]:
-        fs, path = _fs(self.url, self.storage_options)
-        if not fs.exists(f"{path}/progress"):
-            return []
-        return [json.loads(fs.cat_file(p)) for p in fs.ls(f"{path}/progress", detail=False)]
+        return list(self._markers().values())
 
 
 def _jsonable(d: dict) -> dict:
