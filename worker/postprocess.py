@@ -74,8 +74,7 @@ def _write_tables(root: zarr.Group, study, catalogues, labels, events) -> None:
         points[i, : len(a.points)] = a.points
     s = study.shape[0]
     nx, ny = study.shape[1], study.shape[2]
-    entropy = np.array([basin_entropy(labels[k].reshape(nx, ny))[0] for k in range(s)])
-    boundary = np.array([basin_entropy(labels[k].reshape(nx, ny))[1] for k in range(s)])
+    entropy, boundary = np.array([basin_entropy(labels[k].reshape(nx, ny)) for k in range(s)]).reshape(s, 2).T
     kinds = np.array([e.kind for e in events] or [""], dtype=str)[: len(events)]
     arrays = {
         **{name: (v, ("attractor",)) for name, v in table.items()},
