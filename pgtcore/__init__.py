@@ -1,9 +1,11 @@
 """pgtcore: the multi-state planetary gear train model and its analyses (no I/O)."""
 
-from .evaluate import Evaluation, Integration, Trajectory, check_states, evaluate, initial_states, trajectory
+from .evaluate import (Evaluation, Integration, Trajectory, check_states, constraint_basis, effective_steps_per_period,
+                       evaluate, fastest_natural_frequency, initial_states, trajectory)
 from .geometry import TrainGeometry, train_geometry
 from .mesh import MeshTables, geometry_of, mesh_tables
-from .motion import Motion
+from .motion import Motion, Reason
+from .orbits import Orbit, monodromy, period_map, shoot
 from .params import STIFFNESS_MODELS, ParameterError, Params
 
 __all__ = [
@@ -11,16 +13,24 @@ __all__ = [
     "Integration",
     "MeshTables",
     "Motion",
+    "Orbit",
+    "Reason",
     "ParameterError",
     "Params",
     "STIFFNESS_MODELS",
     "TrainGeometry",
     "Trajectory",
     "check_states",
+    "constraint_basis",
+    "effective_steps_per_period",
+    "fastest_natural_frequency",
     "evaluate",
     "geometry_of",
     "initial_states",
     "mesh_tables",
+    "monodromy",
+    "period_map",
+    "shoot",
     "train_geometry",
     "trajectory",
 ]

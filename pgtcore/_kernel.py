@@ -1,9 +1,17 @@
-"""Numba kernels: RK4 on a switching-aligned grid with event location at x = +-D.
+"""Numba kernels: RK4 on a switching-aligned grid with event location at x = +-D, the
+variational equations with saltation matrices, periodic orbits by shooting, and the
+evidence-based classification of one cell.
 
 State layout (4N): [x_s1..x_sN, v_s1..v_sN, x_r1..x_rN, v_r1..v_rN]. Mesh m = 0..N-1 are
 the sun-planet meshes (coordinate x_s,m), m = N..2N-1 the planet-ring meshes. A mesh's
 contact regime is +1 drive side, 0 separated, -1 back side; it is held fixed over a step
 and switched only at a located crossing, so the right-hand side is smooth inside a step.
+
+Inside a regime the right-hand side is affine in the state, f = A(t, regime) y + b(t): the
+tangent dynamics A v is `_rhs` evaluated with a model vector whose constant terms (loads,
+excitation, backlash offsets) are zero (`model_lin`). RK4 applied to the tangents with the
+same stages is then exactly the derivative of the RK4 step, and at a state-triggered
+switch the tangents are multiplied by the saltation matrix.
 
 Time-dependent coefficients, vector c (7N + 1):
   c[0:N] k_s,i  c[N:2N] k_r,i  c[2N:3N] h_s,i  c[3N:4N] h_ps,i  c[4N:5N] h_2s,i
@@ -26,8 +34,32 @@ DRIVE, GAP, BACK = 0, 1, 2
 
 # motion codes (mirrored by pgtcore.motion.Motion)
 M_UNDETERMINED, M_PERIODIC, M_QUASIPERIODIC, M_CHAOTIC, M_UNBOUNDED = 0, 1, 2, 3, 4
+# why a cell is undetermined (mirrored by pgtcore.motion.Reason)
+R_NONE, R_CONTRACTING, R_INCONCLUSIVE, R_UNSTABLE_ONLY, R_NO_REPEAT = 0, 1, 2, 3, 4
 
 MAX_EVENTS_PER_STEP = 64
+MAX_SECTIONS = 32  # Pi_s / Pi_b crossings kept per cell
+
+# integer settings
+(I_METHOD, I_N_MIN, I_BUDGET, I_N_RECORD, I_CHECK_EVERY, I_N_MAX, I_NEWTON_ITERS, I_VERIFY_CYCLES,
+ I_PROBE_START, I_PROBE_EVERY, I_LOCATE, I_EARLY_STOP, I_ES_MIN) = range(13)
+N_ICFG = 13
+METHOD_FIXED, METHOD_SHOOTING = 0, 1
+# float settings
+F_PERIOD_TOL, F_SHOOT_TOL, F_NEWTON_TOL, F_CAPTURE, F_CHAOS_TOL, F_ES_TOL, F_GRAZE_TOL = range(7)
+N_FCFG = 7
+# per-cell results
+(O_PERIOD, O_MOTION, O_LYAP, O_LYAP_ERR, O_RESIDUAL, O_DISTANCE, O_TRANSIENT, O_RECORD, O_REASON,
+ O_WORK, O_RHO, O_CAPTURED) = range(12)
+N_INFO = 12
+# Newton status
+S_CONVERGED, S_NOT_CONVERGED, S_DIVERGED = 0, 1, 2
+
+
+def n_stats(n: int) -> int:
+    """Length of a cell's statistics vector: regime times (2N meshes x 3), x_s1 min/max,
+    Pi_s/Pi_b crossing counts, grazing distance, section entries written."""
+    return 6 * n + 6
 _fast = dict(nogil=True, cache=True, fastmath=False, error_model="numpy")
 
 
@@ -209,13 +241,13 @@ def _violation(x, r, d):
 
 @njit(**_fast)
 def _record(n, y0, y1, h, regime, model, stats):
-    """Accumulate regime times (all meshes) and the x_s1 range over an accepted substep."""
+    """Accumulate regime times (all meshes), the x_s1 range and the grazing distance (the
+    closest interior extremum of x_s1 to +-D1) over an accepted substep."""
     literally(n)
     for m in range(2 * n):
         r = regime[m]
         col = DRIVE if r == 1 else (BACK if r == -1 else GAP)
         stats[m * 3 + col] += h
-    # x_s1 extremes: step ends and the interior extremum of the Hermite interpolant
     x0, v0, x1, v1 = y0[0], y0[n], y1[0], y1[n]
     lo = 6 * n
     hi = 6 * n + 1
@@ -228,38 +260,74 @@ def _record(n, y0, y1, h, regime, model, stats):
         a = 6.0 * (x0 - x1) + 3.0 * h * (v0 + v1)
         b = -6.0 * (x0 - x1) - 4.0 * h * v0 - 2.0 * h * v1
         cc = h * v0
-        roots = np.empty(2)
-        nr = 0
+        r0 = -1.0
+        r1 = -1.0
         if abs(a) < 1e-300:
             if b != 0.0:
-                roots[0] = -cc / b
-                nr = 1
+                r0 = -cc / b
         else:
             disc = b * b - 4 * a * cc
             if disc >= 0.0:
                 sq = math.sqrt(disc)
-                roots[0] = (-b + sq) / (2 * a)
-                roots[1] = (-b - sq) / (2 * a)
-                nr = 2
-        for k in range(nr):
-            th = roots[k]
+                r0 = (-b + sq) / (2 * a)
+                r1 = (-b - sq) / (2 * a)
+        d1 = model[P_D1]
+        for th in (r0, r1):
             if 0.0 < th < 1.0:
                 x = _hermite(x0, v0, x1, v1, h, th)
                 if x < stats[lo]:
                     stats[lo] = x
                 if x > stats[hi]:
                     stats[hi] = x
+                g = min(abs(x - d1), abs(x + d1))
+                if g < stats[6 * n + 4]:
+                    stats[6 * n + 4] = g
 
 
 @njit(**_fast)
-def _advance_step(n, y, regime, s, grid_tau0, grid_dtau, grid_piece, grid_wrap, table,
-                  breaks, coeffs, offsets, model, T, locate, ws, cw, iws, recording, stats, dense, n_dense, t_base):
-    """Advance `y` over grid step `s`; returns the number of dense samples written."""
-    literally(n)
+def _tangent_step(n, tan, tan_out, h, c0, cm, c1, regime, model_lin, ws):
+    """RK4 of the tangent rows with the stages of the state's step (exact derivative of
+    the step: the right-hand side is affine in the state within a regime)."""
+    for j in range(tan.shape[0]):
+        _rk4(n, tan[j], h, c0, cm, c1, regime, model_lin, ws[0], ws[1], ws[2], ws[3], ws[4], ws[6], ws[7], tan_out[j])
+
+
+@njit(**_fast)
+def _saltation(n, y, c, regime, m, r_new, model, tan, ws):
+    """Tangents across the switch of mesh m (h(y) = x_m -+ D = 0) to regime r_new:
+    v <- v + (f+ - f-) (e_q . v) / (e_q . f-), e_q . f- = x_m' at the crossing. The jumps of
+    simultaneous switches add (each mesh force depends on its own regime only), so they
+    may be applied one after another in any order."""
+    if tan.shape[0] == 0:
+        return
     nd = 4 * n
-    k1, k2, k3, k4, tmp, ynew = ws[0], ws[1], ws[2], ws[3], ws[4], ws[5]
-    fs = ws[6]
-    fr = ws[7]
+    q = m if m < n else n + m
+    vel = y[q + n]
+    if vel == 0.0:
+        return
+    fa = ws[9]
+    fb = ws[10]
+    _rhs(n, y, c, regime, model, ws[6], ws[7], fa)
+    old = regime[m]
+    regime[m] = r_new
+    _rhs(n, y, c, regime, model, ws[6], ws[7], fb)
+    regime[m] = old
+    for j in range(tan.shape[0]):
+        w = tan[j, q] / vel
+        if w != 0.0:
+            for i in range(nd):
+                tan[j, i] += (fb[i] - fa[i]) * w
+
+
+@njit(**_fast)
+def _advance_step(n, y, regime, s, g, model, model_lin, T, locate, ws, cw, tan, tan_new, recording, stats, sec,
+                  period_index, dense, n_dense, t_base):
+    """Advance `y` (and the tangent rows `tan`) over grid step `s`, locating every contact
+    switch; returns the number of dense samples written."""
+    literally(n)
+    grid_tau0, grid_dtau, grid_piece, grid_wrap, table, breaks, coeffs, offsets = g
+    nd = 4 * n
+    ynew = ws[5]
     cross_th = ws[8]
     c0, cm, c1 = cw[0], cw[1], cw[2]
     cross_to = np.empty(2 * n, dtype=np.int64)
@@ -269,26 +337,29 @@ def _advance_step(n, y, regime, s, grid_tau0, grid_dtau, grid_piece, grid_wrap, 
     wrap = grid_wrap[s]
     regular = True
     events = 0
+    n_tan = tan.shape[0]
     while True:
         h = (tau_b - tau_a) * T
         if regular:
-            _rk4(n, y, h, table[s, 0], table[s, 1], table[s, 2], regime, model, k1, k2, k3, k4, tmp, fs, fr, ynew)
+            ca, cmid, cb = table[s, 0], table[s, 1], table[s, 2]
         else:
             coefficients_at(n, tau_a, piece, wrap, breaks, coeffs, offsets, model, c0)
             coefficients_at(n, 0.5 * (tau_a + tau_b), piece, wrap, breaks, coeffs, offsets, model, cm)
             coefficients_at(n, tau_b, piece, wrap, breaks, coeffs, offsets, model, c1)
-            _rk4(n, y, h, c0, cm, c1, regime, model, k1, k2, k3, k4, tmp, fs, fr, ynew)
+            ca, cmid, cb = c0, cm, c1
+        _rk4(n, y, h, ca, cmid, cb, regime, model, ws[0], ws[1], ws[2], ws[3], ws[4], ws[6], ws[7], ynew)
         if not locate:  # reference mode: regimes re-read from the state after each step
             if recording:
                 _record(n, y, ynew, h, regime, model, stats)
+            if n_tan > 0:
+                _tangent_step(n, tan, tan_new, h, ca, cmid, cb, regime, model_lin, ws)
+                tan[:, :] = tan_new
             for q in range(nd):
                 y[q] = ynew[q]
             _regimes_from_state(n, y, model, regime)
             break
-        # earliest crossing among meshes that left their regime
         th_min = 2.0
         m_min = -1
-        r_new = 0
         for m in range(2 * n):
             q = m if m < n else n + m
             d = model[P_D1] if m < n else model[P_D2]
@@ -301,13 +372,15 @@ def _advance_step(n, y, regime, s, grid_tau0, grid_dtau, grid_piece, grid_wrap, 
                 if th < th_min:
                     th_min = th
                     m_min = m
-                    r_new = r2
         if m_min < 0 or events >= MAX_EVENTS_PER_STEP:
             if recording:
                 _record(n, y, ynew, h, regime, model, stats)
+            if n_tan > 0:
+                _tangent_step(n, tan, tan_new, h, ca, cmid, cb, regime, model_lin, ws)
+                tan[:, :] = tan_new
             for q in range(nd):
                 y[q] = ynew[q]
-            if m_min >= 0:  # event budget spent: resynchronise regimes with the state
+            if m_min >= 0:  # event budget spent (chattering): resynchronise regimes
                 _regimes_from_state(n, y, model, regime)
             break
         events += 1
@@ -319,22 +392,38 @@ def _advance_step(n, y, regime, s, grid_tau0, grid_dtau, grid_piece, grid_wrap, 
                 coefficients_at(n, tau_a, piece, wrap, breaks, coeffs, offsets, model, c0)
                 coefficients_at(n, 0.5 * (tau_a + tau_e), piece, wrap, breaks, coeffs, offsets, model, cm)
                 coefficients_at(n, tau_e, piece, wrap, breaks, coeffs, offsets, model, c1)
-                _rk4(n, y, h_e, c0, cm, c1, regime, model, k1, k2, k3, k4, tmp, fs, fr, ynew)
+                _rk4(n, y, h_e, c0, cm, c1, regime, model, ws[0], ws[1], ws[2], ws[3], ws[4], ws[6], ws[7], ynew)
+                ca, cmid, cend = c0, cm, c1
             else:
                 tau_e = tau_b
                 h_e = h
+                cend = cb
             if recording:
                 _record(n, y, ynew, h_e, regime, model, stats)
+            if n_tan > 0:
+                _tangent_step(n, tan, tan_new, h_e, ca, cmid, cend, regime, model_lin, ws)
+                tan[:, :] = tan_new
             for q in range(nd):
                 y[q] = ynew[q]
             tau_a = tau_e
-        if recording and m_min == 0:
-            if regime[0] == 1 or r_new == 1:
-                stats[6 * n + 2] += 1.0  # crossing of Pi_s (x_s1 = D1)
-            else:
-                stats[6 * n + 3] += 1.0  # crossing of Pi_b (x_s1 = -D1)
+        else:
+            coefficients_at(n, tau_a, piece, wrap, breaks, coeffs, offsets, model, c0)
+            cend = c0
+        if recording and cross_th[0] <= th_min + 1e-12:
+            pi_s = regime[0] == 1 or cross_to[0] == 1
+            stats[6 * n + (2 if pi_s else 3)] += 1.0
+            w = int(stats[6 * n + 5])
+            if w < sec.shape[0]:
+                sec[w, 0] = 1.0 if pi_s else -1.0
+                sec[w, 1] = period_index
+                sec[w, 2] = tau_a
+                sec[w, 3] = y[n]
+            stats[6 * n + 5] += 1.0
         # Meshes crossing at the same instant switch together: in-phase planets with equal
         # states must stay bitwise symmetric (docs/model.md, neutral modes).
+        for m in range(2 * n):
+            if cross_th[m] <= th_min + 1e-12:
+                _saltation(n, y, cend, regime, m, cross_to[m], model, tan, ws)
         for m in range(2 * n):
             if cross_th[m] <= th_min + 1e-12:
                 regime[m] = cross_to[m]
@@ -354,27 +443,27 @@ def _advance_step(n, y, regime, s, grid_tau0, grid_dtau, grid_piece, grid_wrap, 
 
 
 @njit(**_fast)
-def _advance_period(n, y, regime, grid_tau0, grid_dtau, grid_piece, grid_wrap, table, breaks, coeffs,
-                    offsets, model, locate, ws, cw, iws, recording, stats, dense, n_dense, t_base):
+def _advance_period(n, y, regime, g, model, model_lin, locate, ws, cw, tan, tan_new, recording, stats, sec,
+                    period_index, dense, n_dense, t_base):
     """One period. The common step (no mesh leaves its regime) is handled here without a
     call; a step with a crossing is redone by `_advance_step`, which locates the events."""
     literally(n)
+    grid_tau0, grid_dtau, grid_piece, grid_wrap, table, breaks, coeffs, offsets = g
     T = model[P_T]
     nd = 4 * n
     d1 = model[P_D1]
     d2 = model[P_D2]
-    k1, k2, k3, k4, tmp, ynew = ws[0], ws[1], ws[2], ws[3], ws[4], ws[5]
-    fs = ws[6]
-    fr = ws[7]
+    ynew = ws[5]
+    n_tan = tan.shape[0]
     want_dense = dense.shape[0] > 0
     for s in range(grid_tau0.shape[0]):
         if not locate:
-            n_dense = _advance_step(n, y, regime, s, grid_tau0, grid_dtau, grid_piece, grid_wrap, table,
-                                    breaks, coeffs, offsets, model, T, locate, ws, cw, iws, recording, stats,
-                                    dense, n_dense, t_base)
+            n_dense = _advance_step(n, y, regime, s, g, model, model_lin, T, locate, ws, cw, tan, tan_new, recording,
+                                    stats, sec, period_index, dense, n_dense, t_base)
             continue
         h = grid_dtau[s] * T
-        _rk4(n, y, h, table[s, 0], table[s, 1], table[s, 2], regime, model, k1, k2, k3, k4, tmp, fs, fr, ynew)
+        _rk4(n, y, h, table[s, 0], table[s, 1], table[s, 2], regime, model, ws[0], ws[1], ws[2], ws[3], ws[4],
+             ws[6], ws[7], ynew)
         crossed = False
         for i in range(n):
             r, _ = _violation(ynew[i], regime[i], d1)
@@ -382,12 +471,14 @@ def _advance_period(n, y, regime, grid_tau0, grid_dtau, grid_piece, grid_wrap, t
             if r != regime[i] or r2 != regime[n + i]:
                 crossed = True
         if crossed:
-            n_dense = _advance_step(n, y, regime, s, grid_tau0, grid_dtau, grid_piece, grid_wrap, table,
-                                    breaks, coeffs, offsets, model, T, locate, ws, cw, iws, recording, stats,
-                                    dense, n_dense, t_base)
+            n_dense = _advance_step(n, y, regime, s, g, model, model_lin, T, locate, ws, cw, tan, tan_new, recording,
+                                    stats, sec, period_index, dense, n_dense, t_base)
             continue
         if recording:
             _record(n, y, ynew, h, regime, model, stats)
+        if n_tan > 0:
+            _tangent_step(n, tan, tan_new, h, table[s, 0], table[s, 1], table[s, 2], regime, model_lin, ws)
+            tan[:, :] = tan_new
         for q in range(nd):
             y[q] = ynew[q]
         if want_dense and n_dense < dense.shape[0]:
@@ -408,6 +499,26 @@ def _bounded(y, bound):
 
 
 @njit(**_fast)
+def _scale_of(y):
+    s = 1.0
+    for q in range(y.shape[0]):
+        a = abs(y[q])
+        if a > s:
+            s = a
+    return s
+
+
+@njit(**_fast)
+def _distance(a, b):
+    d = 0.0
+    for q in range(a.shape[0]):
+        e = abs(a[q] - b[q])
+        if e > d:
+            d = e
+    return d
+
+
+@njit(**_fast)
 def _period_of(points, count, n_max, tol):
     """Smallest n <= n_max with |P[k+n] - P[k]| <= tol * scale for all k; 0 if none."""
     nd = points.shape[1]
@@ -425,6 +536,31 @@ def _period_of(points, count, n_max, tol):
         for k in range(count - n):
             for q in range(nd):
                 if abs(points[k + n, q] - points[k, q]) > lim:
+                    ok = False
+                    break
+            if not ok:
+                break
+        if ok:
+            return n
+    return 0
+
+
+@njit(**_fast)
+def _recent_period(hist, k, n_max, tol):
+    """Loose candidate: smallest n whose last n + 1 repeats |P[j] - P[j-n]| (j = k-n..k)
+    are all within tol * scale; the history ring holds 2 n_max + 2 points ending at k."""
+    length = hist.shape[0]
+    nd = hist.shape[1]
+    for n in range(1, n_max + 1):
+        if k < 2 * n + 1 or 2 * n + 1 > length:
+            break
+        scale = _scale_of(hist[k % length])
+        ok = True
+        for j in range(k - n, k + 1):
+            a = hist[j % length]
+            b = hist[(j - n) % length]
+            for q in range(nd):
+                if abs(a[q] - b[q]) > tol * scale:
                     ok = False
                     break
             if not ok:
@@ -457,7 +593,7 @@ def _project_on_constraint(n, d):
 
 @njit(**_fast)
 def _constrained_direction(n, out):
-    """A fixed unit perturbation that respects x_s,i + x_r,i = x_s,j + x_r,j (and for the
+    """A fixed unit tangent that respects x_s,i + x_r,i = x_s,j + x_r,j (and for the
     velocities), so the Lyapunov estimate never sees the neutral modes."""
     norm = 0.0
     for i in range(n):
@@ -475,145 +611,625 @@ def _constrained_direction(n, out):
 
 
 @njit(**_fast)
-def integrate_cell(n, y0, n_transient, n_record, early_stop, es_tol, es_min, period_tol, n_max, chaos_tol,
-                   lyap_d0, grid_tau0, grid_dtau, grid_piece, grid_wrap, table, breaks, coeffs, offsets,
-                   model, locate, poincare, stats, dense):
-    """One cell. Fills poincare (n_record, 4N), stats; returns (period, motion, lyapunov,
-    transient periods run, dense samples written)."""
+def _periods(n, y, regime, count, g, model, model_lin, locate, ws, cw, tan, tan_new, bound):
+    """`count` plain periods (no recording); False if the state left the bound."""
+    empty_sec = np.empty((0, 4))
+    empty_dense = np.empty((0, 4 * n + 1))
+    dummy = np.zeros(6 * n + 6)
+    for j in range(count):
+        _advance_period(n, y, regime, g, model, model_lin, locate, ws, cw, tan, tan_new, False, dummy, empty_sec,
+                        j, empty_dense, 0, 0.0)
+        if not _bounded(y, bound):
+            return False
+    return True
+
+
+@njit(**_fast)
+def shoot(n, x0, p, g, model, model_lin, basis, locate, max_iter, tol, bound, x_out, mult_out):
+    """Periodic orbit of period p (in excitation periods) by Newton on the constraint
+    subspace: G(z) = B^T (P^p(x + B z) - x - B z) = 0, the Jacobian B^T M B - I from the
+    tangents of the rows of B (the 2(N-1) neutral directions are not unknowns).
+
+    Returns (status, relative residual |P^p(x) - x|_inf / max(1, |x|_inf), iterations);
+    on convergence x_out is the fixed point and mult_out (d, 2) the Floquet multipliers
+    (real, imaginary) of the restricted monodromy, sorted by decreasing modulus."""
     literally(n)
     nd = 4 * n
-    T = model[P_T]
-    bound = model[P_BOUND]
-    ws = np.empty((9, nd))  # state-sized work rows; 2N <= 4N fits fs, fr, cross_th
-    cw = np.empty((3, 7 * n + 1))  # coefficient vectors at the three RK4 stage times
-    iws = np.empty(2 * n, dtype=np.int64)
-    y = y0.copy()
+    d = basis.shape[0]
+    ws = np.empty((11, nd))
+    cw = np.empty((3, 7 * n + 1))
+    tan = np.empty((d, nd))
+    tan_new = np.empty((d, nd))
+    x = x0.copy()
+    y = np.empty(nd)
+    regime = np.empty(2 * n, dtype=np.int64)
+    J = np.empty((d, d))
+    rhs = np.empty(d)
+    res = np.inf
+    for it in range(max_iter + 1):
+        for q in range(nd):
+            y[q] = x[q]
+        _regimes_from_state(n, y, model, regime)
+        for j in range(d):
+            for q in range(nd):
+                tan[j, q] = basis[j, q]
+        if not _periods(n, y, regime, p, g, model, model_lin, locate, ws, cw, tan, tan_new, bound):
+            return S_DIVERGED, np.inf, it
+        res = _distance(y, x) / _scale_of(x)
+        for i in range(d):
+            for j in range(d):
+                acc = 0.0
+                for q in range(nd):
+                    acc += basis[i, q] * tan[j, q]
+                J[i, j] = acc
+        if res <= tol:
+            for q in range(nd):
+                x_out[q] = x[q]
+            lam = np.linalg.eigvals(J.astype(np.complex128))
+            order = np.argsort(-np.abs(lam))
+            for i in range(d):
+                mult_out[i, 0] = lam[order[i]].real
+                mult_out[i, 1] = lam[order[i]].imag
+            return S_CONVERGED, res, it
+        if it == max_iter or not math.isfinite(res):
+            break
+        for i in range(d):
+            J[i, i] -= 1.0
+            acc = 0.0
+            for q in range(nd):
+                acc += basis[i, q] * (y[q] - x[q])
+            rhs[i] = -acc
+        dz = np.linalg.solve(J, rhs)
+        for q in range(nd):
+            step = 0.0
+            for j in range(d):
+                step += dz[j] * basis[j, q]
+            x[q] += step
+        if not _bounded(x, bound):
+            return S_DIVERGED, np.inf, it
+    return S_NOT_CONVERGED, res, max_iter
+
+
+@njit(**_fast)
+def monodromy(n, x0, p, g, model, model_lin, locate, bound, out):
+    """Full 4N x 4N monodromy of p periods from x0 (rows of `out`: M e_j), for tests."""
+    literally(n)
+    nd = 4 * n
+    ws = np.empty((11, nd))
+    cw = np.empty((3, 7 * n + 1))
+    tan = np.zeros((nd, nd))
+    tan_new = np.empty((nd, nd))
+    for j in range(nd):
+        tan[j, j] = 1.0
+    y = x0.copy()
     regime = np.empty(2 * n, dtype=np.int64)
     _regimes_from_state(n, y, model, regime)
-    dummy = np.zeros(6 * n + 4)
-    hist_len = 2 * n_max + 2
-    hist = np.empty((hist_len, nd))
-    ordered = np.empty((hist_len, nd))
-    n_dense = 0
-    transient_end = n_transient
-    k = 0
-    while k < transient_end:
-        _advance_period(n, y, regime, grid_tau0, grid_dtau, grid_piece, grid_wrap, table, breaks, coeffs,
-                        offsets, model, locate, ws, cw, iws, False, dummy, dense[:0], 0, 0.0)
-        k += 1
-        if not _bounded(y, bound):
-            poincare[:, :] = np.nan
-            return 0, M_UNBOUNDED, np.nan, k, n_dense
-        if early_stop and transient_end == n_transient:
-            for q in range(nd):
-                hist[k % hist_len, q] = y[q]
-            if k >= es_min:
-                count = min(k, hist_len)
-                for j in range(count):
-                    src = (k - count + 1 + j) % hist_len
-                    for q in range(nd):
-                        ordered[j, q] = hist[src, q]
-                per = _period_of(ordered[:count], count, n_max, es_tol)
-                if per > 0:
-                    # keep the recorded window in the same phase of the orbit as a full run
-                    transient_end = k + ((n_transient - k) % per)
-    # recording window, with a partner trajectory for the Lyapunov exponent
+    ok = _periods(n, y, regime, p, g, model, model_lin, locate, ws, cw, tan, tan_new, bound)
+    out[:, :] = tan
+    return ok
+
+
+@njit(**_fast)
+def _window(n, y, regime, count, g, model, model_lin, locate, ws, cw, tan1, tan1_new, stats, sec, poincare, logs,
+            period0, bound):
+    """A recorded window of `count` periods: Poincare points, regime statistics, sections,
+    and the tangent's logarithmic growth per period (a Lyapunov record). Returns False if
+    the state left the bound."""
+    nd = 4 * n
     for q in range(6 * n):
         stats[q] = 0.0
     stats[6 * n] = np.inf
     stats[6 * n + 1] = -np.inf
     stats[6 * n + 2] = 0.0
     stats[6 * n + 3] = 0.0
-    direction = np.empty(nd)
+    stats[6 * n + 4] = np.inf
+    stats[6 * n + 5] = 0.0
+    direction = tan1[0]
     _constrained_direction(n, direction)
-    yp = np.empty(nd)
-    for q in range(nd):
-        yp[q] = y[q] + lyap_d0 * direction[q]
-    regime_p = np.empty(2 * n, dtype=np.int64)
-    _regimes_from_state(n, yp, model, regime_p)
-    log_sum = 0.0
-    for j in range(n_record):
-        n_dense = _advance_period(n, y, regime, grid_tau0, grid_dtau, grid_piece, grid_wrap, table, breaks, coeffs,
-                                  offsets, model, locate, ws, cw, iws, True, stats, dense, n_dense, (k + j) * T)
-        _advance_period(n, yp, regime_p, grid_tau0, grid_dtau, grid_piece, grid_wrap, table, breaks, coeffs,
-                        offsets, model, locate, ws, cw, iws, False, dummy, dense[:0], 0, 0.0)
+    empty_dense = np.empty((0, nd + 1))
+    for j in range(count):
+        _advance_period(n, y, regime, g, model, model_lin, locate, ws, cw, tan1, tan1_new, True, stats, sec,
+                        period0 + j, empty_dense, 0, 0.0)
         if not _bounded(y, bound):
-            for jj in range(j, n_record):
-                for q in range(nd):
-                    poincare[jj, q] = np.nan
-            return 0, M_UNBOUNDED, np.nan, k, n_dense
+            return False
         for q in range(nd):
             poincare[j, q] = y[q]
-        dist = 0.0
+        norm = 0.0
         for q in range(nd):
-            dq = yp[q] - y[q]
-            dist += dq * dq
-        dist = math.sqrt(dist)
-        if dist > 0.0 and math.isfinite(dist):
-            log_sum += math.log(dist / lyap_d0)
-            for q in range(nd):
-                direction[q] = (yp[q] - y[q]) / dist
-            # Round-off leaks into the neutral modes (planet differences of x_s + x_r) and
-            # renormalisation would amplify that leak every period: project it out.
+            norm += direction[q] * direction[q]
+        norm = math.sqrt(norm)
+        if norm > 0.0 and math.isfinite(norm):
+            logs[j] = math.log(norm)
+            # round-off leaks into the neutral modes, renormalisation would amplify it
             _project_on_constraint(n, direction)
-            for q in range(nd):
-                yp[q] = y[q] + lyap_d0 * direction[q]
         else:
+            logs[j] = 0.0
             _constrained_direction(n, direction)
-            for q in range(nd):
-                yp[q] = y[q] + lyap_d0 * direction[q]
-        _regimes_from_state(n, yp, model, regime_p)
-    lyap = log_sum / (n_record * T)
-    per = _period_of(poincare, n_record, n_max, period_tol)
-    if per > 0:
-        motion = M_PERIODIC
-    elif lyap * T > chaos_tol:
-        motion = M_CHAOTIC
-    else:
-        motion = M_QUASIPERIODIC
-    return per, motion, lyap, k, n_dense
+    return True
 
 
 @njit(**_fast)
-def _cell_into(n, c, y0, n_transient, n_record, early_stop, es_tol, es_min, period_tol, n_max, chaos_tol,
-               lyap_d0, grid_tau0, grid_dtau, grid_piece, grid_wrap, table, breaks, coeffs, offsets,
-               model, locate, poincare, stats, period, motion, lyapunov, transient):
+def _lyapunov_of(logs, count, T):
+    """Exponent per unit time over the record and its standard error from 8 blocks."""
+    total = 0.0
+    for j in range(count):
+        total += logs[j]
+    lam = total / (count * T)
+    blocks = 8 if count >= 16 else 0
+    if blocks == 0:
+        return lam, np.inf
+    size = count // blocks
+    mean = 0.0
+    vals = np.empty(blocks)
+    for b in range(blocks):
+        acc = 0.0
+        for j in range(b * size, (b + 1) * size):
+            acc += logs[j]
+        vals[b] = acc / (size * T)
+        mean += vals[b]
+    mean /= blocks
+    var = 0.0
+    for b in range(blocks):
+        var += (vals[b] - mean) ** 2
+    var /= blocks - 1
+    return lam, math.sqrt(var / blocks)
+
+
+@njit(**_fast)
+def invariant_curve(x, v, count):
+    """Positive evidence of a quasi-periodic response: the Poincare points (x, v) lie on q
+    closed curves (q = 1..4, visited in turn) around which the map acts as an
+    order-preserving circle map (at most one cyclic descent of the image angles, the
+    signature of a rotation), with a radius that neither shrinks nor grows over the record
+    (a slowly contracting focus also rotates in order). Returns q, or 0 if no evidence."""
+    for q in range(1, 5):
+        per = count // q
+        if per < 16:
+            break
+        ok = True
+        for r in range(q):
+            xs = np.empty(per)
+            vs = np.empty(per)
+            for i in range(per):
+                xs[i] = x[r + q * i]
+                vs[i] = v[r + q * i]
+            cx = xs.mean()
+            cv = vs.mean()
+            ang = np.empty(per)
+            rad = np.empty(per)
+            for i in range(per):
+                ang[i] = math.atan2(vs[i] - cv, xs[i] - cx)
+                rad[i] = math.hypot(vs[i] - cv, xs[i] - cx)
+            if rad.mean() <= 1e-9 * max(1.0, abs(cx) + abs(cv)):
+                ok = False
+                break
+            half = per // 2
+            first = rad[:half].mean()
+            second = rad[half:].mean()
+            if abs(second - first) > 0.05 * max(first, second):
+                ok = False
+                break
+            order = np.argsort(ang[: per - 1])
+            descents = 0
+            for i in range(per - 1):
+                a = ang[order[i] + 1]
+                b = ang[order[(i + 1) % (per - 1)] + 1]
+                if b < a:
+                    descents += 1
+            if descents > 1:
+                ok = False
+                break
+        if ok:
+            return q
+    return 0
+
+
+@njit(**_fast)
+def _classify_window(n, poincare, count, logs, T, chaos_tol, info):
+    """Chaotic / quasi-periodic by evidence over a recorded window; 0 (undetermined) with
+    the reason otherwise. Returns the motion code."""
+    lam, err = _lyapunov_of(logs, count, T)
+    info[O_LYAP] = lam
+    info[O_LYAP_ERR] = err
+    if lam * T > chaos_tol and lam > 3.0 * err:
+        return M_CHAOTIC
+    if abs(lam * T) <= chaos_tol or abs(lam) <= 3.0 * err:
+        if invariant_curve(poincare[:count, 0], poincare[:count, n], count) > 0:
+            return M_QUASIPERIODIC
+        info[O_REASON] = R_INCONCLUSIVE
+        return M_UNDETERMINED
+    info[O_REASON] = R_CONTRACTING if lam < 0 else R_INCONCLUSIVE
+    return M_UNDETERMINED
+
+
+@njit(**_fast)
+def _orbit_record(n, x_star, p, g, model, model_lin, locate, ws, cw, stats, sec, poincare, final, bound):
+    """Rates, sections and Poincare points over exactly one cycle (p periods) of a
+    converged orbit; the record repeats the cycle."""
+    nd = 4 * n
+    y = x_star.copy()
+    regime = np.empty(2 * n, dtype=np.int64)
+    _regimes_from_state(n, y, model, regime)
+    tan = np.empty((0, nd))
+    for q in range(6 * n):
+        stats[q] = 0.0
+    stats[6 * n] = np.inf
+    stats[6 * n + 1] = -np.inf
+    stats[6 * n + 2] = 0.0
+    stats[6 * n + 3] = 0.0
+    stats[6 * n + 4] = np.inf
+    stats[6 * n + 5] = 0.0
+    cycle = np.empty((p, nd))
+    empty_dense = np.empty((0, nd + 1))
+    for j in range(p):
+        for q in range(nd):
+            cycle[j, q] = y[q]
+        _advance_period(n, y, regime, g, model, model_lin, locate, ws, cw, tan, tan, True, stats, sec, j,
+                        empty_dense, 0, 0.0)
+        if not _bounded(y, bound):
+            return False
+    for j in range(poincare.shape[0]):
+        for q in range(nd):
+            poincare[j, q] = cycle[(j + 1) % p, q]  # record point j is the state after period j
+    for q in range(nd):
+        final[q] = cycle[poincare.shape[0] % p, q]
+    return True
+
+
+@njit(**_fast)
+def _minimal_period(n, x_star, p, g, model, model_lin, locate, ws, cw, bound):
+    """Smallest q dividing p with P^q(x*) = x* (to 1e-8 relative): Newton on P^p also
+    converges to fixed points of P^q, e.g. a period-1 focus that rotates by ~2 pi / p."""
+    nd = 4 * n
+    y = x_star.copy()
+    regime = np.empty(2 * n, dtype=np.int64)
+    _regimes_from_state(n, y, model, regime)
+    tan = np.empty((0, nd))
+    scale = _scale_of(x_star)
+    for q in range(1, p):
+        if not _periods(n, y, regime, 1, g, model, model_lin, locate, ws, cw, tan, tan, bound):
+            return p
+        if p % q == 0 and _distance(y, x_star) <= 1e-8 * scale:
+            return q
+    return p
+
+
+@njit(**_fast)
+def _matches_cycle(x, pts, p, tol):
+    """Index of the cycle point within tol * scale of x, or -1."""
+    scale = _scale_of(x)
+    for j in range(p):
+        if _distance(x, pts[j]) <= tol * scale:
+            return j
+    return -1
+
+
+@njit(**_fast)
+def _mark_unbounded(poincare, final, info, k, work):
+    poincare[:, :] = np.nan
+    final[:] = np.nan
+    info[O_PERIOD] = 0
+    info[O_MOTION] = M_UNBOUNDED
+    info[O_TRANSIENT] = k
+    info[O_WORK] = work
+
+
+@njit(**_fast)
+def integrate_cell(n, y0, icfg, fcfg, basis, g, model, model_lin, known_pts, known_p, known_n,
+                   poincare, stats, sec, mult, final, info):
+    """One cell: adaptive transient, periodic orbit by shooting when the Poincare sequence
+    suggests a period, otherwise a recorded window classified by evidence.
+
+    Fills poincare (n_record, 4N), stats, sec (sections), mult (d, 2), final (4N) and
+    info (N_INFO: period, motion, lyapunov, its error, Newton residual, distance of the
+    cell from its orbit when assigned, transient periods, record periods, reason, work in
+    period-equivalents, spectral radius, 1 if captured by a known orbit)."""
     literally(n)
-    empty = np.empty((0, 4 * n + 1))
-    per, mot, lyap, k, _ = integrate_cell(
-        n, y0[c], n_transient, n_record, early_stop, es_tol, es_min, period_tol, n_max, chaos_tol, lyap_d0,
-        grid_tau0, grid_dtau, grid_piece, grid_wrap, table, breaks, coeffs, offsets, model, locate,
-        poincare[c], stats[c], empty,
-    )
-    period[c] = per
-    motion[c] = mot
-    lyapunov[c] = lyap
-    transient[c] = k
+    nd = 4 * n
+    d = basis.shape[0]
+    T = model[P_T]
+    bound = model[P_BOUND]
+    locate = icfg[I_LOCATE] != 0
+    n_record = icfg[I_N_RECORD]
+    n_max = icfg[I_N_MAX]
+    ws = np.empty((11, nd))
+    cw = np.empty((3, 7 * n + 1))
+    no_tan = np.empty((0, nd))
+    tan1 = np.empty((1, nd))
+    tan1_new = np.empty((1, nd))
+    logs = np.empty(n_record)
+    for i in range(info.shape[0]):
+        info[i] = 0.0
+    info[O_LYAP] = np.nan
+    info[O_LYAP_ERR] = np.nan
+    info[O_RESIDUAL] = np.nan
+    info[O_DISTANCE] = np.nan
+    info[O_RHO] = np.nan
+    for i in range(d):
+        mult[i, 0] = np.nan
+        mult[i, 1] = np.nan
+    y = y0.copy()
+    regime = np.empty(2 * n, dtype=np.int64)
+    _regimes_from_state(n, y, model, regime)
+    hist_len = 2 * n_max + 2
+    hist = np.empty((hist_len, nd))
+    work = 0.0
+    k = 0
+    if icfg[I_METHOD] == METHOD_FIXED:
+        # brute force: a fixed transient (optionally ended by a strict repeat), one record
+        n_tr = icfg[I_N_MIN]
+        transient_end = n_tr
+        while k < transient_end:
+            _advance_period(n, y, regime, g, model, model_lin, locate, ws, cw, no_tan, no_tan, False, stats, sec, k,
+                            np.empty((0, nd + 1)), 0, 0.0)
+            k += 1
+            work += 1.0
+            if not _bounded(y, bound):
+                _mark_unbounded(poincare, final, info, k, work)
+                return
+            hist[k % hist_len] = y
+            if icfg[I_EARLY_STOP] != 0 and transient_end == n_tr and k >= icfg[I_ES_MIN]:
+                per = _recent_period(hist, k, n_max, fcfg[F_ES_TOL])
+                if per > 0:
+                    transient_end = k + ((n_tr - k) % per)
+        if not _window(n, y, regime, n_record, g, model, model_lin, locate, ws, cw, tan1, tan1_new, stats, sec,
+                       poincare, logs, 0, bound):
+            _mark_unbounded(poincare, final, info, k, work + 2.0 * n_record)
+            return
+        work += 2.0 * n_record
+        per = _period_of(poincare, n_record, min(n_max, n_record // 2), fcfg[F_PERIOD_TOL])
+        if per > 0:
+            motion = M_PERIODIC
+            lam, err = _lyapunov_of(logs, n_record, T)
+            info[O_LYAP] = lam
+            info[O_LYAP_ERR] = err
+        else:
+            motion = _classify_window(n, poincare, n_record, logs, T, fcfg[F_CHAOS_TOL], info)
+        info[O_PERIOD] = per
+        info[O_MOTION] = motion
+        info[O_TRANSIENT] = k
+        info[O_RECORD] = n_record
+        info[O_WORK] = work
+        for q in range(nd):
+            final[q] = y[q]
+        return
+
+    # shooting method
+    budget = icfg[I_BUDGET]
+    check_every = max(1, icfg[I_CHECK_EVERY])
+    next_check = icfg[I_N_MIN]
+    next_probe = icfg[I_PROBE_START]
+    loose = fcfg[F_SHOOT_TOL]
+    x_star = np.empty(nd)
+    x_try = np.empty(nd)
+    mult_try = np.empty((d, 2))
+    found_unstable = False
+    resolved = False
+    period = 0
+    motion = M_UNDETERMINED
+    while k < budget:
+        _advance_period(n, y, regime, g, model, model_lin, locate, ws, cw, no_tan, no_tan, False, stats, sec, k,
+                        np.empty((0, nd + 1)), 0, 0.0)
+        k += 1
+        work += 1.0
+        if not _bounded(y, bound):
+            _mark_unbounded(poincare, final, info, k, work)
+            return
+        hist[k % hist_len] = y
+        candidate = 0
+        captured = False
+        if k >= next_check:
+            next_check = k + check_every
+            candidate = _recent_period(hist, k, n_max, loose)
+            if candidate == 0:
+                scale = _scale_of(y)
+                for a in range(known_n[0]):
+                    pa = known_p[a]
+                    for j in range(pa):
+                        if _distance(y, known_pts[a, j]) <= fcfg[F_CAPTURE] * scale:
+                            candidate = pa
+                            captured = True
+                            break
+                    if captured:
+                        break
+        if candidate > 0:
+            span = candidate
+            q = 0
+            while q < candidate and not resolved:
+                q += 1
+                if candidate % q != 0:
+                    continue
+                status, res, iters = shoot(n, y, q, g, model, model_lin, basis, locate, icfg[I_NEWTON_ITERS],
+                                           fcfg[F_NEWTON_TOL], bound, x_try, mult_try)
+                work += (iters + 1) * q * (1.0 + d)
+                if status != S_CONVERGED:
+                    continue
+                rho = math.hypot(mult_try[0, 0], mult_try[0, 1])
+                if rho >= 1.0:
+                    found_unstable = True
+                    # a multiplier through -1: the attractor nearby may have twice the period
+                    if (mult_try[0, 1] == 0.0 and mult_try[0, 0] < -1.0 and q == candidate
+                            and 2 * candidate <= n_max):
+                        candidate = 2 * candidate
+                        span = candidate
+                    continue
+                # the cell must be seen approaching the orbit, cycle after cycle (a cycle
+                # spans the loose repeat, so a spiral's rotation does not mask the approach)
+                length = max(span, q)
+                d_prev = _distance(y, x_try) / _scale_of(x_try)
+                d_first = d_prev
+                approaching = True
+                for c in range(icfg[I_VERIFY_CYCLES]):
+                    if not _periods(n, y, regime, length, g, model, model_lin, locate, ws, cw, no_tan, no_tan, bound):
+                        _mark_unbounded(poincare, final, info, k, work)
+                        return
+                    k += length
+                    work += length
+                    d_now = _distance(y, x_try) / _scale_of(x_try)
+                    if not (d_now < d_prev or d_now <= 1e-9):
+                        approaching = False
+                        break
+                    d_prev = d_now
+                if not approaching:
+                    continue
+                for qq in range(nd):
+                    x_star[qq] = x_try[qq]
+                for ii in range(d):
+                    mult[ii, 0] = mult_try[ii, 0]
+                    mult[ii, 1] = mult_try[ii, 1]
+                info[O_RESIDUAL] = res
+                info[O_DISTANCE] = d_first
+                info[O_RHO] = rho
+                info[O_CAPTURED] = 1.0 if captured else 0.0
+                period = q
+                resolved = True
+            if not resolved:
+                loose = max(0.1 * loose, 1e-6)  # ask for a closer repeat before the next attempt
+        if resolved:
+            break
+        if candidate == 0 and k >= next_probe and k + n_record <= budget:
+            next_probe = k + icfg[I_PROBE_EVERY]
+            ok = _window(n, y, regime, n_record, g, model, model_lin, locate, ws, cw, tan1, tan1_new, stats, sec,
+                         poincare, logs, 0, bound)
+            k += n_record
+            work += 2.0 * n_record
+            if not ok:
+                _mark_unbounded(poincare, final, info, k, work)
+                return
+            m = _classify_window(n, poincare, n_record, logs, T, fcfg[F_CHAOS_TOL], info)
+            if m == M_CHAOTIC or m == M_QUASIPERIODIC:
+                motion = m
+                resolved = True
+                break
+            info[O_REASON] = R_NONE
+            for j in range(n_record):  # keep the ring history continuous
+                hist[(k - n_record + 1 + j) % hist_len] = poincare[j]
+    if resolved and period > 1:
+        q = _minimal_period(n, x_star, period, g, model, model_lin, locate, ws, cw, bound)
+        work += period
+        if q < period:
+            status, res, iters = shoot(n, x_star, q, g, model, model_lin, basis, locate, icfg[I_NEWTON_ITERS],
+                                       fcfg[F_NEWTON_TOL], bound, x_try, mult_try)
+            work += (iters + 1) * q * (1.0 + d)
+            if status == S_CONVERGED:
+                period = q
+                for qq in range(nd):
+                    x_star[qq] = x_try[qq]
+                for ii in range(d):
+                    mult[ii, 0] = mult_try[ii, 0]
+                    mult[ii, 1] = mult_try[ii, 1]
+                info[O_RESIDUAL] = res
+                info[O_RHO] = math.hypot(mult_try[0, 0], mult_try[0, 1])
+    if resolved and period > 0:
+        if not _orbit_record(n, x_star, period, g, model, model_lin, locate, ws, cw, stats, sec, poincare, final,
+                             bound):
+            _mark_unbounded(poincare, final, info, k, work)
+            return
+        work += period
+        info[O_PERIOD] = period
+        info[O_MOTION] = M_PERIODIC
+        info[O_LYAP] = math.log(info[O_RHO]) / (period * T) if info[O_RHO] > 0 else -np.inf
+        info[O_TRANSIENT] = k
+        info[O_RECORD] = period
+        info[O_WORK] = work
+        return
+    if not resolved:
+        # budget spent: a last recorded window, classified by its evidence
+        ok = _window(n, y, regime, n_record, g, model, model_lin, locate, ws, cw, tan1, tan1_new, stats, sec,
+                     poincare, logs, 0, bound)
+        work += 2.0 * n_record
+        if not ok:
+            _mark_unbounded(poincare, final, info, k, work)
+            return
+        motion = _classify_window(n, poincare, n_record, logs, T, fcfg[F_CHAOS_TOL], info)
+        if motion == M_UNDETERMINED and found_unstable:
+            info[O_REASON] = R_UNSTABLE_ONLY
+    info[O_PERIOD] = 0
+    info[O_MOTION] = motion
+    info[O_TRANSIENT] = k
+    info[O_RECORD] = n_record
+    info[O_WORK] = work
+    for q in range(nd):
+        final[q] = y[q]
 
 
 @njit(parallel=True, nogil=True, cache=True, error_model="numpy")
-def integrate_batch(n, y0, n_transient, n_record, early_stop, es_tol, es_min, period_tol, n_max, chaos_tol,
-                    lyap_d0, grid_tau0, grid_dtau, grid_piece, grid_wrap, table, breaks, coeffs, offsets,
-                    model, locate, poincare, stats, period, motion, lyapunov, transient):
-    """Cells in parallel on Numba's threads."""
+def integrate_batch(n, y0, icfg, fcfg, basis, g, model, model_lin, poincare, stats, sec, mult, final, info):
+    """Cells in parallel on Numba's threads (no orbit sharing between cells)."""
     literally(n)
+    known_pts = np.empty((0, 1, 4 * n))
+    known_p = np.zeros(0, dtype=np.int64)
+    known_n = np.zeros(1, dtype=np.int64)
     for c in prange(y0.shape[0]):
-        _cell_into(n, c, y0, n_transient, n_record, early_stop, es_tol, es_min, period_tol, n_max, chaos_tol,
-                   lyap_d0, grid_tau0, grid_dtau, grid_piece, grid_wrap, table, breaks, coeffs, offsets,
-                   model, locate, poincare, stats, period, motion, lyapunov, transient)
+        integrate_cell(n, y0[c], icfg, fcfg, basis, g, model, model_lin, known_pts, known_p, known_n,
+                       poincare[c], stats[c], sec[c], mult[c], final[c], info[c])
 
 
 @njit(nogil=True, cache=True, error_model="numpy")
-def integrate_batch_serial(n, y0, n_transient, n_record, early_stop, es_tol, es_min, period_tol, n_max,
-                           chaos_tol, lyap_d0, grid_tau0, grid_dtau, grid_piece, grid_wrap, table, breaks,
-                           coeffs, offsets, model, locate, poincare, stats, period, motion, lyapunov, transient):
+def integrate_batch_serial(n, y0, icfg, fcfg, basis, g, model, model_lin, known_pts, known_p, known_n,
+                           poincare, stats, sec, mult, final, info):
     """Cells one after another on the calling thread: safe from any number of threads
-    (Dask worker threads), where Numba's workqueue layer must not be entered concurrently."""
+    (Dask worker threads). Stable orbits found by earlier cells are offered to later
+    ones (a cell near one is assigned after Newton confirms it and it is seen to approach)."""
     literally(n)
+    nd = 4 * n
     for c in range(y0.shape[0]):
-        _cell_into(n, c, y0, n_transient, n_record, early_stop, es_tol, es_min, period_tol, n_max, chaos_tol,
-                   lyap_d0, grid_tau0, grid_dtau, grid_piece, grid_wrap, table, breaks, coeffs, offsets,
-                   model, locate, poincare, stats, period, motion, lyapunov, transient)
+        integrate_cell(n, y0[c], icfg, fcfg, basis, g, model, model_lin, known_pts, known_p, known_n,
+                       poincare[c], stats[c], sec[c], mult[c], final[c], info[c])
+        per = int(info[c, O_PERIOD])
+        if info[c, O_MOTION] == M_PERIODIC and 0 < per <= known_pts.shape[1] and known_n[0] < known_pts.shape[0]:
+            new = True
+            for a in range(known_n[0]):
+                if known_p[a] == per and _matches_cycle(final[c], known_pts[a], per, 1e-6) >= 0:
+                    new = False
+                    break
+            if new:
+                a = known_n[0]
+                known_p[a] = per
+                for j in range(per):
+                    for q in range(nd):
+                        known_pts[a, j, q] = poincare[c, j, q]
+                known_n[0] += 1
+
+
+@njit(nogil=True, cache=True, error_model="numpy")
+def dense_periods(n, y0, count, g, model, model_lin, locate, bound, dense, t0):
+    """Dense samples (t, state) over `count` periods from y0 (phase portraits)."""
+    literally(n)
+    nd = 4 * n
+    ws = np.empty((11, nd))
+    cw = np.empty((3, 7 * n + 1))
+    tan = np.empty((0, nd))
+    y = y0.copy()
+    regime = np.empty(2 * n, dtype=np.int64)
+    _regimes_from_state(n, y, model, regime)
+    stats = np.zeros(6 * n + 6)
+    sec = np.empty((0, 4))
+    n_dense = 0
+    if dense.shape[0] > 0:
+        dense[0, 0] = t0
+        for q in range(nd):
+            dense[0, 1 + q] = y[q]
+        n_dense = 1
+    T = model[P_T]
+    for j in range(count):
+        n_dense = _advance_period(n, y, regime, g, model, model_lin, locate, ws, cw, tan, tan, False, stats, sec, j,
+                                  dense, n_dense, t0 + j * T)
+        if not _bounded(y, bound):
+            break
+    return n_dense
+
+
+@njit(nogil=True, cache=True, error_model="numpy")
+def shoot_one(n, x0, p, g, model, model_lin, basis, locate, max_iter, tol, bound, x_out, mult_out):
+    literally(n)
+    return shoot(n, x0, p, g, model, model_lin, basis, locate, max_iter, tol, bound, x_out, mult_out)
+
+
+@njit(nogil=True, cache=True, error_model="numpy")
+def monodromy_one(n, x0, p, g, model, model_lin, locate, bound, out):
+    literally(n)
+    return monodromy(n, x0, p, g, model, model_lin, locate, bound, out)
 
 
 @njit(nogil=True, cache=True, error_model="numpy")

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+import math
 from dataclasses import dataclass, fields
 from typing import Iterator, Literal
 
@@ -13,23 +15,54 @@ from .mesh import StepGrid, mesh_tables, step_grid
 from .params import Params
 
 DEFAULT_BOUND = 1.0e3  # |state| beyond which a cell is labelled unbounded
+KNOWN_ORBITS = 16  # stable orbits a serial batch offers to its later cells
 
 
 @dataclass(frozen=True)
 class Integration:
-    """How cells are integrated and classified (tolerances documented in docs/model.md)."""
+    """How cells are integrated and classified (every tolerance is justified in docs/model.md).
 
-    n_transient: int = 300
+    method "shooting" (default): an adaptive transient of at least `n_transient` and at
+    most `transient_budget` periods; whenever the last Poincare points repeat with some
+    period p to within `shoot_tol`, Newton solves P^p(x) = x on the constraint subspace;
+    a converged (residual <= `newton_tol`), stable orbit that the cell is seen to approach
+    for `verify_cycles` cycles is the cell's attractor. Without a periodic candidate a
+    recorded window of `n_record` periods is tested for chaos (exponent) and for a closed
+    invariant curve (quasi-periodic) first after `probe_start` periods, then every
+    `probe_every` periods; whatever stays unresolved at the budget is undetermined, with
+    the reason.
+
+    method "fixed": brute force, exactly `n_transient` periods (shortened by `early_stop`
+    when the points repeat to `early_stop_tol`), then one record classified by a strict
+    repeat (`period_tol`) or by the same evidence as above.
+
+    The step is at most T / `steps_per_period` and at most the fastest natural period
+    divided by `steps_per_natural_period`, whatever omega is.
+    """
+
+    method: Literal["shooting", "fixed"] = "shooting"
+    n_transient: int = 32
+    transient_budget: int = 4000
     n_record: int = 64
     steps_per_period: int = 256
-    early_stop: bool = True
-    event_location: bool = True
-    period_tol: float = 1e-6  # Poincare repeat tolerance, relative to max(1, |P|)
-    early_stop_tol: float = 1e-8  # repeat tolerance that ends the transient early
-    early_stop_min: int = 16  # periods before the early-stop test starts
+    steps_per_natural_period: int = 32
+    check_every: int = 4
+    shoot_tol: float = 1e-2
+    newton_tol: float = 1e-10
+    newton_iters: int = 12
+    verify_cycles: int = 2
+    capture_radius: float = 0.05
+    probe_start: int = 256
+    probe_every: int = 512
+    share_orbits: bool = True
+    early_stop: bool = False
+    early_stop_tol: float = 1e-8
+    early_stop_min: int = 16
+    period_tol: float = 1e-6
     max_period: int = 32
-    chaos_tol: float = 0.01  # chaotic if lambda * T > chaos_tol
-    lyapunov_d0: float = 1e-8
+    chaos_tol: float = 0.01
+    graze_tol: float = 1e-3
+    event_location: bool = True
     bound: float = DEFAULT_BOUND
 
     def __post_init__(self) -> None:
@@ -37,13 +70,27 @@ class Integration:
             if not ok:
                 raise ValueError(f"{name}: {what}, got {getattr(self, name)!r}")
 
-        need("n_transient", isinstance(self.n_transient, (int, np.integer)) and self.n_transient >= 0, "must be an integer >= 0")
-        need("n_record", isinstance(self.n_record, (int, np.integer)) and self.n_record >= 2, "must be an integer >= 2")
-        need("steps_per_period", isinstance(self.steps_per_period, (int, np.integer)) and 8 <= self.steps_per_period <= 100000, "must be an integer in [8, 100000]")
-        need("max_period", isinstance(self.max_period, (int, np.integer)) and self.max_period >= 1, "must be an integer >= 1")
-        for name in ("period_tol", "early_stop_tol", "lyapunov_d0", "bound"):
-            need(name, np.isfinite(getattr(self, name)) and getattr(self, name) > 0, "must be > 0")
-        need("chaos_tol", np.isfinite(self.chaos_tol) and self.chaos_tol >= 0, "must be >= 0")
+        def integer(name: str) -> bool:
+            v = getattr(self, name)
+            return isinstance(v, (int, np.integer)) and not isinstance(v, bool)
+
+        need("method", self.method in ("shooting", "fixed"), "must be 'shooting' or 'fixed'")
+        for name, low in (("n_transient", 0), ("transient_budget", 1), ("n_record", 16), ("check_every", 1),
+                          ("newton_iters", 1), ("verify_cycles", 1), ("probe_start", 0), ("probe_every", 1),
+                          ("early_stop_min", 0), ("max_period", 1), ("steps_per_natural_period", 8)):
+            need(name, integer(name) and getattr(self, name) >= low, f"must be an integer >= {low}")
+        need("steps_per_period", integer("steps_per_period") and 8 <= self.steps_per_period <= 100000,
+             "must be an integer in [8, 100000]")
+        need("transient_budget", self.transient_budget >= self.n_transient or self.method == "fixed",
+             "must be >= n_transient")
+        for name in ("period_tol", "early_stop_tol", "shoot_tol", "newton_tol", "capture_radius", "bound", "graze_tol"):
+            v = getattr(self, name)
+            need(name, isinstance(v, (int, float)) and math.isfinite(v) and v > 0, "must be a finite number > 0")
+        need("chaos_tol", math.isfinite(self.chaos_tol) and self.chaos_tol >= 0, "must be >= 0")
+
+    @property
+    def largest_period(self) -> int:
+        return min(self.max_period, self.n_record // 2)
 
 
 @dataclass(frozen=True)
@@ -51,25 +98,42 @@ class Evaluation:
     """Per-cell results of `evaluate`; also readable as a mapping (`result["dsr"]`).
 
     Mesh index m: 0..N-1 sun-planet meshes s1..sN, N..2N-1 planet-ring meshes r1..rN.
+    For a periodic cell every rate is over exactly one cycle of the converged orbit and
+    the Poincare points are the orbit's; otherwise over the recorded window.
     """
 
     poincare: np.ndarray  # (cells, n_record, 4N) states at t = k T (Eq. 38)
     period: np.ndarray  # (cells,) int, n of a period-n response, 0 otherwise
     motion: np.ndarray  # (cells,) int8, pgtcore.Motion codes
-    lyapunov: np.ndarray  # (cells,) largest Lyapunov exponent per unit dimensionless time
+    reason: np.ndarray  # (cells,) int8, pgtcore.Reason: why a cell is undetermined
+    lyapunov: np.ndarray  # (cells,) largest exponent per unit time (from the multipliers if periodic)
+    lyapunov_err: np.ndarray  # (cells,) its standard error over the record (NaN if periodic)
+    multipliers: np.ndarray  # (cells, 2N + 2) complex Floquet multipliers of the orbit, by modulus
+    spectral_radius: np.ndarray  # (cells,) largest |multiplier| (NaN if not periodic)
+    residual: np.ndarray  # (cells,) Newton residual |P^p(x) - x| / max(1, |x|)
+    orbit_distance: np.ndarray  # (cells,) distance of the cell from its orbit when assigned (relative)
+    captured: np.ndarray  # (cells,) bool: assigned through an orbit found by an earlier cell
     dsr: np.ndarray  # (cells,) Eq. (45) for mesh s1
     dir: np.ndarray  # (cells,) Eq. (42) for mesh s1
     bdir: np.ndarray  # (cells,) Eq. (46) for mesh s1
     separation: np.ndarray  # (cells,) bool: time spent with |x_s1| < D1 (Pi_s crossed)
     backside: np.ndarray  # (cells,) bool: time spent with x_s1 <= -D1 (Pi_b crossed)
-    n_separation: np.ndarray  # (cells,) crossings of Pi_s (x_s1 = D1) in the recorded window
+    n_separation: np.ndarray  # (cells,) crossings of Pi_s (x_s1 = D1) over the record or cycle
     n_backside: np.ndarray  # (cells,) crossings of Pi_b (x_s1 = -D1)
+    sections: np.ndarray  # (cells, MAX_SECTIONS, 4): section (+1 Pi_s, -1 Pi_b), period, phase t/T, v_s1
     xs1_min: np.ndarray  # (cells,)
     xs1_max: np.ndarray  # (cells,)
+    graze_distance: np.ndarray  # (cells,) closest interior extremum of x_s1 to +-D1
+    grazing: np.ndarray  # (cells,) bool: periodic orbit whose extremum touches +-D1 (graze_tol)
     dsr_mesh: np.ndarray  # (cells, 2N) DSR of every mesh
     dir_mesh: np.ndarray  # (cells, 2N)
     bdir_mesh: np.ndarray  # (cells, 2N)
-    transient_periods: np.ndarray  # (cells,) transient periods actually integrated
+    final_state: np.ndarray  # (cells, 4N) state at the end of the record (on the orbit if periodic)
+    transient_periods: np.ndarray  # (cells,) transient periods integrated
+    record_periods: np.ndarray  # (cells,) periods the rates are taken over
+    work: np.ndarray  # (cells,) integration work in state-period equivalents (tangents count)
+    steps: np.ndarray  # (cells,) RK4 steps, work x grid steps per period (event redos not counted)
+    steps_per_period: int  # grid steps per period actually used (after the natural-period bound)
 
     def __getitem__(self, key: str) -> np.ndarray:
         return getattr(self, key)
@@ -84,39 +148,127 @@ class Evaluation:
         return len(self.period)
 
 
-def _model_vector(p: Params, bound: float) -> np.ndarray:
+def _model_vector(p: Params, bound: float, linear: bool = False) -> np.ndarray:
+    """The kernel's scalar parameters; `linear` zeroes loads, excitation and backlash
+    offsets, which turns the right-hand side into its tangent map A(t, regime) v."""
     m = np.zeros(K.N_MODEL)
     m[K.P_N] = p.n_planets
     m[K.P_OS], m[K.P_OP], m[K.P_OC] = p.o_s, p.o_p, p.o_c
-    m[K.P_F1], m[K.P_F2] = p.F1, p.F2
-    m[K.P_A1], m[K.P_A2] = p.eps1 * p.omega**2, p.eps2 * p.omega**2
-    m[K.P_D1], m[K.P_D2] = p.D1, p.D2
     m[K.P_ZS], m[K.P_ZR] = p.zeta_s, p.zeta_r
     m[K.P_T] = 2.0 * np.pi / p.omega
     m[K.P_MUS], m[K.P_MUR] = p.mu_s, p.mu_r
     m[K.P_BOUND] = bound
+    if not linear:
+        m[K.P_F1], m[K.P_F2] = p.F1, p.F2
+        m[K.P_A1], m[K.P_A2] = p.eps1 * p.omega**2, p.eps2 * p.omega**2
+        m[K.P_D1], m[K.P_D2] = p.D1, p.D2
     return m
+
+
+@functools.lru_cache(maxsize=256)
+def fastest_natural_frequency(p: Params) -> float:
+    """Largest |eigenvalue| of the linearised first-order system with every mesh in
+    contact, over one mesh period (stiffness, friction terms and damping as tabulated).
+    Its inverse sets the time scale the RK4 step must resolve at any omega."""
+    tables = mesh_tables(p)
+    n = p.n_planets
+    offsets = np.concatenate([tables.sun_phases, tables.ring_phases])
+    tau = np.linspace(0.0, 1.0, 257)[:-1]
+    phase = np.mod(tau[:, None] + offsets[None, :], 1.0)
+    ks = np.stack([tables.evaluate(0, 0, phase[:, i]) for i in range(n)], axis=1)
+    kr = np.stack([tables.evaluate(1, 0, phase[:, n + i]) for i in range(n)], axis=1)
+    hs, hps, h2s = (1 + p.mu_s * np.stack([tables.evaluate(0, f, phase[:, i]) for i in range(n)], axis=1) for f in (1, 2, 3))
+    hr, hpr = (1 + p.mu_r * np.stack([tables.evaluate(1, f, phase[:, n + i]) for i in range(n)], axis=1) for f in (1, 2))
+    fastest = 0.0
+    eye = np.eye(n)
+    for t in range(len(tau)):
+        def coupling(ws: np.ndarray, wr: np.ndarray) -> np.ndarray:
+            a = np.empty((2 * n, 2 * n))
+            a[:n, :n] = p.o_s * hs[t] * ws + p.o_p * eye * (hps[t] * ws)
+            a[:n, n:] = p.o_c * hr[t] * wr - p.o_p * eye * (hpr[t] * wr)
+            a[n:, :n] = p.o_c * h2s[t] * ws - p.o_p * eye * (hps[t] * ws)
+            a[n:, n:] = p.o_c * hr[t] * wr + p.o_p * eye * (hpr[t] * wr)
+            return a
+        stiff = coupling(ks[t], kr[t])
+        damp = coupling(np.full(n, p.zeta_s), np.full(n, p.zeta_r))
+        first = np.block([[np.zeros((2 * n, 2 * n)), np.eye(2 * n)], [-stiff, -damp]])
+        fastest = max(fastest, float(np.abs(np.linalg.eigvals(first)).max()))
+    return fastest
+
+
+def effective_steps_per_period(p: Params, cfg: Integration) -> int:
+    """max(steps_per_period, T / h_max) with h_max = (2 pi / omega_max) / steps_per_natural_period."""
+    h_max = 2.0 * np.pi / fastest_natural_frequency(p) / cfg.steps_per_natural_period
+    period = 2.0 * np.pi / p.omega
+    return max(cfg.steps_per_period, int(math.ceil(period / h_max - 1e-9)))
+
+
+@functools.lru_cache(maxsize=16)
+def constraint_basis(n: int) -> np.ndarray:
+    """Orthonormal rows spanning {y : x_s,i + x_r,i = x_s,j + x_r,j and the same for the
+    velocities}: 2N + 2 directions; the 2(N - 1) neutral ones are left out."""
+    rows = []
+    for off in (0, n):
+        for i in range(1, n):
+            c = np.zeros(4 * n)
+            c[off + i] = c[2 * n + off + i] = 1.0
+            c[off] = c[2 * n + off] = -1.0
+            rows.append(c)
+    if not rows:
+        return np.eye(4 * n)
+    _, s, vt = np.linalg.svd(np.array(rows))
+    rank = int((s > 1e-12).sum())
+    basis = np.ascontiguousarray(vt[rank:])
+    basis.setflags(write=False)
+    return basis
 
 
 @dataclass(frozen=True)
 class _Prepared:
     model: np.ndarray
+    model_lin: np.ndarray
     grid: StepGrid
-    table: np.ndarray
-    breaks: np.ndarray
-    coeffs: np.ndarray
-    offsets: np.ndarray
+    g: tuple
+    steps_per_period: int
 
 
-def _prepare(p: Params, steps_per_period: int, bound: float) -> _Prepared:
+def _prepare(p: Params, cfg: Integration) -> _Prepared:
     tables = mesh_tables(p)
-    grid = step_grid(tables, steps_per_period)
-    model = _model_vector(p, bound)
+    spp = effective_steps_per_period(p, cfg)
+    grid = step_grid(tables, spp)
+    model = _model_vector(p, cfg.bound)
     offsets = np.concatenate([tables.sun_phases, tables.ring_phases])
     table = K.coefficient_table(
         p.n_planets, grid.tau0, grid.dtau, grid.piece, grid.wrap, tables.breaks, tables.coeffs, offsets, model, 7 * p.n_planets + 1
     )
-    return _Prepared(model, grid, table, tables.breaks, tables.coeffs, offsets)
+    g = (grid.tau0, grid.dtau, grid.piece, grid.wrap, table, tables.breaks, tables.coeffs, offsets)
+    return _Prepared(model, _model_vector(p, cfg.bound, linear=True), grid, g, spp)
+
+
+def _settings(cfg: Integration) -> tuple[np.ndarray, np.ndarray]:
+    icfg = np.zeros(K.N_ICFG, dtype=np.int64)
+    icfg[K.I_METHOD] = K.METHOD_SHOOTING if cfg.method == "shooting" else K.METHOD_FIXED
+    icfg[K.I_N_MIN] = cfg.n_transient
+    icfg[K.I_BUDGET] = cfg.transient_budget
+    icfg[K.I_N_RECORD] = cfg.n_record
+    icfg[K.I_CHECK_EVERY] = cfg.check_every
+    icfg[K.I_N_MAX] = cfg.largest_period
+    icfg[K.I_NEWTON_ITERS] = cfg.newton_iters
+    icfg[K.I_VERIFY_CYCLES] = cfg.verify_cycles
+    icfg[K.I_PROBE_START] = cfg.probe_start
+    icfg[K.I_PROBE_EVERY] = cfg.probe_every
+    icfg[K.I_LOCATE] = int(cfg.event_location)
+    icfg[K.I_EARLY_STOP] = int(cfg.early_stop)
+    icfg[K.I_ES_MIN] = cfg.early_stop_min
+    fcfg = np.zeros(K.N_FCFG)
+    fcfg[K.F_PERIOD_TOL] = cfg.period_tol
+    fcfg[K.F_SHOOT_TOL] = cfg.shoot_tol
+    fcfg[K.F_NEWTON_TOL] = cfg.newton_tol
+    fcfg[K.F_CAPTURE] = cfg.capture_radius
+    fcfg[K.F_CHAOS_TOL] = cfg.chaos_tol
+    fcfg[K.F_ES_TOL] = cfg.early_stop_tol
+    fcfg[K.F_GRAZE_TOL] = cfg.graze_tol
+    return icfg, fcfg
 
 
 def check_states(p: Params, y0: np.ndarray, *, atol: float = 1e-9) -> np.ndarray:
@@ -189,69 +341,86 @@ def evaluate(
     params: Params,
     y0: np.ndarray,
     *,
-    n_transient: int = 300,
-    n_record: int = 64,
-    steps_per_period: int = 256,
-    early_stop: bool = True,
     threads: int | None = None,
     parallel: bool = True,
     **settings: object,
 ) -> Evaluation:
-    """Integrate and analyse a batch of cells (rows of `y0`) at one parameter set.
+    """Integrate, resolve and classify a batch of cells (rows of `y0`) at one parameter set.
 
-    `parallel`: cells run on Numba's threads (`threads` of them, GIL released); with
-    `parallel=False` they run serially on the calling thread, which is what a Dask worker
-    thread wants. Extra keyword settings are fields of `Integration` (tolerances,
-    event_location, bound, ...).
+    Keyword settings are fields of `Integration` (method, n_transient, transient_budget,
+    n_record, steps_per_period, tolerances, ...). `parallel`: cells run on Numba's threads
+    (`threads` of them, GIL released); with `parallel=False` they run serially on the
+    calling thread, which is what a Dask worker thread wants, and stable orbits found by
+    earlier cells are offered to later ones (`share_orbits`).
     """
-    cfg = Integration(n_transient=n_transient, n_record=n_record, steps_per_period=steps_per_period,
-                      early_stop=early_stop, **settings)  # type: ignore[arg-type]
+    cfg = Integration(**settings)  # type: ignore[arg-type]
     y0 = check_states(params, y0)
-    prep = _prepare(params, cfg.steps_per_period, cfg.bound)
+    prep = _prepare(params, cfg)
+    icfg, fcfg = _settings(cfg)
     n = params.n_planets
     cells = y0.shape[0]
     nd = 4 * n
+    basis = constraint_basis(n)
+    d = basis.shape[0]
     poincare = np.empty((cells, cfg.n_record, nd))
-    stats = np.zeros((cells, 6 * n + 4))
-    period = np.zeros(cells, dtype=np.int64)
-    motion = np.zeros(cells, dtype=np.int8)
-    lyapunov = np.zeros(cells)
-    transient = np.zeros(cells, dtype=np.int64)
-    n_max = min(cfg.max_period, cfg.n_record // 2)
+    stats = np.zeros((cells, K.n_stats(n)))
+    sec = np.full((cells, K.MAX_SECTIONS, 4), np.nan)
+    mult = np.full((cells, d, 2), np.nan)
+    final = np.empty((cells, nd))
+    info = np.zeros((cells, K.N_INFO))
     previous = numba.get_num_threads()
-    batch = K.integrate_batch if parallel else K.integrate_batch_serial
     if threads is not None and parallel:
         numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
     try:
-        g = prep.grid
-        batch(
-            n, y0, cfg.n_transient, cfg.n_record, cfg.early_stop, cfg.early_stop_tol, cfg.early_stop_min,
-            cfg.period_tol, n_max, cfg.chaos_tol, cfg.lyapunov_d0, g.tau0, g.dtau, g.piece, g.wrap,
-            prep.table, prep.breaks, prep.coeffs, prep.offsets, prep.model, cfg.event_location,
-            poincare, stats, period, motion, lyapunov, transient,
-        )
+        if parallel:
+            K.integrate_batch(n, y0, icfg, fcfg, basis, prep.g, prep.model, prep.model_lin, poincare, stats, sec,
+                              mult, final, info)
+        else:
+            known = KNOWN_ORBITS if cfg.share_orbits else 0
+            known_pts = np.zeros((known, cfg.largest_period, nd))
+            known_p = np.zeros(known, dtype=np.int64)
+            known_n = np.zeros(1, dtype=np.int64)
+            K.integrate_batch_serial(n, y0, icfg, fcfg, basis, prep.g, prep.model, prep.model_lin, known_pts,
+                                     known_p, known_n, poincare, stats, sec, mult, final, info)
     finally:
         numba.set_num_threads(previous)
-    return _assemble(n, poincare, stats, period, motion, lyapunov, transient)
+    return _assemble(n, cfg, prep, poincare, stats, sec, mult, final, info)
 
 
-def _assemble(n, poincare, stats, period, motion, lyapunov, transient) -> Evaluation:
-    times = stats[:, : 6 * n].reshape(len(period), 2 * n, 3)
+def _assemble(n, cfg, prep, poincare, stats, sec, mult, final, info) -> Evaluation:
+    cells = info.shape[0]
+    motion = info[:, K.O_MOTION].astype(np.int8)
+    period = info[:, K.O_PERIOD].astype(np.int64)
+    times = stats[:, : 6 * n].reshape(cells, 2 * n, 3)
     total = times.sum(axis=2)
     unbounded = motion == K.M_UNBOUNDED
+    periodic = motion == K.M_PERIODIC
     with np.errstate(invalid="ignore", divide="ignore"):
         share = times / total[:, :, None]
     share[unbounded] = np.nan
     xs_min = np.where(unbounded, np.nan, stats[:, 6 * n])
     xs_max = np.where(unbounded, np.nan, stats[:, 6 * n + 1])
+    graze = np.where(unbounded, np.nan, stats[:, 6 * n + 4])
     dsr_mesh = share[:, :, K.DRIVE]
     bdir_mesh = share[:, :, K.BACK]
     dir_mesh = share[:, :, K.GAP] + bdir_mesh
+    written = np.minimum(stats[:, 6 * n + 5], K.MAX_SECTIONS).astype(np.int64)
+    sec[np.arange(K.MAX_SECTIONS)[None, :] >= written[:, None]] = np.nan
+    multipliers = mult[:, :, 0] + 1j * mult[:, :, 1]
+    work = info[:, K.O_WORK]
+    lyap_err = np.where(periodic, np.nan, info[:, K.O_LYAP_ERR])
     return Evaluation(
         poincare=poincare,
         period=period,
         motion=motion,
-        lyapunov=lyapunov,
+        reason=info[:, K.O_REASON].astype(np.int8),
+        lyapunov=np.where(unbounded, np.nan, info[:, K.O_LYAP]),
+        lyapunov_err=lyap_err,
+        multipliers=multipliers,
+        spectral_radius=np.where(periodic, info[:, K.O_RHO], np.nan),
+        residual=np.where(periodic, info[:, K.O_RESIDUAL], np.nan),
+        orbit_distance=np.where(periodic, info[:, K.O_DISTANCE], np.nan),
+        captured=info[:, K.O_CAPTURED] > 0,
         dsr=dsr_mesh[:, 0].copy(),
         dir=dir_mesh[:, 0].copy(),
         bdir=bdir_mesh[:, 0].copy(),
@@ -259,12 +428,20 @@ def _assemble(n, poincare, stats, period, motion, lyapunov, transient) -> Evalua
         backside=(times[:, 0, K.BACK] > 0) & ~unbounded,
         n_separation=np.where(unbounded, 0, stats[:, 6 * n + 2]).astype(np.int64),
         n_backside=np.where(unbounded, 0, stats[:, 6 * n + 3]).astype(np.int64),
+        sections=sec,
         xs1_min=xs_min,
         xs1_max=xs_max,
+        graze_distance=graze,
+        grazing=periodic & (graze <= cfg.graze_tol),
         dsr_mesh=dsr_mesh,
         dir_mesh=dir_mesh,
         bdir_mesh=bdir_mesh,
-        transient_periods=transient,
+        final_state=final,
+        transient_periods=info[:, K.O_TRANSIENT].astype(np.int64),
+        record_periods=info[:, K.O_RECORD].astype(np.int64),
+        work=work,
+        steps=(work * len(prep.grid.tau0)).astype(np.int64),
+        steps_per_period=prep.steps_per_period,
     )
 
 
@@ -272,43 +449,40 @@ def _assemble(n, poincare, stats, period, motion, lyapunov, transient) -> Evalua
 class Trajectory:
     t: np.ndarray  # (samples,) dimensionless time, step ends and located events
     y: np.ndarray  # (samples, 4N)
-    poincare: np.ndarray  # (n_periods, 4N)
+    poincare: np.ndarray  # (n_periods, 4N) states at t = k T over the dense window
     period: int
     motion: int
     lyapunov: float
+    evaluation: Evaluation  # the cell's full classification
 
     def __getitem__(self, key: str) -> object:
         return getattr(self, key)
 
 
-def trajectory(
-    params: Params,
-    y0: np.ndarray,
-    *,
-    n_transient: int = 300,
-    n_periods: int = 16,
-    steps_per_period: int = 256,
-    early_stop: bool = True,
-    **settings: object,
-) -> Trajectory:
-    """Dense time series of one cell over `n_periods` after the transient (phase portraits)."""
-    cfg = Integration(n_transient=n_transient, n_record=max(2, n_periods), steps_per_period=steps_per_period,
-                      early_stop=early_stop, **settings)  # type: ignore[arg-type]
+def trajectory(params: Params, y0: np.ndarray, *, n_periods: int = 16, **settings: object) -> Trajectory:
+    """Dense time series of one cell over `n_periods` on its attractor (after the cell was
+    classified like `evaluate` does): phase portraits and time histories."""
     y0 = check_states(params, y0)
     if y0.shape[0] != 1:
         raise ValueError(f"y0: trajectory takes one state, got {y0.shape[0]}")
-    prep = _prepare(params, cfg.steps_per_period, cfg.bound)
+    if not (isinstance(n_periods, int) and 1 <= n_periods <= 4096):
+        raise ValueError(f"n_periods: must be an integer in [1, 4096], got {n_periods!r}")
+    ev = evaluate(params, y0, parallel=False, **settings)
+    cfg = Integration(**settings)  # type: ignore[arg-type]
+    prep = _prepare(params, cfg)
     n = params.n_planets
-    g = prep.grid
-    capacity = cfg.n_record * (len(g.tau0) + 4 * K.MAX_EVENTS_PER_STEP) + 1
+    start = ev.final_state[0]
+    T = 2.0 * np.pi / params.omega
+    if not np.isfinite(start).all():
+        empty = np.empty((0, 4 * n))
+        return Trajectory(np.empty(0), empty, empty, 0, int(ev.motion[0]), float("nan"), ev)
+    capacity = n_periods * (len(prep.grid.tau0) + 4 * K.MAX_EVENTS_PER_STEP) + 1
     dense = np.empty((capacity, 4 * n + 1))
-    poincare = np.empty((cfg.n_record, 4 * n))
-    stats = np.zeros(6 * n + 4)
-    per, mot, lyap, _, count = K.integrate_cell(
-        n, y0[0], cfg.n_transient, cfg.n_record, cfg.early_stop, cfg.early_stop_tol, cfg.early_stop_min,
-        cfg.period_tol, min(cfg.max_period, cfg.n_record // 2), cfg.chaos_tol, cfg.lyapunov_d0,
-        g.tau0, g.dtau, g.piece, g.wrap, prep.table, prep.breaks, prep.coeffs, prep.offsets, prep.model,
-        cfg.event_location, poincare, stats, dense,
-    )
-    return Trajectory(t=dense[:count, 0].copy(), y=dense[:count, 1:].copy(), poincare=poincare,
-                      period=int(per), motion=int(mot), lyapunov=float(lyap))
+    t0 = float(ev.transient_periods[0] + ev.record_periods[0]) * T
+    count = K.dense_periods(n, start, n_periods, prep.g, prep.model, prep.model_lin, cfg.event_location, cfg.bound,
+                            dense, t0)
+    t, y = dense[:count, 0].copy(), dense[:count, 1:].copy()
+    marks = t0 + T * np.arange(1, n_periods + 1)
+    idx = np.clip(np.searchsorted(t, marks - 1e-9 * T), 0, len(t) - 1)
+    return Trajectory(t=t, y=y, poincare=y[idx], period=int(ev.period[0]), motion=int(ev.motion[0]),
+                      lyapunov=float(ev.lyapunov[0]), evaluation=ev)
