@@ -105,10 +105,38 @@ class GridSpec(_Strict):
 
 
 class IntegrationSpec(_Strict):
-    n_transient: int = Field(default=300, ge=0, le=1_000_000)
+    """How each cell is integrated and classified (pgtcore.Integration; docs/model.md).
+
+    `shooting` (default): an adaptive transient of `n_transient` .. `transient_budget`
+    periods, periodic orbits solved by Newton (shooting) and confirmed by their Floquet
+    multipliers, chaos and quasi-periodicity only with positive evidence over a record of
+    `n_record` periods, "undetermined" with its reason otherwise. `fixed`: brute force, a
+    transient of exactly `n_transient` periods and one record. `steps_per_period` is a
+    minimum: the step never exceeds the fastest natural period / `steps_per_natural_period`.
+    """
+
+    method: Literal["shooting", "fixed"] = "shooting"
+    n_transient: int = Field(default=32, ge=0, le=1_000_000)
+    transient_budget: int = Field(default=4000, ge=1, le=1_000_000)
     n_record: int = Field(default=64, ge=2, le=4096)
     steps_per_period: int = Field(default=256, ge=8, le=100_000)
-    early_stop: bool = True
+    steps_per_natural_period: int = Field(default=32, ge=8, le=4096)
+    early_stop: bool = False
+    shoot_tol: float = Field(default=1e-2, gt=0, le=1)
+    newton_tol: float = Field(default=1e-10, gt=0, le=1e-4)
+    capture_radius: float = Field(default=0.05, gt=0, le=1)
+    max_period: int = Field(default=32, ge=1, le=2048)
+    chaos_tol: float = Field(default=0.01, ge=0, le=10)
+
+    @model_validator(mode="after")
+    def _budget(self) -> "IntegrationSpec":
+        if self.method == "shooting" and self.transient_budget < self.n_transient:
+            raise ValueError("transient_budget must be >= n_transient")
+        return self
+
+    def kernel_settings(self) -> dict[str, Any]:
+        """The keyword settings of pgtcore.evaluate (same names)."""
+        return self.model_dump()
 
 
 class StorageSpec(_Strict):

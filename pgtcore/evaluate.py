@@ -16,6 +16,7 @@ from .params import Params
 
 DEFAULT_BOUND = 1.0e3  # |state| beyond which a cell is labelled unbounded
 KNOWN_ORBITS = 16  # stable orbits a serial batch offers to its later cells
+MAX_SECTIONS = K.MAX_SECTIONS  # Pi_s / Pi_b crossings kept per cell
 
 
 @dataclass(frozen=True)
@@ -75,7 +76,7 @@ class Integration:
             return isinstance(v, (int, np.integer)) and not isinstance(v, bool)
 
         need("method", self.method in ("shooting", "fixed"), "must be 'shooting' or 'fixed'")
-        for name, low in (("n_transient", 0), ("transient_budget", 1), ("n_record", 16), ("check_every", 1),
+        for name, low in (("n_transient", 0), ("transient_budget", 1), ("n_record", 2), ("check_every", 1),
                           ("newton_iters", 1), ("verify_cycles", 1), ("probe_start", 0), ("probe_every", 1),
                           ("early_stop_min", 0), ("max_period", 1), ("steps_per_natural_period", 8)):
             need(name, integer(name) and getattr(self, name) >= low, f"must be an integer >= {low}")

@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from worker.attractors import UNBOUNDED_LABEL, basin_entropy, label_cells, link_branches
+from worker.attractors import (UNBOUNDED_LABEL, UNDETERMINED_LABEL, Continuation, basin_entropy, bifurcation_type,
+                               label_cells, link_scan)
 
 R, C = 16, 2
 ORBIT_A = np.array([[1.10, 0.02], [1.04, -0.03]])  # period 2
@@ -74,30 +75,85 @@ def test_basin_entropy_of_known_maps():
     assert basin_entropy(halves, box=5) == (0.0, 0.0)
 
 
-def test_branches_and_complete_incomplete_bifurcations():
+def test_undetermined_cells_are_no_attractor():
+    P, period, motion, _ = synthetic()
+    motion = motion.copy()
+    motion[:3] = 0  # undetermined
+    labels, catalogue = label_cells(P, period, motion)
+    assert (labels[:3] == UNDETERMINED_LABEL).all()
+    assert sum(a.cells for a in catalogue) == len(P) - 3
+
+
+def _two_values(moves):
+    """Value 0: A (left half, period 2) and B (right half, period 1). Value 1: built by
+    `moves(P1, period1, truth)`. Returns catalogues and labels of both values."""
     P, period, motion, truth = synthetic()
     lab0, cat0 = label_cells(P, period, motion)
-    # next scan value: B persists in half of its basin, the rest goes to a new period-3 orbit C
     P1, period1 = P.copy(), period.copy()
-    orbit_c = np.array([[1.2, 0.1], [0.9, -0.1], [1.0, 0.2]])
-    moved = np.flatnonzero(truth == 1)[::2]
-    for c in moved:
-        P1[c] = np.array([orbit_c[k % 3] for k in range(R)])
-        period1[c] = 3
-    # ... and A period-doubles in its whole basin (a complete bifurcation)
-    a_cells = np.flatnonzero(truth == 0)
-    orbit_a4 = np.array([[1.11, 0.02], [1.04, -0.03], [1.09, 0.025], [1.045, -0.035]])
-    for c in a_cells:
-        P1[c] = np.array([orbit_a4[k % 4] for k in range(R)])
-        period1[c] = 4
+    moves(P1, period1, truth)
     lab1, cat1 = label_cells(P1, period1, motion)
-    events = link_branches([cat0, cat1], [lab0, lab1])
-    kinds = sorted(e.kind for e in events)
-    assert "incomplete" in kinds and "new-branch" in kinds
-    b_branch = next(a.branch for a in cat0 if a.period == 1)
-    inc = next(e for e in events if e.kind == "incomplete")
-    assert inc.branch_from == b_branch and inc.fraction == pytest.approx(0.5)
-    # the period-4 orbit continues A's branch (nearest set); no cell kept A: complete
-    a_branch = next(a.branch for a in cat0 if a.period == 2)
-    assert next(a.branch for a in cat1 if a.period == 4) == a_branch
-    assert any(e.kind == "complete" and e.branch_from == a_branch for e in events)
+    return (cat0, lab0), (cat1, lab1), truth
+
+
+def _by_period(cat, period):
+    return next(a for a in cat if a.period == period)
+
+
+def test_a_moving_basin_boundary_is_no_bifurcation():
+    def moves(P1, period1, truth):
+        for c in np.flatnonzero(truth == 0)[:20]:  # A's boundary cells now go to B
+            P1[c] = ORBIT_B[0]
+            period1[c] = 1
+    (cat0, lab0), (cat1, lab1), _ = _two_values(moves)
+    a0, b0, a1, b1 = _by_period(cat0, 2), _by_period(cat0, 1), _by_period(cat1, 2), _by_period(cat1, 1)
+    cont = {a0.label: Continuation(a1.label, "newton"), b0.label: Continuation(b1.label, "newton")}
+    events = link_scan([cat0, cat1], [lab0, lab1], [cont])
+    assert [e.kind for e in events] == ["basin-change"]
+    assert events[0].fraction == pytest.approx(20 / 100) and events[0].response_from == a0.response
+    assert (a1.response, b1.response) == (a0.response, b0.response)
+
+
+def test_a_new_response_in_part_of_a_basin_is_an_incomplete_bifurcation():
+    orbit_c = np.array([[1.2, 0.1], [0.9, -0.1], [1.0, 0.2]])
+
+    def moves(P1, period1, truth):
+        for c in np.flatnonzero(truth == 1)[::2]:
+            P1[c] = np.array([orbit_c[k % 3] for k in range(R)])
+            period1[c] = 3
+    (cat0, lab0), (cat1, lab1), _ = _two_values(moves)
+    a0, b0 = _by_period(cat0, 2), _by_period(cat0, 1)
+    a1, b1, c1 = _by_period(cat1, 2), _by_period(cat1, 1), _by_period(cat1, 3)
+    cont = {a0.label: Continuation(a1.label, "newton"), b0.label: Continuation(b1.label, "newton")}
+    events = link_scan([cat0, cat1], [lab0, lab1], [cont])
+    assert [e.kind for e in events] == ["incomplete"]
+    e = events[0]
+    assert (e.response_from, e.response_to) == (b0.response, c1.response)
+    assert e.fraction == pytest.approx(0.5) and e.basin_share == pytest.approx(0.5) and e.type == "topology"
+    assert c1.branch not in (a0.branch, b0.branch)  # an incomplete bifurcation starts a branch
+
+
+def test_a_change_for_every_initial_value_is_a_complete_bifurcation():
+    orbit_a4 = np.array([[1.11, 0.02], [1.04, -0.03], [1.09, 0.025], [1.045, -0.035]])
+
+    def moves(P1, period1, truth):
+        for c in np.flatnonzero(truth == 0):
+            P1[c] = np.array([orbit_a4[k % 4] for k in range(R)])
+            period1[c] = 4
+    (cat0, lab0), (cat1, lab1), _ = _two_values(moves)
+    a0, b0 = _by_period(cat0, 2), _by_period(cat0, 1)
+    a4, b1 = _by_period(cat1, 4), _by_period(cat1, 1)
+    kind, m = bifurcation_type(np.array([-0.97, 0.5]), np.array([-1.04 + 0j, 0.4]))
+    cont = {a0.label: Continuation(None, "newton", kind, "the continued orbit is unstable", m),
+            b0.label: Continuation(b1.label, "newton")}
+    events = link_scan([cat0, cat1], [lab0, lab1], [cont])
+    assert [(e.kind, e.type) for e in events] == [("complete", "period-doubling")]
+    assert events[0].fraction == 1.0 and events[0].response_to == a4.response
+    assert a4.branch == a0.branch and a4.response != a0.response  # the branch goes on with a new response
+
+
+def test_bifurcation_types_from_multipliers():
+    assert bifurcation_type(np.array([0.5]), np.array([1.02 + 0j]))[0] == "fold"
+    assert bifurcation_type(np.array([0.5]), np.array([0.9 + 0.5j, 0.9 - 0.5j]))[0] == "neimark-sacker"
+    assert bifurcation_type(np.array([-0.99 + 0j]), None)[0] == "period-doubling"  # Newton lost it just after
+    assert bifurcation_type(np.array([0.3 + 0j]), None, grazing=True)[0] == "grazing"
+    assert bifurcation_type(np.array([0.3 + 0j]), None)[0] == ""  # far from the circle: no type claimed

@@ -12,6 +12,15 @@ import pgtcore
 from .store import CELL_VARIABLES, StudyStore
 
 
+def cell_outputs(r: pgtcore.Evaluation, poincare_index: list[int]) -> dict[str, np.ndarray]:
+    """The store's per-cell variables from one evaluation (cells first)."""
+    out = {name: r[name] for name in CELL_VARIABLES if name not in ("label", "poincare", "multiplier_re", "multiplier_im")}
+    out["poincare"] = r.poincare[:, :, poincare_index]
+    out["multiplier_re"] = r.multipliers.real
+    out["multiplier_im"] = r.multipliers.imag
+    return out
+
+
 def evaluate_block(store_url: str, block: tuple[int, int, int], storage_options: dict | None = None) -> dict:
     """Compute block (scan chunk, x chunk, y chunk) and write it; idempotent.
 
@@ -44,19 +53,13 @@ def evaluate_block(store_url: str, block: tuple[int, int, int], storage_options:
         out = {name: [] for name in CELL_VARIABLES if name != "label"}
         for k in range(ss.start, ss.stop):
             y0 = start_states if (spec.mode == "grid" or state is None) else state
-            r = pgtcore.evaluate(study.params_at(k), y0, n_transient=integ.n_transient, n_record=integ.n_record,
-                                 steps_per_period=integ.steps_per_period, early_stop=integ.early_stop,
-                                 parallel=False)
-            final = r.poincare[:, -1, :]
+            r = pgtcore.evaluate(study.params_at(k), y0, parallel=False, **integ.kernel_settings())
+            final = r.final_state
             if spec.mode == "continuation":
                 bad = ~np.isfinite(final).all(axis=1)
                 state = np.where(bad[:, None], start_states, final)
-            out["poincare"].append(r.poincare[:, :, idx])
-            out["final_state"].append(final)
-            out["dsr_mesh"].append(r.dsr_mesh.astype(np.float32))
-            for name in ("period", "motion", "lyapunov", "dsr", "dir", "bdir", "separation", "backside",
-                         "n_separation", "n_backside", "xs1_min", "xs1_max", "transient_periods"):
-                out[name].append(r[name])
+            for name, values in cell_outputs(r, idx).items():
+                out[name].append(values)
             cells_done += len(y0)
         for name, parts in out.items():
             data = np.stack(parts)  # (scan, cells, ...)

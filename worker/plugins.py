@@ -16,4 +16,4 @@ class WarmKernels(WorkerPlugin):
 
         p = pgtcore.Params()
         y0 = pgtcore.initial_states(p, [1.05], [0.0])
-        pgtcore.evaluate(p, y0, n_transient=1, n_record=2, parallel=False)
+        pgtcore.evaluate(p, y0, method="fixed", n_transient=1, n_record=2, parallel=False)

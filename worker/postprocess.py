@@ -1,6 +1,8 @@
-"""Post-processing of a finished study: attractor labels, catalogue, branches, events and
-basin metrics, written back into the store. Per scan chunk (one task each, chunk-aligned
-label writes), so it can run on the cluster like the integration."""
+"""Post-processing of a study: attractor labels and catalogue per scan value, continuation
+of every attractor to the next value, responses, branches, bifurcation events and basin
+metrics, written back into the store. Labelling and continuation run per scan chunk (one
+task each, chunk-aligned label writes), so they can run on the cluster like the
+integration; linking along the scan is a cheap pass over the catalogues."""
 
 from __future__ import annotations
 
@@ -9,33 +11,54 @@ import warnings
 import numpy as np
 import zarr
 
-from .attractors import Attractor, basin_entropy, label_cells, link_branches
+from .attractors import (Attractor, Continuation, basin_entropy, continue_orbit, label_cells, link_scan,
+                         match_continuations)
 from .store import StudyStore
 
+ChunkResult = tuple[list[list[Attractor]], list[dict[int, object]]]  # catalogues, continued orbits
 
-def label_chunk(store_url: str, scan_chunk: int, storage_options: dict | None = None) -> list[list[Attractor]]:
+
+def label_slice(root: zarr.Group, k: int) -> tuple[np.ndarray, list[Attractor]]:
+    """Labels and catalogue of scan value k from the stored cells."""
+    cut = {name: root[name][k] for name in ("poincare", "period", "motion", "dsr", "final_state", "multiplier_re",
+                                            "multiplier_im", "grazing", "lyapunov")}
+    nx, ny = cut["period"].shape
+    flat = {name: v.reshape((nx * ny,) + v.shape[2:]) for name, v in cut.items()}
+    labels, catalogue = label_cells(flat["poincare"], flat["period"], flat["motion"], flat["dsr"],
+                                    states=flat["final_state"],
+                                    multipliers=flat["multiplier_re"] + 1j * flat["multiplier_im"],
+                                    grazing=flat["grazing"], lyapunov=flat["lyapunov"])
+    return labels.reshape(nx, ny), catalogue
+
+
+def label_chunk(store_url: str, scan_chunk: int, storage_options: dict | None = None) -> ChunkResult:
+    """Label the chunk's scan values and continue each periodic attractor to the next
+    value by Newton (the next value may lie in the following chunk)."""
     store = StudyStore(store_url, storage_options)
     study = store.study()
     root = store.group("r+")
     ss, _, _ = study.block_slices((scan_chunk, 0, 0))
-    poincare = root["poincare"][ss]
-    period = root["period"][ss]
-    motion = root["motion"][ss]
-    dsr = root["dsr"][ss]
-    s, nx, ny = period.shape
+    s = ss.stop - ss.start
+    nx, ny = study.shape[1], study.shape[2]
     labels = np.empty((s, nx, ny), dtype=np.int32)
     catalogues = []
-    for k in range(s):
-        lab, cat = label_cells(poincare[k].reshape(nx * ny, *poincare.shape[3:]), period[k].ravel(),
-                               motion[k].ravel(), dsr[k].ravel())
-        labels[k] = lab.reshape(nx, ny)
+    for j, k in enumerate(range(ss.start, ss.stop)):
+        labels[j], cat = label_slice(root, k)
         catalogues.append(cat)
     root["label"][ss] = labels
-    return catalogues
+    settings = study.spec.integration.kernel_settings()
+    orbits = []
+    for j, k in enumerate(range(ss.start, ss.stop)):
+        if k + 1 < study.shape[0]:
+            nxt = study.params_at(k + 1)
+            orbits.append({a.label: continue_orbit(a, nxt, settings) for a in catalogues[j]})
+        else:
+            orbits.append({})
+    return catalogues, orbits
 
 
 def label_store(store_url: str, client=None, storage_options: dict | None = None) -> None:
-    """Label every scan value, link branches along the scan and store the tables."""
+    """Label every scan value, continue and link attractors along the scan, store the tables."""
     store = StudyStore(store_url, storage_options)
     study = store.study()
     chunks = range(study.block_grid[0])
@@ -45,53 +68,89 @@ def label_store(store_url: str, client=None, storage_options: dict | None = None
         per_chunk = client.gather(futures)
     else:
         per_chunk = [label_chunk(store_url, c, storage_options) for c in chunks]
-    catalogues = [cat for chunk in per_chunk for cat in chunk]
+    catalogues = [cat for cats, _ in per_chunk for cat in cats]
+    orbits = [orb for _, orbs in per_chunk for orb in orbs]
+    index = study.poincare_index()
+    continuations: list[dict[int, Continuation]] = [
+        match_continuations(catalogues[k], catalogues[k + 1], orbits[k], index) for k in range(len(catalogues) - 1)
+    ]
     root = store.group("r+")
     labels = [root["label"][k].ravel() for k in range(study.shape[0])]
-    events = link_branches(catalogues, labels)
-    _write_tables(root, study, catalogues, labels, events)
+    events = link_scan(catalogues, labels, continuations)
+    _write_tables(root, study, catalogues, labels, events, continuations)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", category=UserWarning)
         zarr.consolidate_metadata(store._mapper())
 
 
-def _write_tables(root: zarr.Group, study, catalogues, labels, events) -> None:
+def _write_tables(root: zarr.Group, study, catalogues, labels, events, continuations) -> None:
     rows = [(k, a) for k, cat in enumerate(catalogues) for a in cat]
     n_coord = root["poincare"].shape[-1]
     n_points = root["poincare"].shape[-2]
+    n_state = root["final_state"].shape[-1]
+    n_mult = root["multiplier_re"].shape[-1]
     cells = labels[0].size if labels else 0
+    ends = {(k, lab): c for k, conts in enumerate(continuations) for lab, c in conts.items()}
     table = {
         "attractor_scan": np.array([k for k, _ in rows], dtype=np.int32),
         "attractor_label": np.array([a.label for _, a in rows], dtype=np.int32),
         "attractor_branch": np.array([a.branch for _, a in rows], dtype=np.int32),
+        "attractor_response": np.array([a.response for _, a in rows], dtype=np.int32),
         "attractor_motion": np.array([a.motion for _, a in rows], dtype=np.int8),
         "attractor_period": np.array([a.period for _, a in rows], dtype=np.int16),
         "attractor_fraction": np.array([a.cells / cells for _, a in rows], dtype=np.float64),
         "attractor_dsr": np.array([a.dsr for _, a in rows], dtype=np.float64),
+        "attractor_lyapunov": np.array([a.lyapunov for _, a in rows], dtype=np.float64),
+        "attractor_spectral_radius": np.array([a.spectral_radius for _, a in rows], dtype=np.float64),
+        "attractor_grazing": np.array([a.grazing for _, a in rows], dtype=bool),
+        "attractor_continues": np.array([ends[(k, a.label)].successor if (k, a.label) in ends
+                                         and ends[(k, a.label)].successor is not None else -1 for k, a in rows],
+                                        dtype=np.int32),
     }
     points = np.full((len(rows), n_points, n_coord), np.nan)
+    states = np.full((len(rows), n_state), np.nan)
+    mult = np.full((len(rows), n_mult), np.nan, dtype=complex)
     for i, (_, a) in enumerate(rows):
         points[i, : len(a.points)] = a.points
+        if a.state is not None:
+            states[i] = a.state
+        mult[i, : a.multipliers.size] = a.multipliers
     s = study.shape[0]
     nx, ny = study.shape[1], study.shape[2]
     entropy, boundary = np.array([basin_entropy(labels[k].reshape(nx, ny)) for k in range(s)]).reshape(s, 2).T
-    kinds = np.array([e.kind for e in events] or [""], dtype=str)[: len(events)]
+    values = study.scan_values
+
+    def strings(items: list[str]) -> np.ndarray:
+        return np.array(items or [""], dtype=str)[: len(items)]
+
     arrays = {
         **{name: (v, ("attractor",)) for name, v in table.items()},
         "attractor_points": (points, ("attractor", "point", "coord")),
+        "attractor_state": (states, ("attractor", "state")),
+        "attractor_multiplier_re": (mult.real, ("attractor", "multiplier")),
+        "attractor_multiplier_im": (mult.imag, ("attractor", "multiplier")),
         "basin_entropy": (entropy, ("scan",)),
         "boundary_entropy": (boundary, ("scan",)),
         "n_attractors": (np.array([len(c) for c in catalogues], dtype=np.int32), ("scan",)),
+        "n_undetermined": (np.array([int((lab == -3).sum()) for lab in labels], dtype=np.int32), ("scan",)),
         "event_scan": (np.array([e.scan_index for e in events], dtype=np.int32), ("event",)),
-        "event_kind": (kinds, ("event",)),
+        "event_scan_before": (np.array([values[e.scan_index - 1] for e in events], dtype=np.float64), ("event",)),
+        "event_scan_after": (np.array([values[e.scan_index] for e in events], dtype=np.float64), ("event",)),
+        "event_kind": (strings([e.kind for e in events]), ("event",)),
+        "event_type": (strings([e.type for e in events]), ("event",)),
+        "event_detail": (strings([e.detail for e in events]), ("event",)),
         "event_from": (np.array([e.branch_from for e in events], dtype=np.int32), ("event",)),
         "event_to": (np.array([e.branch_to for e in events], dtype=np.int32), ("event",)),
+        "event_response_from": (np.array([e.response_from for e in events], dtype=np.int32), ("event",)),
+        "event_response_to": (np.array([e.response_to for e in events], dtype=np.int32), ("event",)),
         "event_fraction": (np.array([e.fraction for e in events], dtype=np.float64), ("event",)),
+        "event_basin_share": (np.array([e.basin_share for e in events], dtype=np.float64), ("event",)),
     }
-    for name, (values, dims) in arrays.items():
-        shape = values.shape
+    for name, (values_, dims) in arrays.items():
+        shape = values_.shape
         chunks = tuple(max(1, n) for n in shape)
-        arr = root.create_array(name, shape=shape, chunks=chunks, dtype=values.dtype if values.dtype.kind != "U" else str,
+        arr = root.create_array(name, shape=shape, chunks=chunks,
+                                dtype=values_.dtype if values_.dtype.kind != "U" else str,
                                 dimension_names=dims, overwrite=True)
-        if values.size:
-            arr[...] = values
+        if values_.size:
+            arr[...] = values_

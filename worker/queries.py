@@ -47,8 +47,9 @@ def catalogue(store: str | xr.Dataset, scan_index: int) -> pd.DataFrame:
     if "attractor_scan" not in ds:
         return pd.DataFrame()
     sel = ds.attractor_scan.values == scan_index
-    names = ["label", "branch", "motion", "period", "fraction", "dsr"]
-    return pd.DataFrame({n: ds[f"attractor_{n}"].values[sel] for n in names})
+    names = ["label", "branch", "response", "motion", "period", "fraction", "dsr", "lyapunov", "spectral_radius",
+             "grazing", "continues"]
+    return pd.DataFrame({n: ds[f"attractor_{n}"].values[sel] for n in names if f"attractor_{n}" in ds})
 
 
 def bifurcation(store: str | xr.Dataset, coord: str = "x_s1", x: float | None = None,
@@ -76,14 +77,28 @@ def dsr_curve(store: str | xr.Dataset) -> xr.DataArray:
                         name="dsr")
 
 
-def events(store: str | xr.Dataset) -> pd.DataFrame:
+EVENT_COLUMNS = ["scan", "scan_before", "scan_after", "kind", "type", "branch_from", "branch_to", "response_from",
+                 "response_to", "fraction", "basin_share", "detail"]
+
+
+def events(store: str | xr.Dataset, include_basin_changes: bool = False) -> pd.DataFrame:
+    """Bifurcation events along the scan (complete, incomplete, new); basin changes between
+    persisting attractors (no bifurcation) only on request."""
     ds = open_study(store)
     if "event_scan" not in ds:
-        return pd.DataFrame(columns=["scan", "kind", "branch_from", "branch_to", "fraction"])
+        return pd.DataFrame(columns=EVENT_COLUMNS)
     k = ds.event_scan.values
-    return pd.DataFrame({"scan": ds.scan.values[k] if len(k) else [], "kind": ds.event_kind.values,
-                         "branch_from": ds.event_from.values, "branch_to": ds.event_to.values,
-                         "fraction": ds.event_fraction.values})
+    frame = pd.DataFrame({"scan": ds.scan.values[k] if len(k) else []})
+    for name, var in (("scan_before", "event_scan_before"), ("scan_after", "event_scan_after"), ("kind", "event_kind"),
+                      ("type", "event_type"), ("branch_from", "event_from"), ("branch_to", "event_to"),
+                      ("response_from", "event_response_from"), ("response_to", "event_response_to"),
+                      ("fraction", "event_fraction"), ("basin_share", "event_basin_share"),
+                      ("detail", "event_detail")):
+        if var in ds:
+            frame[name] = ds[var].values
+    if not include_basin_changes and "kind" in frame:
+        frame = frame[frame.kind != "basin-change"].reset_index(drop=True)
+    return frame
 
 
 def cell_trajectory(spec: dict, scan: float, x: float, y: float, periods: int = 8) -> dict:
@@ -99,8 +114,7 @@ def cell_trajectory(spec: dict, scan: float, x: float, y: float, periods: int = 
     y0 = study.initial_states(slice(i, i + 1), slice(j, j + 1))
     integ = study.spec.integration
     params = study.params_at(k)
-    tr = pgtcore.trajectory(params, y0, n_transient=integ.n_transient, n_periods=periods,
-                            steps_per_period=integ.steps_per_period)
+    tr = pgtcore.trajectory(params, y0, n_periods=periods, **integ.kernel_settings())
     n = params.n_planets
     motion = f"period-{tr.period}" if tr.period else pgtcore.Motion(tr.motion).name.lower()
     return {"scan": float(study.scan_values[k]), "x": float(study.spec.grid.x.array()[i]),

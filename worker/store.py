@@ -20,31 +20,51 @@ import numpy as np
 import zarr
 from zarr.codecs import BloscCodec
 
+import pgtcore
+
 from api.spec import StudySpec
 
 from .study import Study
 
 CELL_DIMS = ("scan", "x", "y")
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # 2: shooting classification, multipliers, sections (1: fixed transient)
+SECTION_FIELDS = ("section", "period", "phase", "v_s1")
 
 # name: (dtype, extra dims, fill value, description)
 CELL_VARIABLES: dict[str, tuple[str, tuple[str, ...], object, str]] = {
-    "poincare": ("f8", ("record", "coord"), np.nan, "stroboscopic Poincare points, t = k T (Eq. 38)"),
-    "final_state": ("f8", ("state",), np.nan, "state at the end of the recorded window"),
+    "poincare": ("f8", ("record", "coord"), np.nan,
+                 "stroboscopic Poincare points, t = k T (Eq. 38); the converged orbit's points if periodic"),
+    "final_state": ("f8", ("state",), np.nan, "state at the end of the record (on the orbit if periodic)"),
     "period": ("i2", (), -1, "n of a period-n response, 0 if not periodic, -1 not computed"),
     "motion": ("i1", (), -1, "pgtcore.Motion code, -1 not computed"),
-    "lyapunov": ("f8", (), np.nan, "largest Lyapunov exponent per unit dimensionless time"),
-    "dsr": ("f8", (), np.nan, "dynamic stability rate of mesh s1 (Eq. 45)"),
+    "reason": ("i1", (), -1, "pgtcore.Reason: why a cell is undetermined (0 otherwise)"),
+    "lyapunov": ("f8", (), np.nan, "largest Lyapunov exponent per unit time (from the multipliers if periodic)"),
+    "lyapunov_err": ("f8", (), np.nan, "standard error of the exponent over the record (8 blocks)"),
+    "multiplier_re": ("f8", ("multiplier",), np.nan, "Floquet multipliers, real part, by decreasing modulus"),
+    "multiplier_im": ("f8", ("multiplier",), np.nan, "Floquet multipliers, imaginary part"),
+    "spectral_radius": ("f8", (), np.nan, "largest |Floquet multiplier| of the periodic orbit"),
+    "residual": ("f8", (), np.nan, "Newton residual |P^p(x) - x| / max(1, |x|) of the orbit"),
+    "orbit_distance": ("f4", (), np.nan, "relative distance of the cell from its orbit when assigned"),
+    "captured": ("bool", (), False, "assigned through an orbit an earlier cell of the block had found"),
+    "dsr": ("f8", (), np.nan, "dynamic stability rate of mesh s1 (Eq. 45), over the orbit's cycle if periodic"),
     "dir": ("f8", (), np.nan, "dynamic instability rate of mesh s1 (Eq. 42)"),
     "bdir": ("f8", (), np.nan, "back-side dynamic instability rate of mesh s1 (Eq. 46)"),
     "dsr_mesh": ("f4", ("mesh",), np.nan, "DSR of every mesh (s1..sN, r1..rN)"),
+    "dir_mesh": ("f4", ("mesh",), np.nan, "DIR of every mesh"),
+    "bdir_mesh": ("f4", ("mesh",), np.nan, "BDIR of every mesh"),
     "separation": ("bool", (), False, "time spent with |x_s1| < D1 (Pi_s crossed)"),
     "backside": ("bool", (), False, "time spent with x_s1 <= -D1 (Pi_b crossed)"),
-    "n_separation": ("i4", (), -1, "crossings of Pi_s in the recorded window"),
-    "n_backside": ("i4", (), -1, "crossings of Pi_b in the recorded window"),
-    "xs1_min": ("f8", (), np.nan, "minimum of x_s1 in the recorded window"),
-    "xs1_max": ("f8", (), np.nan, "maximum of x_s1 in the recorded window"),
-    "transient_periods": ("i4", (), -1, "transient periods integrated (early stop)"),
+    "n_separation": ("i4", (), -1, "crossings of Pi_s over the record (one orbit cycle if periodic)"),
+    "n_backside": ("i4", (), -1, "crossings of Pi_b over the record (one orbit cycle if periodic)"),
+    "sections": ("f4", ("section", "section_field"), np.nan,
+                 "crossings of Pi_s (+1) / Pi_b (-1): section, period in the record, phase t/T, v_s1"),
+    "xs1_min": ("f8", (), np.nan, "minimum of x_s1 over the record"),
+    "xs1_max": ("f8", (), np.nan, "maximum of x_s1 over the record"),
+    "graze_distance": ("f4", (), np.nan, "closest interior extremum of x_s1 to +-D1"),
+    "grazing": ("bool", (), False, "periodic orbit whose extremum of x_s1 touches +-D1"),
+    "transient_periods": ("i4", (), -1, "transient periods integrated (adaptive)"),
+    "record_periods": ("i4", (), -1, "periods the rates are taken over (the cycle if periodic)"),
+    "steps": ("i8", (), -1, "RK4 steps spent on the cell (tangent integrations included)"),
     "label": ("i4", (), -1, "attractor label within the scan value, -1 before labelling"),
 }
 
@@ -77,7 +97,8 @@ class StudyStore:
         s, x, y = study.shape
         cs, cx, cy = study.chunks
         extra = {"record": study.spec.integration.n_record, "coord": len(study.spec.store.poincare_coords),
-                 "state": 4 * n, "mesh": 2 * n}
+                 "state": 4 * n, "mesh": 2 * n, "multiplier": 2 * n + 2, "section": pgtcore.MAX_SECTIONS,
+                 "section_field": len(SECTION_FIELDS)}
         compressor = BloscCodec(cname="zstd", clevel=5, shuffle="shuffle")
         for name, (dtype, dims, fill, doc) in CELL_VARIABLES.items():
             shape = (s, x, y) + tuple(extra[d] for d in dims)
@@ -97,7 +118,8 @@ class StudyStore:
             arr[:] = values
             arr.attrs.update({"long_name": long_name, "units": units})
         for dim, labels in (("coord", spec.store.poincare_coords),
-                            ("mesh", [f"s{i + 1}" for i in range(n)] + [f"r{i + 1}" for i in range(n)])):
+                            ("mesh", [f"s{i + 1}" for i in range(n)] + [f"r{i + 1}" for i in range(n)]),
+                            ("section_field", list(SECTION_FIELDS))):
             arr = root.create_array(dim, shape=(len(labels),), chunks=(len(labels),), dtype=str,
                                     dimension_names=(dim,))
             arr[:] = np.array(labels)
@@ -108,7 +130,8 @@ class StudyStore:
             "base_params": _jsonable(study.base.to_dict()),
             "model": "docs/model.md: Eq. (18) PGT, piecewise mesh forces, "
                      f"stiffness={study.base.stiffness}, temperature_effect={study.base.temperature_effect}",
-            "motion_codes": {"0": "undetermined", "1": "periodic", "2": "quasiperiodic", "3": "chaotic", "4": "unbounded"},
+            "motion_codes": {str(int(m)): m.name.lower() for m in pgtcore.Motion},
+            "reason_codes": {str(int(r)): r.name.lower() for r in pgtcore.Reason},
             "scan_targets": list(spec.scan.targets),
             "block_grid": list(study.block_grid),
         })
@@ -130,7 +153,16 @@ class StudyStore:
     def spec(self) -> StudySpec:
         return StudySpec.model_validate(self.group("r").attrs["spec"])
 
+    def format_version(self) -> int:
+        return int(self.group("r").attrs.get("pgt_study_format", 1))
+
     def study(self) -> Study:
+        """The study to compute into this store; stores of an older format are read-only
+        (their cells were classified by another method and cannot be extended)."""
+        version = self.format_version()
+        if version != FORMAT_VERSION:
+            raise ValueError(f"{self.url}: store format {version}, this version writes format {FORMAT_VERSION}; "
+                             "it can be read (xarray.open_zarr, queries) but not resumed: recompute the study")
         return Study.from_spec(self.spec())
 
     # -- progress ---------------------------------------------------------------------------
