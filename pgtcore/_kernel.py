@@ -35,7 +35,7 @@ DRIVE, GAP, BACK = 0, 1, 2
 # motion codes (mirrored by pgtcore.motion.Motion)
 M_UNDETERMINED, M_PERIODIC, M_QUASIPERIODIC, M_CHAOTIC, M_UNBOUNDED = 0, 1, 2, 3, 4
 # why a cell is undetermined (mirrored by pgtcore.motion.Reason)
-R_NONE, R_CONTRACTING, R_INCONCLUSIVE, R_UNSTABLE_ONLY, R_NO_REPEAT = 0, 1, 2, 3, 4
+R_NONE, R_CONTRACTING, R_INCONCLUSIVE, R_UNSTABLE_ONLY, R_NO_REPEAT, R_EARLY = 0, 1, 2, 3, 4, 5
 
 MAX_EVENTS_PER_STEP = 64
 MAX_SECTIONS = 32  # Pi_s / Pi_b crossings kept per cell
@@ -836,9 +836,7 @@ def _classify_window(n, poincare, count, logs, T, chaos_tol, info):
     if abs(lam * T) <= chaos_tol or abs(lam) <= 3.0 * err:
         if invariant_curve(poincare[:count, 0], poincare[:count, n], count) > 0:
             return M_QUASIPERIODIC
-        info[O_REASON] = R_INCONCLUSIVE
-        return M_UNDETERMINED
-    info[O_REASON] = R_CONTRACTING if lam < 0 else R_INCONCLUSIVE
+    info[O_REASON] = R_CONTRACTING if lam * T < -chaos_tol else R_INCONCLUSIVE
     return M_UNDETERMINED
 
 
@@ -1144,6 +1142,10 @@ def integrate_cell(n, y0, icfg, fcfg, basis, g, model, model_lin, known_pts, kno
         motion = _classify_window(n, poincare, n_record, logs, T, fcfg[F_CHAOS_TOL], info)
         if motion == M_UNDETERMINED and found_unstable:
             info[O_REASON] = R_UNSTABLE_ONLY
+        if motion != M_UNDETERMINED and k < icfg[I_PROBE_START]:
+            # a record this early may still be a transient (transient chaos): no verdict
+            motion = M_UNDETERMINED
+            info[O_REASON] = R_EARLY
     info[O_PERIOD] = 0
     info[O_MOTION] = motion
     info[O_TRANSIENT] = k

@@ -21,11 +21,16 @@ def _png(fig) -> bytes:
     return buf.getvalue()
 
 
+SPECIAL = {-1: ("not computed", (0.85, 0.85, 0.85)), -2: ("unbounded", (0.0, 0.0, 0.0)),
+           -3: ("undetermined (not converged)", (1.0, 1.0, 1.0))}
+
+
 def basin_png(labels, catalogue: list[dict], x_name: str, y_name: str) -> bytes:
     values = np.asarray(labels.values)
     present = sorted(set(values.ravel().tolist()))
     colors = plt.get_cmap("tab20").colors
-    cmap = ListedColormap([colors[i % len(colors)] if v >= 0 else (0, 0, 0) for i, v in enumerate(present)])
+    cmap = ListedColormap([colors[i % len(colors)] if v >= 0 else SPECIAL.get(v, ("", (0, 0, 0)))[1]
+                           for i, v in enumerate(present)])
     index = np.searchsorted(present, values)
     fig, ax = plt.subplots(figsize=(5.5, 4.5))
     ax.pcolormesh(labels.x.values, labels.y.values, index.T, cmap=cmap, vmin=-0.5, vmax=len(present) - 0.5,
@@ -34,11 +39,11 @@ def basin_png(labels, catalogue: list[dict], x_name: str, y_name: str) -> bytes:
     handles = []
     for i, v in enumerate(present):
         a = by_label.get(int(v))
-        name = "unbounded" if v < 0 else (f"{v}: period-{a['period']}" if a and a["motion"] == 1
-                                         else f"{v}: {MOTION.get(a['motion'], '?') if a else '?'}")
+        name = SPECIAL.get(v, ("?",))[0] if v < 0 else (f"{v}: period-{a['period']}" if a and a["motion"] == 1
+                                                        else f"{v}: {MOTION.get(a['motion'], '?') if a else '?'}")
         if a:
             name += f" ({a['fraction']:.0%}, DSR {a['dsr']:.2f})"
-        handles.append(plt.Rectangle((0, 0), 1, 1, color=cmap(i), label=name))
+        handles.append(plt.Rectangle((0, 0), 1, 1, facecolor=cmap(i), edgecolor="0.5", label=name))
     ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1), fontsize=8, frameon=False)
     ax.set_xlabel(x_name)
     ax.set_ylabel(y_name)
@@ -81,4 +86,20 @@ def phase_png(x: np.ndarray, v: np.ndarray, px: np.ndarray, pv: np.ndarray, back
     ax.set_ylabel("x_s1'")
     ax.set_title(title)
     ax.legend(fontsize=8, frameon=False)
+    return _png(fig)
+
+
+def sections_png(scan: np.ndarray, crossings: dict[str, tuple[np.ndarray, np.ndarray]], scan_name: str) -> bytes:
+    """Multi-section bifurcation diagram (Figs. 10b/12b): v_s1 at every crossing of Pi_s
+    (x_s1 = D1) and Pi_b (x_s1 = -D1) along the scan."""
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for (name, (where, v)), color in zip(crossings.items(), ("tab:green", "tab:orange")):
+        ax.plot(where, v, ",", color=color, alpha=0.7)
+        ax.plot([], [], "s", color=color, label=name)
+    ax.set_xlabel(scan_name)
+    ax.set_ylabel("x_s1' at the crossing")
+    ax.set_title("crossings of the sections Pi_s and Pi_b")
+    ax.legend(fontsize=8, frameon=False)
+    if len(scan):
+        ax.set_xlim(min(scan), max(scan))
     return _png(fig)

@@ -78,13 +78,15 @@ def test_continuation_follows_each_cell_along_the_scan(client, tmp_path):
     run_study(url, spec, client=client)
     ds = xr.open_zarr(url)
     study = Study.from_spec(spec)
-    y0 = study.initial_states(slice(0, 6), slice(0, 5))
-    integ = study.spec.integration
-    for k in range(3):
-        r = pgtcore.evaluate(study.params_at(k), y0, n_transient=integ.n_transient, n_record=integ.n_record,
-                             steps_per_period=integ.steps_per_period)
-        np.testing.assert_array_equal(ds.final_state.values[k].reshape(30, -1), r.poincare[:, -1])
-        y0 = r.poincare[:, -1]
+    settings = study.spec.integration.kernel_settings()
+    for xs in (slice(0, 3), slice(3, 6)):  # the column blocks, each a chain along the scan
+        start = study.initial_states(xs, slice(0, 5))
+        y0 = start
+        for k in range(3):
+            r = pgtcore.evaluate(study.params_at(k), y0, parallel=False, **settings)
+            np.testing.assert_array_equal(ds.final_state.values[k, xs].reshape(15, -1), r.final_state)
+            bad = ~np.isfinite(r.final_state).all(axis=1)
+            y0 = np.where(bad[:, None], start, r.final_state)
 
 
 def test_spec_errors_name_the_field():

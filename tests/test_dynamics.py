@@ -23,7 +23,7 @@ def test_equilibrium_matches_the_static_solution(ring_ratio):
         pgtcore.initial_states(p, [1.2], [0.1], x_r=1.1),
         pgtcore.initial_states(p, [1.3], [-0.2], x_r=1.0, planets="first", x_s_others=1.05),
     ])
-    r = pgtcore.evaluate(p, y0, n_transient=600, n_record=4, early_stop=False)
+    r = pgtcore.evaluate(p, y0, method="fixed", n_transient=600, n_record=4)
     n = p.n_planets
     final = r.poincare[:, -1]
     # both cells, the symmetric one and planet 1 perturbed alone, reach the static solution
@@ -38,7 +38,7 @@ def test_perturbing_one_planet_relaxes_to_the_symmetric_equilibrium():
     p = Params(eps1=0.0, eps2=0.0, **LINEAR)
     delta = static_deflection(p)
     y0 = pgtcore.initial_states(p, [1.3], [-0.2], x_r=1.0 + delta[1], planets="first", x_s_others=1.0 + delta[0])
-    r = pgtcore.evaluate(p, y0, n_transient=800, n_record=4, early_stop=False)
+    r = pgtcore.evaluate(p, y0, method="fixed", n_transient=800, n_record=4)
     n = p.n_planets
     assert np.allclose(r.poincare[0, -1, :n], p.D1 + delta[0], atol=1e-8)
     assert np.allclose(r.poincare[0, -1, 2 * n : 3 * n], p.D2 + delta[1], atol=1e-8)
@@ -50,7 +50,7 @@ def test_small_excitation_matches_the_linear_frequency_response(omega):
     p = Params(omega=omega, eps1=eps, eps2=eps, **LINEAR)
     delta = static_deflection(p)
     y0 = pgtcore.initial_states(p, [1.0 + delta[0]], [0.0], x_r=1.0 + delta[1])
-    r = pgtcore.evaluate(p, y0, n_transient=400, n_record=8, steps_per_period=256, early_stop=False)
+    r = pgtcore.evaluate(p, y0, method="fixed", n_transient=400, n_record=8, steps_per_period=256)
     amp = np.abs(frequency_response(p, omega))
     assert r.dsr[0] == 1.0  # stays in contact: the linear theory applies
     measured = 0.5 * (r.xs1_max[0] - r.xs1_min[0])
@@ -62,7 +62,7 @@ def test_small_excitation_matches_the_linear_frequency_response(omega):
 def test_lyapunov_of_a_stable_linear_response_is_the_slowest_decay_rate():
     p = Params(eps1=0.002, eps2=0.002, **LINEAR)
     y0 = pgtcore.initial_states(p, [1.04], [0.0], x_r=1.03)
-    r = pgtcore.evaluate(p, y0, n_transient=200, n_record=400, early_stop=False)
+    r = pgtcore.evaluate(p, y0, method="fixed", n_transient=200, n_record=400)
     # Restrict to the invariant subspace x_s,i + x_r,i = x_s,j + x_r,j (and velocities),
     # which excludes the 2(N-1) neutral modes.
     n = p.n_planets
@@ -114,18 +114,23 @@ class TestPaperStatements:
 
 
 @pytest.mark.parametrize("omega, eps", [(2.7, 0.005), (1.2, 0.02)])
-def test_early_stop_gives_the_full_run_within_tolerance(omega, eps):
+def test_shooting_gives_the_brute_force_orbit(omega, eps):
+    """The adaptive transient with shooting reaches the orbit that 2000 brute-force
+    transient periods converge to, at a fraction of the periods."""
     p = Params(omega=omega, eps1=eps, eps2=eps)
     y0 = pgtcore.initial_states(p, [1.05, 0.0, 2.0, 1.1], [0.0, 0.0, -1.0, 0.3])
-    full = pgtcore.evaluate(p, y0, early_stop=False)
-    fast = pgtcore.evaluate(p, y0, early_stop=True)
-    periodic = full.motion == Motion.PERIODIC
-    assert periodic.any()
-    assert (fast.transient_periods[periodic] < full.transient_periods[periodic]).any()
+    full = pgtcore.evaluate(p, y0, method="fixed", n_transient=2000)
+    fast = pgtcore.evaluate(p, y0)
+    assert (full.motion == Motion.PERIODIC).all()
     assert np.array_equal(fast.period, full.period) and np.array_equal(fast.motion, full.motion)
-    assert np.allclose(fast.poincare, full.poincare, atol=1e-6, rtol=0)
-    assert np.allclose(fast.dsr, full.dsr, atol=1e-6)
-    assert np.allclose(fast.lyapunov, full.lyapunov, atol=1e-3)
+    assert (fast.transient_periods < 2000 / 4).all()
+    for c in range(len(y0)):  # the same cycle, whatever phase the record starts in
+        per = full.period[c]
+        got = np.sort(fast.poincare[c, :per, 0])
+        want = np.sort(full.poincare[c, :per, 0])
+        np.testing.assert_allclose(got, want, atol=1e-7)
+    np.testing.assert_allclose(fast.dsr, full.dsr, atol=1e-6)
+    assert (fast.residual <= 1e-10).all() and (fast.spectral_radius < 1).all()
 
 
 def test_divergence_is_labelled_and_isolated():
@@ -139,7 +144,9 @@ def test_divergence_is_labelled_and_isolated():
     r = pgtcore.evaluate(unstable, y0, n_transient=300, n_record=8)
     assert r.motion[0] == Motion.UNBOUNDED and r.transient_periods[0] < 300
     assert np.isnan(r.dsr[0]) and np.isnan(r.poincare[0]).all() and np.isnan(r.lyapunov[0])
-    assert r.motion[1] == Motion.PERIODIC and np.all(r.poincare[1] == 0.0)  # the rest state stays
+    # the rest state stays at rest, exactly on an orbit that shooting finds unstable: no attractor
+    assert np.all(r.poincare[1] == 0.0)
+    assert r.motion[1] == Motion.UNDETERMINED and r.reason[1] == pgtcore.Reason.UNSTABLE_ONLY
     ok = pgtcore.evaluate(damped, y0, n_transient=300, n_record=8)
     assert np.all(ok.motion == Motion.PERIODIC) and np.isfinite(ok.poincare).all()
 
@@ -148,10 +155,12 @@ def test_trajectory_is_consistent_with_evaluate():
     p = Params(eps1=0.02, eps2=0.02)
     y0 = pgtcore.initial_states(p, [1.05], [0.0])
     tr = pgtcore.trajectory(p, y0, n_periods=6)
-    r = pgtcore.evaluate(p, y0, n_record=6)
-    assert np.allclose(tr.poincare, r.poincare[0], atol=1e-12)
+    r = pgtcore.evaluate(p, y0, parallel=False)
+    assert r.period[0] == 3  # the period-3 orbit with separation: the portrait runs on it
     T = 2 * np.pi / p.omega
     assert np.all(np.diff(tr.t) > 0)
     at_sections = np.isclose(np.mod(tr.t / T + 1e-9, 1.0), 0.0, atol=1e-8)
-    assert np.allclose(tr.y[at_sections][-6:], r.poincare[0], atol=1e-12)
+    assert np.allclose(tr.y[at_sections][-6:], tr.poincare, atol=1e-12)
+    # the dense window lies on the converged orbit: its section points are the orbit's
+    assert np.allclose(np.sort(tr.poincare[:3, 0]), np.sort(r.poincare[0, :3, 0]), atol=1e-8)
     assert tr.y[:, 0].min() == pytest.approx(r.xs1_min[0], abs=1e-4)

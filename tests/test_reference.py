@@ -62,7 +62,7 @@ def test_rectangular_frictionless_matches_scipy(eps):
     for (x, v), planets in CELLS:
         y0 = pgtcore.initial_states(p, [x], [v], planets=planets, x_s_others=1.02)
         expected = ref.poincare(y0[0], 4, rtol=1e-11, atol=1e-13)
-        r = pgtcore.evaluate(p, y0, n_transient=0, n_record=4, steps_per_period=256, early_stop=False)
+        r = pgtcore.evaluate(p, y0, method="fixed", n_transient=0, n_record=4, steps_per_period=256)
         # RK4 at 256 steps per period: ~1e-9 (measured 4e-10); the reference is good to ~1e-11
         assert np.abs(r.poincare[0] - expected).max() < 5e-9
 
@@ -73,21 +73,22 @@ def test_analytic_stiffness_with_friction_matches_scipy():
     for (x, v), planets in CELLS[:2]:
         y0 = pgtcore.initial_states(p, [x], [v], planets=planets, x_s_others=1.02)
         expected = ref.poincare(y0[0], 3, rtol=1e-11, atol=1e-13)
-        r = pgtcore.evaluate(p, y0, n_transient=0, n_record=3, steps_per_period=256, early_stop=False)
+        r = pgtcore.evaluate(p, y0, method="fixed", n_transient=0, n_record=3, steps_per_period=256)
         assert np.abs(r.poincare[0] - expected).max() < 5e-9
-        frictionless = pgtcore.evaluate(p.replace(mu_s=0.0, mu_r=0.0), y0, n_transient=0, n_record=3,
-                                        early_stop=False)
+        frictionless = pgtcore.evaluate(p.replace(mu_s=0.0, mu_r=0.0), y0, method="fixed", n_transient=0,
+                                        n_record=3)
         assert np.abs(frictionless.poincare[0] - expected).max() > 1e-4  # friction matters here
 
 
 def test_zero_friction_reduces_exactly_to_the_frictionless_equations():
     from pgtcore import _kernel as K
-    from pgtcore.evaluate import _prepare
+    from pgtcore.evaluate import Integration, _prepare
 
     p = Params(mu_s=0.0, mu_r=0.0)
-    prep = _prepare(p, 256, 1e3)
+    prep = _prepare(p, Integration())
     n = p.n_planets
-    assert np.all(prep.table[:, :, 2 * n : 7 * n] == 1.0)
+    _, _, _, _, table, breaks, coeffs, offsets = prep.g
+    assert np.all(table[:, :, 2 * n : 7 * n] == 1.0)
     c = np.empty(7 * n + 1)
-    K.coefficients_at(n, 0.3, prep.grid.piece[50], prep.grid.wrap[50], prep.breaks, prep.coeffs, prep.offsets, prep.model, c)
+    K.coefficients_at(n, 0.3, prep.grid.piece[50], prep.grid.wrap[50], breaks, coeffs, offsets, prep.model, c)
     assert np.all(c[2 * n : 7 * n] == 1.0)

@@ -65,6 +65,21 @@ def bifurcation(store: str | xr.Dataset, coord: str = "x_s1", x: float | None = 
     return pts
 
 
+def sections(store: str | xr.Dataset, section: int | None = None) -> pd.DataFrame:
+    """Every stored crossing of Pi_s (section +1, x_s1 = D1) and Pi_b (-1, x_s1 = -D1):
+    scan value, cell, period in the record, phase t/T and v_s1 (Figs. 10b/12b)."""
+    ds = open_study(store)
+    if "sections" not in ds:
+        return pd.DataFrame(columns=["scan", "x", "y", "section", "period", "phase", "v_s1"])
+    sec = ds.sections.values  # (scan, x, y, section, field)
+    idx = np.nonzero(np.isfinite(sec[..., 0]))
+    rows = sec[idx]
+    frame = pd.DataFrame({"scan": ds.scan.values[idx[0]], "x": ds.x.values[idx[1]], "y": ds.y.values[idx[2]],
+                          "section": rows[:, 0].astype(int), "period": rows[:, 1].astype(int), "phase": rows[:, 2],
+                          "v_s1": rows[:, 3]})
+    return frame if section is None else frame[frame.section == section].reset_index(drop=True)
+
+
 def dsr_curve(store: str | xr.Dataset) -> xr.DataArray:
     """Mean DSR of every attractor branch along the scan (NaN where the branch is absent)."""
     ds = open_study(store)
