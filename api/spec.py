@@ -117,7 +117,7 @@ class IntegrationSpec(_Strict):
 
     method: Literal["shooting", "fixed"] = "shooting"
     n_transient: int = Field(default=32, ge=0, le=1_000_000)
-    transient_budget: int = Field(default=4000, ge=1, le=1_000_000)
+    transient_budget: int = Field(default=3000, ge=1, le=1_000_000)
     n_record: int = Field(default=64, ge=2, le=4096)
     steps_per_period: int = Field(default=256, ge=8, le=100_000)
     steps_per_natural_period: int = Field(default=32, ge=8, le=4096)

@@ -46,8 +46,8 @@ MAX_SECTIONS = 32  # Pi_s / Pi_b crossings kept per cell
 N_ICFG = 13
 METHOD_FIXED, METHOD_SHOOTING = 0, 1
 # float settings
-F_PERIOD_TOL, F_SHOOT_TOL, F_NEWTON_TOL, F_CAPTURE, F_CHAOS_TOL, F_ES_TOL, F_GRAZE_TOL = range(7)
-N_FCFG = 7
+F_PERIOD_TOL, F_SHOOT_TOL, F_NEWTON_TOL, F_CAPTURE, F_CHAOS_TOL, F_ES_TOL, F_GRAZE_TOL, F_VERIFY_FACTOR = range(8)
+N_FCFG = 8
 # per-cell results
 (O_PERIOD, O_MOTION, O_LYAP, O_LYAP_ERR, O_RESIDUAL, O_DISTANCE, O_TRANSIENT, O_RECORD, O_REASON,
  O_WORK, O_RHO, O_CAPTURED) = range(12)
@@ -385,7 +385,8 @@ def _advance_step(n, y, regime, s, g, model, model_lin, T, locate, ws, cw, tan, 
             break
         events += 1
         regular = False
-        if th_min * h > 1e-13 * T:
+        moved = th_min * h > 1e-13 * T
+        if moved:
             if th_min < 1.0:
                 tau_e = tau_a + th_min * (tau_b - tau_a)
                 h_e = (tau_e - tau_a) * T
@@ -427,7 +428,7 @@ def _advance_step(n, y, regime, s, g, model, model_lin, T, locate, ws, cw, tan, 
         for m in range(2 * n):
             if cross_th[m] <= th_min + 1e-12:
                 regime[m] = cross_to[m]
-        if dense.shape[0] > 0 and n_dense < dense.shape[0] and tau_a < tau_b:
+        if moved and dense.shape[0] > 0 and n_dense < dense.shape[0] and tau_a < tau_b:
             dense[n_dense, 0] = t_base + tau_a * T
             for q in range(nd):
                 dense[n_dense, 1 + q] = y[q]
@@ -625,6 +626,41 @@ def _periods(n, y, regime, count, g, model, model_lin, locate, ws, cw, tan, tan_
 
 
 @njit(**_fast)
+def _solve(a, b, x):
+    """x = a^-1 b by Gaussian elimination with partial pivoting (a, b are overwritten);
+    False when a is singular to working precision (a Newton step is then impossible)."""
+    m = a.shape[0]
+    scale = 0.0
+    for i in range(m):
+        for j in range(m):
+            scale = max(scale, abs(a[i, j]))
+    if scale == 0.0 or not math.isfinite(scale):
+        return False
+    for col in range(m):
+        piv = col
+        for r in range(col + 1, m):
+            if abs(a[r, col]) > abs(a[piv, col]):
+                piv = r
+        if abs(a[piv, col]) <= 1e-14 * scale:
+            return False
+        if piv != col:
+            for j in range(m):
+                a[col, j], a[piv, j] = a[piv, j], a[col, j]
+            b[col], b[piv] = b[piv], b[col]
+        for r in range(col + 1, m):
+            f = a[r, col] / a[col, col]
+            for j in range(col, m):
+                a[r, j] -= f * a[col, j]
+            b[r] -= f * b[col]
+    for i in range(m - 1, -1, -1):
+        acc = b[i]
+        for j in range(i + 1, m):
+            acc -= a[i, j] * x[j]
+        x[i] = acc / a[i, i]
+    return True
+
+
+@njit(**_fast)
 def shoot(n, x0, p, g, model, model_lin, basis, locate, max_iter, tol, bound, x_out, mult_out):
     """Periodic orbit of period p (in excitation periods) by Newton on the constraint
     subspace: G(z) = B^T (P^p(x + B z) - x - B z) = 0, the Jacobian B^T M B - I from the
@@ -679,7 +715,9 @@ def shoot(n, x0, p, g, model, model_lin, basis, locate, max_iter, tol, bound, x_
             for q in range(nd):
                 acc += basis[i, q] * (y[q] - x[q])
             rhs[i] = -acc
-        dz = np.linalg.solve(J, rhs)
+        dz = np.empty(d)
+        if not _solve(J, rhs, dz):
+            return S_NOT_CONVERGED, res, it
         for q in range(nd):
             step = 0.0
             for j in range(d):
@@ -1051,23 +1089,30 @@ def integrate_cell(n, y0, icfg, fcfg, basis, g, model, model_lin, known_pts, kno
                         candidate = 2 * candidate
                         span = candidate
                     continue
-                # the cell must be seen approaching the orbit, cycle after cycle (a cycle
-                # spans the loose repeat, so a spiral's rotation does not mask the approach)
+                # The cell must be seen converging to the orbit: its distance must fall by
+                # verify_factor (in spans of the loose repeat, so a spiral's rotation does not
+                # mask the approach) within a few times the contraction time the multipliers
+                # predict. Near a stable orbit with a small basin a trajectory can pass close
+                # by and leave (Sect. 4.2's sieve-like basins): passing close is no evidence.
                 length = max(span, q)
-                d_prev = _distance(y, x_try) / _scale_of(x_try)
-                d_first = d_prev
-                approaching = True
-                for c in range(icfg[I_VERIFY_CYCLES]):
+                d_first = _distance(y, x_try) / _scale_of(x_try)
+                rate = -math.log(max(rho, 1e-300)) / q  # contraction per period
+                cap = 4.0 * math.log(1.0 / fcfg[F_VERIFY_FACTOR]) / max(rate, 1e-12) + 2 * length
+                spent = 0
+                approaching = False
+                while True:
                     if not _periods(n, y, regime, length, g, model, model_lin, locate, ws, cw, no_tan, no_tan, bound):
                         _mark_unbounded(poincare, final, info, k, work)
                         return
                     k += length
                     work += length
+                    spent += length
                     d_now = _distance(y, x_try) / _scale_of(x_try)
-                    if not (d_now < d_prev or d_now <= 1e-9):
-                        approaching = False
+                    if d_now <= fcfg[F_VERIFY_FACTOR] * d_first or d_now <= 1e-9:
+                        approaching = True
                         break
-                    d_prev = d_now
+                    if not (d_now <= 2.0 * d_first) or spent > cap or k >= budget:
+                        break
                 if not approaching:
                     continue
                 for qq in range(nd):

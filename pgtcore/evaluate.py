@@ -26,8 +26,8 @@ class Integration:
     method "shooting" (default): an adaptive transient of at least `n_transient` and at
     most `transient_budget` periods; whenever the last Poincare points repeat with some
     period p to within `shoot_tol`, Newton solves P^p(x) = x on the constraint subspace;
-    a converged (residual <= `newton_tol`), stable orbit that the cell is seen to approach
-    for `verify_cycles` cycles is the cell's attractor. Without a periodic candidate a
+    a converged (residual <= `newton_tol`), stable orbit is the cell's attractor once the
+    cell's distance to it has fallen by `verify_factor`. Without a periodic candidate a
     recorded window of `n_record` periods is tested for chaos (exponent) and for a closed
     invariant curve (quasi-periodic) first after `probe_start` periods, then every
     `probe_every` periods; whatever stays unresolved at the budget is undetermined, with
@@ -43,15 +43,15 @@ class Integration:
 
     method: Literal["shooting", "fixed"] = "shooting"
     n_transient: int = 32
-    transient_budget: int = 4000
+    transient_budget: int = 3000
     n_record: int = 64
     steps_per_period: int = 256
     steps_per_natural_period: int = 32
-    check_every: int = 4
+    check_every: int = 16
     shoot_tol: float = 1e-2
     newton_tol: float = 1e-10
     newton_iters: int = 12
-    verify_cycles: int = 2
+    verify_factor: float = 0.1
     capture_radius: float = 0.05
     probe_start: int = 256
     probe_every: int = 512
@@ -77,17 +77,19 @@ class Integration:
 
         need("method", self.method in ("shooting", "fixed"), "must be 'shooting' or 'fixed'")
         for name, low in (("n_transient", 0), ("transient_budget", 1), ("n_record", 2), ("check_every", 1),
-                          ("newton_iters", 1), ("verify_cycles", 1), ("probe_start", 0), ("probe_every", 1),
+                          ("newton_iters", 1), ("probe_start", 0), ("probe_every", 1),
                           ("early_stop_min", 0), ("max_period", 1), ("steps_per_natural_period", 8)):
             need(name, integer(name) and getattr(self, name) >= low, f"must be an integer >= {low}")
         need("steps_per_period", integer("steps_per_period") and 8 <= self.steps_per_period <= 100000,
              "must be an integer in [8, 100000]")
         need("transient_budget", self.transient_budget >= self.n_transient or self.method == "fixed",
              "must be >= n_transient")
-        for name in ("period_tol", "early_stop_tol", "shoot_tol", "newton_tol", "capture_radius", "bound", "graze_tol"):
+        for name in ("period_tol", "early_stop_tol", "shoot_tol", "newton_tol", "capture_radius", "bound", "graze_tol",
+                     "verify_factor"):
             v = getattr(self, name)
             need(name, isinstance(v, (int, float)) and math.isfinite(v) and v > 0, "must be a finite number > 0")
         need("chaos_tol", math.isfinite(self.chaos_tol) and self.chaos_tol >= 0, "must be >= 0")
+        need("verify_factor", self.verify_factor < 1, "must be < 1")
 
     @property
     def largest_period(self) -> int:
@@ -255,7 +257,6 @@ def _settings(cfg: Integration) -> tuple[np.ndarray, np.ndarray]:
     icfg[K.I_CHECK_EVERY] = cfg.check_every
     icfg[K.I_N_MAX] = cfg.largest_period
     icfg[K.I_NEWTON_ITERS] = cfg.newton_iters
-    icfg[K.I_VERIFY_CYCLES] = cfg.verify_cycles
     icfg[K.I_PROBE_START] = cfg.probe_start
     icfg[K.I_PROBE_EVERY] = cfg.probe_every
     icfg[K.I_LOCATE] = int(cfg.event_location)
@@ -269,6 +270,7 @@ def _settings(cfg: Integration) -> tuple[np.ndarray, np.ndarray]:
     fcfg[K.F_CHAOS_TOL] = cfg.chaos_tol
     fcfg[K.F_ES_TOL] = cfg.early_stop_tol
     fcfg[K.F_GRAZE_TOL] = cfg.graze_tol
+    fcfg[K.F_VERIFY_FACTOR] = cfg.verify_factor
     return icfg, fcfg
 
 
@@ -369,23 +371,61 @@ def evaluate(
     mult = np.full((cells, d, 2), np.nan)
     final = np.empty((cells, nd))
     info = np.zeros((cells, K.N_INFO))
+    known = KNOWN_ORBITS if (cfg.share_orbits and not parallel) else 0
+    known_pts = np.zeros((known, cfg.largest_period, nd))
+    known_p = np.zeros(known, dtype=np.int64)
+    known_n = np.zeros(1, dtype=np.int64)
     previous = numba.get_num_threads()
     if threads is not None and parallel:
         numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
-    try:
+
+    def run(rows: np.ndarray, start: np.ndarray, icfg_run: np.ndarray) -> None:
+        out = [a[rows] for a in (poincare, stats, sec, mult, final, info)]
         if parallel:
-            K.integrate_batch(n, y0, icfg, fcfg, basis, prep.g, prep.model, prep.model_lin, poincare, stats, sec,
-                              mult, final, info)
+            K.integrate_batch(n, start, icfg_run, fcfg, basis, prep.g, prep.model, prep.model_lin, *out)
         else:
-            known = KNOWN_ORBITS if cfg.share_orbits else 0
-            known_pts = np.zeros((known, cfg.largest_period, nd))
-            known_p = np.zeros(known, dtype=np.int64)
-            known_n = np.zeros(1, dtype=np.int64)
-            K.integrate_batch_serial(n, y0, icfg, fcfg, basis, prep.g, prep.model, prep.model_lin, known_pts,
-                                     known_p, known_n, poincare, stats, sec, mult, final, info)
+            K.integrate_batch_serial(n, start, icfg_run, fcfg, basis, prep.g, prep.model, prep.model_lin, known_pts,
+                                     known_p, known_n, *out)
+        for a, b in zip((poincare, stats, sec, mult, final, info), out):
+            a[rows] = b
+
+    try:
+        run(np.arange(cells), y0, icfg)
+        if cfg.method == "shooting":
+            _defer_early_verdicts(cfg, icfg, info, final, run)
     finally:
         numba.set_num_threads(previous)
     return _assemble(n, cfg, prep, poincare, stats, sec, mult, final, info)
+
+
+def _defer_early_verdicts(cfg: Integration, icfg: np.ndarray, info: np.ndarray, final: np.ndarray, run) -> None:
+    """Transient chaos: from Sect. 4.2's (-3, 3)^2 many cells wander chaotically for
+    hundreds of periods (up to ~1450 at omega 3.8) before they settle on a periodic orbit.
+    A chaotic or quasi-periodic verdict therefore needs a window that starts after twice the
+    longest transient any cell of the batch needed to reach its periodic orbit (and after
+    probe_start). Cells judged earlier continue from their final state (the trajectory
+    itself, whole periods on) until their verdict is late enough or they resolve."""
+    latest = cfg.transient_budget - cfg.n_record  # a verdict must still fit into the budget
+    for _ in range(4):
+        periodic = info[:, K.O_MOTION] == K.M_PERIODIC
+        longest = float(info[periodic, K.O_TRANSIENT].max()) if periodic.any() else 0.0
+        horizon = min(max(float(cfg.probe_start), 2.0 * longest), float(latest))
+        window_start = info[:, K.O_TRANSIENT] - info[:, K.O_RECORD]
+        verdict = (info[:, K.O_MOTION] == K.M_CHAOTIC) | (info[:, K.O_MOTION] == K.M_QUASIPERIODIC)
+        redo = np.flatnonzero(verdict & (window_start < horizon))
+        if not redo.size:
+            return
+        done_all = info[redo, K.O_TRANSIENT].copy()
+        for done in np.unique(done_all):  # cells judged at the same period continue together
+            rows = redo[done_all == done]
+            work = info[rows, K.O_WORK].copy()
+            icfg_run = icfg.copy()
+            icfg_run[K.I_N_MIN] = 0
+            icfg_run[K.I_PROBE_START] = int(np.ceil(horizon - done))
+            icfg_run[K.I_BUDGET] = max(1, int(cfg.transient_budget - done))
+            run(rows, np.ascontiguousarray(final[rows]), icfg_run)
+            info[rows, K.O_TRANSIENT] += done
+            info[rows, K.O_WORK] += work
 
 
 def _assemble(n, cfg, prep, poincare, stats, sec, mult, final, info) -> Evaluation:
