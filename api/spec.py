@@ -17,10 +17,22 @@ STATE_COORDS = ("x_s", "v_s", "x_r", "v_r")
 SCAN_ALIASES = {"eps": ("eps1", "eps2"), "F": ("F1", "F2"), "zeta": ("zeta_s", "zeta_r"),
                 "D": ("D1", "D2"), "mu": ("mu_s", "mu_r")}
 DEFAULT_MAX_CELLS = 20_000_000
+# No model input is anywhere near this; beyond it floats overflow in the kernel's tables
+# long before they mean anything (per-parameter ranges are pgtcore's, checked by the worker).
+MAX_MAGNITUDE = 1e6
+MAX_SPEC_BYTES = 1_000_000  # a study file or body; the largest real spec (500 values) is ~10 kB
+
+
+def _bounded(v: float, what: str = "value") -> float:
+    if abs(v) > MAX_MAGNITUDE:
+        raise ValueError(f"{what} {v:g} is out of range (|x| <= {MAX_MAGNITUDE:g})")
+    return v
 
 
 class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # strict: no bool for a number, no "4.4" for a float, no 60.0 for a count;
+    # allow_inf_nan=False: NaN and Infinity are rejected where they come in, with the field
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=True, allow_inf_nan=False)
 
 
 class ScanSpec(_Strict):
@@ -43,10 +55,15 @@ class ScanSpec(_Strict):
                 raise ValueError("values must not be empty")
             if not all(np.isfinite(self.values)):
                 raise ValueError("values must be finite")
+            for v in self.values:
+                _bounded(v, "scan value")
         elif any(v is None for v in linspace):
             raise ValueError("give start, stop and num (or values)")
         elif not (np.isfinite(self.start) and np.isfinite(self.stop)):
             raise ValueError("start and stop must be finite")
+        else:
+            _bounded(self.start, "start")
+            _bounded(self.stop, "stop")
         return self
 
     def array(self) -> np.ndarray:
@@ -71,7 +88,7 @@ class AxisSpec(_Strict):
     def _finite(cls, v: float) -> float:
         if not np.isfinite(v):
             raise ValueError("must be finite")
-        return v
+        return _bounded(v)
 
     def array(self) -> np.ndarray:
         return np.linspace(self.start, self.stop, self.num)
@@ -98,6 +115,7 @@ class GridSpec(_Strict):
                 raise ValueError(f"fixed: {name} is a grid axis")
             if not np.isfinite(value):
                 raise ValueError(f"fixed: {name} must be finite")
+            _bounded(value, f"fixed: {name} =")
         return self
 
     def values_of(self, coord: str) -> float:
@@ -169,20 +187,55 @@ class StudySpec(_Strict):
         return self.model_dump_json()
 
 
+class SpecFileError(ValueError):
+    """A study file or text that cannot be read as a spec at all (before validation)."""
+
+
 def load_spec(source: str | Path | dict[str, Any]) -> StudySpec:
-    """A spec from a dict, a JSON/YAML text or a .json/.yaml file."""
+    """A spec from a dict, a JSON/YAML text or a .json/.yaml file.
+
+    Files and texts are limited in size (MAX_SPEC_BYTES) before they are parsed, and YAML
+    anchors/aliases are refused: an alias bomb expands exponentially inside the parser."""
     if isinstance(source, dict):
         return StudySpec.model_validate(source)
     text = str(source)
     path = Path(text)
-    if len(text) < 4096 and path.suffix in (".yaml", ".yml", ".json") and path.exists():
-        text = path.read_text()
+    if isinstance(source, Path) or ("\n" not in text and len(text) < 4096 and path.suffix in (".yaml", ".yml", ".json")):
+        if not path.exists():
+            raise SpecFileError(f"{text}: no such file")
+        if not path.is_file():
+            raise SpecFileError(f"{text}: not a file")
+        if path.stat().st_size > MAX_SPEC_BYTES:
+            raise SpecFileError(f"{text}: larger than {MAX_SPEC_BYTES} bytes")
+        try:
+            text = path.read_text()
+        except (OSError, UnicodeDecodeError) as err:
+            raise SpecFileError(f"{path}: cannot be read ({err.__class__.__name__})") from None
+    if len(text) > MAX_SPEC_BYTES:
+        raise SpecFileError(f"the spec is larger than {MAX_SPEC_BYTES} bytes")
     try:
-        data = json.loads(text)
+        data = json.loads(text, parse_constant=_no_constant)
     except json.JSONDecodeError:
-        import yaml
-
-        data = yaml.safe_load(text)
+        data = _safe_yaml(text)
     if not isinstance(data, dict):
-        raise ValueError("a study spec must be a mapping")
+        raise SpecFileError("a study spec must be a mapping (key: value lines or a JSON object)")
     return StudySpec.model_validate(data)
+
+
+def _no_constant(name: str) -> float:
+    raise SpecFileError(f"{name} is not a number a study accepts")
+
+
+def _safe_yaml(text: str) -> Any:
+    import yaml
+
+    try:
+        for event in yaml.parse(text, Loader=yaml.SafeLoader):
+            if isinstance(event, yaml.AliasEvent) or getattr(event, "anchor", None):
+                raise SpecFileError("YAML anchors and aliases are not accepted in a study spec")
+        return yaml.safe_load(text)
+    except yaml.YAMLError as err:
+        mark = getattr(err, "problem_mark", None)
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
+        problem = getattr(err, "problem", None) or str(err).splitlines()[0]
+        raise SpecFileError(f"not valid YAML{where}: {problem}") from None

@@ -1,7 +1,16 @@
-"""The REST service: study submission and lifecycle, queries, and the stores over HTTP."""
+"""The REST service: study submission and lifecycle, queries, and the stores over HTTP.
+
+Faults map to status codes a client can act on: bad input 4xx naming the field, a store
+that cannot be read 409, the registry (database) unavailable 503 with Retry-After, too many
+renders waiting 503. Status, list and health run on the request thread pool and never wait
+behind plots, which render in their own processes (service.render).
+"""
 
 from __future__ import annotations
 
+import asyncio
+import hmac
+import logging
 import math
 from contextlib import asynccontextmanager
 from pathlib import Path
@@ -9,25 +18,37 @@ from typing import Annotated, Any
 
 import numpy as np
 from fastapi import Depends, FastAPI, Header, HTTPException, Query, Request, Response
+from fastapi.exceptions import RequestValidationError
 from fastapi.responses import FileResponse, JSONResponse
-from pydantic import BaseModel, Field
+from pydantic import BaseModel, ConfigDict, Field
+from sqlalchemy.exc import SQLAlchemyError
+from starlette.concurrency import run_in_threadpool
 
 from api.spec import StudySpec
 from worker import queries
 from worker.study import SpecError, Study
 
-from . import plots
+from . import limits, render
 from .orchestrator import Orchestrator
-from .registry import RUNNING, STATES, Registry
+from .registry import CANCELLED, FAILED, QUEUED, RUNNING, STATES, IdempotencyConflict, Registry
 from .settings import Settings
 
+log = logging.getLogger("pgt.app")
 
 Format = Annotated[str, Query(pattern="^(json|png)$", description="json or png")]
+Finite = Annotated[float, Query(allow_inf_nan=False, ge=-1e6, le=1e6)]
+OptFinite = Annotated[float | None, Query(allow_inf_nan=False, ge=-1e6, le=1e6)]
 
 
 class Submission(BaseModel):
+    model_config = ConfigDict(extra="forbid", strict=True)
+
     spec: StudySpec
     priority: int = Field(default=0, ge=-1000, le=1000)
+
+
+class StoreUnreadable(Exception):
+    """A store whose chunks cannot be decoded (truncated, overwritten): a 409, not a 500."""
 
 
 def _clean(value: Any) -> Any:
@@ -47,26 +68,101 @@ def _clean(value: Any) -> Any:
     return value
 
 
+def _safe_errors(errors: list[dict]) -> list[dict]:
+    """Validation errors without the offending input: echoing it can fail JSON encoding
+    (NaN, bytes) and turn a 422 into a 500, and it can be megabytes."""
+    out = []
+    for e in errors[:50]:
+        item = {"loc": list(e.get("loc", ())), "msg": str(e.get("msg", ""))[:500], "type": e.get("type", "value_error")}
+        out.append(item)
+    return out
+
+
+class BodyLimit:
+    """ASGI middleware: requests with a body over `limit` bytes get 413 before the body is
+    parsed (by the declared Content-Length, or while a chunked body streams in)."""
+
+    def __init__(self, app, limit: int) -> None:
+        self.app, self.limit = app, limit
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http":
+            return await self.app(scope, receive, send)
+        for name, value in scope.get("headers", []):
+            if name == b"content-length":
+                try:
+                    too_big = int(value) > self.limit
+                except ValueError:
+                    too_big = True
+                if too_big:
+                    return await self._reject(send)
+        seen = 0
+        sent = False
+
+        async def counted():
+            nonlocal seen
+            message = await receive()
+            if message["type"] == "http.request":
+                seen += len(message.get("body", b""))
+                if seen > self.limit:
+                    raise _TooLarge()
+            return message
+
+        async def tracking_send(message):
+            nonlocal sent
+            sent = True
+            await send(message)
+
+        try:
+            await self.app(scope, counted, tracking_send)
+        except _TooLarge:
+            if not sent:
+                await self._reject(send)
+
+    async def _reject(self, send) -> None:
+        body = b'{"detail":"request body too large"}'
+        await send({"type": "http.response.start", "status": 413,
+                    "headers": [(b"content-type", b"application/json"), (b"content-length", str(len(body)).encode())]})
+        await send({"type": "http.response.body", "body": body})
+
+
+class _TooLarge(Exception):
+    pass
+
+
 def create_app(settings: Settings | None = None, *, start_orchestrator: bool = True) -> FastAPI:
     settings = settings or Settings.from_env()
     settings.data_root.mkdir(parents=True, exist_ok=True)
     registry = Registry(settings.database_url)
     orchestrator = Orchestrator(registry, settings)
+    renderer = render.Renderer(settings.plot_processes, settings.plot_queue)
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
         if start_orchestrator:
             orchestrator.start()
         yield
-        orchestrator.stop()
+        # SIGTERM (docker stop, systemd) ends up here: drain, re-queue, then close the cluster
+        await run_in_threadpool(orchestrator.stop)
+        renderer.close()
 
     app = FastAPI(title="pgt-study", version="0.1.0", lifespan=lifespan,
                   description="Parameter-state studies of planetary gear train dynamics")
     app.state.registry, app.state.orchestrator, app.state.settings = registry, orchestrator, settings
+    app.state.renderer = renderer
+    app.add_middleware(BodyLimit, limit=settings.max_body_bytes)
+
+    def token_ok(authorization: str | None) -> bool:
+        if not settings.api_token:
+            return True
+        # constant time: the comparison must not tell how much of a guess was right
+        return authorization is not None and hmac.compare_digest(authorization.encode(),
+                                                                 f"Bearer {settings.api_token}".encode())
 
     def authorised(authorization: Annotated[str | None, Header()] = None) -> None:
-        if settings.api_token and authorization != f"Bearer {settings.api_token}":
-            raise HTTPException(status_code=401, detail="missing or wrong bearer token")
+        if not token_ok(authorization):
+            raise HTTPException(status_code=401, detail="missing or wrong bearer token",
+                                headers={"WWW-Authenticate": 'Bearer realm="pgt-study"'})
 
     Auth = Depends(authorised)
 
@@ -83,25 +179,76 @@ def create_app(settings: Settings | None = None, *, start_orchestrator: bool = T
             raise HTTPException(status_code=409, detail="the study has no results yet")
         return str(path)
 
+    def reading(fn, *args):
+        """Run a store read; a store that cannot be decoded is the study's problem (409)."""
+        try:
+            return fn(*args)
+        except (HTTPException, SQLAlchemyError, KeyError):
+            raise
+        except Exception as err:
+            log.warning("store read failed: %s: %s", type(err).__name__, err)
+            raise StoreUnreadable(f"{type(err).__name__}: {err}") from err
+
     @app.exception_handler(SpecError)
     async def spec_error(request: Request, err: SpecError):
         loc = ["body", "spec", *err.field.replace("[", ".").replace("]", "").split(".")]
         return JSONResponse(status_code=422, content={"detail": [{"loc": loc, "msg": str(err), "type": "value_error"}]})
 
+    @app.exception_handler(RequestValidationError)
+    async def validation_error(request: Request, err: RequestValidationError):
+        return JSONResponse(status_code=422, content={"detail": _safe_errors(err.errors())})
+
+    @app.exception_handler(SQLAlchemyError)
+    async def registry_down(request: Request, err: SQLAlchemyError):
+        log.warning("registry unavailable: %s", type(err).__name__)
+        return JSONResponse(status_code=503, headers={"Retry-After": "5"},
+                            content={"detail": "the job registry (database) is unavailable; retry later"})
+
+    @app.exception_handler(IdempotencyConflict)
+    async def idempotency_conflict(request: Request, err: IdempotencyConflict):
+        return JSONResponse(status_code=409, content={"detail": str(err), "study": err.study_id})
+
+    @app.exception_handler(render.Busy)
+    async def busy(request: Request, err: render.Busy):
+        return JSONResponse(status_code=503, headers={"Retry-After": "2"},
+                            content={"detail": "too many plots are being rendered; retry shortly"})
+
+    @app.exception_handler(StoreUnreadable)
+    async def unreadable(request: Request, err: StoreUnreadable):
+        return JSONResponse(status_code=409, content={
+            "detail": f"the study's store cannot be read ({err}); check it with `pgt verify` and resume the "
+                      "study (POST /studies/{id}/resume) to recompute damaged blocks"})
+
     @app.get("/health", tags=["service"])
-    def health() -> dict:
+    async def health() -> dict:
         return {"status": "ok"}
 
     @app.get("/ready", tags=["service"])
-    def ready() -> JSONResponse:
-        ok = orchestrator.client is not None or not start_orchestrator
-        return JSONResponse(status_code=200 if ok else 503,
-                            content={"ready": ok, "dashboard": orchestrator.dashboard_link})
+    async def ready(request: Request, authorization: Annotated[str | None, Header()] = None) -> JSONResponse:
+        """Ready when the scheduler is connected and the database answers, checked within
+        ~3 s; the dashboard link only for authenticated callers (the dashboard has no auth)."""
+        scheduler = orchestrator.scheduler_ok or not start_orchestrator
+        try:
+            await asyncio.wait_for(run_in_threadpool(registry.ping), timeout=3)
+            database, db_error = True, None
+        except Exception as err:  # timeout or a driver error: either way not ready
+            database, db_error = False, type(err).__name__
+        ok = scheduler and database
+        body: dict = {"ready": ok, "scheduler": scheduler, "database": database}
+        if not scheduler and orchestrator.scheduler_error:
+            body["scheduler_error"] = orchestrator.scheduler_error
+        if db_error:
+            body["database_error"] = db_error
+        loopback = request.client is not None and request.client.host in ("127.0.0.1", "::1")
+        if settings.api_token and token_ok(authorization) or not settings.api_token and loopback:
+            body["dashboard"] = orchestrator.dashboard_link
+        return JSONResponse(status_code=200 if ok else 503, content=body)
 
     @app.post("/studies", status_code=202, tags=["studies"], dependencies=[Auth])
     def submit(body: Submission, response: Response,
                idempotency_key: Annotated[str | None, Header(max_length=200)] = None) -> dict:
         study = Study.from_spec(body.spec)  # model-level validation -> 422 via SpecError
+        limits.check(study, settings)
         rec, created = registry.create(body.spec.model_dump(), cells_total=study.spec.n_cells,
                                        blocks_total=len(study.blocks()), priority=body.priority,
                                        key=idempotency_key)
@@ -112,7 +259,8 @@ def create_app(settings: Settings | None = None, *, start_orchestrator: bool = T
 
     @app.get("/studies", tags=["studies"], dependencies=[Auth])
     def list_studies(state: Annotated[str | None, Query(pattern="^(" + "|".join(STATES) + ")$")] = None,
-                     offset: Annotated[int, Query(ge=0)] = 0, limit: Annotated[int, Query(ge=1, le=500)] = 50) -> dict:
+                     offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
+                     limit: Annotated[int, Query(ge=1, le=500)] = 50) -> dict:
         rows, total = registry.list(state, offset, limit)
         return {"total": total, "offset": offset, "limit": limit, "items": [r.as_dict() for r in rows]}
 
@@ -123,12 +271,22 @@ def create_app(settings: Settings | None = None, *, start_orchestrator: bool = T
     @app.post("/studies/{study_id}/cancel", status_code=202, tags=["studies"], dependencies=[Auth])
     def cancel(study_id: str) -> dict:
         rec = record_or_404(study_id)
-        if rec.state == "queued":
-            return registry.transition(study_id, "cancelled", error="cancelled before start").as_dict()
+        if rec.state == QUEUED:
+            return registry.transition(study_id, CANCELLED, error="cancelled before start").as_dict()
         if rec.state == RUNNING:
             registry.update(study_id, cancel_requested=True)
             return record_or_404(study_id).as_dict()
         raise HTTPException(status_code=409, detail=f"a {rec.state} study cannot be cancelled")
+
+    @app.post("/studies/{study_id}/resume", status_code=202, tags=["studies"], dependencies=[Auth])
+    def resume(study_id: str) -> dict:
+        """A failed or cancelled study goes back to the queue; it continues from its store
+        (finished blocks verified and kept, damaged ones recomputed)."""
+        rec = record_or_404(study_id)
+        if rec.state not in (FAILED, CANCELLED):
+            raise HTTPException(status_code=409, detail=f"a {rec.state} study cannot be resumed")
+        return registry.transition(study_id, QUEUED, error=None, cancel_requested=False, finished_at=None,
+                                   runs=0).as_dict()
 
     @app.delete("/studies/{study_id}", status_code=204, tags=["studies"], dependencies=[Auth])
     def delete(study_id: str) -> Response:
@@ -143,58 +301,87 @@ def create_app(settings: Settings | None = None, *, start_orchestrator: bool = T
     def png(data: bytes) -> Response:
         return Response(content=data, media_type="image/png")
 
+    async def rendered(study_id: str, kind: str, fn, *args) -> Any:
+        """Run `fn` in the render processes; PNGs cached per study version."""
+        rec = await run_in_threadpool(record_or_404, study_id)
+        key = (study_id, rec.version, kind, args) if kind else None
+        try:
+            return await renderer.run(key, fn, *args)
+        except (HTTPException, render.Busy):
+            raise
+        except Exception as err:
+            log.warning("render %s failed: %s: %s", kind, type(err).__name__, err)
+            raise StoreUnreadable(f"{type(err).__name__}: {err}") from err
+
     @app.get("/studies/{study_id}/basin", tags=["queries"], dependencies=[Auth])
-    def basin(study_id: str, value: float, format: Format = "json"):
-        labels = queries.basin(store_of(study_id), value)
+    async def basin(study_id: str, value: Finite, format: Format = "json"):
+        store = await run_in_threadpool(store_of, study_id)
         if format == "png":
-            spec = record_or_404(study_id).spec
-            return png(plots.basin_png(labels, labels.attrs["catalogue"], spec["grid"]["x"]["coord"] + "1",
-                                       spec["grid"]["y"]["coord"] + "1"))
+            spec = (await run_in_threadpool(record_or_404, study_id)).spec
+            return png(await rendered(study_id, "basin", render.basin_png, store, value,
+                                      spec["grid"]["x"]["coord"] + "1", spec["grid"]["y"]["coord"] + "1"))
+        labels = await run_in_threadpool(reading, queries.basin, store, value)
         return _clean({"scan": float(labels.scan), "x": labels.x.values, "y": labels.y.values,
                        "labels": labels.values, "catalogue": labels.attrs["catalogue"]})
 
     @app.get("/studies/{study_id}/bifurcation", tags=["queries"], dependencies=[Auth])
-    def bifurcation(study_id: str, coord: str = "x_s1", x: float | None = None, y: float | None = None,
-                    format: Format = "json"):
+    async def bifurcation(study_id: str, coord: Annotated[str, Query(max_length=16)] = "x_s1",
+                          x: OptFinite = None, y: OptFinite = None, format: Format = "json"):
+        store = await run_in_threadpool(store_of, study_id)
         try:
-            points = queries.bifurcation(store_of(study_id), coord, x, y).load()
+            points = await run_in_threadpool(reading, lambda: queries.bifurcation(store, coord, x, y).load())
         except KeyError:
             raise HTTPException(status_code=422, detail=[{"loc": ["query", "coord"], "msg": f"{coord} is not stored",
                                                           "type": "value_error"}]) from None
         if format == "png":
-            return png(plots.bifurcation_png(points, record_or_404(study_id).spec["scan"]["name"], coord))
+            scan_name = (await run_in_threadpool(record_or_404, study_id)).spec["scan"]["name"]
+            return png(await rendered(study_id, "bifurcation", render.bifurcation_png, store, coord, x, y, scan_name))
         return _clean({"scan": points.scan.values, "dims": list(points.dims), "points": points.values})
 
     @app.get("/studies/{study_id}/dsr", tags=["queries"], dependencies=[Auth])
-    def dsr(study_id: str, format: Format = "json"):
-        ds = queries.open_study(store_of(study_id))
-        mean = ds.dsr.mean(dim=("x", "y")).values
-        branches = {}
-        if "attractor_branch" in ds:
-            curve = queries.dsr_curve(ds)
-            branches = {int(b): curve.sel(branch=b).values for b in curve.branch.values}
+    async def dsr(study_id: str, format: Format = "json"):
+        store = await run_in_threadpool(store_of, study_id)
         if format == "png":
-            return png(plots.dsr_png(ds.scan.values, mean, branches, record_or_404(study_id).spec["scan"]["name"]))
-        return _clean({"scan": ds.scan.values, "mean_dsr": mean, "branches": branches})
+            scan_name = (await run_in_threadpool(record_or_404, study_id)).spec["scan"]["name"]
+            return png(await rendered(study_id, "dsr", render.dsr_png, store, scan_name))
+
+        def curve():
+            ds = queries.open_study(store)
+            mean = ds.dsr.mean(dim=("x", "y")).values
+            branches = {}
+            if "attractor_branch" in ds:
+                c = queries.dsr_curve(ds)
+                branches = {int(b): c.sel(branch=b).values for b in c.branch.values}
+            return {"scan": ds.scan.values, "mean_dsr": mean, "branches": branches}
+
+        return _clean(await run_in_threadpool(reading, curve))
 
     @app.get("/studies/{study_id}/attractors", tags=["queries"], dependencies=[Auth])
-    def attractors(study_id: str, value: float) -> dict:
-        ds = queries.open_study(store_of(study_id))
-        k = int(np.abs(ds.scan.values - value).argmin())
-        return _clean({"scan": float(ds.scan.values[k]), "attractors": queries.catalogue(ds, k).to_dict("records")})
+    def attractors(study_id: str, value: Finite) -> dict:
+        def read():
+            ds = queries.open_study(store_of(study_id))
+            k = int(np.abs(ds.scan.values - value).argmin())
+            return {"scan": float(ds.scan.values[k]), "attractors": queries.catalogue(ds, k).to_dict("records")}
+        return _clean(reading(read))
 
     @app.get("/studies/{study_id}/events", tags=["queries"], dependencies=[Auth])
     def events(study_id: str) -> dict:
-        return _clean({"events": queries.events(store_of(study_id)).to_dict("records")})
+        store = store_of(study_id)
+        return _clean({"events": reading(lambda: queries.events(store).to_dict("records"))})
 
     @app.get("/studies/{study_id}/trajectory", tags=["queries"], dependencies=[Auth])
-    def trajectory(study_id: str, scan: float, x: float, y: float,
-                   periods: Annotated[int, Query(ge=1, le=256)] = 8, format: Format = "json"):
-        tr = queries.cell_trajectory(record_or_404(study_id).spec, scan, x, y, periods)
+    async def trajectory(study_id: str, scan: Finite, x: Finite, y: Finite,
+                         periods: Annotated[int, Query(ge=1, le=256)] = 8, format: Format = "json"):
+        rec = await run_in_threadpool(record_or_404, study_id)
+        steps = limits.trajectory_steps(rec.spec, periods)
+        if steps > settings.max_trajectory_steps:
+            raise HTTPException(status_code=422, detail=[{
+                "loc": ["query", "periods"], "type": "value_error",
+                "msg": f"periods x steps_per_period = {steps}; at most {settings.max_trajectory_steps} "
+                       "(PGT_MAX_TRAJECTORY_STEPS)"}])
         if format == "png":
-            return png(plots.phase_png(tr["x_s1"], tr["v_s1"], tr["poincare"]["x_s1"], tr["poincare"]["v_s1"],
-                                       tr["backlash"], f"{tr['scan_name']} = {tr['scan']:g}: {tr['motion']}"))
-        return _clean({k: v for k, v in tr.items() if k not in ("backlash", "scan_name")})
+            return png(await rendered(study_id, "trajectory", render.trajectory, rec.spec, scan, x, y, periods, True))
+        return _clean(await rendered(study_id, "", render.trajectory, rec.spec, scan, x, y, periods, False))
 
     # -- the store over HTTP, read-only ------------------------------------------------------
     @app.get("/studies/{study_id}/zarr/{path:path}", tags=["store"], dependencies=[Auth])

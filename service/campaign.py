@@ -14,7 +14,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Callable, Iterator
 
-from distributed import Client, LocalCluster, as_completed
+from distributed import Client, LocalCluster, wait
 
 from api.spec import StudySpec
 from worker.blocks import evaluate_block
@@ -40,6 +40,21 @@ class Progress:
         return (self.cells_total - self.cells_done) / rate
 
 
+class Interrupted(Exception):
+    """The run stopped early on request (drain, cancel, lost scheduler); finished blocks are
+    kept in the store and a resume continues from them."""
+
+
+class BlockFailed(Exception):
+    """A block raised on its worker (after Dask's retries): the study itself fails, unlike
+    an interruption, which is re-queued."""
+
+
+# should_stop() -> None to go on, or (reason, hard): hard also stops the blocks that are
+# running (their workers are restarted: the kernel cannot be interrupted from outside)
+StopCheck = Callable[[], "tuple[str, bool] | None"]
+
+
 def pending_blocks(study: Study, store: StudyStore) -> list[tuple[int, int, int]]:
     done = store.done_blocks()
     if study.spec.mode == "continuation":
@@ -50,16 +65,20 @@ def pending_blocks(study: Study, store: StudyStore) -> list[tuple[int, int, int]
 
 
 @contextmanager
-def connect(scheduler: str | None = None, n_workers: int | None = None) -> Iterator[Client]:
+def connect(scheduler: str | None = None, n_workers: int | None = None, *, dashboard_host: str = "127.0.0.1",
+            timeout: float = 10.0) -> Iterator[Client]:
     """A client to `scheduler`, or to a LocalCluster of worker processes with one thread
-    each (Numba's threads stay at one per task; parallelism comes from the processes)."""
+    each (Numba's threads stay at one per task; parallelism comes from the processes).
+    The local dashboard listens on loopback only: it has no authentication of its own."""
     if scheduler:
-        with Client(scheduler) as client:
+        with Client(scheduler, timeout=timeout) as client:
             yield client
         return
+    if n_workers is not None and n_workers < 1:
+        raise ValueError(f"workers: must be >= 1, got {n_workers}")
     workers = n_workers or os.cpu_count() or 1
-    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                      dashboard_address=":0") as cluster, Client(cluster) as client:
+    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
+                      dashboard_address=f"{dashboard_host}:0") as cluster, Client(cluster) as client:
         yield client
 
 
@@ -73,12 +92,17 @@ def run_study(
     n_workers: int | None = None,
     on_progress: Callable[[Progress], None] | None = None,
     storage_options: dict | None = None,
+    should_stop: StopCheck | None = None,
 ) -> Progress:
     """Create (or, with resume, reopen) the study at `store_url`, compute what is left, then
-    label attractors, link branches and store the catalogue, events and basin metrics."""
+    label attractors, link branches and store the catalogue, events and basin metrics.
+
+    A resume first checks the data behind every progress marker (sizes as listed by the
+    store) and recomputes the blocks whose chunks are missing or truncated."""
     store = StudyStore(store_url, storage_options)
     if resume:
         study = store.study()
+        store.verify(deep=False, repair=True)
     else:
         if spec is None:
             raise ValueError("spec: required unless resume=True")
@@ -86,11 +110,11 @@ def run_study(
         store.create(study)
     if client is None:
         with connect(scheduler, n_workers) as own:
-            return _run(study, store, own, on_progress)
-    return _run(study, store, client, on_progress)
+            return _run(study, store, own, on_progress, should_stop)
+    return _run(study, store, client, on_progress, should_stop)
 
 
-def _run(study: Study, store: StudyStore, client: Client, on_progress) -> Progress:
+def _run(study: Study, store: StudyStore, client: Client, on_progress, should_stop: StopCheck | None = None) -> Progress:
     client.register_plugin(WarmKernels())
     todo = pending_blocks(study, store)
     total_blocks = len(study.blocks())
@@ -101,21 +125,38 @@ def _run(study: Study, store: StudyStore, client: Client, on_progress) -> Progre
     progress = Progress(done_before, total_blocks, cells_before, cells_total, 0.0)
     threads = max(1, sum(client.nthreads().values()))
     queue = list(todo)
-    pipeline = as_completed()
+    inflight = set()
     for _ in range(min(len(queue), 2 * threads)):
-        pipeline.add(_submit(client, store, queue.pop(0)))
+        inflight.add(_submit(client, store, queue.pop(0)))
     try:
-        for future in pipeline:
-            result = future.result()
-            progress.blocks_done += _count_blocks(study, [result["block"]])
-            progress.cells_done += result["cells"]
-            progress.elapsed = time.perf_counter() - started
-            if on_progress:
-                on_progress(progress)
-            if queue:
-                pipeline.add(_submit(client, store, queue.pop(0)))
+        while inflight:
+            # poll rather than block on the next result: a stop, a cancel or a lost
+            # scheduler is noticed within a second, not after the slowest block
+            try:
+                finished, _ = wait(list(inflight), timeout=0.5, return_when="FIRST_COMPLETED")
+            except TimeoutError:
+                finished = set()
+            for future in finished:
+                inflight.discard(future)
+                if future.status == "error":
+                    err = future.exception()
+                    raise BlockFailed(f"{future.key}: {type(err).__name__}: {err}") from err
+                result = future.result()
+                progress.blocks_done += _count_blocks(study, [result["block"]])
+                progress.cells_done += result["cells"]
+                progress.elapsed = time.perf_counter() - started
+                if on_progress:
+                    on_progress(progress)
+                if queue:
+                    inflight.add(_submit(client, store, queue.pop(0)))
+            stop = should_stop() if should_stop else None
+            if stop is not None:
+                reason, hard = stop
+                _abandon(client, inflight, hard)
+                inflight.clear()
+                raise Interrupted(reason)
     except BaseException:
-        for future in list(pipeline.futures):
+        for future in list(inflight):
             future.cancel()
         raise
     label_store(store.url, client=client, storage_options=store.storage_options)
@@ -125,6 +166,26 @@ def _run(study: Study, store: StudyStore, client: Client, on_progress) -> Progre
 def _submit(client: Client, store: StudyStore, block: tuple[int, int, int]):
     return client.submit(evaluate_block, store.url, block, store.storage_options, pure=False, retries=3,
                          key=f"block-{'.'.join(map(str, block))}-{time.monotonic_ns()}")
+
+
+def _abandon(client: Client, futures: set, hard: bool) -> None:
+    """Drop the study's blocks from the cluster. Pending ones are cancelled; with `hard`, the
+    workers running one are restarted, since Dask cannot interrupt a running task and the
+    kernel has no slice-and-check hook yet. Their other tasks are rescheduled (idempotent)."""
+    keys = {f.key for f in futures}
+    busy = []
+    if hard and keys:
+        try:
+            busy = [w for w, ks in client.processing().items() if keys & set(ks)]
+        except Exception:  # scheduler gone: nothing to stop
+            busy = []
+    for f in futures:
+        f.cancel()
+    if busy:
+        try:
+            client.restart_workers(busy, timeout=30, raise_for_error=False)
+        except Exception:
+            pass
 
 
 def _count_blocks(study: Study, blocks: list[tuple[int, int, int]]) -> int:

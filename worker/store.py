@@ -11,7 +11,8 @@ from __future__ import annotations
 import json
 import uuid
 import warnings
-from dataclasses import dataclass
+import zlib
+from dataclasses import dataclass, field
 from importlib import metadata
 
 import fsspec
@@ -25,6 +26,7 @@ from api.spec import StudySpec
 from .study import Study
 
 CELL_DIMS = ("scan", "x", "y")
+POSTPROCESSED = {"label"}  # cell variables written after the blocks, not by them
 FORMAT_VERSION = 1
 
 # name: (dtype, extra dims, fill value, description)
@@ -138,31 +140,71 @@ class StudyStore:
         _, path = _fs(self.url, self.storage_options)
         return f"{path}/progress/{'.'.join(map(str, block))}"
 
+    def _chunk_keys(self, block: tuple[int, ...]) -> dict[str, str]:
+        """Store-relative keys of the chunks a block writes: one per cell variable (the
+        non-cell dims are chunked whole, so their chunk index is 0)."""
+        keys = {}
+        for name, (_, dims, _, _) in CELL_VARIABLES.items():
+            if name in POSTPROCESSED:
+                continue
+            keys[name] = f"{name}/c/" + "/".join(map(str, tuple(block) + (0,) * len(dims)))
+        return keys
+
     def mark_done(self, block: tuple[int, ...], info: dict) -> None:
-        """Write the marker under a temporary name, then rename it: a process killed while
+        """Record a finished block with what it wrote: for every chunk its size and CRC-32
+        as read back from the store (None: not stored, i.e. all fill values, which zarr
+        does not write). Resume and `pgt verify` check the data against this.
+
+        The marker is written under a temporary name, then renamed: a process killed while
         writing leaves a temporary object, never an empty or partial marker."""
-        fs, _ = _fs(self.url, self.storage_options)
+        fs, path = _fs(self.url, self.storage_options)
+        chunks = {}
+        for key in self._chunk_keys(block).values():
+            try:
+                data = fs.cat_file(f"{path}/{key}")
+            except FileNotFoundError:
+                chunks[key] = None
+                continue
+            chunks[key] = [len(data), zlib.crc32(data)]
+        info = {**info, "chunks": chunks}
+        fs.makedirs(f"{path}/progress", exist_ok=True)  # a deleted progress/ must not fail the block
         final = self._marker(block)
         partial = f"{final}.partial-{uuid.uuid4().hex}"
         with fs.open(partial, "w") as f:
             f.write(json.dumps(info))
         fs.mv(partial, final)
 
+    def _block_grid(self) -> tuple[int, ...] | None:
+        try:
+            return tuple(self.group("r").attrs["block_grid"])
+        except (KeyError, FileNotFoundError, ValueError, TypeError):
+            return None
+
     def _markers(self) -> dict[tuple[int, ...], dict]:
-        """Finished blocks and their info; a marker that cannot be read counts as not done
-        (its block is recomputed, which is harmless: blocks are idempotent)."""
+        """Finished blocks and their info. A marker that cannot be read, names a block that
+        the study does not have, or disagrees with its own name counts as not done (its
+        block is recomputed, which is harmless: blocks are idempotent)."""
         fs, path = _fs(self.url, self.storage_options)
         if not fs.exists(f"{path}/progress"):
             return {}
+        grid = self._block_grid()
         found = {}
         for p in fs.ls(f"{path}/progress", detail=False):
             name = p.rsplit("/", 1)[-1]
             if ".partial-" in name:
                 continue
             try:
-                found[tuple(int(v) for v in name.split("."))] = json.loads(fs.cat_file(p))
+                block = tuple(int(v) for v in name.split("."))
+                info = json.loads(fs.cat_file(p))
             except (ValueError, OSError):
                 continue
+            if not isinstance(info, dict) or not isinstance(info.get("cells"), int) or info["cells"] < 0:
+                continue
+            if "block" in info and tuple(info["block"]) != block:
+                continue
+            if grid is not None and (len(block) != len(grid) or not all(0 <= b < n for b, n in zip(block, grid))):
+                continue
+            found[block] = info
         return found
 
     def done_blocks(self) -> set[tuple[int, ...]]:
@@ -170,6 +212,89 @@ class StudyStore:
 
     def block_info(self) -> list[dict]:
         return list(self._markers().values())
+
+    # -- verification ---------------------------------------------------------------------
+    def verify(self, deep: bool = True, repair: bool = False) -> "Verification":
+        """Check the data behind every marker. Shallow: every recorded chunk exists with its
+        recorded size (one listing of the store). Deep: its CRC-32 too (reads every chunk).
+        With `repair`, the markers of damaged blocks, stray markers and the damaged chunks
+        are removed, so the next resume recomputes exactly those blocks."""
+        fs, path = _fs(self.url, self.storage_options)
+        report = Verification()
+        if not fs.exists(f"{path}/progress"):
+            report.problems.append("progress/ is missing: every block counts as not done")
+            if repair:
+                fs.makedirs(f"{path}/progress", exist_ok=True)
+        markers = self._markers()
+        names = set()
+        if fs.exists(f"{path}/progress"):
+            names = {p.rsplit("/", 1)[-1] for p in fs.ls(f"{path}/progress", detail=False)}
+        stray = sorted(n for n in names if ".partial-" not in n
+                       and n not in {".".join(map(str, b)) for b in markers})
+        report.stray = stray
+        sizes = {}
+        if not deep:
+            for p, d in fs.find(path, detail=True).items():
+                sizes[p[len(path) + 1:] if p.startswith(path) else p.lstrip("/")] = d.get("size")
+        for block, info in sorted(markers.items()):
+            chunks = info.get("chunks")
+            if chunks is None:
+                report.unverifiable.append(block)
+                continue
+            bad = []
+            for key, expected in chunks.items():
+                if expected is None:
+                    continue
+                if deep:
+                    try:
+                        data = fs.cat_file(f"{path}/{key}")
+                    except FileNotFoundError:
+                        bad.append(f"{key} missing")
+                        continue
+                    if [len(data), zlib.crc32(data)] != list(expected):
+                        bad.append(f"{key} checksum")
+                elif key not in sizes:
+                    bad.append(f"{key} missing")
+                elif sizes[key] != expected[0]:
+                    bad.append(f"{key} size {sizes[key]} != {expected[0]}")
+            if bad:
+                report.damaged[block] = bad
+            else:
+                report.ok += 1
+        if repair:
+            for block, bad in report.damaged.items():
+                for item in bad:
+                    key = item.split(" ", 1)[0]
+                    if not item.endswith("missing") and fs.exists(f"{path}/{key}"):
+                        fs.rm(f"{path}/{key}")
+                fs.rm(self._marker(block))
+            for name in stray:
+                fs.rm(f"{path}/progress/{name}")
+        return report
+
+
+@dataclass
+class Verification:
+    ok: int = 0
+    damaged: dict = field(default_factory=dict)  # block -> what is wrong
+    unverifiable: list = field(default_factory=list)  # markers from before checksums
+    stray: list = field(default_factory=list)  # progress entries that name no block
+    problems: list = field(default_factory=list)
+
+    @property
+    def clean(self) -> bool:
+        return not (self.damaged or self.stray or self.problems)
+
+    def summary(self) -> str:
+        parts = [f"{self.ok} blocks verified"]
+        if self.damaged:
+            shown = ", ".join(".".join(map(str, b)) for b in list(self.damaged)[:5])
+            parts.append(f"{len(self.damaged)} damaged ({shown}{', ...' if len(self.damaged) > 5 else ''})")
+        if self.stray:
+            parts.append(f"{len(self.stray)} stray progress entries")
+        if self.unverifiable:
+            parts.append(f"{len(self.unverifiable)} without checksums")
+        return "; ".join(parts + self.problems)
 
 
 def _jsonable(d: dict) -> dict:

@@ -11,9 +11,38 @@ from functools import cached_property
 import numpy as np
 
 import pgtcore
-from api.spec import StudySpec, load_spec
+from api.spec import MAX_MAGNITUDE, StudySpec, load_spec
 
 STATE_INDEX = {"x_s": 0, "v_s": 1, "x_r": 2, "v_r": 3}  # block of N in the 4N state
+
+
+def _kinds() -> dict[str, str]:
+    """Params field -> the one scalar kind a spec may give it: float, int, bool, str, or
+    "" for fields a spec cannot set (tuples). From the annotations, so it follows pgtcore."""
+    kinds = {}
+    for f in dataclasses.fields(pgtcore.Params):
+        t = str(f.type)
+        if "tuple" in t:
+            kinds[f.name] = ""
+        elif "float" in t:
+            kinds[f.name] = "float"
+        elif "bool" in t:
+            kinds[f.name] = "bool"
+        elif "int" in t:
+            kinds[f.name] = "int"
+        elif "str" in t:
+            kinds[f.name] = "str"
+        else:
+            kinds[f.name] = ""
+    return kinds
+
+
+def _kind_ok(kind: str, value: object) -> bool:
+    if isinstance(value, bool):
+        return kind == "bool"
+    if kind == "float":
+        return isinstance(value, (int, float))
+    return {"int": int, "str": str}.get(kind) is not None and isinstance(value, {"int": int, "str": str}[kind])
 
 
 class SpecError(ValueError):
@@ -38,16 +67,24 @@ class Study:
     # -- parameters ---------------------------------------------------------------------
     @cached_property
     def base(self) -> pgtcore.Params:
-        names = {f.name for f in dataclasses.fields(pgtcore.Params)}
-        for key in self.spec.params:
-            if key not in names:
+        kinds = _kinds()
+        for key, value in self.spec.params.items():
+            if key not in kinds:
                 raise SpecError(f"params.{key}", "not a model parameter")
+            if not kinds[key]:
+                raise SpecError(f"params.{key}", "cannot be set in a study spec")
+            if not _kind_ok(kinds[key], value):
+                raise SpecError(f"params.{key}", f"must be a {kinds[key]}, got {type(value).__name__} {value!r}")
+            if isinstance(value, (int, float)) and not isinstance(value, bool) and abs(value) > MAX_MAGNITUDE:
+                raise SpecError(f"params.{key}", f"{value:g} is out of range (|x| <= {MAX_MAGNITUDE:g})")
+            if isinstance(value, str) and len(value) > 64:
+                raise SpecError(f"params.{key}", "longer than 64 characters")
         try:
             return pgtcore.Params(**self.spec.params)
         except pgtcore.ParameterError as err:
             raise SpecError(f"params.{err.field}", str(err).split(": ", 1)[1]) from None
-        except TypeError as err:
-            raise SpecError("params", str(err)) from None
+        except (TypeError, ValueError, OverflowError, ZeroDivisionError) as err:
+            raise SpecError("params", f"{type(err).__name__}: {err}") from None
 
     @cached_property
     def scan_values(self) -> np.ndarray:
@@ -58,10 +95,11 @@ class Study:
         return self.base.replace(**{t: value for t in self.spec.scan.targets})
 
     def validate(self) -> None:
-        names = {f.name for f in dataclasses.fields(pgtcore.Params)}
+        kinds = _kinds()
         for target in self.spec.scan.targets:
-            if target not in names or target in ("n_planets", "stiffness", "temperature_effect"):
-                raise SpecError("scan.name", f"{self.spec.scan.name!r} is not a scalar model parameter")
+            # only real-valued parameters can be scanned: the scan sets them to floats
+            if kinds.get(target) != "float" or target in ("n_planets", "stiffness", "temperature_effect"):
+                raise SpecError("scan.name", f"{self.spec.scan.name!r} is not a scalar real model parameter")
         base = self.base
         # Every scalar constraint of Params is an interval: the smallest and the largest
         # scan value decide for all of them (a million-value scan validates in microseconds).
@@ -70,6 +108,8 @@ class Study:
                 self.params_at(k)
             except pgtcore.ParameterError as err:
                 raise SpecError(f"scan.values[{k}]", str(err)) from None
+            except (TypeError, ValueError, OverflowError, ZeroDivisionError) as err:
+                raise SpecError(f"scan.values[{k}]", f"{type(err).__name__}: {err}") from None
         for name in self.spec.store.poincare_coords:
             if int(name[3:]) > base.n_planets:
                 raise SpecError("store.poincare_coords", f"{name}: there are {base.n_planets} planets")
