@@ -99,6 +99,12 @@ def run_study(
 
     A resume first checks the data behind every progress marker (sizes as listed by the
     store) and recomputes the blocks whose chunks are missing or truncated."""
+    if client is None:  # connect first: an unreachable scheduler must not leave an empty store behind
+        if not resume and spec is not None:
+            spec = Study.from_spec(spec).spec  # but a bad spec is reported before a cluster starts
+        with connect(scheduler, n_workers) as own:
+            return run_study(store_url, spec, resume=resume, client=own, on_progress=on_progress,
+                             storage_options=storage_options, should_stop=should_stop)
     store = StudyStore(store_url, storage_options)
     if resume:
         study = store.study()
@@ -108,9 +114,6 @@ def run_study(
             raise ValueError("spec: required unless resume=True")
         study = Study.from_spec(spec)
         store.create(study)
-    if client is None:
-        with connect(scheduler, n_workers) as own:
-            return _run(study, store, own, on_progress, should_stop)
     return _run(study, store, client, on_progress, should_stop)
 
 

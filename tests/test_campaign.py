@@ -112,7 +112,7 @@ def test_partial_or_empty_markers_do_not_count_as_done(tmp_path):
     (tmp_path / "markers.zarr" / "progress" / "0.1.0").write_text("")  # a writer killed mid-write
     (tmp_path / "markers.zarr" / "progress" / "1.0.0.partial-abc").write_text('{"cells": 16}')
     assert store.done_blocks() == {(0, 0, 0)}
-    assert store.block_info() == [{"cells": 16}]
+    assert [info["cells"] for info in store.block_info()] == [16]
 
 
 def _pgt(*args: str) -> subprocess.Popen:

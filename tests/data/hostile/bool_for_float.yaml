@@ -1,0 +1,2 @@
+scan: {name: eps, values: [0.01]}
+params: {omega: true}

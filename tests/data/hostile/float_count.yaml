@@ -1,0 +1,1 @@
+grid: {x: {coord: x_s, num: 60.0}}

@@ -1,0 +1,1 @@
+scan: {name: omega, values: [.inf]}

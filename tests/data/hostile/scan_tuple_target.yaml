@@ -1,0 +1,1 @@
+scan: {name: sun_mesh_phases, values: [0.1, 0.2]}

@@ -1,0 +1,2 @@
+params: {eps1: 0.1
+scan: [
