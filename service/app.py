@@ -26,11 +26,12 @@ from starlette.concurrency import run_in_threadpool
 
 from api.spec import StudySpec
 from worker import queries
+from worker.store import StudyStore
 from worker.study import SpecError, Study
 
 from . import limits, render
 from .orchestrator import Orchestrator
-from .registry import CANCELLED, FAILED, QUEUED, RUNNING, STATES, IdempotencyConflict, Registry
+from .registry import CANCELLED, DONE, FAILED, QUEUED, RUNNING, STATES, IdempotencyConflict, Registry
 from .settings import Settings
 
 log = logging.getLogger("pgt.app")
@@ -283,7 +284,11 @@ def create_app(settings: Settings | None = None, *, start_orchestrator: bool = T
         """A failed or cancelled study goes back to the queue; it continues from its store
         (finished blocks verified and kept, damaged ones recomputed)."""
         rec = record_or_404(study_id)
-        if rec.state not in (FAILED, CANCELLED):
+        if rec.state == DONE:
+            path = settings.store_path(study_id)
+            if (path / "zarr.json").exists() and StudyStore(str(path)).verify(deep=True).clean:
+                raise HTTPException(status_code=409, detail="the study is done and its store verifies clean")
+        elif rec.state not in (FAILED, CANCELLED):
             raise HTTPException(status_code=409, detail=f"a {rec.state} study cannot be resumed")
         return registry.transition(study_id, QUEUED, error=None, cancel_requested=False, finished_at=None,
                                    runs=0).as_dict()
@@ -301,24 +306,23 @@ def create_app(settings: Settings | None = None, *, start_orchestrator: bool = T
     def png(data: bytes) -> Response:
         return Response(content=data, media_type="image/png")
 
-    async def rendered(study_id: str, kind: str, fn, *args) -> Any:
-        """Run `fn` in the render processes; PNGs cached per study version."""
+    async def rendered(study_id: str, cache: tuple | None, fn, *args) -> Any:
+        """Run `fn` in the render processes; with `cache` (what identifies the plot within
+        the study), the PNG is cached per study version."""
         rec = await run_in_threadpool(record_or_404, study_id)
-        key = (study_id, rec.version, kind, args) if kind else None
+        key = (study_id, rec.version, *cache) if cache is not None else None
         try:
             return await renderer.run(key, fn, *args)
-        except (HTTPException, render.Busy):
-            raise
-        except Exception as err:
-            log.warning("render %s failed: %s: %s", kind, type(err).__name__, err)
-            raise StoreUnreadable(f"{type(err).__name__}: {err}") from err
+        except render.RenderFailed as err:
+            log.warning("render %s failed: %s", fn.__name__, err)
+            raise StoreUnreadable(str(err)) from err
 
     @app.get("/studies/{study_id}/basin", tags=["queries"], dependencies=[Auth])
     async def basin(study_id: str, value: Finite, format: Format = "json"):
         store = await run_in_threadpool(store_of, study_id)
         if format == "png":
             spec = (await run_in_threadpool(record_or_404, study_id)).spec
-            return png(await rendered(study_id, "basin", render.basin_png, store, value,
+            return png(await rendered(study_id, ("basin", value), render.basin_png, store, value,
                                       spec["grid"]["x"]["coord"] + "1", spec["grid"]["y"]["coord"] + "1"))
         labels = await run_in_threadpool(reading, queries.basin, store, value)
         return _clean({"scan": float(labels.scan), "x": labels.x.values, "y": labels.y.values,
@@ -335,7 +339,7 @@ def create_app(settings: Settings | None = None, *, start_orchestrator: bool = T
                                                           "type": "value_error"}]) from None
         if format == "png":
             scan_name = (await run_in_threadpool(record_or_404, study_id)).spec["scan"]["name"]
-            return png(await rendered(study_id, "bifurcation", render.bifurcation_png, store, coord, x, y, scan_name))
+            return png(await rendered(study_id, ("bifurcation", coord, x, y), render.bifurcation_png, store, coord, x, y, scan_name))
         return _clean({"scan": points.scan.values, "dims": list(points.dims), "points": points.values})
 
     @app.get("/studies/{study_id}/dsr", tags=["queries"], dependencies=[Auth])
@@ -343,7 +347,7 @@ def create_app(settings: Settings | None = None, *, start_orchestrator: bool = T
         store = await run_in_threadpool(store_of, study_id)
         if format == "png":
             scan_name = (await run_in_threadpool(record_or_404, study_id)).spec["scan"]["name"]
-            return png(await rendered(study_id, "dsr", render.dsr_png, store, scan_name))
+            return png(await rendered(study_id, ("dsr",), render.dsr_png, store, scan_name))
 
         def curve():
             ds = queries.open_study(store)
@@ -380,8 +384,8 @@ def create_app(settings: Settings | None = None, *, start_orchestrator: bool = T
                 "msg": f"periods x steps_per_period = {steps}; at most {settings.max_trajectory_steps} "
                        "(PGT_MAX_TRAJECTORY_STEPS)"}])
         if format == "png":
-            return png(await rendered(study_id, "trajectory", render.trajectory, rec.spec, scan, x, y, periods, True))
-        return _clean(await rendered(study_id, "", render.trajectory, rec.spec, scan, x, y, periods, False))
+            return png(await rendered(study_id, ("trajectory", scan, x, y, periods), render.trajectory, rec.spec, scan, x, y, periods, True))
+        return _clean(await rendered(study_id, None, render.trajectory, rec.spec, scan, x, y, periods, False))
 
     # -- the store over HTTP, read-only ------------------------------------------------------
     @app.get("/studies/{study_id}/zarr/{path:path}", tags=["store"], dependencies=[Auth])

@@ -25,7 +25,7 @@ STATES = (QUEUED, RUNNING, DONE, FAILED, CANCELLED)
 TRANSITIONS = {
     QUEUED: {RUNNING, CANCELLED},
     RUNNING: {DONE, FAILED, CANCELLED, QUEUED},  # QUEUED: interrupted (stop, lost scheduler, expired lease)
-    DONE: set(),
+    DONE: {QUEUED},  # resumed by request when its store was found damaged
     FAILED: {QUEUED},  # resumed by request
     CANCELLED: {QUEUED},
 }
@@ -185,8 +185,10 @@ class Registry:
                 raise InvalidTransition(f"study {study_id} is owned by {rec.owner}, not {owner}")
             check_transition(rec.state, new)
             rec.state = new
-            if new != RUNNING:
-                rec.owner, rec.lease_expires = None, None
+            if new != RUNNING:  # the owner stays on record (who ran it) but holds nothing
+                rec.lease_expires = None
+                if new == QUEUED:
+                    rec.owner = None
             for k, v in fields.items():
                 setattr(rec, k, v)
             return rec

@@ -25,6 +25,10 @@ class Busy(Exception):
     """More renders are waiting than the pool accepts."""
 
 
+class RenderFailed(Exception):
+    """The render raised in its process (typically a store chunk that cannot be decoded)."""
+
+
 def basin_png(store: str, value: float, xlabel: str, ylabel: str) -> bytes:
     labels = queries.basin(store, value)
     return plots.basin_png(labels, labels.attrs["catalogue"], xlabel, ylabel)
@@ -74,6 +78,8 @@ class Renderer:
             raise Busy()
         try:
             result = await asyncio.wrap_future(self._pool.submit(fn, *args))
+        except Exception as err:
+            raise RenderFailed(f"{type(err).__name__}: {err}") from err
         finally:
             self._slots.release()
         if key is not None and isinstance(result, bytes):

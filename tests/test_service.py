@@ -100,7 +100,8 @@ def test_submit_complete_query_and_open_over_http(service):
     for path in ("basin?value=4.3&format=png", "bifurcation?format=png", "dsr?format=png",
                  "trajectory?scan=4.4&x=0&y=0&periods=4&format=png"):
         r = httpx.get(f"{service.url}/studies/{sid}/{path}", timeout=60)
-        assert r.status_code == 200 and r.headers["content-type"] == "image/png" and r.content[:4] == b"\x89PNG"
+        assert r.status_code == 200, r.text
+        assert r.headers["content-type"] == "image/png" and r.content[:4] == b"\x89PNG"
         (service.data / path.split("?")[0]).with_suffix(".png").write_bytes(r.content)
     # the store is served read-only and confined to the study's directory
     assert httpx.get(f"{service.url}/studies/{sid}/zarr/zarr.json").status_code == 200
