@@ -14,7 +14,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Callable, Iterator
 
-from distributed import Client, LocalCluster, wait
+from distributed import Client, LocalCluster
 
 from api.spec import StudySpec
 from worker.blocks import evaluate_block
@@ -135,10 +135,9 @@ def _run(study: Study, store: StudyStore, client: Client, on_progress, should_st
         while inflight:
             # poll rather than block on the next result: a stop, a cancel or a lost
             # scheduler is noticed within a second, not after the slowest block
-            try:
-                finished, _ = wait(list(inflight), timeout=0.5, return_when="FIRST_COMPLETED")
-            except TimeoutError:
-                finished = set()
+            finished = [f for f in inflight if f.done()]
+            if not finished:
+                time.sleep(0.2)
             for future in finished:
                 inflight.discard(future)
                 if future.status == "error":
