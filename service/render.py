@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import asyncio
 import multiprocessing
+import os
 import threading
 from collections import OrderedDict
 from concurrent.futures import ProcessPoolExecutor
@@ -57,10 +58,20 @@ def trajectory(spec: dict, scan: float, x: float, y: float, periods: int, png: b
     return {k: v for k, v in tr.items() if k not in ("backlash", "scan_name")}
 
 
+def _lower_priority() -> None:
+    # on a small machine the renders compete with the API process for the cores: status
+    # and health must win that competition
+    try:
+        os.nice(10)
+    except OSError:
+        pass
+
+
 class Renderer:
     def __init__(self, processes: int, queue: int, cache_bytes: int = 64 * 2**20) -> None:
         # spawn: the API process has threads (Dask client, orchestrator); fork would copy their locks
-        self._pool = ProcessPoolExecutor(processes, mp_context=multiprocessing.get_context("spawn"))
+        self._pool = ProcessPoolExecutor(processes, mp_context=multiprocessing.get_context("spawn"),
+                                         initializer=_lower_priority)
         self._slots = threading.BoundedSemaphore(processes + queue)
         self._cache: OrderedDict[tuple, bytes] = OrderedDict()
         self._cache_bytes = cache_bytes
