@@ -19,7 +19,8 @@ services:
     image: pgt-study
     command: ["dask", "scheduler", "--port", "8786", "--dashboard-address", ":8787"]
     ports:
-      - "8787:8787"
+      - "127.0.0.1:8787:8787"  # the dashboard has no auth: host loopback only (ssh -L to reach it)
+    restart: unless-stopped
     healthcheck:
       test: ["CMD", "python", "-c", "import socket; socket.create_connection(('localhost', 8786), 2)"]
       interval: 5s
@@ -35,6 +36,7 @@ services:
         condition: service_healthy
     deploy:
       replicas: 2
+    restart: unless-stopped
 
   api:
     image: pgt-study
@@ -44,6 +46,10 @@ services:
       PGT_DATABASE_URL: postgresql+psycopg://pgt:pgt@postgres:5432/pgt
       PGT_SCHEDULER: tcp://scheduler:8786
       PGT_API_TOKEN: ${PGT_API_TOKEN:-change-me}
+      PGT_LEASE_SECONDS: "20"
+    # SIGTERM drains: running studies go back to the queue and resume on the next start
+    stop_grace_period: 30s
+    restart: unless-stopped
     ports:
       - "8000:8000"
     volumes:
