@@ -340,12 +340,27 @@ def initial_states(
     return y
 
 
+class KnownOrbits:
+    """Stable orbits found by earlier cells, offered to later ones; pass the same object to
+    successive `evaluate(..., parallel=False)` calls on slices of one block (same params and
+    settings) to keep sharing across the slices."""
+
+    def __init__(self, n_planets: int, largest_period: int, capacity: int = KNOWN_ORBITS) -> None:
+        self.points = np.zeros((capacity, largest_period, 4 * n_planets))
+        self.periods = np.zeros(capacity, dtype=np.int64)
+        self.count = np.zeros(1, dtype=np.int64)
+
+    def __len__(self) -> int:
+        return int(self.count[0])
+
+
 def evaluate(
     params: Params,
     y0: np.ndarray,
     *,
     threads: int | None = None,
     parallel: bool = True,
+    known_orbits: KnownOrbits | None = None,
     **settings: object,
 ) -> Evaluation:
     """Integrate, resolve and classify a batch of cells (rows of `y0`) at one parameter set.
@@ -371,10 +386,11 @@ def evaluate(
     mult = np.full((cells, d, 2), np.nan)
     final = np.empty((cells, nd))
     info = np.zeros((cells, K.N_INFO))
-    known = KNOWN_ORBITS if (cfg.share_orbits and not parallel) else 0
-    known_pts = np.zeros((known, cfg.largest_period, nd))
-    known_p = np.zeros(known, dtype=np.int64)
-    known_n = np.zeros(1, dtype=np.int64)
+    if known_orbits is None:
+        known_orbits = KnownOrbits(n, cfg.largest_period, KNOWN_ORBITS if (cfg.share_orbits and not parallel) else 0)
+    elif known_orbits.points.shape[1:] != (cfg.largest_period, nd):
+        raise ValueError("known_orbits: made for another number of planets or largest period")
+    known_pts, known_p, known_n = known_orbits.points, known_orbits.periods, known_orbits.count
     previous = numba.get_num_threads()
     if threads is not None and parallel:
         numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
