@@ -32,7 +32,8 @@ def main() -> None:
         "params": {"eps1": 0.14, "eps2": 0.14, "F1": 0.1, "F2": 0.1},
         "scan": {"name": "omega", "start": 4.4, "stop": 3.5, "num": args.scan},
         "grid": {"x": {"coord": "x_s", "num": n}, "y": {"coord": "v_s", "num": n}, "planets": "all"},
-        "integration": {"n_transient": 100, "n_record": 32, "steps_per_period": 128, "early_stop": True},
+        "integration": {"method": "fixed", "n_transient": 100, "n_record": 32, "steps_per_period": 128,
+                        "early_stop": True},
         "store": {"chunk_scan": 1, "chunk_x": 32, "chunk_y": 32},
     }
     study = Study.from_spec(spec)
@@ -42,11 +43,10 @@ def main() -> None:
 
     integ = study.spec.integration
     y0 = study.initial_states(slice(0, n), slice(0, n))
-    pgtcore.evaluate(study.params_at(0), y0[:2], n_transient=1, n_record=2)
+    pgtcore.evaluate(study.params_at(0), y0[:2], method="fixed", n_transient=1, n_record=2)
     t = time.perf_counter()
     for k in range(args.scan):
-        pgtcore.evaluate(study.params_at(k), y0, n_transient=integ.n_transient, n_record=integ.n_record,
-                         steps_per_period=integ.steps_per_period, early_stop=integ.early_stop)
+        pgtcore.evaluate(study.params_at(k), y0, **integ.kernel_settings())
     kernel = time.perf_counter() - t
 
     with tempfile.TemporaryDirectory() as tmp:

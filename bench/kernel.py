@@ -27,9 +27,9 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
 import pgtcore  # noqa: E402
-from pgtcore import Motion, Params  # noqa: E402
+from pgtcore import Params  # noqa: E402
 from pgtcore import _kernel as K  # noqa: E402
-from pgtcore.evaluate import _prepare  # noqa: E402
+from pgtcore.evaluate import Integration, _prepare  # noqa: E402
 from test_reference import _rectangular  # noqa: E402  (the independent scipy model)
 
 
@@ -49,16 +49,16 @@ def kernel_vs_scipy(quick: bool) -> None:
     truth = np.array([ref.poincare(y, periods, rtol=1e-12, atol=1e-14)[-1] for y in y0])
 
     spp = 256
-    grid_steps = len(_prepare(p, spp, 1e3).grid.tau0)
-    pgtcore.evaluate(p, y0[:1], n_transient=1, n_record=2)  # compile / load cache
-    r = pgtcore.evaluate(p, y0, n_transient=periods - 2, n_record=2, steps_per_period=spp, early_stop=False)
+    grid_steps = len(_prepare(p, Integration(steps_per_period=spp)).grid.tau0)
+    pgtcore.evaluate(p, y0[:1], method="fixed", n_transient=1, n_record=2)  # compile / load cache
+    r = pgtcore.evaluate(p, y0, method="fixed", n_transient=periods - 2, n_record=2, steps_per_period=spp)
     kernel_err = np.abs(r.poincare[:, -1] - truth).max()
     many = np.repeat(y0, 64, axis=0)
-    _, t1 = timed(pgtcore.evaluate, p, many, n_transient=periods - 2, n_record=2, steps_per_period=spp,
-                  early_stop=False, threads=1)
-    _, t2 = timed(pgtcore.evaluate, p, many, n_transient=periods - 2, n_record=2, steps_per_period=spp,
-                  early_stop=False)
-    # the kernel also integrates the Lyapunov partner over the 2 recorded periods
+    _, t1 = timed(pgtcore.evaluate, p, many, method="fixed", n_transient=periods - 2, n_record=2,
+                  steps_per_period=spp, threads=1)
+    _, t2 = timed(pgtcore.evaluate, p, many, method="fixed", n_transient=periods - 2, n_record=2,
+                  steps_per_period=spp)
+    # the kernel also integrates the Lyapunov tangent over the 2 recorded periods
     kernel_steps = len(many) * (periods + 2) * grid_steps
 
     chosen = None
@@ -102,12 +102,12 @@ def per_step_vs_c() -> None:
     print("\n== 2. per-step cost: Numba kernel vs the same RK4 step in C ==")
     cc = shutil.which("gcc") or shutil.which("cc")
     p = Params(eps1=0.005, eps2=0.005)  # drive-side contact throughout: no events, pure stepping
-    prep = _prepare(p, 256, 1e3)
+    prep = _prepare(p, Integration())
     n_steps = len(prep.grid.tau0)
     y0 = pgtcore.initial_states(p, [1.05], [0.0])
     periods = 2000
-    pgtcore.evaluate(p, y0, n_transient=1, n_record=2, threads=1)
-    r, tk = timed(pgtcore.evaluate, p, y0, n_transient=periods - 4, n_record=2, early_stop=False, threads=1)
+    pgtcore.evaluate(p, y0, method="fixed", n_transient=1, n_record=2, threads=1)
+    r, tk = timed(pgtcore.evaluate, p, y0, method="fixed", n_transient=periods - 4, n_record=2, threads=1)
     k_ns = tk / (periods * n_steps) * 1e9
     print(f"kernel (pgtcore.evaluate, incl. event checks, tables, analysis): {k_ns:6.0f} ns/step")
     if cc is None:
@@ -120,31 +120,30 @@ def per_step_vs_c() -> None:
         lib = ctypes.CDLL(str(lib_path))
         dp = ctypes.POINTER(ctypes.c_double)
         y = y0[0].copy()
-        table = np.ascontiguousarray(prep.table)
+        table = np.ascontiguousarray(prep.g[4])
         dt = prep.grid.dtau * prep.model[K.P_T]
         _, tc = timed(lib.run_rk4, p.n_planets, y.ctypes.data_as(dp), table.ctypes.data_as(dp), n_steps,
                       table.shape[2], dt.ctypes.data_as(dp), prep.model.ctypes.data_as(dp), periods)
         c_ns = tc / (periods * n_steps) * 1e9
         print(f"C (gcc -O2, RK4 step only, same table)                        : {c_ns:6.0f} ns/step")
         print(f"kernel / C per step: {k_ns / c_ns:.1f}x   (end states agree to "
-              f"{np.abs(y - r.poincare[0, -1]).max():.1e} after {periods} periods)")
+              f"{np.abs(y - r.final_state[0]).max():.1e} after {periods} periods)")
 
 
-def early_stop_speedup(quick: bool) -> None:
-    print("\n== 3. early stop on Table 1 grids of initial values, (x_s, x_s') in (-3, 3)^2 ==")
+def fixed_early_stop(quick: bool) -> None:
+    print("\n== 3. brute force with early stop (method=fixed, 300 periods) on (x_s, x_s') in (-3, 3)^2 ==")
+    print("   (the default classification, shooting with an adaptive transient, is measured by bench/orbits.py)")
     n = 8 if quick else 16
     xs, vs = np.meshgrid(np.linspace(-3, 3, n), np.linspace(-3, 3, n), indexing="ij")
-    for omega, eps in ((2.7, 0.005), (2.7, 0.02), (1.2, 0.02), (4.4, 0.14)):
+    for omega, eps in ((2.7, 0.005), (1.2, 0.02)):
         p = Params(omega=omega, eps1=eps, eps2=eps)
         y0 = pgtcore.initial_states(p, xs.ravel(), vs.ravel())
-        full, tf = timed(pgtcore.evaluate, p, y0, early_stop=False)
-        fast, te = timed(pgtcore.evaluate, p, y0, early_stop=True)
-        both = (full.motion == Motion.PERIODIC) & (fast.motion == Motion.PERIODIC)
-        diff = np.abs(full.poincare[both] - fast.poincare[both]).max() if both.any() else float("nan")
+        full, tf = timed(pgtcore.evaluate, p, y0, method="fixed", n_transient=300, early_stop=False)
+        fast, te = timed(pgtcore.evaluate, p, y0, method="fixed", n_transient=300, early_stop=True)
         same = np.mean(full.period == fast.period)
-        print(f"omega={omega:4.1f} eps={eps:5.3f}: {len(y0)} cells, periodic {np.mean(full.motion == Motion.PERIODIC):5.1%}; "
-              f"full {len(y0) / tf:6.1f} cells/s, early stop {len(y0) / te:6.1f} cells/s, speed-up {tf / te:4.2f}x; "
-              f"mean transient {fast.transient_periods.mean():5.1f}/300; same period {same:.1%}, max |dP| {diff:.1e}")
+        print(f"omega={omega:4.1f} eps={eps:5.3f}: {len(y0)} cells; full {len(y0) / tf:6.1f} cells/s, early stop "
+              f"{len(y0) / te:6.1f} cells/s ({tf / te:4.2f}x); mean transient {fast.transient_periods.mean():5.1f}/300; "
+              f"same period {same:.1%}")
 
 
 def main() -> None:
@@ -153,7 +152,7 @@ def main() -> None:
     args = parser.parse_args()
     kernel_vs_scipy(args.quick)
     per_step_vs_c()
-    early_stop_speedup(args.quick)
+    fixed_early_stop(args.quick)
 
 
 if __name__ == "__main__":

@@ -201,7 +201,9 @@ def fastest_natural_frequency(p: Params) -> float:
 
 def effective_steps_per_period(p: Params, cfg: Integration) -> int:
     """max(steps_per_period, T / h_max) with h_max = (2 pi / omega_max) / steps_per_natural_period."""
-    h_max = 2.0 * np.pi / fastest_natural_frequency(p) / cfg.steps_per_natural_period
+    # omega, excitation and loads do not enter the linearisation: one cache entry per scan
+    fastest = fastest_natural_frequency(p.replace(omega=1.0, eps1=0.0, eps2=0.0, F1=0.0, F2=0.0))
+    h_max = 2.0 * np.pi / fastest / cfg.steps_per_natural_period
     period = 2.0 * np.pi / p.omega
     return max(cfg.steps_per_period, int(math.ceil(period / h_max - 1e-9)))
 

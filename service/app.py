@@ -377,11 +377,12 @@ def create_app(settings: Settings | None = None, *, start_orchestrator: bool = T
     async def trajectory(study_id: str, scan: Finite, x: Finite, y: Finite,
                          periods: Annotated[int, Query(ge=1, le=256)] = 8, format: Format = "json"):
         rec = await run_in_threadpool(record_or_404, study_id)
-        steps = limits.trajectory_steps(rec.spec, periods)
+        steps = limits.trajectory_steps(rec.spec, periods, scan)
         if steps > settings.max_trajectory_steps:
             raise HTTPException(status_code=422, detail=[{
                 "loc": ["query", "periods"], "type": "value_error",
-                "msg": f"periods x steps_per_period = {steps}; at most {settings.max_trajectory_steps} "
+                "msg": f"worst case {steps} RK4 steps (classification budget + periods); at most "
+                       f"{settings.max_trajectory_steps} "
                        "(PGT_MAX_TRAJECTORY_STEPS)"}])
         if format == "png":
             return png(await rendered(study_id, ("trajectory", scan, x, y, periods), render.trajectory, rec.spec, scan, x, y, periods, True))

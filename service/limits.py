@@ -2,14 +2,44 @@
 
 from __future__ import annotations
 
+import numpy as np
+
+import pgtcore
 from worker.study import SpecError, Study
 
 from .settings import Settings
 
 
-def steps_per_cell(study: Study) -> int:
+def _periods(study: Study) -> int:
     integ = study.spec.integration
-    return (integ.n_transient + integ.n_record) * integ.steps_per_period
+    return (integ.n_transient if integ.method == "fixed" else integ.transient_budget) + 2 * integ.n_record
+
+
+_PERIOD_ONLY = {"omega", "eps1", "eps2", "F1", "F2", "D1", "D2"}  # do not change the natural frequencies
+
+
+def _steps_per_period(study: Study) -> np.ndarray:
+    cfg = pgtcore.Integration(**study.spec.integration.kernel_settings())
+    if set(study.spec.scan.targets) <= _PERIOD_ONLY:  # one eigenvalue problem for the whole scan
+        base = study.params_at(0)
+        h_max = 2 * np.pi / pgtcore.fastest_natural_frequency(base) / cfg.steps_per_natural_period
+        omega = study.scan_values if "omega" in study.spec.scan.targets else np.full(study.shape[0], base.omega)
+        return np.maximum(cfg.steps_per_period, np.ceil(2 * np.pi / omega / h_max - 1e-9)).astype(np.int64)
+    return np.array([pgtcore.effective_steps_per_period(study.params_at(k), cfg) for k in range(study.shape[0])])
+
+
+def total_steps(study: Study) -> float:
+    """Worst case RK4 steps of the study: every cell to its budget at its own scan value."""
+    _, nx, ny = study.shape
+    return float(nx * ny * _periods(study) * _steps_per_period(study).sum())
+
+
+def steps_per_cell(study: Study) -> int:
+    """Worst case RK4 steps of one cell: the whole transient budget (every cell left
+    undetermined) plus a recorded window with its tangent, at the scan value with the most
+    steps per period (the step follows the fastest natural period, so small omega costs
+    more per period). Typical cells resolve far earlier (bench/orbits.py)."""
+    return int(_periods(study) * _steps_per_period(study).max())
 
 
 def block_cells(study: Study) -> int:
@@ -44,10 +74,12 @@ def check(study: Study, settings: Settings) -> None:
     steps = steps_per_cell(study)
     if steps > settings.max_steps_per_cell:
         raise SpecError("integration.steps_per_period",
-                        f"(n_transient + n_record) x steps_per_period = {steps} steps per cell; at most "
+                        f"worst case {steps} RK4 steps per cell (transient budget + record, at the most steps "
+                        f"per period of the scan); at most "
                         f"{settings.max_steps_per_cell} (PGT_MAX_STEPS_PER_CELL)")
-    if n * steps > settings.max_total_steps:
-        raise SpecError("integration", f"{n} cells x {steps} steps = {n * steps:.3g} steps; at most "
+    total = total_steps(study)
+    if total > settings.max_total_steps:
+        raise SpecError("integration", f"{n} cells: {total:.3g} RK4 steps in the worst case; at most "
                                        f"{settings.max_total_steps:.3g} per study (PGT_MAX_TOTAL_STEPS)")
     per_block = block_cells(study) * steps
     if per_block > settings.max_block_steps:
@@ -60,5 +92,11 @@ def check(study: Study, settings: Settings) -> None:
                                  "use smaller chunks")
 
 
-def trajectory_steps(spec: dict, periods: int) -> int:
-    return periods * int(spec.get("integration", {}).get("steps_per_period", 256))
+def trajectory_steps(spec: dict, periods: int, scan: float | None = None) -> int:
+    """Worst case RK4 steps of one /trajectory request: the cell is classified first (its
+    whole budget at worst), then `periods` are integrated densely, at the scan value asked
+    for (the nearest one; without it, the costliest of the scan)."""
+    study = Study.from_spec(spec)
+    spp = _steps_per_period(study)
+    k = int(np.abs(study.scan_values - scan).argmin()) if scan is not None else int(spp.argmax())
+    return int((_periods(study) + periods) * spp[k])

@@ -41,11 +41,11 @@ class Settings:
     dashboard_host: str = "127.0.0.1"  # the LocalCluster dashboard listens here (no auth of its own)
     # -- cost, per study (operator limits)
     max_cells: int = 20_000_000
-    max_steps_per_cell: int = 2_000_000  # (n_transient + n_record) * steps_per_period
-    max_total_steps: float = 5e11  # cells * steps per cell: ~1 day on 2 cores
-    max_block_steps: float = 2e8  # one task: ~40 s on one core, so cancel and drain stay prompt
+    max_steps_per_cell: int = 30_000_000  # worst case: transient budget + record at the most steps per period
+    max_total_steps: float = 2e12  # cells * worst-case steps per cell (typical studies use ~1/10 of it)
+    max_block_steps: float = 5e10  # one task, worst case
     max_block_memory: int = 512 * 2**20  # estimated bytes of one block's arrays on a worker
-    max_trajectory_steps: int = 1_000_000  # periods * steps_per_period for /trajectory
+    max_trajectory_steps: int = 30_000_000  # worst case of /trajectory: classification budget + periods
     max_body_bytes: int = 1_000_000
     plot_processes: int = 2  # PNG and trajectory rendering, off the request threads
     plot_queue: int = 64  # waiting renders beyond this answer 503 at once
@@ -65,11 +65,11 @@ class Settings:
             drain_seconds=_num("PGT_DRAIN_SECONDS", 10.0, float, 0.0),
             dashboard_host=os.environ.get("PGT_DASHBOARD_HOST", "127.0.0.1"),
             max_cells=_num("PGT_MAX_CELLS", 20_000_000, int, 1),
-            max_steps_per_cell=_num("PGT_MAX_STEPS_PER_CELL", 2_000_000, int, 1),
-            max_total_steps=_num("PGT_MAX_TOTAL_STEPS", 5e11, float, 1),
-            max_block_steps=_num("PGT_MAX_BLOCK_STEPS", 2e8, float, 1),
+            max_steps_per_cell=_num("PGT_MAX_STEPS_PER_CELL", 30_000_000, int, 1),
+            max_total_steps=_num("PGT_MAX_TOTAL_STEPS", 2e12, float, 1),
+            max_block_steps=_num("PGT_MAX_BLOCK_STEPS", 5e10, float, 1),
             max_block_memory=_num("PGT_MAX_BLOCK_MEMORY", 512 * 2**20, int, 1),
-            max_trajectory_steps=_num("PGT_MAX_TRAJECTORY_STEPS", 1_000_000, int, 1),
+            max_trajectory_steps=_num("PGT_MAX_TRAJECTORY_STEPS", 30_000_000, int, 1),
             max_body_bytes=_num("PGT_MAX_BODY_BYTES", 1_000_000, int, 1024),
             plot_processes=_num("PGT_PLOT_PROCESSES", 2, int, 1),
             plot_queue=_num("PGT_PLOT_QUEUE", 64, int, 1),

@@ -174,3 +174,41 @@ def test_a_killed_worker_loses_nothing(tmp_path):
         r = direct(spec, k)
         np.testing.assert_array_equal(ds.period.values[k].ravel(), r.period)
         np.testing.assert_array_equal(ds.poincare.values[k].reshape(30, 16, 2), r.poincare[:, :, [0, 3]])
+
+
+def test_a_period_doubling_along_the_scan_is_a_complete_bifurcation_with_its_type(client, tmp_path):
+    """Harmonic stiffness, mu = 0, ring phase 0, omega 2.7 (the orbit tests locate the
+    multiplier's passage through -1 between eps 0.028 and 0.029): the study's post-processing
+    continues the period-1 orbit by Newton, finds it unstable at 0.029 with a real
+    multiplier below -1 and records a complete bifurcation of type period-doubling there,
+    with the period-2 orbit continuing the branch."""
+    spec = {"params": {"stiffness": "harmonic", "mu_s": 0.0, "mu_r": 0.0, "ring_mesh_phase": 0.0},
+            "scan": {"name": "eps", "values": [0.027, 0.028, 0.029]},
+            "grid": {"x": {"coord": "x_s", "start": 1.0, "stop": 1.1, "num": 2},
+                     "y": {"coord": "v_s", "start": -0.05, "stop": 0.05, "num": 2}},
+            "store": {"chunk_scan": 1, "chunk_x": 2, "chunk_y": 2}}
+    url = str(tmp_path / "pd.zarr")
+    run_study(url, spec, client=client)
+    ds = xr.open_zarr(url)
+    assert (ds.period.values[:2] == 1).all() and (ds.period.values[2] == 2).all()
+    ev = queries.events(ds)
+    assert list(ev.kind) == ["complete"]
+    e = ev.iloc[0]
+    assert (e.scan_before, e.scan_after, e.type) == (0.028, 0.029, "period-doubling") and e.fraction == 1.0
+    cat = [queries.catalogue(ds, k) for k in range(3)]
+    assert [len(c) for c in cat] == [1, 1, 1]
+    assert cat[0].response[0] == cat[1].response[0] != cat[2].response[0]  # one response continued, then a new one
+    assert cat[0].branch[0] == cat[2].branch[0]  # ... on the same branch (the paper's branches)
+    assert cat[1].spectral_radius[0] < 1 and cat[2].period[0] == 2
+
+
+def test_a_store_of_the_previous_format_is_read_only(client, tmp_path):
+    url = str(tmp_path / "old.zarr")
+    run_study(url, SMALL, client=client)
+    import zarr
+
+    group = zarr.open_group(url, mode="r+")
+    group.attrs["pgt_study_format"] = 1
+    with pytest.raises(ValueError, match="store format 1"):
+        StudyStore(url).study()
+    assert len(queries.catalogue(xr.open_zarr(url), 0))  # still readable

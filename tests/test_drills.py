@@ -190,8 +190,8 @@ def test_cancel_stops_a_long_running_block_within_seconds(svc):
     client = Client(svc.url, token=TOKEN)
     # one block of one cell, ~1.5e8 steps: about half a minute on one core
     long = {**SMALL, "scan": {"name": "omega", "values": [4.4]}, "grid": {"x": {"coord": "x_s", "num": 1},
-            "y": {"coord": "v_s", "num": 1}}, "integration": {"n_transient": 300_000, "n_record": 16,
-            "steps_per_period": 512, "early_stop": False}}
+            "y": {"coord": "v_s", "num": 1}}, "integration": {"method": "fixed", "n_transient": 300_000,
+            "n_record": 16, "steps_per_period": 512, "early_stop": False}}
     sid = client.submit(long)
     wait_for(lambda: client.status(sid)["state"] == "running", 60, "running")
     time.sleep(2)  # the block is inside the kernel now
