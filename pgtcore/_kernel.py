@@ -681,6 +681,7 @@ def shoot(n, x0, p, g, model, model_lin, basis, locate, max_iter, tol, bound, x_
     regime = np.empty(2 * n, dtype=np.int64)
     J = np.empty((d, d))
     rhs = np.empty(d)
+    history = np.empty(max_iter + 1)
     res = np.inf
     for it in range(max_iter + 1):
         for q in range(nd):
@@ -709,6 +710,11 @@ def shoot(n, x0, p, g, model, model_lin, basis, locate, max_iter, tol, bound, x_
             return S_CONVERGED, res, it
         if it == max_iter or not math.isfinite(res):
             break
+        history[it] = res
+        if it >= 3 and res > 0.5 * history[it - 2]:
+            # Newton converges fast near a regular fixed point; a residual that has not
+            # halved in two iterations means no fixed point of this period nearby
+            return S_NOT_CONVERGED, res, it
         for i in range(d):
             J[i, i] -= 1.0
             acc = 0.0
