@@ -947,6 +947,20 @@ def _matches_cycle(x, pts, p, tol):
 
 
 @njit(**_fast)
+def _transient_period(n, y, regime, g, model, model_lin, locate, ws, cw, hist, k, bound):
+    """Period k of the transient (no recording); its Poincare point goes into the ring
+    history. False if the state left the bound."""
+    nd = 4 * n
+    no_tan = np.empty((0, nd))
+    _advance_period(n, y, regime, g, model, model_lin, locate, ws, cw, no_tan, no_tan, False, np.empty(0),
+                    np.empty((0, 4)), k, np.empty((0, nd + 1)), 0, 0.0)
+    if not _bounded(y, bound):
+        return False
+    hist[k % hist.shape[0]] = y
+    return True
+
+
+@njit(**_fast)
 def _mark_unbounded(poincare, final, info, k, work):
     poincare[:, :] = np.nan
     final[:] = np.nan
@@ -1002,14 +1016,11 @@ def integrate_cell(n, y0, icfg, fcfg, basis, g, model, model_lin, known_pts, kno
         n_tr = icfg[I_N_MIN]
         transient_end = n_tr
         while k < transient_end:
-            _advance_period(n, y, regime, g, model, model_lin, locate, ws, cw, no_tan, no_tan, False, stats, sec, k,
-                            np.empty((0, nd + 1)), 0, 0.0)
             k += 1
             work += 1.0
-            if not _bounded(y, bound):
+            if not _transient_period(n, y, regime, g, model, model_lin, locate, ws, cw, hist, k, bound):
                 _mark_unbounded(poincare, final, info, k, work)
                 return
-            hist[k % hist_len] = y
             if icfg[I_EARLY_STOP] != 0 and transient_end == n_tr and k >= icfg[I_ES_MIN]:
                 per = _recent_period(hist, k, n_max, fcfg[F_ES_TOL])
                 if per > 0:
@@ -1050,14 +1061,11 @@ def integrate_cell(n, y0, icfg, fcfg, basis, g, model, model_lin, known_pts, kno
     period = 0
     motion = M_UNDETERMINED
     while k < budget:
-        _advance_period(n, y, regime, g, model, model_lin, locate, ws, cw, no_tan, no_tan, False, stats, sec, k,
-                        np.empty((0, nd + 1)), 0, 0.0)
         k += 1
         work += 1.0
-        if not _bounded(y, bound):
+        if not _transient_period(n, y, regime, g, model, model_lin, locate, ws, cw, hist, k, bound):
             _mark_unbounded(poincare, final, info, k, work)
             return
-        hist[k % hist_len] = y
         candidate = 0
         captured = False
         if k >= next_check:
