@@ -16,7 +16,9 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator, model_valida
 STATE_COORDS = ("x_s", "v_s", "x_r", "v_r")
 SCAN_ALIASES = {"eps": ("eps1", "eps2"), "F": ("F1", "F2"), "zeta": ("zeta_s", "zeta_r"),
                 "D": ("D1", "D2"), "mu": ("mu_s", "mu_r")}
-DEFAULT_MAX_CELLS = 20_000_000
+# A spec that does not say how big it may get stays small: ~10 min on 2 cores. The
+# overnight studies (Fig. 14: 1.8 M cells) say so with `max_cells`.
+DEFAULT_MAX_CELLS = 250_000
 # No model input is anywhere near this; beyond it floats overflow in the kernel's tables
 # long before they mean anything (per-parameter ranges are pgtcore's, checked by the worker).
 MAX_MAGNITUDE = 1e6
@@ -39,11 +41,14 @@ class ScanSpec(_Strict):
     """The parameter axis. Values are taken in the order given (the direction matters in
     continuation mode): `start` > `stop` scans downwards."""
 
-    name: str = "omega"
-    start: float | None = None
-    stop: float | None = None
-    num: int | None = Field(default=None, ge=1, le=1_000_000)
-    values: list[float] | None = None
+    name: str = Field(default="omega", description="the scanned model parameter (a real field of params, see "
+                      "`params`), or an alias setting a pair alike: eps (eps1, eps2), F (F1, F2), zeta (zeta_s, "
+                      "zeta_r), D (D1, D2), mu (mu_s, mu_r)", examples=["omega", "eps", "F"])
+    start: float | None = Field(default=None, description="first value (with stop and num: a linspace)")
+    stop: float | None = Field(default=None, description="last value")
+    num: int | None = Field(default=None, ge=1, le=1_000_000, description="number of values")
+    values: list[float] | None = Field(default=None, description="explicit values, in scan order "
+                                       "(instead of start/stop/num)", examples=[[4.4, 4.14]])
 
     @model_validator(mode="after")
     def _one_form(self) -> "ScanSpec":
@@ -78,10 +83,11 @@ class ScanSpec(_Strict):
 
 
 class AxisSpec(_Strict):
-    coord: Literal["x_s", "v_s", "x_r", "v_r"]
-    start: float = -3.0
-    stop: float = 3.0
-    num: int = Field(default=60, ge=1, le=100_000)
+    coord: Literal["x_s", "v_s", "x_r", "v_r"] = Field(description="state coordinate of planet 1 on this axis: "
+                                                        "x_s/v_s sun-mesh deflection/velocity, x_r/v_r ring mesh")
+    start: float = Field(default=-3.0, description="first grid value (units of D0)")
+    stop: float = Field(default=3.0, description="last grid value")
+    num: int = Field(default=60, ge=1, le=100_000, description="grid points on this axis")
 
     @field_validator("start", "stop")
     @classmethod
@@ -99,10 +105,12 @@ class GridSpec(_Strict):
     `planets: all` gives every planet the same values (Sect. 4.2), `first` perturbs planet 1
     physically (its ring coordinates move opposite to its sun coordinates)."""
 
-    x: AxisSpec = AxisSpec(coord="x_s")
-    y: AxisSpec = AxisSpec(coord="v_s")
-    planets: Literal["all", "first"] = "all"
-    fixed: dict[str, float] = Field(default_factory=lambda: {"x_r": 0.0, "v_r": 0.0})
+    x: AxisSpec = Field(description="first axis of the basin maps", examples=[{"coord": "x_s", "num": 40}])
+    y: AxisSpec = Field(description="second axis", examples=[{"coord": "v_s", "num": 40}])
+    planets: Literal["all", "first"] = Field(default="all", description="all: every planet takes the grid values; "
+                                             "first: only planet 1 is perturbed")
+    fixed: dict[str, float] = Field(default_factory=lambda: {"x_r": 0.0, "v_r": 0.0},
+                                    description="values of the two state coordinates not on the grid")
 
     @model_validator(mode="after")
     def _coords(self) -> "GridSpec":
@@ -133,18 +141,18 @@ class IntegrationSpec(_Strict):
     minimum: the step never exceeds the fastest natural period / `steps_per_natural_period`.
     """
 
-    method: Literal["shooting", "fixed"] = "shooting"
-    n_transient: int = Field(default=32, ge=0, le=1_000_000)
-    transient_budget: int = Field(default=3000, ge=1, le=1_000_000)
-    n_record: int = Field(default=64, ge=2, le=4096)
-    steps_per_period: int = Field(default=256, ge=8, le=100_000)
-    steps_per_natural_period: int = Field(default=32, ge=8, le=4096)
-    early_stop: bool = False
-    shoot_tol: float = Field(default=1e-2, gt=0, le=1)
-    newton_tol: float = Field(default=1e-10, gt=0, le=1e-4)
-    capture_radius: float = Field(default=0.05, gt=0, le=1)
-    max_period: int = Field(default=32, ge=1, le=2048)
-    chaos_tol: float = Field(default=0.01, ge=0, le=10)
+    method: Literal["shooting", "fixed"] = Field(default="shooting", description="shooting: adaptive transient, Newton on periodic orbits, Floquet verdicts; fixed: brute force")
+    n_transient: int = Field(default=32, ge=0, le=1_000_000, description="transient periods before the first check (fixed: all of them)")
+    transient_budget: int = Field(default=3000, ge=1, le=1_000_000, description="most transient periods before a cell is undetermined")
+    n_record: int = Field(default=64, ge=2, le=4096, description="recorded periods (Poincare points, rates)")
+    steps_per_period: int = Field(default=256, ge=8, le=100_000, description="RK4 steps per forcing period (a minimum)")
+    steps_per_natural_period: int = Field(default=32, ge=8, le=4096, description="steps per fastest natural period (bounds the step)")
+    early_stop: bool = Field(default=False, description="fixed method: stop a cell's transient once it has converged")
+    shoot_tol: float = Field(default=1e-2, gt=0, le=1, description="return distance that starts a Newton solve")
+    newton_tol: float = Field(default=1e-10, gt=0, le=1e-4, description="Newton residual accepted for an orbit")
+    capture_radius: float = Field(default=0.05, gt=0, le=1, description="relative distance at which a cell is assigned to a known orbit")
+    max_period: int = Field(default=32, ge=1, le=2048, description="longest period n searched for")
+    chaos_tol: float = Field(default=0.01, ge=0, le=10, description="largest Lyapunov exponent per period (lambda T) above which, beyond 3 standard errors, a response is chaotic")
 
     @model_validator(mode="after")
     def _budget(self) -> "IntegrationSpec":
@@ -161,10 +169,10 @@ class StorageSpec(_Strict):
     """What is stored and how it is chunked: a block (one task) is one chunk of
     `chunk_scan` x `chunk_x` x `chunk_y` cells."""
 
-    poincare_coords: list[str] = ["x_s1", "v_s1"]
-    chunk_scan: int = Field(default=4, ge=1, le=4096)
-    chunk_x: int = Field(default=16, ge=1, le=4096)
-    chunk_y: int = Field(default=16, ge=1, le=4096)
+    poincare_coords: list[str] = Field(default=["x_s1", "v_s1"], description="state coordinates stored at every Poincare point")
+    chunk_scan: int = Field(default=4, ge=1, le=4096, description="scan values per block")
+    chunk_x: int = Field(default=16, ge=1, le=4096, description="grid x points per block")
+    chunk_y: int = Field(default=16, ge=1, le=4096, description="grid y points per block")
 
     @field_validator("poincare_coords")
     @classmethod
@@ -185,18 +193,32 @@ def _is_state_coord(name: str) -> bool:
 
 
 class StudySpec(_Strict):
-    params: dict[str, float | int | str | bool] = Field(default_factory=dict)
-    scan: ScanSpec = ScanSpec(start=5.0, stop=0.01, num=500)
-    grid: GridSpec = GridSpec()
-    mode: Literal["grid", "continuation"] = "grid"
-    integration: IntegrationSpec = IntegrationSpec()
-    store: StorageSpec = StorageSpec()
-    max_cells: int = Field(default=DEFAULT_MAX_CELLS, ge=1)
+    name: str | None = Field(default=None, max_length=200, description="a title for the study list and plots")
+    tags: list[str] = Field(default_factory=list, max_length=20, description="free labels to find studies by")
+    # scan and grid have no defaults: an empty spec used to be a 1.8 M-cell overnight job
+    params: dict[str, float | int | str | bool] = Field(
+        default_factory=dict, description="model parameters that differ from Table 1 (pgtcore.Params); the "
+        "service's OpenAPI schema lists every name with its default and range (GET /parameters)",
+        examples=[{"eps1": 0.14, "eps2": 0.14, "F1": 0.1, "F2": 0.1}])
+    scan: ScanSpec = Field(description="the parameter axis (required)",
+                           examples=[{"name": "omega", "values": [4.4, 4.14]}])
+    grid: GridSpec = Field(description="the initial values: a grid of two state coordinates (required)",
+                           examples=[{"x": {"coord": "x_s", "num": 40}, "y": {"coord": "v_s", "num": 40}}])
+    mode: Literal["grid", "continuation"] = Field(default="grid", description="grid: every cell from its initial "
+                                                  "value at every scan value; continuation: each cell follows its "
+                                                  "response along the scan (the scan direction matters)")
+    integration: IntegrationSpec = Field(default=IntegrationSpec(), description="integration and classification")
+    store: StorageSpec = Field(default=StorageSpec(), description="stored coordinates and chunking")
+    max_cells: int = Field(default=DEFAULT_MAX_CELLS, ge=1, description="the size this spec may reach "
+                           f"(scan values x grid points); default {DEFAULT_MAX_CELLS}, raise it for overnight "
+                           "studies (the operator's PGT_MAX_CELLS still applies)")
 
     @model_validator(mode="after")
     def _size(self) -> "StudySpec":
         if self.n_cells > self.max_cells:
-            raise ValueError(f"the study has {self.n_cells} cells, more than max_cells = {self.max_cells}")
+            s, x, y = self.shape
+            raise ValueError(f"the study has {self.n_cells} cells ({s} scan values x {x} x {y}), more than "
+                             f"max_cells = {self.max_cells}; set max_cells: {self.n_cells} in the spec to run it")
         for target in self.scan.targets:
             if target in self.params:
                 raise ValueError(f"params.{target} is set by the scan over {self.scan.name}")

@@ -56,6 +56,10 @@ class Orchestrator:
         self.scheduler_ok = False
         self.scheduler_error: str | None = None
         self.reconnects = 0
+        # cleared while the kernels compile at start (service.kernels): studies wait for the
+        # one compilation instead of every worker compiling the same code at once
+        self.gate = threading.Event()
+        self.gate.set()
 
     # -- lifecycle ----------------------------------------------------------------------------
     def start(self) -> None:
@@ -132,7 +136,8 @@ class Orchestrator:
                     self._heartbeat()  # before the takeover: our own leases must not look expired
                     last_beat = time.monotonic()
                     self.registry.requeue_expired()
-                while len(self.running()) < self.settings.max_running and not self._stop.is_set():
+                while (len(self.running()) < self.settings.max_running and not self._stop.is_set()
+                       and self.gate.is_set()):
                     rec = self.registry.claim_next(self.owner, self.settings.lease_seconds)
                     if rec is None:
                         break

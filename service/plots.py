@@ -1,4 +1,11 @@
-"""PNG plots of study queries (matplotlib, Agg backend)."""
+"""Figures of study queries (matplotlib, Agg), shared by the PNG/SVG/PDF endpoints and the
+browser page (which draws basin maps itself from the same colours: `branch_color`).
+
+Colours are keyed by attractor *branch* (an attractor followed along the scan), never by
+the order labels appear in one slice, so one colour is one response across the whole scan.
+The branch palette is Paul Tol's "muted" qualitative scheme (colour-blind safe); unbounded,
+not converged (undetermined) and not computed have reserved colours outside it.
+"""
 
 from __future__ import annotations
 
@@ -9,97 +16,271 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
-from matplotlib.colors import ListedColormap  # noqa: E402
+from matplotlib.colors import ListedColormap, to_rgb  # noqa: E402
+from matplotlib.lines import Line2D  # noqa: E402
+from matplotlib.patches import Patch  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
 
-MOTION = {0: "undetermined", 1: "P", 2: "quasi-periodic", 3: "chaos", 4: "unbounded"}
+PALETTE = ("#CC6677", "#332288", "#DDCC77", "#117733", "#88CCEE", "#882255", "#44AA99", "#999933", "#AA4499")
+RESERVED = {-1: ("not computed", "#EEEEEE"), -2: ("unbounded", "#000000"),
+            -3: ("not converged (undetermined)", "#8C8C8C")}
+UNLABELLED = "#BBBBBB"  # computed, not yet matched to a branch (a running study)
+MOTION = {0: "undetermined", 1: "periodic", 2: "quasi-periodic", 3: "chaotic", 4: "unbounded"}
+MOTION_COLOR = {0: "#8C8C8C", 1: "#4477AA", 2: "#228833", 3: "#EE6677", 4: "#000000"}
+FORMATS = {"png": "image/png", "svg": "image/svg+xml", "pdf": "application/pdf"}
+
+plt.rcParams.update({"font.size": 9, "axes.titlesize": 9.5, "axes.labelsize": 9, "legend.fontsize": 7.5,
+                     "figure.constrained_layout.use": True})
 
 
-def _png(fig) -> bytes:
+def branch_color(branch: int) -> str:
+    if branch < 0:
+        return RESERVED.get(branch, ("", UNLABELLED))[1]
+    return PALETTE[branch % len(PALETTE)]
+
+
+def response_name(a: dict) -> str:
+    if a.get("motion") == 1:
+        return f"P{a.get('period')}"
+    return MOTION.get(a.get("motion"), "?")
+
+
+def _ticks(ax) -> None:
+    # at most ~6 labels an axis, so that they never collide even on narrow figures
+    ax.xaxis.set_major_locator(MaxNLocator(6))
+    ax.yaxis.set_major_locator(MaxNLocator(6))
+
+
+def _save(fig, fmt: str = "png", dpi: int = 150) -> bytes:
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    fig.savefig(buf, format=fmt, dpi=dpi, bbox_inches="tight", metadata=None if fmt != "png" else {"Software": None})
     plt.close(fig)
     return buf.getvalue()
 
 
-SPECIAL = {-1: ("not computed", (0.85, 0.85, 0.85)), -2: ("unbounded", (0.0, 0.0, 0.0)),
-           -3: ("undetermined (not converged)", (1.0, 1.0, 1.0))}
+def title(what: str, scan_name: str, value: float | None = None, others: dict | None = None) -> str:
+    head = f"{what} at {scan_name} = {value:g}" if value is not None else what
+    if others:
+        head += "\n" + ", ".join(f"{k} = {v:g}" if isinstance(v, float) else f"{k} = {v}" for k, v in others.items())
+    return head
 
 
-def basin_png(labels, catalogue: list[dict], x_name: str, y_name: str) -> bytes:
-    values = np.asarray(labels.values)
-    present = sorted(set(values.ravel().tolist()))
-    colors = plt.get_cmap("tab20").colors
-    cmap = ListedColormap([colors[i % len(colors)] if v >= 0 else SPECIAL.get(v, ("", (0, 0, 0)))[1]
-                           for i, v in enumerate(present)])
-    index = np.searchsorted(present, values)
-    fig, ax = plt.subplots(figsize=(5.5, 4.5))
-    ax.pcolormesh(labels.x.values, labels.y.values, index.T, cmap=cmap, vmin=-0.5, vmax=len(present) - 0.5,
-                  shading="nearest")
+def basin(labels: np.ndarray, x: np.ndarray, y: np.ndarray, catalogue: list[dict], points: dict[int, np.ndarray],
+          x_name: str, y_name: str, heading: str, fmt: str = "png", dpi: int = 150) -> bytes:
+    """Basin map: cells coloured by the branch of their attractor, the attractors' Poincare
+    points marked (x, y in grid coordinates where the grid axes are stored coordinates)."""
     by_label = {int(a["label"]): a for a in catalogue}
+    present = sorted(set(np.unique(labels).tolist()))
+    colors = []
+    for v in present:
+        colors.append(branch_color(by_label[v]["branch"]) if v in by_label and by_label[v].get("branch", -1) >= 0
+                      else branch_color(v) if v < 0 else UNLABELLED)
+    index = np.searchsorted(present, labels)
+    fig, ax = plt.subplots(figsize=(5.8, 4.2))
+    ax.pcolormesh(x, y, index.T, cmap=ListedColormap(colors), vmin=-0.5, vmax=len(present) - 0.5, shading="nearest")
     handles = []
-    for i, v in enumerate(present):
-        a = by_label.get(int(v))
-        name = SPECIAL.get(v, ("?",))[0] if v < 0 else (f"{v}: period-{a['period']}" if a and a["motion"] == 1
-                                                        else f"{v}: {MOTION.get(a['motion'], '?') if a else '?'}")
-        if a:
-            name += f" ({a['fraction']:.0%}, DSR {a['dsr']:.2f})"
-        handles.append(plt.Rectangle((0, 0), 1, 1, facecolor=cmap(i), edgecolor="0.5", label=name))
-    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1), fontsize=8, frameon=False)
+    for v, c in zip(present, colors):
+        a = by_label.get(v)
+        if v < 0:
+            name = RESERVED.get(v, ("?",))[0]
+        else:
+            name = f"branch {a['branch']}: {response_name(a)}" if a and a.get("branch", -1) >= 0 else f"label {v}"
+            if a:
+                name += f" ({a['fraction']:.0%}, DSR {a['dsr']:.2f})" if a.get("dsr") is not None else ""
+        handles.append(Patch(facecolor=c, edgecolor="0.4", label=name))
+    for v, pts in points.items():
+        pts = pts[np.isfinite(pts).all(axis=1)]
+        if len(pts):
+            ax.plot(pts[:, 0], pts[:, 1], "o", ms=6, mfc="white", mec="black", mew=1.2, zorder=3)
+    if points:
+        handles.append(Line2D([], [], ls="", marker="o", mfc="white", mec="black", label="attractor (Poincare points)"))
+    ax.set_xlim(x.min() - 0.5 * _step(x), x.max() + 0.5 * _step(x))
+    ax.set_ylim(y.min() - 0.5 * _step(y), y.max() + 0.5 * _step(y))
+    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1), frameon=False)
     ax.set_xlabel(x_name)
     ax.set_ylabel(y_name)
-    ax.set_title(f"basins of attraction at scan = {float(labels.scan):g}")
-    return _png(fig)
+    ax.set_title(heading)
+    _ticks(ax)
+    return _save(fig, fmt, dpi)
 
 
-def bifurcation_png(points, scan_name: str, coord: str) -> bytes:
-    fig, ax = plt.subplots(figsize=(7, 4))
-    pts = np.asarray(points.values)
-    scan = points.scan.values
-    flat = pts.reshape(pts.shape[0], -1)
-    ax.plot(np.repeat(scan, flat.shape[1]), flat.ravel(), ",", color="k", alpha=0.6)
+def _step(v: np.ndarray) -> float:
+    return float(np.min(np.diff(v))) if len(v) > 1 else 1.0
+
+
+def bifurcation(scan: np.ndarray, xs: np.ndarray, ys: np.ndarray, branch: np.ndarray, motion: np.ndarray,
+                scan_name: str, coord: str, heading: str, fmt: str = "png", dpi: int = 150) -> bytes:
+    """Poincare points along the scan, top coloured by branch, bottom by motion class."""
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 5.6), sharex=True)
+    for b in np.unique(branch):
+        sel = branch == b
+        top.plot(xs[sel], ys[sel], ".", ms=1.6, color=branch_color(int(b)), rasterized=True)
+    for m in np.unique(motion):
+        sel = motion == m
+        bottom.plot(xs[sel], ys[sel], ".", ms=1.6, color=MOTION_COLOR.get(int(m), "#BBBBBB"), rasterized=True)
+    bs = [int(b) for b in np.unique(branch)]
+    top.legend(handles=[Line2D([], [], ls="", marker="o", color=branch_color(b),
+                               label=f"branch {b}" if b >= 0 else RESERVED.get(b, ("unlabelled",))[0])
+                        for b in bs[:16]], loc="upper left", bbox_to_anchor=(1.01, 1), frameon=False,
+               title="by branch" + (f" ({len(bs)}, 16 shown)" if len(bs) > 16 else ""))
+    bottom.legend(handles=[Line2D([], [], ls="", marker="o", color=MOTION_COLOR[m], label=MOTION[m])
+                           for m in sorted({int(m) for m in np.unique(motion)} & set(MOTION))],
+                  loc="upper left", bbox_to_anchor=(1.01, 1), frameon=False, title="by motion")
+    for ax in (top, bottom):
+        ax.set_ylabel(coord)
+        _ticks(ax)
+    bottom.set_xlabel(scan_name)
+    if len(scan):
+        bottom.set_xlim(min(scan), max(scan))
+    top.set_title(heading)
+    return _save(fig, fmt, dpi)
+
+
+def fractions(scan: np.ndarray, table: dict[int, np.ndarray], reserved: dict[int, np.ndarray], scan_name: str,
+              heading: str, fmt: str = "png", dpi: int = 150) -> bytes:
+    """Basin fractions stacked along the scan (one band a branch, then the reserved states)."""
+    order = np.argsort(scan)
+    fig, ax = plt.subplots(figsize=(7, 3.6))
+    names = [f"branch {b}" for b in table] + [RESERVED[r][0] for r in reserved]
+    stack = [table[b][order] for b in table] + [reserved[r][order] for r in reserved]
+    colors = [branch_color(b) for b in table] + [RESERVED[r][1] for r in reserved]
+    if stack:
+        ax.stackplot(scan[order], *stack, colors=colors, labels=names, edgecolor="white", linewidth=0.3, step=None)
+    ax.set_xlim(scan.min(), scan.max()) if len(scan) > 1 else None
+    ax.set_ylim(0, 1)
     ax.set_xlabel(scan_name)
-    ax.set_ylabel(coord)
-    ax.set_title("bifurcation diagram (Poincare points, all initial values)" if pts.ndim > 2 else "bifurcation diagram")
-    return _png(fig)
+    ax.set_ylabel("basin fraction")
+    ax.set_title(heading)
+    handles = [Patch(facecolor=c, edgecolor="0.4", label=n) for c, n in zip(colors, names)][:20]
+    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1), frameon=False)
+    _ticks(ax)
+    return _save(fig, fmt, dpi)
 
 
-def dsr_png(scan: np.ndarray, mean: np.ndarray, branches: dict, scan_name: str) -> bytes:
-    fig, ax = plt.subplots(figsize=(7, 3.5))
-    for b, curve in branches.items():
-        ax.plot(scan, curve, ".", ms=3, label=f"branch {b}")
-    ax.plot(scan, mean, "k-", lw=1, label="mean over initial values")
+def rates(scan: np.ndarray, curves: dict[str, dict[int, np.ndarray]], means: dict[str, np.ndarray], scan_name: str,
+          heading: str, fmt: str = "png", dpi: int = 150) -> bytes:
+    """DSR, DIR and BDIR of every branch along the scan, with the mean over initial values."""
+    fig, axes = plt.subplots(3, 1, figsize=(7, 6.4), sharex=True)
+    order = np.argsort(scan)
+    for ax, name in zip(axes, ("dsr", "dir", "bdir")):
+        for b, c in curves.get(name, {}).items():
+            ax.plot(scan[order], c[order], "o-", ms=2.5, lw=0.8, color=branch_color(b))
+        ax.plot(scan[order], means[name][order], "-", color="black", lw=1.2)
+        ax.set_ylabel(name.upper())
+        ax.set_ylim(-0.03, 1.03)
+        _ticks(ax)
+    bs = list(curves.get("dsr", {}))
+    handles = [Line2D([], [], color="black", label="mean over initial values")]
+    handles += [Line2D([], [], marker="o", color=branch_color(b), label=f"branch {b}") for b in bs[:24]]
+    axes[0].legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1), frameon=False,
+                   title=f"{len(bs)} branches" + (", 24 shown" if len(bs) > 24 else ""))
+    axes[-1].set_xlabel(scan_name)
+    axes[0].set_title(heading)
+    return _save(fig, fmt, dpi)
+
+
+EVENT_STYLE = {"complete": dict(marker="*", ms=11, mfc="black", ls="-"),
+               "incomplete": dict(marker="*", ms=11, mfc="white", ls="--"),
+               "new": dict(marker="^", ms=7, mfc="white", ls=":")}
+
+
+def branches(scan: np.ndarray, nodes: list[dict], events: list[dict], scan_name: str, heading: str,
+             fmt: str = "png", dpi: int = 150) -> bytes:
+    """Fig. 15-style branch diagram: every response a node at its scan value on its branch's
+    lane, labelled by its motion, and the bifurcation events between lanes (complete
+    bifurcations filled, incomplete hollow and dashed, new responses as triangles)."""
+    lanes = sorted({int(n["branch"]) for n in nodes if n["branch"] >= 0})
+    row = {b: i for i, b in enumerate(lanes)}
+    fig, ax = plt.subplots(figsize=(7.5, max(2.4, 0.45 * len(lanes) + 1.4)))
+    for b in lanes:
+        mine = sorted((n for n in nodes if n["branch"] == b), key=lambda n: n["scan"])
+        xs = [n["scan"] for n in mine]
+        ax.plot(xs, [row[b]] * len(xs), "-", color=branch_color(b), lw=2, alpha=0.6, zorder=1)
+        ax.scatter(xs, [row[b]] * len(xs), s=28, color=branch_color(b), edgecolor="black", lw=0.5, zorder=2)
+        # the response's name where it changes along the lane (P1 -> P2 at a period doubling)
+        last = None
+        for n in mine:
+            name = response_name(n)
+            if name != last:
+                ax.annotate(name, (n["scan"], row[b]), textcoords="offset points", xytext=(0, 6), ha="center",
+                            fontsize=7)
+                last = name
+    seen = set()
+    for e in events:
+        kind = e.get("kind")
+        if kind not in EVENT_STYLE:
+            continue
+        style = EVENT_STYLE[kind]
+        b0, b1 = e.get("branch_from", -1), e.get("branch_to", -1)
+        y1 = row.get(b1, row.get(b0))
+        y0 = row.get(b0, y1)
+        if y1 is None:
+            continue
+        x0, x1 = e.get("scan_before", e["scan"]), e.get("scan_after", e["scan"])
+        ax.plot([x0, x1], [y0, y1], color="black", lw=1, ls=style["ls"], zorder=3)
+        ax.plot([x1], [y1], marker=style["marker"], ms=style["ms"], mfc=style["mfc"], mec="black", ls="", zorder=4)
+        ax.annotate(str(e.get("type", "")), (x1, y1), textcoords="offset points", xytext=(0, -12), ha="center",
+                    fontsize=6.5, color="0.25")
+        seen.add(kind)
+    ax.set_yticks(range(len(lanes)), [f"branch {b}" for b in lanes])
+    ax.set_ylim(-0.7, max(len(lanes) - 0.3, 0.7))
     ax.set_xlabel(scan_name)
-    ax.set_ylabel("DSR")
-    ax.set_ylim(-0.02, 1.02)
-    if len(branches) <= 12:
-        ax.legend(fontsize=7, frameon=False, ncol=2)
-    return _png(fig)
+    if len(scan) > 1:
+        pad = 0.03 * (scan.max() - scan.min())
+        ax.set_xlim(scan.min() - pad, scan.max() + pad)
+    ax.xaxis.set_major_locator(MaxNLocator(7))
+    handles = [Line2D([], [], marker=EVENT_STYLE[k]["marker"], mfc=EVENT_STYLE[k]["mfc"], mec="black", color="black",
+                      ls=EVENT_STYLE[k]["ls"], label=f"{k} bifurcation" if k != "new" else "new response")
+               for k in ("complete", "incomplete", "new") if k in seen]
+    if handles:
+        ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1), frameon=False)
+    ax.set_title(heading)
+    return _save(fig, fmt, dpi)
 
 
-def phase_png(x: np.ndarray, v: np.ndarray, px: np.ndarray, pv: np.ndarray, backlash: float, title: str) -> bytes:
-    fig, ax = plt.subplots(figsize=(5, 4))
-    ax.plot(x, v, "-", lw=0.6, color="tab:blue")
-    ax.plot(px, pv, "x", color="red", ms=7, label="Poincare points")
+def trajectory(t: np.ndarray, x: np.ndarray, v: np.ndarray, px: np.ndarray, pv: np.ndarray, backlash: float,
+               heading: str, fmt: str = "png", dpi: int = 150) -> bytes:
+    """Phase portrait with the Poincare points, and the time history of x_s1."""
+    fig, (left, right) = plt.subplots(1, 2, figsize=(8.4, 3.6), gridspec_kw={"width_ratios": [1, 1.4]})
+    left.plot(x, v, "-", lw=0.7, color="#4477AA")
+    left.plot(px, pv, "o", ms=6, mfc="white", mec="#CC3311", mew=1.5, label="Poincare points", zorder=3)
+    right.plot(t, x, "-", lw=0.7, color="#4477AA")
     for d in (-backlash, backlash):
-        ax.axvline(d, color="gray", lw=0.8, ls="--")
-    ax.set_xlabel("x_s1")
-    ax.set_ylabel("x_s1'")
-    ax.set_title(title)
-    ax.legend(fontsize=8, frameon=False)
-    return _png(fig)
+        left.axvline(d, color="gray", lw=0.8, ls="--")
+        right.axhline(d, color="gray", lw=0.8, ls="--")
+    # a sliver (small amplitude around the backlash) still gets a readable aspect: pad the
+    # narrow axis to a share of the wide one
+    span_x, span_v = np.ptp(x) or 1.0, np.ptp(v) or 1.0
+    left.set_xlim(x.min() - 0.08 * span_x, x.max() + 0.08 * span_x)
+    left.set_ylim(v.min() - 0.08 * span_v, v.max() + 0.08 * span_v)
+    left.set_xlabel("x_s1")
+    left.set_ylabel("v_s1 = dx_s1/dt")
+    left.legend(frameon=False, loc="best")
+    right.set_xlabel("t (periods of the forcing x T)")
+    right.set_ylabel("x_s1")
+    for ax in (left, right):
+        _ticks(ax)
+    fig.suptitle(heading, fontsize=9.5)
+    return _save(fig, fmt, dpi)
 
 
-def sections_png(scan: np.ndarray, crossings: dict[str, tuple[np.ndarray, np.ndarray]], scan_name: str) -> bytes:
+def sections(scan: np.ndarray, crossings: dict[str, tuple[np.ndarray, np.ndarray]], scan_name: str,
+             heading: str, fmt: str = "png", dpi: int = 150) -> bytes:
     """Multi-section bifurcation diagram (Figs. 10b/12b): v_s1 at every crossing of Pi_s
     (x_s1 = D1) and Pi_b (x_s1 = -D1) along the scan."""
     fig, ax = plt.subplots(figsize=(7, 4))
-    for (name, (where, v)), color in zip(crossings.items(), ("tab:green", "tab:orange")):
-        ax.plot(where, v, ",", color=color, alpha=0.7)
+    for (name, (where, v)), color in zip(crossings.items(), ("#117733", "#CC6677")):
+        ax.plot(where, v, ".", ms=1.6, color=color, alpha=0.8, rasterized=True)
         ax.plot([], [], "s", color=color, label=name)
     ax.set_xlabel(scan_name)
-    ax.set_ylabel("x_s1' at the crossing")
-    ax.set_title("crossings of the sections Pi_s and Pi_b")
-    ax.legend(fontsize=8, frameon=False)
-    if len(scan):
+    ax.set_ylabel("v_s1 at the crossing")
+    ax.set_title(heading)
+    ax.legend(frameon=False)
+    if len(scan) > 1:
         ax.set_xlim(min(scan), max(scan))
-    return _png(fig)
+    _ticks(ax)
+    return _save(fig, fmt, dpi)
+
+
+def hex_rgb(color: str) -> tuple[float, float, float]:
+    return to_rgb(color)

@@ -17,6 +17,8 @@ from collections import OrderedDict
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
+import numpy as np
+
 from worker import queries
 
 from . import plots
@@ -30,31 +32,86 @@ class RenderFailed(Exception):
     """The render raised in its process (typically a store chunk that cannot be decoded)."""
 
 
-def basin_png(store: str, value: float, xlabel: str, ylabel: str) -> bytes:
+def _names(spec: dict) -> tuple[str, str, str, dict]:
+    """Scan name, grid axis names and the parameters the spec sets (for titles)."""
+    scan = spec["scan"]["name"]
+    others = dict(list((spec.get("params") or {}).items())[:5])
+    return scan, spec["grid"]["x"]["coord"] + "1", spec["grid"]["y"]["coord"] + "1", others
+
+
+def _heading(spec: dict, what: str, value: float | None = None) -> str:
+    scan, _, _, others = _names(spec)
+    what = f"{spec['name']}: {what}" if spec.get("name") else what
+    return plots.title(what, scan, value, others)
+
+
+def basin_plot(store: str, spec: dict, value: float, fmt: str, dpi: int) -> bytes:
     labels = queries.basin(store, value)
-    return plots.basin_png(labels, labels.attrs["catalogue"], xlabel, ylabel)
-
-
-def bifurcation_png(store: str, coord: str, x: float | None, y: float | None, scan_name: str) -> bytes:
-    points = queries.bifurcation(store, coord, x, y).load()
-    return plots.bifurcation_png(points, scan_name, coord)
-
-
-def dsr_png(store: str, scan_name: str) -> bytes:
+    scan, xn, yn, _ = _names(spec)
     ds = queries.open_study(store)
-    mean = ds.dsr.mean(dim=("x", "y")).values
-    branches = {}
-    if "attractor_branch" in ds:
-        curve = queries.dsr_curve(ds)
-        branches = {int(b): curve.sel(branch=b).values for b in curve.branch.values}
-    return plots.dsr_png(ds.scan.values, mean, branches, scan_name)
+    k = int(np.abs(ds.scan.values - float(labels.scan)).argmin())
+    points = queries.attractor_points(ds, k, xn, yn)
+    return plots.basin(labels.values, labels.x.values, labels.y.values, labels.attrs["catalogue"], points, xn, yn,
+                       _heading(spec, "basins of attraction" + (" (running: partial)" if labels.attrs.get("partial")
+                                                                 else ""), float(labels.scan)), fmt, dpi)
 
 
-def trajectory(spec: dict, scan: float, x: float, y: float, periods: int, png: bool) -> Any:
+def bifurcation_plot(store: str, spec: dict, coord: str, x: float | None, y: float | None, fmt: str, dpi: int) -> bytes:
+    scan, _, _, _ = _names(spec)
+    data = queries.coloured_bifurcation(store, coord)
+    if x is not None or y is not None:  # one initial value: its points only
+        ds = queries.open_study(store)
+        pts = queries.bifurcation(ds, coord, x, y).load()
+        flat = pts.values.reshape(pts.sizes["scan"], -1)
+        xs = np.repeat(pts.scan.values, flat.shape[1])
+        ok = np.isfinite(flat.ravel())
+        data = {"scan": xs[ok], "value": flat.ravel()[ok], "branch": np.full(ok.sum(), -4),
+                "motion": np.repeat(ds.motion.sel(x=x if x is not None else ds.x.values[0], y=y if y is not None
+                                                  else ds.y.values[0], method="nearest").values,
+                                    flat.shape[1])[ok]}
+    ds_scan = queries.open_study(store).scan.values
+    return plots.bifurcation(ds_scan, data["scan"], data["value"], data["branch"], data["motion"], scan, coord,
+                             _heading(spec, "bifurcation diagram (Poincare points)"), fmt, dpi)
+
+
+def fractions_plot(store: str, spec: dict, fmt: str, dpi: int) -> bytes:
+    f = queries.fractions(store)
+    reserved = {r: v for r, v in f["reserved"].items() if v.any()}
+    return plots.fractions(f["scan"], f["branches"], reserved, spec["scan"]["name"],
+                           _heading(spec, "basin fractions along the scan"), fmt, dpi)
+
+
+def rates_plot(store: str, spec: dict, fmt: str, dpi: int) -> bytes:
+    r = queries.rate_curves(store)
+    return plots.rates(r["scan"], r["branches"], r["mean"], spec["scan"]["name"],
+                       _heading(spec, "dynamic stability (DSR), instability (DIR) and back-side (BDIR) rates"),
+                       fmt, dpi)
+
+
+def branches_plot(store: str, spec: dict, fmt: str, dpi: int) -> bytes:
+    nodes = queries.branch_nodes(store)
+    ev = queries.events(store).to_dict("records")
+    scan = queries.open_study(store).scan.values
+    return plots.branches(scan, nodes, ev, spec["scan"]["name"], _heading(spec, "branches and bifurcations"),
+                          fmt, dpi)
+
+
+def sections_plot(store: str, spec: dict, fmt: str, dpi: int) -> bytes:
+    frame = queries.sections(store)
+    scan = queries.open_study(store).scan.values
+    crossings = {name: (frame.scan.values[frame.section == s], frame.v_s1.values[frame.section == s])
+                 for name, s in (("Pi_s (x_s1 = D1)", 1), ("Pi_b (x_s1 = -D1)", -1))}
+    return plots.sections(scan, crossings, spec["scan"]["name"], _heading(spec, "crossings of the sections"),
+                          fmt, dpi)
+
+
+def trajectory(spec: dict, scan: float, x: float, y: float, periods: int, fmt: str | None, dpi: int = 150) -> Any:
     tr = queries.cell_trajectory(spec, scan, x, y, periods)
-    if png:
-        return plots.phase_png(tr["x_s1"], tr["v_s1"], tr["poincare"]["x_s1"], tr["poincare"]["v_s1"],
-                               tr["backlash"], f"{tr['scan_name']} = {tr['scan']:g}: {tr['motion']}")
+    if fmt:
+        _, xn, yn, _ = _names(spec)
+        what = f"cell {xn} = {tr['x']:g}, {yn} = {tr['y']:g}: {tr['motion']}"
+        return plots.trajectory(tr["t"], tr["x_s1"], tr["v_s1"], tr["poincare"]["x_s1"], tr["poincare"]["v_s1"],
+                                tr["backlash"], _heading(spec, what, tr["scan"]), fmt, dpi)
     return {k: v for k, v in tr.items() if k not in ("backlash", "scan_name")}
 
 

@@ -7,16 +7,43 @@ import pandas as pd
 import xarray as xr
 
 
+class OutOfGrid(LookupError):
+    """A query value outside the study's grid (the service answers 422 naming `field`)."""
+
+    def __init__(self, field: str, message: str) -> None:
+        super().__init__(message)
+        self.field = field
+
+
+class NotComputed(LookupError):
+    """Nothing is computed yet where the query looks (the service answers 409)."""
+
+
 def open_study(store: str | xr.Dataset) -> xr.Dataset:
     return store if isinstance(store, xr.Dataset) else xr.open_zarr(store)
 
 
+def nearest_index(values: np.ndarray, value: float, field: str) -> int:
+    """Index of the grid value nearest `value`; a value beyond half a step outside the grid
+    is an error rather than silently the first or last value."""
+    values = np.asarray(values, dtype=float)
+    span = np.diff(np.sort(values))
+    half = 0.5 * float(span.min()) if span.size and span.min() > 0 else 1e-9 * max(1.0, abs(float(values[0])))
+    if value < values.min() - half or value > values.max() + half:
+        raise OutOfGrid(field, f"{value:g} is outside the grid [{values.min():g}, {values.max():g}]"
+                        + (f" ({len(values)} values)" if len(values) > 1 else f" (one value: {values[0]:g})"))
+    return int(np.abs(values - value).argmin())
+
+
 def basin(store: str | xr.Dataset, value: float) -> xr.DataArray:
-    """Attractor labels over the initial-value grid at the scan value nearest `value`."""
+    """Attractor labels over the initial-value grid at the scan value nearest `value`
+    (raises OutOfGrid beyond the scan, NotComputed where no cell of that value is done)."""
     ds = open_study(store)
-    k = int(np.abs(ds.scan.values - value).argmin())
+    k = nearest_index(ds.scan.values, value, "value")
     labels = ds.label.isel(scan=k).load()
     if (labels.values == -1).all():
+        if not (ds.motion.isel(scan=k).values >= 0).any():
+            raise NotComputed(f"no cell at scan value {float(ds.scan.values[k]):g} is computed yet")
         return _label_on_the_fly(ds, k)  # a running study: its slice may be computed, not labelled yet
     labels.attrs["catalogue"] = catalogue(ds, k).to_dict("records")
     return labels
@@ -123,9 +150,9 @@ def cell_trajectory(spec: dict, scan: float, x: float, y: float, periods: int = 
     from .study import Study
 
     study = Study.from_spec(spec)
-    k = int(np.abs(study.scan_values - scan).argmin())
-    i = int(np.abs(study.spec.grid.x.array() - x).argmin())
-    j = int(np.abs(study.spec.grid.y.array() - y).argmin())
+    k = nearest_index(study.scan_values, scan, "scan")
+    i = nearest_index(study.spec.grid.x.array(), x, "x")
+    j = nearest_index(study.spec.grid.y.array(), y, "y")
     y0 = study.initial_states(slice(i, i + 1), slice(j, j + 1))
     integ = study.spec.integration
     params = study.params_at(k)
@@ -136,3 +163,132 @@ def cell_trajectory(spec: dict, scan: float, x: float, y: float, periods: int = 
             "y": float(study.spec.grid.y.array()[j]), "t": tr.t, "x_s1": tr.y[:, 0], "v_s1": tr.y[:, n],
             "poincare": {"x_s1": tr.poincare[:, 0], "v_s1": tr.poincare[:, n]}, "period": tr.period,
             "motion": motion, "backlash": params.D1, "scan_name": study.spec.scan.name}
+
+
+# -- figure data (the service's plots and the page draw from these) ---------------------------
+def attractor_points(store: str | xr.Dataset, k: int, x_coord: str, y_coord: str) -> dict[int, np.ndarray]:
+    """Poincare points of every attractor at scan index `k` in the plane of two stored
+    coordinates (e.g. the basin map's axes x_s1, v_s1): label -> (points, 2)."""
+    ds = open_study(store)
+    if "attractor_points" not in ds or x_coord not in ds.coord.values or y_coord not in ds.coord.values:
+        return {}
+    sel = np.nonzero(ds.attractor_scan.values == k)[0]
+    if not len(sel):
+        return {}
+    pts = ds.attractor_points.isel(attractor=sel).sel(coord=[x_coord, y_coord]).values
+    return {int(lab): pts[i] for i, lab in enumerate(ds.attractor_label.values[sel])}
+
+
+def branch_of_labels(ds: xr.Dataset) -> np.ndarray:
+    """(scan, label + 3) -> branch lookup: column 0..2 are the reserved labels -3..-1."""
+    labels = ds.attractor_label.values if "attractor_label" in ds else np.zeros(0, int)
+    top = int(labels.max()) + 1 if len(labels) else 0
+    table = np.full((ds.sizes["scan"], top + 3), -4, dtype=np.int32)  # -4: computed, no branch
+    table[:, :3] = [-3, -2, -1]
+    if len(labels):
+        table[ds.attractor_scan.values, labels + 3] = ds.attractor_branch.values
+    return table
+
+
+def coloured_bifurcation(store: str | xr.Dataset, coord: str = "x_s1", per_response: int = 6) -> dict:
+    """Poincare points along the scan with each point's branch and motion class: per scan
+    value and label at most `per_response` cells (cells on one attractor share its points,
+    so this draws every response without loading every cell of a large study)."""
+    ds = open_study(store)
+    if coord not in ds.coord.values:
+        raise OutOfGrid("coord", f"{coord} is not stored (stored: {', '.join(map(str, ds.coord.values))})")
+    table = branch_of_labels(ds)
+    xs, ys, bs, ms = [], [], [], []
+    scan = ds.scan.values
+    labels_all = ds.label.values
+    motion_all = ds.motion.values
+    for k in range(ds.sizes["scan"]):
+        lab = labels_all[k].ravel()
+        mot = motion_all[k].ravel()
+        if not (mot >= 0).any():
+            continue
+        pick = []
+        for v in np.unique(lab[mot >= 0]):
+            pick.extend(np.nonzero((lab == v) & (mot >= 0))[0][:per_response].tolist())
+        pick = np.array(sorted(pick))
+        nx, ny = labels_all.shape[1:]
+        pts = ds.poincare.isel(scan=k).sel(coord=coord).values.reshape(nx * ny, -1)[pick]
+        branch = np.where(lab[pick] + 3 < table.shape[1], table[k, np.clip(lab[pick] + 3, 0, None)], -4)
+        n = pts.shape[1]
+        xs.append(np.full(pts.size, scan[k]))
+        ys.append(pts.ravel())
+        bs.append(np.repeat(branch, n))
+        ms.append(np.repeat(mot[pick], n))
+    cat = lambda parts, dt: np.concatenate(parts).astype(dt) if parts else np.zeros(0, dt)  # noqa: E731
+    x, y, b, m = cat(xs, float), cat(ys, float), cat(bs, int), cat(ms, int)
+    ok = np.isfinite(y)
+    return {"scan": x[ok], "value": y[ok], "branch": b[ok], "motion": m[ok], "coord": coord}
+
+
+def fractions(store: str | xr.Dataset) -> dict:
+    """Basin fraction of every branch along the scan, and of the reserved labels
+    (unbounded -2, not converged -3, not computed -1), from the stored labels."""
+    ds = open_study(store)
+    s = ds.sizes["scan"]
+    table = branch_of_labels(ds)
+    labels = ds.label.values.reshape(s, -1)
+    cells = labels.shape[1]
+    branches: dict[int, np.ndarray] = {}
+    reserved = {r: (labels == r).mean(axis=1) for r in (-2, -3, -1)}
+    for k in range(s):
+        counts = np.bincount(labels[k][labels[k] >= 0])
+        for lab in np.nonzero(counts)[0]:
+            b = int(table[k, lab + 3]) if lab + 3 < table.shape[1] else -4
+            if b < 0:
+                continue
+            branches.setdefault(b, np.zeros(s))[k] += counts[lab] / cells
+    return {"scan": ds.scan.values, "branches": dict(sorted(branches.items())), "reserved": reserved}
+
+
+def rate_curves(store: str | xr.Dataset) -> dict:
+    """DSR, DIR and BDIR of mesh s1 per branch along the scan (mean over the branch's
+    cells) and their means over all computed initial values."""
+    ds = open_study(store)
+    s = ds.sizes["scan"]
+    table = branch_of_labels(ds)
+    labels = ds.label.values.reshape(s, -1)
+    out: dict = {"scan": ds.scan.values, "branches": {}, "mean": {}}
+    for name in ("dsr", "dir", "bdir"):
+        values = ds[name].values.reshape(s, -1)
+        out["mean"][name] = np.array([np.nanmean(r) if np.isfinite(r).any() else np.nan for r in values])
+        curves: dict[int, np.ndarray] = {}
+        for k in range(s):
+            for lab in np.unique(labels[k][labels[k] >= 0]):
+                b = int(table[k, lab + 3]) if lab + 3 < table.shape[1] else -4
+                if b >= 0:
+                    row = values[k][labels[k] == lab]
+                    curves.setdefault(b, np.full(s, np.nan))[k] = np.nanmean(row) if np.isfinite(row).any() else np.nan
+        out["branches"][name] = dict(sorted(curves.items()))
+    return out
+
+
+def branch_nodes(store: str | xr.Dataset) -> list[dict]:
+    """The catalogue as nodes of the branch diagram: one per response and scan value."""
+    ds = open_study(store)
+    if "attractor_scan" not in ds:
+        return []
+    k = ds.attractor_scan.values
+    frame = pd.DataFrame({"scan": ds.scan.values[k], "branch": ds.attractor_branch.values,
+                          "response": ds.attractor_response.values, "motion": ds.attractor_motion.values,
+                          "period": ds.attractor_period.values, "fraction": ds.attractor_fraction.values})
+    return frame.to_dict("records")
+
+
+def catalogue_table(store: str | xr.Dataset) -> pd.DataFrame:
+    """The whole attractor catalogue, one row per attractor and scan value (with the value)."""
+    ds = open_study(store)
+    if "attractor_scan" not in ds:
+        return pd.DataFrame()
+    k = ds.attractor_scan.values
+    frame = pd.DataFrame({"scan_index": k, ds.attrs.get("spec", {}).get("scan", {}).get("name", "scan"):
+                          ds.scan.values[k]})
+    for n in ("label", "branch", "response", "motion", "period", "fraction", "dsr", "lyapunov", "spectral_radius",
+              "grazing", "continues"):
+        if f"attractor_{n}" in ds:
+            frame[n] = ds[f"attractor_{n}"].values
+    return frame

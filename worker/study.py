@@ -4,6 +4,7 @@ states per tile) and its block layout."""
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import itertools
 from dataclasses import dataclass
 from functools import cached_property
@@ -11,7 +12,7 @@ from functools import cached_property
 import numpy as np
 
 import pgtcore
-from api.spec import MAX_MAGNITUDE, StudySpec, load_spec
+from api.spec import MAX_MAGNITUDE, SCAN_ALIASES, StudySpec, load_spec
 
 STATE_INDEX = {"x_s": 0, "v_s": 1, "x_r": 2, "v_r": 3}  # block of N in the 4N state
 
@@ -46,11 +47,26 @@ def _kind_ok(kind: str, value: object) -> bool:
 
 
 class SpecError(ValueError):
-    """A study spec that is structurally valid but wrong for the model; `field` is its path."""
+    """A study spec that is structurally valid but wrong for the model; `field` is its path,
+    `errors` every (field, message) found (the first is `field`'s)."""
 
-    def __init__(self, field: str, message: str) -> None:
-        super().__init__(f"{field}: {message}")
+    def __init__(self, field: str, message: str, more: list[tuple[str, str]] | None = None) -> None:
+        super().__init__(f"{field}: {message}" + "".join(f"; {f}: {m}" for f, m in more or ()))
         self.field = field
+        self.errors = [(field, message), *(more or [])]
+
+
+def _suggest(name: str, known: list[str]) -> str:
+    close = difflib.get_close_matches(name, known, n=3, cutoff=0.6)
+    if not close:
+        # case slips (f1 for F1, Omega) score low on the ratio but are the commonest typo
+        close = [k for k in known if k.lower() == name.lower()]
+    return f"; did you mean {' or '.join(close)}?" if close else ""
+
+
+def _raise_all(errors: list[tuple[str, str]]) -> None:
+    if errors:
+        raise SpecError(errors[0][0], errors[0][1], errors[1:])
 
 
 @dataclass(frozen=True)
@@ -68,21 +84,37 @@ class Study:
     @cached_property
     def base(self) -> pgtcore.Params:
         kinds = _kinds()
+        settable = sorted(k for k, v in kinds.items() if v)
+        errors: list[tuple[str, str]] = []
         for key, value in self.spec.params.items():
             if key not in kinds:
-                raise SpecError(f"params.{key}", "not a model parameter")
-            if not kinds[key]:
-                raise SpecError(f"params.{key}", "cannot be set in a study spec")
-            if not _kind_ok(kinds[key], value):
-                raise SpecError(f"params.{key}", f"must be a {kinds[key]}, got {type(value).__name__} {value!r}")
-            if isinstance(value, (int, float)) and not isinstance(value, bool) and abs(value) > MAX_MAGNITUDE:
-                raise SpecError(f"params.{key}", f"{value:g} is out of range (|x| <= {MAX_MAGNITUDE:g})")
-            if isinstance(value, str) and len(value) > 64:
-                raise SpecError(f"params.{key}", "longer than 64 characters")
+                errors.append((f"params.{key}", "not a model parameter" + _suggest(key, settable)))
+            elif not kinds[key]:
+                errors.append((f"params.{key}", "cannot be set in a study spec"))
+            elif not _kind_ok(kinds[key], value):
+                errors.append((f"params.{key}", f"must be a {kinds[key]}, got {type(value).__name__} {value!r}"))
+            elif isinstance(value, (int, float)) and not isinstance(value, bool) and abs(value) > MAX_MAGNITUDE:
+                errors.append((f"params.{key}", f"{value:g} is out of range (|x| <= {MAX_MAGNITUDE:g})"))
+            elif isinstance(value, str) and len(value) > 64:
+                errors.append((f"params.{key}", "longer than 64 characters"))
+        _raise_all(errors)
         try:
             return pgtcore.Params(**self.spec.params)
         except pgtcore.ParameterError as err:
-            raise SpecError(f"params.{err.field}", str(err).split(": ", 1)[1]) from None
+            # Params stops at the first bad value: try each value alone against its own range
+            # so that every bad one is reported (only when the whole set fails, so that a
+            # value valid together with another one is never reported)
+            errors = [(f"params.{err.field}", str(err).split(": ", 1)[-1])]
+            for key, value in self.spec.params.items():
+                try:
+                    pgtcore.Params(**{key: value})
+                except pgtcore.ParameterError as one:
+                    if f"params.{one.field}" not in dict(errors):
+                        errors.append((f"params.{one.field}", str(one).split(": ", 1)[-1]))
+                except (TypeError, ValueError, OverflowError, ZeroDivisionError):
+                    pass
+            _raise_all(errors)
+            raise  # unreachable: errors is never empty
         except (TypeError, ValueError, OverflowError, ZeroDivisionError) as err:
             raise SpecError("params", f"{type(err).__name__}: {err}") from None
 
@@ -99,7 +131,9 @@ class Study:
         for target in self.spec.scan.targets:
             # only real-valued parameters can be scanned: the scan sets them to floats
             if kinds.get(target) != "float" or target in ("n_planets", "stiffness", "temperature_effect"):
-                raise SpecError("scan.name", f"{self.spec.scan.name!r} is not a scalar real model parameter")
+                real = sorted(k for k, v in kinds.items() if v == "float")
+                raise SpecError("scan.name", f"{self.spec.scan.name!r} is not a scalar real model parameter"
+                                + _suggest(self.spec.scan.name, real + list(SCAN_ALIASES)))
         base = self.base
         # Every scalar constraint of Params is an interval: the smallest and the largest
         # scan value decide for all of them (a million-value scan validates in microseconds).
@@ -181,3 +215,28 @@ class Study:
                 put(sun, a, fs)
                 put(ring, b, a + b - fs)
         return y
+
+
+def parameter_table() -> list[dict]:
+    """Every model parameter a spec can set: name, kind, Table 1 default and the range the
+    model enforces (the message pgtcore gives for a value far outside it), for the API docs."""
+    kinds = _kinds()
+    defaults = pgtcore.Params()
+    rows = []
+    for name, kind in kinds.items():
+        if not kind:
+            continue
+        default = getattr(defaults, name)
+        ranges = []
+        if kind in ("float", "int"):
+            for probe in (-1e5, 0, 1e5):
+                try:
+                    pgtcore.Params(**{name: type(default)(probe) if kind == "int" else float(probe)})
+                except pgtcore.ParameterError as err:
+                    if err.field == name:
+                        ranges.append(str(err).split(": ", 1)[-1].split(", got")[0])
+                except (TypeError, ValueError, OverflowError, ZeroDivisionError):
+                    pass
+        rows.append({"name": name, "kind": kind, "default": default,
+                     "range": "; ".join(dict.fromkeys(ranges)) or None})
+    return rows

@@ -1,0 +1,119 @@
+"""What the routers share: the app's objects as typed dependencies, auth, and the helpers
+that turn store and registry faults into status codes a client can act on."""
+
+from __future__ import annotations
+
+import hmac
+import logging
+import math
+from typing import Annotated, Any
+
+import numpy as np
+from fastapi import Depends, Header, HTTPException, Query, Request
+from sqlalchemy.exc import SQLAlchemyError
+
+from . import render
+from .kernels import KernelWarmup
+from .orchestrator import Orchestrator
+from .registry import Registry, StudyRecord
+from .settings import Settings
+
+log = logging.getLogger("pgt.app")
+
+
+def _settings(request: Request) -> Settings:
+    return request.app.state.settings
+
+
+def _registry(request: Request) -> Registry:
+    return request.app.state.registry
+
+
+def _orchestrator(request: Request) -> Orchestrator:
+    return request.app.state.orchestrator
+
+
+def _renderer(request: Request) -> render.Renderer:
+    return request.app.state.renderer
+
+
+def _kernels(request: Request) -> KernelWarmup:
+    return request.app.state.kernels
+
+
+SettingsDep = Annotated[Settings, Depends(_settings)]
+RegistryDep = Annotated[Registry, Depends(_registry)]
+OrchestratorDep = Annotated[Orchestrator, Depends(_orchestrator)]
+RendererDep = Annotated[render.Renderer, Depends(_renderer)]
+KernelsDep = Annotated[KernelWarmup, Depends(_kernels)]
+
+Finite = Annotated[float, Query(allow_inf_nan=False, ge=-1e6, le=1e6)]
+OptFinite = Annotated[float | None, Query(allow_inf_nan=False, ge=-1e6, le=1e6)]
+
+
+def token_ok(settings: Settings, authorization: str | None) -> bool:
+    if not settings.api_token:
+        return True
+    # constant time: the comparison must not tell how much of a guess was right
+    return authorization is not None and hmac.compare_digest(authorization.encode(),
+                                                             f"Bearer {settings.api_token}".encode())
+
+
+def authorised(settings: SettingsDep, authorization: Annotated[str | None, Header()] = None) -> None:
+    if not token_ok(settings, authorization):
+        raise HTTPException(status_code=401, detail="missing or wrong bearer token",
+                            headers={"WWW-Authenticate": 'Bearer realm="pgt-study"'})
+
+
+Auth = Depends(authorised)
+
+
+class StoreUnreadable(Exception):
+    """A store whose chunks cannot be decoded (truncated, overwritten): a 409, not a 500."""
+
+
+def record_or_404(registry: Registry, study_id: str) -> StudyRecord:
+    rec = registry.get(study_id)
+    if rec is None:
+        raise HTTPException(status_code=404, detail=f"no study {study_id}")
+    return rec
+
+
+def store_of(registry: Registry, settings: Settings, study_id: str) -> str:
+    record_or_404(registry, study_id)
+    path = settings.store_path(study_id)
+    if not (path / "zarr.json").exists():
+        raise HTTPException(status_code=409, detail="the study has no results yet")
+    return str(path)
+
+
+def reading(fn, *args):
+    """Run a store read; a store that cannot be decoded is the study's problem (409)."""
+    try:
+        return fn(*args)
+    except (HTTPException, SQLAlchemyError, KeyError, LookupError):
+        raise
+    except Exception as err:
+        log.warning("store read failed: %s: %s", type(err).__name__, err)
+        raise StoreUnreadable(f"{type(err).__name__}: {err}") from err
+
+
+def unprocessable(loc: list[str], msg: str) -> HTTPException:
+    return HTTPException(status_code=422, detail=[{"loc": loc, "msg": msg, "type": "value_error"}])
+
+
+def clean(value: Any) -> Any:
+    """JSON-safe: NaN/inf -> None, numpy -> Python."""
+    if isinstance(value, dict):
+        return {k: clean(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [clean(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return clean(value.tolist())
+    if isinstance(value, (np.floating, float)):
+        return None if not math.isfinite(float(value)) else float(value)
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.bool_):
+        return bool(value)
+    return value

@@ -1,0 +1,81 @@
+"""The first compilation of the Numba kernels, in its own process at service start.
+
+Without it the first study sat at 0 % with no ETA for minutes while every worker compiled
+the same code; now the service compiles once (Numba caches the machine code on disk, the
+workers then load it in seconds) and says so: `GET /ready` and every waiting study carry
+the phase "compiling kernels" with its step and elapsed time.
+"""
+
+from __future__ import annotations
+
+import logging
+import subprocess
+import sys
+import threading
+import time
+from typing import Callable
+
+log = logging.getLogger("pgt.kernels")
+
+# measured on the 2-core development machine (first run, cold cache): 193 s
+FIRST_COMPILE_SECONDS = 200.0
+
+
+class KernelWarmup:
+    def __init__(self, on_done: Callable[[], None] | None = None) -> None:
+        self.state = "pending"  # pending | compiling | ready | failed
+        self.step = 0
+        self.steps = 4
+        self.step_name = ""
+        self.error: str | None = None
+        self.seconds: float | None = None
+        self._started: float | None = None
+        self._on_done = on_done
+        self._proc: subprocess.Popen | None = None
+        self._thread: threading.Thread | None = None
+
+    def start(self) -> None:
+        self.state = "compiling"
+        self._started = time.monotonic()
+        self._thread = threading.Thread(target=self._run, name="pgt-kernels", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        try:
+            self._proc = subprocess.Popen([sys.executable, "-m", "worker.warmup"], stdout=subprocess.PIPE,
+                                          stderr=subprocess.STDOUT, text=True)
+            tail = []
+            for line in self._proc.stdout:  # type: ignore[union-attr]
+                words = line.split()
+                if len(words) >= 2 and words[0] == "step":
+                    i, n = words[1].split("/")
+                    self.step, self.steps, self.step_name = int(i), int(n), " ".join(words[2:])
+                else:
+                    tail = (tail + [line.strip()])[-5:]
+            rc = self._proc.wait()
+            if rc == 0:
+                self.state = "ready"
+            else:
+                self.state, self.error = "failed", f"exit {rc}: {' | '.join(tail)}"[:500]
+                log.warning("kernel warm-up failed (%s); the workers compile on their own", self.error)
+        except Exception as err:  # never blocks the studies: they compile on the workers then
+            self.state, self.error = "failed", f"{type(err).__name__}: {err}"
+        finally:
+            self.seconds = time.monotonic() - (self._started or time.monotonic())
+            if self._on_done:
+                self._on_done()
+
+    def stop(self) -> None:
+        if self._proc and self._proc.poll() is None:
+            self._proc.terminate()
+
+    @property
+    def compiling(self) -> bool:
+        return self.state == "compiling"
+
+    def as_dict(self) -> dict:
+        elapsed = self.seconds if self.seconds is not None else (
+            time.monotonic() - self._started if self._started else 0.0)
+        return {"state": self.state, "step": self.step, "steps": self.steps, "step_name": self.step_name,
+                "elapsed_seconds": round(elapsed, 1), "typical_first_seconds": FIRST_COMPILE_SECONDS,
+                "error": self.error}

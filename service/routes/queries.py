@@ -1,0 +1,197 @@
+"""Results of a study: JSON for programs, PNG/SVG/PDF figures for people (the same figures
+the page shows). Values outside the study's grid are 422 naming the query field; a scan
+value with nothing computed yet is 409 (not a map of "unbounded" cells)."""
+
+from __future__ import annotations
+
+from typing import Annotated, Any
+
+import numpy as np
+from fastapi import APIRouter, HTTPException, Query, Response
+from starlette.concurrency import run_in_threadpool
+
+from api.spec import StudySpec
+from worker import queries
+
+from .. import limits, plots, render
+from ..deps import (Auth, Finite, OptFinite, RegistryDep, RendererDep, SettingsDep, StoreUnreadable, clean,
+                    reading, record_or_404, store_of, unprocessable)
+
+router = APIRouter(prefix="/studies/{study_id}", tags=["queries"], dependencies=[Auth])
+
+Format = Annotated[str, Query(pattern="^(json|png|svg|pdf)$", description="json, or a figure: png, svg or pdf")]
+Figure = Annotated[str, Query(pattern="^(png|svg|pdf)$", description="png, svg or pdf")]
+Dpi = Annotated[int, Query(ge=50, le=600, description="resolution of a PNG (dots per inch)")]
+
+
+def on_grid(spec: dict, **values: float | None) -> None:
+    """422 naming the field for a query value outside the study's scan or grid."""
+    s = StudySpec.model_validate(spec)
+    axes = {"value": s.scan.array(), "scan": s.scan.array(), "x": s.grid.x.array(), "y": s.grid.y.array()}
+    for field, v in values.items():
+        if v is not None:
+            try:
+                queries.nearest_index(axes[field], v, field)
+            except queries.OutOfGrid as err:
+                raise unprocessable(["query", field], str(err)) from None
+
+
+async def _figure(renderer, registry, study_id: str, cache: tuple | None, fn, *args) -> Any:
+    """Run `fn` in the render processes; with `cache` (what identifies the figure within
+    the study), the result is cached per study version."""
+    rec = await run_in_threadpool(record_or_404, registry, study_id)
+    key = (study_id, rec.version, *cache) if cache is not None else None
+    try:
+        return await renderer.run(key, fn, *args)
+    except render.RenderFailed as err:
+        raise StoreUnreadable(str(err)) from err
+
+
+def _as(fmt: str, data: bytes, name: str) -> Response:
+    return Response(content=data, media_type=plots.FORMATS[fmt],
+                    headers={"Content-Disposition": f'inline; filename="{name}.{fmt}"'})
+
+
+def _context(registry, settings, study_id: str) -> tuple[str, dict]:
+    store = store_of(registry, settings, study_id)
+    return store, record_or_404(registry, study_id).spec
+
+
+@router.get("/basin", summary="Attractor labels over the initial values at one scan value")
+async def basin(study_id: str, value: Finite, registry: RegistryDep, settings: SettingsDep, renderer: RendererDep,
+                format: Format = "json", dpi: Dpi = 150):
+    store, spec = await run_in_threadpool(_context, registry, settings, study_id)
+    on_grid(spec, value=value)
+    try:
+        labels = await run_in_threadpool(reading, queries.basin, store, value)
+    except queries.NotComputed as err:
+        raise HTTPException(status_code=409, detail=str(err)) from None
+    if format != "json":
+        data = await _figure(renderer, registry, study_id, ("basin", value, format, dpi), render.basin_plot, store,
+                             spec, value, format, dpi)
+        return _as(format, data, f"basin-{spec['scan']['name']}-{float(labels.scan):g}")
+    cat = labels.attrs["catalogue"]
+    colors = {int(a["label"]): plots.branch_color(int(a.get("branch", -1))) if a.get("branch", -1) >= 0
+              else plots.UNLABELLED for a in cat}
+    colors.update({k: c for k, (_, c) in plots.RESERVED.items()})
+    xn, yn = spec["grid"]["x"]["coord"] + "1", spec["grid"]["y"]["coord"] + "1"
+
+    def points():
+        ds = queries.open_study(store)
+        k = int(np.abs(ds.scan.values - float(labels.scan)).argmin())
+        return {str(lab): p[np.isfinite(p).all(axis=1)] for lab, p in queries.attractor_points(ds, k, xn, yn).items()}
+
+    return clean({"scan_name": spec["scan"]["name"], "scan": float(labels.scan), "x_name": xn, "y_name": yn,
+                  "x": labels.x.values, "y": labels.y.values, "labels": labels.values, "catalogue": cat,
+                  "partial": bool(labels.attrs.get("partial", False)),
+                  "colors": {str(k): v for k, v in colors.items()},
+                  "reserved": {str(k): n for k, (n, _) in plots.RESERVED.items()},
+                  "points": await run_in_threadpool(reading, points)})
+
+
+@router.get("/bifurcation", summary="Poincare points along the scan, coloured by branch and motion class")
+async def bifurcation(study_id: str, registry: RegistryDep, settings: SettingsDep, renderer: RendererDep,
+                      coord: Annotated[str, Query(max_length=16)] = "x_s1", x: OptFinite = None, y: OptFinite = None,
+                      format: Format = "json", dpi: Dpi = 150):
+    store, spec = await run_in_threadpool(_context, registry, settings, study_id)
+    on_grid(spec, x=x, y=y)
+    if coord not in spec.get("store", {}).get("poincare_coords", ["x_s1", "v_s1"]):
+        raise unprocessable(["query", "coord"], f"{coord} is not stored")
+    if format != "json":
+        data = await _figure(renderer, registry, study_id, ("bifurcation", coord, x, y, format, dpi),
+                             render.bifurcation_plot, store, spec, coord, x, y, format, dpi)
+        return _as(format, data, f"bifurcation-{coord}")
+    points = await run_in_threadpool(reading, lambda: queries.bifurcation(store, coord, x, y).load())
+    return clean({"scan_name": spec["scan"]["name"], "scan": points.scan.values, "dims": list(points.dims),
+                  "points": points.values})
+
+
+@router.get("/fractions", summary="Basin fraction of every branch along the scan")
+async def fractions(study_id: str, registry: RegistryDep, settings: SettingsDep, renderer: RendererDep,
+                    format: Format = "json", dpi: Dpi = 150):
+    store, spec = await run_in_threadpool(_context, registry, settings, study_id)
+    if format != "json":
+        return _as(format, await _figure(renderer, registry, study_id, ("fractions", format, dpi),
+                                         render.fractions_plot, store, spec, format, dpi), "fractions")
+    f = await run_in_threadpool(reading, queries.fractions, store)
+    return clean({"scan_name": spec["scan"]["name"], "scan": f["scan"],
+                  "branches": {str(b): v for b, v in f["branches"].items()},
+                  "reserved": {plots.RESERVED[r][0]: v for r, v in f["reserved"].items()}})
+
+
+@router.get("/dsr", summary="DSR, DIR and BDIR per branch along the scan")
+async def dsr(study_id: str, registry: RegistryDep, settings: SettingsDep, renderer: RendererDep,
+              format: Format = "json", dpi: Dpi = 150):
+    store, spec = await run_in_threadpool(_context, registry, settings, study_id)
+    if format != "json":
+        return _as(format, await _figure(renderer, registry, study_id, ("dsr", format, dpi), render.rates_plot,
+                                         store, spec, format, dpi), "rates")
+    r = await run_in_threadpool(reading, queries.rate_curves, store)
+    return clean({"scan_name": spec["scan"]["name"], "scan": r["scan"], "mean_dsr": r["mean"]["dsr"],
+                  "mean": r["mean"], "branches": {str(b): v for b, v in r["branches"]["dsr"].items()},
+                  "rates": {name: {str(b): v for b, v in c.items()} for name, c in r["branches"].items()}})
+
+
+@router.get("/attractors", summary="The attractor catalogue at one scan value")
+def attractors(study_id: str, value: Finite, registry: RegistryDep, settings: SettingsDep) -> dict:
+    store, spec = _context(registry, settings, study_id)
+    on_grid(spec, value=value)
+
+    def read():
+        ds = queries.open_study(store)
+        k = queries.nearest_index(ds.scan.values, value, "value")
+        return {"scan": float(ds.scan.values[k]), "attractors": queries.catalogue(ds, k).to_dict("records")}
+    return clean(reading(read))
+
+
+@router.get("/events", summary="Bifurcation events along the scan")
+def events(study_id: str, registry: RegistryDep, settings: SettingsDep,
+           basin_changes: Annotated[bool, Query(description="also basin changes between persisting attractors")]
+           = False) -> dict:
+    store = store_of(registry, settings, study_id)
+    return clean({"events": reading(lambda: queries.events(store, basin_changes).to_dict("records"))})
+
+
+@router.get("/branches", summary="Fig. 15-style branch diagram: responses along the scan and their bifurcations")
+async def branches(study_id: str, registry: RegistryDep, settings: SettingsDep, renderer: RendererDep,
+                   format: Format = "json", dpi: Dpi = 150):
+    store, spec = await run_in_threadpool(_context, registry, settings, study_id)
+    if format != "json":
+        return _as(format, await _figure(renderer, registry, study_id, ("branches", format, dpi),
+                                         render.branches_plot, store, spec, format, dpi), "branches")
+    nodes = await run_in_threadpool(reading, queries.branch_nodes, store)
+    ev = await run_in_threadpool(reading, lambda: queries.events(store).to_dict("records"))
+    return clean({"scan_name": spec["scan"]["name"], "nodes": nodes, "events": ev})
+
+
+@router.get("/sections", summary="Crossings of the sections Pi_s and Pi_b along the scan (Figs. 10b/12b)")
+async def sections(study_id: str, registry: RegistryDep, settings: SettingsDep, renderer: RendererDep,
+                   format: Format = "json", dpi: Dpi = 150,
+                   section: Annotated[int | None, Query(ge=-1, le=1)] = None):
+    store, spec = await run_in_threadpool(_context, registry, settings, study_id)
+    if section == 0:
+        raise unprocessable(["query", "section"], "1 (Pi_s) or -1 (Pi_b)")
+    if format != "json":
+        return _as(format, await _figure(renderer, registry, study_id, ("sections", format, dpi),
+                                         render.sections_plot, store, spec, format, dpi), "sections")
+    frame = await run_in_threadpool(reading, queries.sections, store, section)
+    return clean({"scan_name": spec["scan"]["name"], "columns": list(frame.columns),
+                  "rows": frame.to_numpy().tolist()})
+
+
+@router.get("/trajectory", summary="One cell recomputed densely: phase portrait, time history, Poincare points")
+async def trajectory(study_id: str, scan: Finite, x: Finite, y: Finite, registry: RegistryDep,
+                     settings: SettingsDep, renderer: RendererDep,
+                     periods: Annotated[int, Query(ge=1, le=256)] = 8, format: Format = "json", dpi: Dpi = 150):
+    rec = await run_in_threadpool(record_or_404, registry, study_id)
+    on_grid(rec.spec, scan=scan, x=x, y=y)
+    steps = limits.trajectory_steps(rec.spec, periods)
+    if steps > settings.max_trajectory_steps:
+        raise unprocessable(["query", "periods"], f"periods x steps_per_period = {steps}; at most "
+                            f"{settings.max_trajectory_steps} (PGT_MAX_TRAJECTORY_STEPS)")
+    if format != "json":
+        return _as(format, await _figure(renderer, registry, study_id, ("trajectory", scan, x, y, periods, format, dpi),
+                                         render.trajectory, rec.spec, scan, x, y, periods, format, dpi),
+                   "trajectory")
+    return clean(await _figure(renderer, registry, study_id, None, render.trajectory, rec.spec, scan, x, y, periods,
+                               None))

@@ -1,0 +1,124 @@
+"""Study submission and lifecycle."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, Body, Header, HTTPException, Query, Response
+from pydantic import BaseModel, ConfigDict, Field
+
+from api.spec import SpecFileError, StudySpec, load_spec
+from worker.study import Study
+
+from .. import limits
+from ..deps import Auth, KernelsDep, OrchestratorDep, RegistryDep, SettingsDep, record_or_404, unprocessable
+from ..kernels import KernelWarmup
+from ..registry import CANCELLED, DONE, FAILED, QUEUED, RUNNING, STATES, StudyRecord
+from worker.store import StudyStore
+
+router = APIRouter(prefix="/studies", tags=["studies"], dependencies=[Auth])
+
+
+class Submission(BaseModel):
+    model_config = ConfigDict(extra="forbid", strict=True)
+
+    spec: StudySpec = Field(description="the study (see StudySpec); scan and grid are required")
+    priority: int = Field(default=0, ge=-1000, le=1000, description="higher runs first")
+
+
+def described(rec: StudyRecord, kernels: KernelWarmup) -> dict:
+    """The record with what the study is waiting for: a study with nothing done yet while
+    the kernels compile says so, with the compilation's step, instead of a silent 0 %."""
+    out = rec.as_dict()
+    spec = rec.spec or {}
+    out["name"], out["tags"] = spec.get("name"), spec.get("tags", [])
+    out["scan_name"] = spec.get("scan", {}).get("name")
+    if rec.state in (QUEUED, RUNNING) and not rec.cells_done:
+        if kernels.compiling:
+            out["phase"] = "compiling kernels"
+            out["kernels"] = kernels.as_dict()
+        else:
+            out["phase"] = "starting" if rec.state == RUNNING else "queued"
+    else:
+        out["phase"] = rec.state if rec.state != RUNNING else "computing"
+    return out
+
+
+def _create(spec: StudySpec, priority: int, key: str | None, response: Response, registry, settings) -> dict:
+    study = Study.from_spec(spec)  # model-level validation -> 422 via SpecError
+    limits.check(study, settings)
+    rec, created = registry.create(spec.model_dump(), cells_total=study.spec.n_cells,
+                                   blocks_total=len(study.blocks()), priority=priority, key=key)
+    response.headers["Location"] = f"/studies/{rec.id}"
+    if not created:
+        response.status_code = 200
+    return rec.as_dict()
+
+
+@router.post("", status_code=202, summary="Submit a study (JSON body {spec, priority})")
+def submit(body: Submission, response: Response, registry: RegistryDep, settings: SettingsDep,
+           idempotency_key: Annotated[str | None, Header(max_length=200)] = None) -> dict:
+    return _create(body.spec, body.priority, idempotency_key, response, registry, settings)
+
+
+@router.post("/text", status_code=202, summary="Submit a study given as YAML or JSON text (the page's form)",
+             openapi_extra={"requestBody": {"content": {"text/plain": {"schema": {"type": "string"}}}}})
+def submit_text(response: Response, registry: RegistryDep, settings: SettingsDep,
+                text: Annotated[str, Body(media_type="text/plain", max_length=1_000_000)],
+                priority: Annotated[int, Query(ge=-1000, le=1000)] = 0,
+                idempotency_key: Annotated[str | None, Header(max_length=200)] = None) -> dict:
+    try:
+        spec = load_spec(text if "\n" in text else text + "\n")  # a text, never a file name
+    except SpecFileError as err:
+        raise unprocessable(["body"], str(err)) from None
+    return _create(spec, priority, idempotency_key, response, registry, settings)
+
+
+@router.get("", summary="List studies, newest first")
+def list_studies(registry: RegistryDep, kernels: KernelsDep,
+                 state: Annotated[str | None, Query(pattern="^(" + "|".join(STATES) + ")$")] = None,
+                 offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
+                 limit: Annotated[int, Query(ge=1, le=500)] = 50) -> dict:
+    rows, total = registry.list(state, offset, limit)
+    return {"total": total, "offset": offset, "limit": limit, "items": [described(r, kernels) for r in rows]}
+
+
+@router.get("/{study_id}", summary="State, progress, ETA and phase of a study")
+def status(study_id: str, registry: RegistryDep, kernels: KernelsDep) -> dict:
+    return described(record_or_404(registry, study_id), kernels)
+
+
+@router.post("/{study_id}/cancel", status_code=202)
+def cancel(study_id: str, registry: RegistryDep) -> dict:
+    rec = record_or_404(registry, study_id)
+    if rec.state == QUEUED:
+        return registry.transition(study_id, CANCELLED, error="cancelled before start").as_dict()
+    if rec.state == RUNNING:
+        registry.update(study_id, cancel_requested=True)
+        return record_or_404(registry, study_id).as_dict()
+    raise HTTPException(status_code=409, detail=f"a {rec.state} study cannot be cancelled")
+
+
+@router.post("/{study_id}/resume", status_code=202)
+def resume(study_id: str, registry: RegistryDep, settings: SettingsDep) -> dict:
+    """A failed or cancelled study goes back to the queue; it continues from its store
+    (finished blocks verified and kept, damaged ones recomputed)."""
+    rec = record_or_404(registry, study_id)
+    if rec.state == DONE:
+        path = settings.store_path(study_id)
+        if (path / "zarr.json").exists() and StudyStore(str(path)).verify(deep=True).clean:
+            raise HTTPException(status_code=409, detail="the study is done and its store verifies clean")
+    elif rec.state not in (FAILED, CANCELLED):
+        raise HTTPException(status_code=409, detail=f"a {rec.state} study cannot be resumed")
+    return registry.transition(study_id, QUEUED, error=None, cancel_requested=False, finished_at=None,
+                               runs=0).as_dict()
+
+
+@router.delete("/{study_id}", status_code=204)
+def delete(study_id: str, registry: RegistryDep, orchestrator: OrchestratorDep) -> Response:
+    rec = record_or_404(registry, study_id)
+    if rec.state == RUNNING or study_id in orchestrator.running():
+        raise HTTPException(status_code=409, detail="cancel the study before deleting it")
+    orchestrator.delete_store(study_id)
+    registry.delete(study_id)
+    return Response(status_code=204)
