@@ -112,12 +112,13 @@ def bifurcation(scan: np.ndarray, xs: np.ndarray, ys: np.ndarray, branch: np.nda
                 scan_name: str, coord: str, heading: str, fmt: str = "png", dpi: int = 150) -> bytes:
     """Poincare points along the scan, top coloured by branch, bottom by motion class."""
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 5.6), sharex=True)
+    ms = 4.0 if len(np.unique(xs)) < 40 else 1.6  # few scan values: points a reader can see
     for b in np.unique(branch):
         sel = branch == b
-        top.plot(xs[sel], ys[sel], ".", ms=1.6, color=branch_color(int(b)), rasterized=True)
+        top.plot(xs[sel], ys[sel], ".", ms=ms, color=branch_color(int(b)), rasterized=True)
     for m in np.unique(motion):
         sel = motion == m
-        bottom.plot(xs[sel], ys[sel], ".", ms=1.6, color=MOTION_COLOR.get(int(m), "#BBBBBB"), rasterized=True)
+        bottom.plot(xs[sel], ys[sel], ".", ms=ms, color=MOTION_COLOR.get(int(m), "#BBBBBB"), rasterized=True)
     bs = [int(b) for b in np.unique(branch)]
     top.legend(handles=[Line2D([], [], ls="", marker="o", color=branch_color(b),
                                label=f"branch {b}" if b >= 0 else RESERVED.get(b, ("unlabelled",))[0])
@@ -128,6 +129,9 @@ def bifurcation(scan: np.ndarray, xs: np.ndarray, ys: np.ndarray, branch: np.nda
                   loc="upper left", bbox_to_anchor=(1.01, 1), frameon=False, title="by motion")
     for ax in (top, bottom):
         ax.set_ylabel(coord)
+        ax.ticklabel_format(axis="y", useOffset=False)  # "+1.097" offsets hide the values
+        if len(ys) and np.ptp(ys) < 1e-3:  # one fixed point: a readable window around it
+            ax.set_ylim(float(np.mean(ys)) - 0.05, float(np.mean(ys)) + 0.05)
         _ticks(ax)
     bottom.set_xlabel(scan_name)
     if len(scan):
@@ -256,7 +260,7 @@ def trajectory(t: np.ndarray, x: np.ndarray, v: np.ndarray, px: np.ndarray, pv: 
     left.set_xlabel("x_s1")
     left.set_ylabel("v_s1 = dx_s1/dt")
     left.legend(frameon=False, loc="best")
-    right.set_xlabel("t (periods of the forcing x T)")
+    right.set_xlabel("t (dimensionless time)")
     right.set_ylabel("x_s1")
     for ax in (left, right):
         _ticks(ax)

@@ -85,7 +85,13 @@ def list_studies(registry: RegistryDep, kernels: KernelsDep,
 
 @router.get("/{study_id}", summary="State, progress, ETA and phase of a study")
 def status(study_id: str, registry: RegistryDep, kernels: KernelsDep) -> dict:
-    return described(record_or_404(registry, study_id), kernels)
+    rec = record_or_404(registry, study_id)
+    out = described(rec, kernels)
+    try:  # the page's scan slider; a registry row from an older spec version may not validate
+        out["scan_values"] = StudySpec.model_validate(rec.spec).scan.array().tolist()
+    except ValueError:
+        out["scan_values"] = None
+    return out
 
 
 @router.post("/{study_id}/cancel", status_code=202)

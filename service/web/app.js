@@ -1,0 +1,255 @@
+// pgt-study page: vanilla JS, no CDN. Every figure is the service's own (PNG endpoints);
+// the basin map is drawn here from /basin's JSON with the colours the service assigns, so
+// that a click maps to a cell.
+"use strict";
+const $ = (id) => document.getElementById(id);
+const state = { study: null, scan: [], basin: null, timer: null, listTimer: null, figuresFor: null };
+
+$("token").value = localStorage.getItem("pgt-token") || "";
+$("token").addEventListener("change", () => localStorage.setItem("pgt-token", $("token").value));
+
+function headers(extra) {
+  const h = Object.assign({}, extra || {});
+  const t = $("token").value.trim();
+  if (t) h["Authorization"] = "Bearer " + t;
+  return h;
+}
+
+async function api(path, opts) {
+  opts = opts || {};
+  const r = await fetch(path, Object.assign({}, opts, { headers: headers(opts.headers) }));
+  let body = null;
+  try { body = await r.json(); } catch (e) { body = null; }
+  return { status: r.status, ok: r.ok, body };
+}
+
+async function loadImg(img, url) {
+  // through fetch, so that a bearer token goes with it; errors shown in the alt text
+  img.removeAttribute("src");
+  img.dataset.loaded = "";
+  const r = await fetch(url, { headers: headers() });
+  if (!r.ok) { img.alt = "(" + r.status + ") " + (await r.text()).slice(0, 200); return false; }
+  const blob = await r.blob();
+  img.onload = () => { img.dataset.loaded = "1"; };
+  img.src = URL.createObjectURL(blob);
+  return true;
+}
+
+function fmtEta(s) {
+  if (s === null || s === undefined) return "–";
+  if (s < 90) return Math.round(s) + " s";
+  if (s < 5400) return Math.round(s / 60) + " min";
+  return (s / 3600).toFixed(1) + " h";
+}
+
+function phaseText(st) {
+  if (st.phase === "compiling kernels" && st.kernels) {
+    const k = st.kernels;
+    return `compiling kernels (step ${k.step}/${k.steps} ${k.step_name}, ${Math.round(k.elapsed_seconds)} s of ~${Math.round(k.typical_first_seconds)} s)`;
+  }
+  return st.phase || st.state;
+}
+
+// -- the list ------------------------------------------------------------------------------
+async function refreshList() {
+  const ready = await api("/ready");
+  const k = ready.body && ready.body.kernels;
+  const badge = $("kernels");
+  if (k && k.state === "compiling") {
+    badge.className = "kernels compiling";
+    badge.textContent = `compiling kernels: step ${k.step}/${k.steps} (${Math.round(k.elapsed_seconds)} s; ~${Math.round(k.typical_first_seconds)} s the first time)`;
+  } else {
+    badge.className = "kernels";
+    badge.textContent = k ? "kernels " + k.state : "";
+  }
+  const r = await api("/studies?limit=100");
+  if (!r.ok) return;
+  const tbody = $("studies").querySelector("tbody");
+  tbody.innerHTML = "";
+  for (const s of r.body.items) {
+    const tr = document.createElement("tr");
+    tr.className = "study";
+    tr.dataset.id = s.id;
+    const p = s.progress;
+    tr.innerHTML = `<td><b></b><br><span class="hint">${s.id}</span></td><td></td>
+      <td class="${s.phase === "compiling kernels" ? "phase-compiling" : ""}"></td>
+      <td><span class="bar"><span style="width:${(100 * p.fraction).toFixed(1)}%"></span></span>${(100 * p.fraction).toFixed(1)} %</td>
+      <td>${fmtEta(p.eta_seconds)}</td>`;
+    tr.children[0].querySelector("b").textContent = s.name || "(unnamed)";
+    tr.children[1].textContent = (s.tags || []).join(", ");
+    tr.children[2].textContent = phaseText(s);
+    tr.addEventListener("click", () => { location.hash = "#/studies/" + s.id; });
+    tbody.appendChild(tr);
+  }
+}
+
+// -- submit --------------------------------------------------------------------------------
+function lineOf(text, path) {
+  // the line where the last key of the field's path appears (YAML `key:` or JSON `"key":`)
+  const key = path[path.length - 1];
+  if (key === undefined) return null;
+  const lines = text.split("\n");
+  for (let i = 0; i < lines.length; i++) {
+    if (new RegExp(`(^|[\\s{,"])${String(key).replace(/[.*+?^${}()|[\]\\]/g, "\\$&")}"?\\s*:`).test(lines[i])) return i + 1;
+  }
+  return null;
+}
+
+$("submit").addEventListener("click", async () => {
+  const text = $("spec").value;
+  const list = $("errors");
+  list.innerHTML = "";
+  $("spec").classList.remove("invalid");
+  const r = await api("/studies/text", { method: "POST", body: text.endsWith("\n") ? text : text + "\n",
+                                         headers: { "Content-Type": "text/plain" } });
+  if (r.status === 202 || r.status === 200) {
+    location.hash = "#/studies/" + r.body.id;
+    return;
+  }
+  $("spec").classList.add("invalid");
+  const detail = (r.body && r.body.detail) || [{ loc: [], msg: "HTTP " + r.status }];
+  for (const e of (Array.isArray(detail) ? detail : [{ loc: [], msg: String(detail) }])) {
+    const path = (e.loc || []).filter((x, i) => !(i < 2 && (x === "body" || x === "spec")));
+    const li = document.createElement("li");
+    const line = lineOf(text, path);
+    li.innerHTML = `<span class="field"></span> <span class="msg"></span>`;
+    li.dataset.field = path.join(".");
+    li.querySelector(".field").textContent = (path.join(".") || "spec") + (line ? ` (line ${line})` : "") + ":";
+    li.querySelector(".msg").textContent = e.msg;
+    list.appendChild(li);
+  }
+});
+
+// -- a study -------------------------------------------------------------------------------
+function route() {
+  const m = location.hash.match(/^#\/studies\/([\w-]+)/);
+  clearInterval(state.timer);
+  if (m) {
+    $("home").hidden = true; $("study").hidden = false;
+    openStudy(m[1]);
+  } else {
+    $("home").hidden = false; $("study").hidden = true;
+    state.study = null;
+  }
+}
+window.addEventListener("hashchange", route);
+
+async function openStudy(id) {
+  state.study = id; state.basin = null; state.figuresFor = null;
+  $("trajectory").removeAttribute("src"); $("trajectory").dataset.loaded = "";
+  $("traj-status").textContent = "no cell selected";
+  const tick = async () => {
+    const r = await api("/studies/" + id);
+    if (!r.ok) { $("study-status").textContent = "HTTP " + r.status; return; }
+    const st = r.body;
+    $("study-title").textContent = (st.name || "study") + " — " + id;
+    const p = st.progress;
+    $("study-status").textContent = `${phaseText(st)} · ${p.cells_done}/${p.cells_total} cells (${(100 * p.fraction).toFixed(1)} %) · ETA ${fmtEta(p.eta_seconds)}` + (st.error ? " · " + st.error : "");
+    if (st.scan_values && state.scan.length !== st.scan_values.length) {
+      state.scan = st.scan_values;
+      $("scan-slider").max = String(st.scan_values.length - 1);
+    }
+    if (p.cells_done > 0 && (!state.basin || st.state === "running" || state.basinVersion !== st.state)) {
+      state.basinVersion = st.state;
+      await drawBasin();
+    }
+    if (st.state === "done" && state.figuresFor !== id) {
+      state.figuresFor = id;
+      await drawBasin();
+      loadFigures(id);
+    }
+    if (["done", "failed", "cancelled"].includes(st.state)) clearInterval(state.timer);
+  };
+  await tick();
+  state.timer = setInterval(tick, 1500);
+}
+
+$("scan-slider").addEventListener("input", () => drawBasin());
+
+async function drawBasin() {
+  const id = state.study;
+  if (!id || !state.scan.length) return;
+  const value = state.scan[Number($("scan-slider").value)];
+  $("scan-value").textContent = `${value}`;
+  const r = await api(`/studies/${id}/basin?value=${value}`);
+  const canvas = $("basin");
+  const ctx = canvas.getContext("2d");
+  if (!r.ok) {
+    ctx.clearRect(0, 0, canvas.width, canvas.height);
+    ctx.fillStyle = "#777"; ctx.font = "14px sans-serif";
+    ctx.fillText(r.status === 409 ? "not computed yet" : "HTTP " + r.status, 20, 30);
+    return;
+  }
+  const b = r.body;
+  state.basin = b;
+  $("scan-value").textContent = `${b.scan_name} = ${b.scan}` + (b.partial ? " (partial)" : "");
+  const nx = b.x.length, ny = b.y.length;
+  const cw = canvas.width / nx, ch = canvas.height / ny;
+  for (let i = 0; i < nx; i++) {
+    for (let j = 0; j < ny; j++) {
+      const lab = b.labels[i][j];
+      ctx.fillStyle = b.colors[String(lab)] || "#bbbbbb";
+      ctx.fillRect(i * cw, canvas.height - (j + 1) * ch, Math.ceil(cw), Math.ceil(ch));
+    }
+  }
+  // the attractors' Poincare points in the grid plane
+  const dx = nx > 1 ? b.x[1] - b.x[0] : 1, dy = ny > 1 ? b.y[1] - b.y[0] : 1;
+  const px = (x) => ((x - b.x[0]) / dx + 0.5) * cw, py = (y) => canvas.height - ((y - b.y[0]) / dy + 0.5) * ch;
+  for (const pts of Object.values(b.points || {})) {
+    for (const [x, y] of pts) {
+      ctx.beginPath(); ctx.arc(px(x), py(y), 5, 0, 2 * Math.PI);
+      ctx.fillStyle = "white"; ctx.fill(); ctx.lineWidth = 1.5; ctx.strokeStyle = "black"; ctx.stroke();
+    }
+  }
+  const legend = $("basin-legend");
+  legend.innerHTML = "";
+  const present = [...new Set(b.labels.flat())].sort((a, c) => a - c);
+  const byLabel = Object.fromEntries(b.catalogue.map((a) => [a.label, a]));
+  for (const lab of present) {
+    const a = byLabel[lab];
+    const li = document.createElement("li");
+    const name = lab < 0 ? b.reserved[String(lab)]
+      : a ? `${a.branch >= 0 ? "branch " + a.branch : "label " + lab + " (not yet matched along the scan)"}: ${a.motion === 1 ? "P" + a.period : ["undetermined", "periodic", "quasi-periodic", "chaotic", "unbounded"][a.motion]} (${Math.round(100 * a.fraction)} %)`
+      : `label ${lab}`;
+    li.innerHTML = `<i style="background:${b.colors[String(lab)] || "#bbb"}"></i>`;
+    li.appendChild(document.createTextNode(name));
+    legend.appendChild(li);
+  }
+  for (const f of ["png", "svg", "pdf"]) $("basin-" + f).href = `/studies/${id}/basin?value=${b.scan}&format=${f}`;
+}
+
+$("basin").addEventListener("click", async (ev) => {
+  const b = state.basin;
+  if (!b) return;
+  const canvas = $("basin");
+  const rect = canvas.getBoundingClientRect();
+  const i = Math.min(b.x.length - 1, Math.floor((ev.clientX - rect.left) / rect.width * b.x.length));
+  const j = Math.min(b.y.length - 1, Math.floor((rect.bottom - ev.clientY) / rect.height * b.y.length));
+  const x = b.x[i], y = b.y[j];
+  $("traj-what").textContent = `${b.x_name} = ${x.toFixed(3)}, ${b.y_name} = ${y.toFixed(3)}, ${b.scan_name} = ${b.scan}`;
+  $("traj-status").textContent = "integrating…";
+  const ok = await loadImg($("trajectory"), `/studies/${state.study}/trajectory?scan=${b.scan}&x=${x}&y=${y}&periods=4&format=png`);
+  $("traj-status").textContent = ok ? `label ${b.labels[i][j]}` : $("trajectory").alt;
+});
+
+async function loadFigures(id) {
+  const figs = { bifurcation: "bifurcation", fractions: "fractions", rates: "dsr", branches: "branches", sections: "sections" };
+  for (const [img, path] of Object.entries(figs)) loadImg($(img), `/studies/${id}/${path}?format=png`);
+  const ev = await api(`/studies/${id}/events`);
+  const tbody = $("events").querySelector("tbody");
+  tbody.innerHTML = "";
+  for (const e of (ev.body && ev.body.events) || []) {
+    const tr = document.createElement("tr");
+    for (const v of [e.scan, e.kind, e.type, e.branch_from, e.branch_to, e.fraction === null ? "" : Number(e.fraction).toFixed(3), e.detail]) {
+      const td = document.createElement("td"); td.textContent = v === undefined ? "" : String(v); tr.appendChild(td);
+    }
+    tbody.appendChild(tr);
+  }
+  if (!tbody.children.length) tbody.innerHTML = "<tr><td colspan=7 class=hint>no bifurcation events</td></tr>";
+  $("export-cat").href = `/studies/${id}/export?table=catalogue`;
+  $("export-ev").href = `/studies/${id}/export?table=events`;
+}
+
+route();
+refreshList();
+state.listTimer = setInterval(() => { if (!$("home").hidden) refreshList(); }, 1500);
