@@ -5,7 +5,7 @@ from __future__ import annotations
 from typing import Annotated
 
 from fastapi import APIRouter, Body, Header, HTTPException, Query, Response
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from api.spec import SpecFileError, StudySpec, load_spec
 from worker.study import Study
@@ -71,6 +71,10 @@ def submit_text(response: Response, registry: RegistryDep, settings: SettingsDep
         spec = load_spec(text if "\n" in text else text + "\n")  # a text, never a file name
     except SpecFileError as err:
         raise unprocessable(["body"], str(err)) from None
+    except ValidationError as err:  # the same 422 as the JSON route, paths under body.spec
+        raise HTTPException(status_code=422, detail=[
+            {"loc": ["body", "spec", *e.get("loc", ())], "msg": str(e.get("msg", ""))[:500],
+             "type": e.get("type", "value_error")} for e in err.errors()[:50]]) from None
     return _create(spec, priority, idempotency_key, response, registry, settings)
 
 
