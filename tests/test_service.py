@@ -97,8 +97,11 @@ def test_submit_complete_query_and_open_over_http(service):
     np.testing.assert_array_equal(remote.label.values[1], basin.values)
     for path in ("dsr", "events", "attractors?value=4.4", "trajectory?scan=4.4&x=0&y=0&periods=2"):
         assert httpx.get(f"{service.url}/studies/{sid}/{path}", timeout=60).status_code == 200
-    for path in ("basin?value=4.3&format=png", "bifurcation?format=png", "dsr?format=png",
-                 "trajectory?scan=4.4&x=0&y=0&periods=4&format=png"):
+    assert httpx.get(f"{service.url}/studies/{sid}/basin", params={"value": 9.0}).status_code == 422
+    assert httpx.get(f"{service.url}/studies/{sid}/trajectory", params={"scan": 4.4, "x": 50, "y": 0}).json()[
+        "detail"][0]["loc"] == ["query", "x"]
+    for path in ("basin?value=4.3&format=png", "bifurcation?format=png", "dsr?format=png", "fractions?format=png",
+                 "branches?format=png", "sections?format=png", "trajectory?scan=4.4&x=0&y=0&periods=4&format=png"):
         r = httpx.get(f"{service.url}/studies/{sid}/{path}", timeout=60)
         assert r.status_code == 200, r.text
         assert r.headers["content-type"] == "image/png" and r.content[:4] == b"\x89PNG"
@@ -117,6 +120,18 @@ def test_bad_input_gets_422_with_the_field(service):
     r = httpx.post(f"{service.url}/studies", json={"spec": {**SPEC, "mode": "sideways"}})
     assert r.status_code == 422 and r.json()["detail"][0]["loc"][:3] == ["body", "spec", "mode"]
     assert httpx.get(f"{service.url}/studies/nope").status_code == 404
+    # an honest first run: no giant default job, every model error, a suggestion for a typo
+    r = httpx.post(f"{service.url}/studies", json={"spec": {}})
+    assert r.status_code == 422 and {tuple(e["loc"][-1:]) for e in r.json()["detail"]} == {("scan",), ("grid",)}
+    r = httpx.post(f"{service.url}/studies", json={"spec": {**SPEC, "params": {"Omega": 2.0, "zeta": 0.1}}})
+    msgs = {e["loc"][-1]: e["msg"] for e in r.json()["detail"]}
+    assert r.status_code == 422 and "did you mean omega" in msgs["Omega"] and "zeta_s" in msgs["zeta"]
+    r = httpx.post(f"{service.url}/studies", json={"spec": {**SPEC, "params": {"D1": -1.0, "mu_s": 3.0}}})
+    assert r.status_code == 422 and {e["loc"][-1] for e in r.json()["detail"]} == {"D1", "mu_s"}
+    big = {**SPEC, "scan": {"name": "omega", "start": 5.0, "stop": 0.01, "num": 500},
+           "grid": {"x": {"coord": "x_s"}, "y": {"coord": "v_s"}}}
+    r = httpx.post(f"{service.url}/studies", json={"spec": big})
+    assert r.status_code == 422 and "max_cells" in r.json()["detail"][0]["msg"]
     assert httpx.get(f"{service.url}/studies", params={"state": "sleeping"}).status_code == 422
 
 
