@@ -134,6 +134,7 @@ class _TooLarge(Exception):
 def create_app(settings: Settings | None = None, *, start_orchestrator: bool = True) -> FastAPI:
     settings = settings or Settings.from_env()
     settings.data_root.mkdir(parents=True, exist_ok=True)
+    settings.export_store_options()  # before the plot processes and the cluster start
     registry = Registry(settings.database_url)
     orchestrator = Orchestrator(registry, settings)
     renderer = render.Renderer(settings.plot_processes, settings.plot_queue)
@@ -174,11 +175,13 @@ def create_app(settings: Settings | None = None, *, start_orchestrator: bool = T
         return rec
 
     def store_of(study_id: str) -> str:
+        """The study's store URL (a local path or an object-store URL; the read paths get
+        the storage options from fsspec's defaults, see Settings.export_store_options)."""
         record_or_404(study_id)
-        path = settings.store_path(study_id)
-        if not (path / "zarr.json").exists():
+        store = settings.store(study_id)
+        if not store.exists():
             raise HTTPException(status_code=409, detail="the study has no results yet")
-        return str(path)
+        return store.url
 
     def reading(fn, *args):
         """Run a store read; a store that cannot be decoded is the study's problem (409)."""
@@ -285,8 +288,8 @@ def create_app(settings: Settings | None = None, *, start_orchestrator: bool = T
         (finished blocks verified and kept, damaged ones recomputed)."""
         rec = record_or_404(study_id)
         if rec.state == DONE:
-            path = settings.store_path(study_id)
-            if (path / "zarr.json").exists() and StudyStore(str(path)).verify(deep=True).clean:
+            store = settings.store(study_id)
+            if store.exists() and store.verify(deep=True).clean:
                 raise HTTPException(status_code=409, detail="the study is done and its store verifies clean")
         elif rec.state not in (FAILED, CANCELLED):
             raise HTTPException(status_code=409, detail=f"a {rec.state} study cannot be resumed")
@@ -389,8 +392,15 @@ def create_app(settings: Settings | None = None, *, start_orchestrator: bool = T
 
     # -- the store over HTTP, read-only ------------------------------------------------------
     @app.get("/studies/{study_id}/zarr/{path:path}", tags=["store"], dependencies=[Auth])
-    def zarr_file(study_id: str, path: str) -> FileResponse:
-        root = Path(store_of(study_id)).resolve()
+    def zarr_file(study_id: str, path: str) -> Response:
+        url = store_of(study_id)
+        if not settings.local_stores:  # an object store: relayed, keys confined by read_key
+            try:
+                data = settings.store(study_id).read_key(path)
+            except (FileNotFoundError, IsADirectoryError):
+                raise HTTPException(status_code=404, detail="not in the store") from None
+            return Response(content=data, media_type="application/octet-stream")
+        root = Path(url).resolve()
         target = (root / path).resolve()
         if root not in target.parents and target != root or not target.is_file():
             raise HTTPException(status_code=404, detail="not in the store")

@@ -51,8 +51,12 @@ class BlockFailed(Exception):
 
 
 # should_stop() -> None to go on, or (reason, hard): hard also stops the blocks that are
-# running (their workers are restarted: the kernel cannot be interrupted from outside)
+# running, cooperatively (the store's cancel flag, checked by every block between slices)
 StopCheck = Callable[[], "tuple[str, bool] | None"]
+
+# How long running blocks get to notice the cancel flag (they check it every slice, ~1 s)
+# before their workers are restarted, the last resort for a slice that overruns.
+CANCEL_TIMEOUT = 30.0
 
 
 def pending_blocks(study: Study, store: StudyStore) -> list[tuple[int, int, int]]:
@@ -93,6 +97,7 @@ def run_study(
     on_progress: Callable[[Progress], None] | None = None,
     storage_options: dict | None = None,
     should_stop: StopCheck | None = None,
+    cancel_timeout: float = CANCEL_TIMEOUT,
 ) -> Progress:
     """Create (or, with resume, reopen) the study at `store_url`, compute what is left, then
     label attractors, link branches and store the catalogue, events and basin metrics.
@@ -104,20 +109,22 @@ def run_study(
             spec = Study.from_spec(spec).spec  # but a bad spec is reported before a cluster starts
         with connect(scheduler, n_workers) as own:
             return run_study(store_url, spec, resume=resume, client=own, on_progress=on_progress,
-                             storage_options=storage_options, should_stop=should_stop)
+                             storage_options=storage_options, should_stop=should_stop, cancel_timeout=cancel_timeout)
     store = StudyStore(store_url, storage_options)
     if resume:
         study = store.study()
+        store.clear_cancel()  # a resumed study was cancelled before, perhaps
         store.verify(deep=False, repair=True)
     else:
         if spec is None:
             raise ValueError("spec: required unless resume=True")
         study = Study.from_spec(spec)
         store.create(study)
-    return _run(study, store, client, on_progress, should_stop)
+    return _run(study, store, client, on_progress, should_stop, cancel_timeout)
 
 
-def _run(study: Study, store: StudyStore, client: Client, on_progress, should_stop: StopCheck | None = None) -> Progress:
+def _run(study: Study, store: StudyStore, client: Client, on_progress, should_stop: StopCheck | None = None,
+         cancel_timeout: float = CANCEL_TIMEOUT) -> Progress:
     client.register_plugin(WarmKernels())
     todo = pending_blocks(study, store)
     total_blocks = len(study.blocks())
@@ -144,6 +151,8 @@ def _run(study: Study, store: StudyStore, client: Client, on_progress, should_st
                     err = future.exception()
                     raise BlockFailed(f"{future.key}: {type(err).__name__}: {err}") from err
                 result = future.result()
+                if result.get("cancelled"):  # a cancel flag left by another run: not done
+                    raise Interrupted("cancelled by request")
                 progress.blocks_done += _count_blocks(study, [result["block"]])
                 progress.cells_done += result["cells"]
                 progress.elapsed = time.perf_counter() - started
@@ -154,7 +163,7 @@ def _run(study: Study, store: StudyStore, client: Client, on_progress, should_st
             stop = should_stop() if should_stop else None
             if stop is not None:
                 reason, hard = stop
-                _abandon(client, inflight, hard)
+                _abandon(client, store, inflight, hard, cancel_timeout)
                 inflight.clear()
                 raise Interrupted(reason)
     except BaseException:
@@ -170,24 +179,29 @@ def _submit(client: Client, store: StudyStore, block: tuple[int, int, int]):
                          key=f"block-{'.'.join(map(str, block))}-{time.monotonic_ns()}")
 
 
-def _abandon(client: Client, futures: set, hard: bool) -> None:
-    """Drop the study's blocks from the cluster. Pending ones are cancelled; with `hard`, the
-    workers running one are restarted, since Dask cannot interrupt a running task and the
-    kernel has no slice-and-check hook yet. Their other tasks are rescheduled (idempotent)."""
-    keys = {f.key for f in futures}
-    busy = []
-    if hard and keys:
-        try:
-            busy = [w for w, ks in client.processing().items() if keys & set(ks)]
-        except Exception:  # scheduler gone: nothing to stop
-            busy = []
+def _abandon(client: Client, store: StudyStore, futures: set, hard: bool, timeout: float = CANCEL_TIMEOUT) -> None:
+    """Drop the study's blocks from the cluster.
+
+    Soft (drain, lost scheduler): pending and running blocks are released; a running one
+    may still finish and record itself. Hard (cancel): the store's cancel flag is set and
+    every block in flight returns within one slice without writing a marker; only blocks
+    still running after `timeout` (a slice that overruns) get their workers restarted, the
+    last resort, since Dask cannot interrupt a running task (their other tasks are
+    rescheduled; blocks are idempotent)."""
+    if hard and futures:
+        store.request_cancel()
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline and not all(f.done() for f in futures):
+            time.sleep(0.1)
+        stuck = {f.key for f in futures if not f.done()}
+        if stuck:
+            try:
+                busy = [w for w, ks in client.processing().items() if stuck & set(ks)]
+                client.restart_workers(busy, timeout=30, raise_for_error=False)
+            except Exception:  # scheduler gone: nothing left to stop
+                pass
     for f in futures:
         f.cancel()
-    if busy:
-        try:
-            client.restart_workers(busy, timeout=30, raise_for_error=False)
-        except Exception:
-            pass
 
 
 def _count_blocks(study: Study, blocks: list[tuple[int, int, int]]) -> int:

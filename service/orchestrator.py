@@ -19,7 +19,6 @@ import asyncio
 import concurrent.futures
 import logging
 import os
-import shutil
 import socket
 import threading
 import time
@@ -191,9 +190,10 @@ class Orchestrator:
 
     def _run_study(self, study_id: str) -> None:
         rec = self.registry.get(study_id)
-        path = self.settings.store_path(study_id)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        resume = (path / "zarr.json").exists()
+        store = self.settings.store(study_id)
+        if self.settings.local_stores:
+            self.settings.store_path(study_id).parent.mkdir(parents=True, exist_ok=True)
+        resume = store.exists()
         last_write = [0.0]
         last_check = [0.0]
         settings = self.settings
@@ -231,8 +231,9 @@ class Orchestrator:
         try:
             if (rec.runs or 0) > MAX_RUNS:
                 raise RuntimeError(f"interrupted {rec.runs} times; resume it by request once the cause is fixed")
-            progress = run_study(str(path), rec.spec, resume=resume, client=self.client, on_progress=on_progress,
-                                 should_stop=should_stop)
+            progress = run_study(store.url, rec.spec, resume=resume, client=self.client, on_progress=on_progress,
+                                 should_stop=should_stop, storage_options=store.storage_options,
+                                 cancel_timeout=settings.cancel_seconds)
         except Interrupted as why:
             self._after_interrupt(study_id, str(why))
             return
@@ -263,6 +264,4 @@ class Orchestrator:
             self._persist("re-queue", lambda: self.registry.release(study_id, self.owner, error=f"resuming: {reason}"))
 
     def delete_store(self, study_id: str) -> None:
-        path = self.settings.store_path(study_id)
-        if path.exists():
-            shutil.rmtree(path)
+        self.settings.store(study_id).delete()

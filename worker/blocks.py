@@ -8,8 +8,15 @@ import time
 import numpy as np
 
 import pgtcore
+from pgtcore.evaluate import KNOWN_ORBITS
 
 from .store import CELL_VARIABLES, StudyStore
+
+# A slice is one pgtcore.evaluate call: the cancel flag is checked between slices, so its
+# cost bounds how long a cancelled block keeps its worker busy (~1 s at ~5e6 RK4 steps/s
+# per core). Between MIN and MAX cells: tiny slices pay Python overhead per call.
+SLICE_STEPS = 5_000_000
+MIN_SLICE, MAX_SLICE = 1, 64
 
 
 def cell_outputs(r: pgtcore.Evaluation, poincare_index: list[int]) -> dict[str, np.ndarray]:
@@ -21,6 +28,43 @@ def cell_outputs(r: pgtcore.Evaluation, poincare_index: list[int]) -> dict[str, 
     return out
 
 
+def slice_cells(settings: dict) -> int:
+    """Cells per evaluate call, from the spec's cheapest plausible cost per cell (the
+    minimum transient: shooting usually stops well before its budget)."""
+    steps = (max(int(settings.get("n_transient", 32)), 1) + int(settings.get("n_record", 64))) \
+        * int(settings.get("steps_per_period", 256))
+    return int(min(MAX_SLICE, max(MIN_SLICE, SLICE_STEPS // max(steps, 1))))
+
+
+class Cancelled(Exception):
+    """The study's cancel flag was seen between two slices."""
+
+
+def evaluate_sliced(params: pgtcore.Params, y0: np.ndarray, settings: dict, size: int,
+                    stop=None) -> pgtcore.Evaluation | dict[str, np.ndarray]:
+    """pgtcore.evaluate on all rows of `y0`, `size` cells per call, with one KnownOrbits
+    shared by the calls: the same result as one call on all rows (later cells are offered
+    the orbits earlier ones found, in the same order). `stop()` is asked before every slice;
+    True raises Cancelled. Returns the Evaluation's per-cell fields, concatenated."""
+    if len(y0) <= size:
+        if stop is not None and stop():
+            raise Cancelled()
+        return pgtcore.evaluate(params, y0, parallel=False, **settings)
+    cfg = pgtcore.Integration(**settings)
+    known = pgtcore.KnownOrbits(params.n_planets, cfg.largest_period, KNOWN_ORBITS if cfg.share_orbits else 0)
+    parts = []
+    for i in range(0, len(y0), size):
+        if stop is not None and stop():
+            raise Cancelled()
+        parts.append(pgtcore.evaluate(params, y0[i:i + size], parallel=False, known_orbits=known, **settings))
+    first = parts[0]
+    out = {}
+    for name in first.keys():
+        value = first[name]
+        out[name] = np.concatenate([p[name] for p in parts]) if isinstance(value, np.ndarray) else value
+    return pgtcore.Evaluation(**out)
+
+
 def evaluate_block(store_url: str, block: tuple[int, int, int], storage_options: dict | None = None) -> dict:
     """Compute block (scan chunk, x chunk, y chunk) and write it; idempotent.
 
@@ -28,43 +72,52 @@ def evaluate_block(store_url: str, block: tuple[int, int, int], storage_options:
     Continuation mode: a block is a whole column along the scan axis (its scan index is
     ignored and the task covers every scan chunk in order); each cell's final state at one
     scan value seeds the next. A cell that diverged restarts from its grid initial value.
+
+    Cancellation is cooperative: between slices the block looks for the study's cancel
+    flag in the store (StudyStore.cancel) and, when set, returns at once with
+    `cancelled: True` and without a marker for the unfinished scan chunk (the block is
+    simply not done; a resume computes it again).
     """
     started = time.perf_counter()
     store = StudyStore(store_url, storage_options)
     study = store.study()
     root = store.group("r+")
     spec = study.spec
-    integ = spec.integration
+    settings = spec.integration.kernel_settings()
+    size = slice_cells(settings)
     _, bx, by = block
     scan_blocks = range(study.block_grid[0]) if spec.mode == "continuation" else [block[0]]
     idx = study.poincare_index()
     cells_done = 0
     state = None
     done = store.done_blocks() if spec.mode == "continuation" else set()
-    for bs in scan_blocks:
-        ss, xs, ys = study.block_slices((bs, bx, by))
-        nx, ny = xs.stop - xs.start, ys.stop - ys.start
-        start_states = study.initial_states(xs, ys)
-        if (bs, bx, by) in done:  # resumed column: seed from the stored final states
-            final = root["final_state"][ss.stop - 1, xs, ys].reshape(nx * ny, -1)
-            bad = ~np.isfinite(final).all(axis=1)
-            state = np.where(bad[:, None], start_states, final)
-            continue
-        out = {name: [] for name in CELL_VARIABLES if name != "label"}
-        for k in range(ss.start, ss.stop):
-            y0 = start_states if (spec.mode == "grid" or state is None) else state
-            r = pgtcore.evaluate(study.params_at(k), y0, parallel=False, **integ.kernel_settings())
-            final = r.final_state
-            if spec.mode == "continuation":
+    try:
+        for bs in scan_blocks:
+            ss, xs, ys = study.block_slices((bs, bx, by))
+            nx, ny = xs.stop - xs.start, ys.stop - ys.start
+            start_states = study.initial_states(xs, ys)
+            if (bs, bx, by) in done:  # resumed column: seed from the stored final states
+                final = root["final_state"][ss.stop - 1, xs, ys].reshape(nx * ny, -1)
                 bad = ~np.isfinite(final).all(axis=1)
                 state = np.where(bad[:, None], start_states, final)
-            for name, values in cell_outputs(r, idx).items():
-                out[name].append(values)
-            cells_done += len(y0)
-        for name, parts in out.items():
-            data = np.stack(parts)  # (scan, cells, ...)
-            data = data.reshape((len(parts), nx, ny) + data.shape[2:])
-            root[name][ss, xs, ys] = data.astype(root[name].dtype)
-        store.mark_done((bs, bx, by), {"block": [bs, bx, by], "cells": int(len(parts) * nx * ny),
-                                       "seconds": time.perf_counter() - started, "host": socket.gethostname()})
+                continue
+            out = {name: [] for name in CELL_VARIABLES if name != "label"}
+            for k in range(ss.start, ss.stop):
+                y0 = start_states if (spec.mode == "grid" or state is None) else state
+                r = evaluate_sliced(study.params_at(k), y0, settings, size, store.cancel_requested)
+                final = r.final_state
+                if spec.mode == "continuation":
+                    bad = ~np.isfinite(final).all(axis=1)
+                    state = np.where(bad[:, None], start_states, final)
+                for name, values in cell_outputs(r, idx).items():
+                    out[name].append(values)
+                cells_done += len(y0)
+            for name, parts in out.items():
+                data = np.stack(parts)  # (scan, cells, ...)
+                data = data.reshape((len(parts), nx, ny) + data.shape[2:])
+                root[name][ss, xs, ys] = data.astype(root[name].dtype)
+            store.mark_done((bs, bx, by), {"block": [bs, bx, by], "cells": int(len(parts) * nx * ny),
+                                           "seconds": time.perf_counter() - started, "host": socket.gethostname()})
+    except Cancelled:
+        return {"block": block, "cells": 0, "seconds": time.perf_counter() - started, "cancelled": True}
     return {"block": block, "cells": cells_done, "seconds": time.perf_counter() - started}

@@ -73,7 +73,15 @@ CELL_VARIABLES: dict[str, tuple[str, tuple[str, ...], object, str]] = {
 
 def _fs(url: str, storage_options: dict | None = None):
     fs, path = fsspec.core.url_to_fs(url, **(storage_options or {}))
+    if not _local(fs):
+        # object-store listings are cached per filesystem instance (shared by every
+        # StudyStore of the process): markers written by workers must be seen
+        fs.invalidate_cache()
     return fs, path.rstrip("/")
+
+
+def _local(fs) -> bool:
+    return isinstance(fs, fsspec.implementations.local.LocalFileSystem)
 
 
 def code_version() -> str:
@@ -144,7 +152,7 @@ class StudyStore:
 
     def _mapper(self):
         fs, path = _fs(self.url, self.storage_options)
-        if isinstance(fs, fsspec.implementations.local.LocalFileSystem):
+        if _local(fs):
             return zarr.storage.LocalStore(path)
         return zarr.storage.FsspecStore.from_url(self.url, storage_options=self.storage_options)
 
@@ -166,6 +174,46 @@ class StudyStore:
             raise ValueError(f"{self.url}: store format {version}, this version writes format {FORMAT_VERSION}; "
                              "it can be read (xarray.open_zarr, queries) but not resumed: recompute the study")
         return Study.from_spec(self.spec())
+
+    def exists(self) -> bool:
+        """Whether the store holds a study (its root metadata was written)."""
+        fs, path = _fs(self.url, self.storage_options)
+        return fs.exists(f"{path}/zarr.json")
+
+    def delete(self) -> None:
+        fs, path = _fs(self.url, self.storage_options)
+        if fs.exists(path):
+            fs.rm(path, recursive=True)
+
+    def read_key(self, key: str) -> bytes:
+        """One object of the store by its store-relative key (FileNotFoundError if absent).
+        Keys with empty, '.' or '..' segments are refused: callers pass client input."""
+        parts = key.split("/")
+        if not key or any(p in ("", ".", "..") for p in parts) or "\\" in key:
+            raise FileNotFoundError(key)
+        fs, path = _fs(self.url, self.storage_options)
+        if fs.isdir(f"{path}/{key}"):
+            raise FileNotFoundError(key)
+        return fs.cat_file(f"{path}/{key}")
+
+    # -- cooperative cancellation ------------------------------------------------------------
+    # The flag is an object in the store, not cluster state: every worker that can write the
+    # study can read it, whatever the scheduler (local, external, restarted) or the store.
+    def request_cancel(self) -> None:
+        fs, path = _fs(self.url, self.storage_options)
+        with fs.open(f"{path}/cancel", "w") as f:
+            f.write("cancelled by request\n")
+
+    def clear_cancel(self) -> None:
+        fs, path = _fs(self.url, self.storage_options)
+        try:
+            fs.rm(f"{path}/cancel")
+        except FileNotFoundError:
+            pass
+
+    def cancel_requested(self) -> bool:
+        fs, path = _fs(self.url, self.storage_options)
+        return fs.exists(f"{path}/cancel")
 
     # -- progress ---------------------------------------------------------------------------
     def _marker(self, block: tuple[int, ...]) -> str:
@@ -253,7 +301,7 @@ class StudyStore:
         are removed, so the next resume recomputes exactly those blocks."""
         fs, path = _fs(self.url, self.storage_options)
         report = Verification()
-        if not fs.exists(f"{path}/progress"):
+        if _local(fs) and not fs.exists(f"{path}/progress"):  # object stores have no empty folders
             report.problems.append("progress/ is missing: every block counts as not done")
             if repair:
                 fs.makedirs(f"{path}/progress", exist_ok=True)
