@@ -14,9 +14,12 @@ from .store import CELL_VARIABLES, StudyStore
 
 # A slice is one pgtcore.evaluate call: the cancel flag is checked between slices, so its
 # cost bounds how long a cancelled block keeps its worker busy (~1 s at ~5e6 RK4 steps/s
-# per core). Between MIN and MAX cells: tiny slices pay Python overhead per call.
+# per core). At least MIN_SLICE cells: with method "shooting" a chaotic verdict waits for
+# twice the longest transient *of the call's batch* (pgtcore's _defer_early_verdicts), so a
+# slice must hold enough cells to see the block's long transients; with 1-cell slices
+# results differ (tests/test_slices.py). With method "fixed" any slice size is exact.
 SLICE_STEPS = 5_000_000
-MIN_SLICE, MAX_SLICE = 1, 64
+MIN_SLICE, MAX_SLICE = 16, 64
 
 
 def cell_outputs(r: pgtcore.Evaluation, poincare_index: list[int]) -> dict[str, np.ndarray]:

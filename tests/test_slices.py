@@ -1,0 +1,83 @@
+"""Blocks evaluate their cells in slices (one pgtcore.evaluate call each, sharing one
+KnownOrbits per scan value) so that a cancel is seen between slices: the result must be
+bit for bit that of one call on the whole block, and a cancelled block must stop within a
+slice without writing a marker."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+import pytest
+
+import pgtcore
+from worker import blocks
+from worker.blocks import evaluate_block
+from worker.store import StudyStore
+from worker.study import Study
+
+SPEC = {  # omega 3.8: periodic, captured and non-periodic cells side by side (Sect. 4.2)
+    "params": {"eps1": 0.14, "eps2": 0.14, "F1": 0.1, "F2": 0.1},
+    "scan": {"name": "omega", "values": [3.8, 4.4]},
+    "grid": {"x": {"coord": "x_s", "num": 6}, "y": {"coord": "v_s", "num": 6}},
+    "integration": {"n_record": 16, "steps_per_period": 64, "transient_budget": 600},  # 3 slices of <= 16
+    "store": {"chunk_scan": 2, "chunk_x": 6, "chunk_y": 6},
+}
+FIELDS = ("poincare", "period", "motion", "reason", "dsr", "lyapunov", "final_state", "transient_periods", "captured",
+          "steps", "residual", "sections")
+
+
+def _compare(tmp_path, spec: dict) -> set:
+    url = str(tmp_path / f"s{len(list(tmp_path.iterdir()))}.zarr")
+    study = Study.from_spec(spec)
+    store = StudyStore(url)
+    store.create(study)
+    assert evaluate_block(url, (0, 0, 0))["cells"] == 72
+    root = store.group("r")
+    y0 = study.initial_states(slice(0, 6), slice(0, 6))
+    settings = study.spec.integration.kernel_settings()
+    kinds = set()
+    for k in range(2):
+        whole = pgtcore.evaluate(study.params_at(k), y0, parallel=False, **settings)
+        kinds |= set(whole.motion.tolist()) | {("captured", bool(c)) for c in whole.captured}
+        for name in FIELDS:
+            stored = root[name][k].reshape((36,) + root[name].shape[3:])
+            want = whole[name][:, :, [0, 3]] if name == "poincare" else whole[name]
+            np.testing.assert_array_equal(stored, want.astype(root[name].dtype), err_msg=f"{name} at scan {k}")
+    return kinds
+
+
+def test_fixed_method_in_one_cell_slices_is_bit_identical_to_one_evaluate_call(tmp_path, monkeypatch):
+    monkeypatch.setattr(blocks, "MIN_SLICE", 1)
+    monkeypatch.setattr(blocks, "SLICE_STEPS", 1)  # one cell per call: the hardest case
+    spec = {**SPEC, "integration": {"method": "fixed", "n_transient": 200, "n_record": 16, "steps_per_period": 64}}
+    assert len(_compare(tmp_path, spec)) >= 2  # more than one kind of cell
+
+
+def test_shooting_block_in_slices_is_bit_identical_to_one_evaluate_call(tmp_path, monkeypatch):
+    monkeypatch.setattr(blocks, "MAX_SLICE", 16)  # 36 cells: slices of 16, 16 and 4
+    kinds = _compare(tmp_path, SPEC)
+    assert ("captured", True) in kinds and len(kinds - {("captured", True), ("captured", False)}) >= 3, kinds
+
+
+def test_a_cancelled_block_stops_between_slices_without_a_marker(tmp_path):
+    spec = {**SPEC, "scan": {"name": "omega", "values": [4.4]}, "grid": {"x": {"coord": "x_s", "num": 8},
+            "y": {"coord": "v_s", "num": 8}}, "integration": {"method": "fixed", "n_transient": 2000, "n_record": 16,
+            "steps_per_period": 256}, "store": {"chunk_scan": 1, "chunk_x": 8, "chunk_y": 8}}
+    url = str(tmp_path / "c.zarr")
+    store = StudyStore(url)
+    store.create(Study.from_spec(spec))
+    assert blocks.slice_cells(Study.from_spec(spec).spec.integration.kernel_settings()) < 64  # several slices
+    store.request_cancel()
+    assert evaluate_block(url, (0, 0, 0))["cancelled"]  # flag set before: returns before any slice
+    store.clear_cancel()
+    timer = threading.Timer(2.0, store.request_cancel)
+    timer.start()
+    t0 = time.monotonic()
+    result = evaluate_block(url, (0, 0, 0))
+    took = time.monotonic() - t0
+    timer.join()
+    assert result.get("cancelled") and store.done_blocks() == set(), result
+    assert took < 2.0 + 5.0, took  # within a slice of the flag
+    print(f"block cancelled {took - 2.0:.2f} s after the flag")
