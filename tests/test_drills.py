@@ -186,24 +186,53 @@ def test_two_services_share_one_registry_and_take_over_only_expired_leases(tmp_p
 
 
 # -- 4. cancel stops a running block ---------------------------------------------------------------
-def test_cancel_stops_a_long_running_block_within_seconds(svc):
-    client = Client(svc.url, token=TOKEN)
-    # one block of one cell, ~1.5e8 steps: about half a minute on one core
-    long = {**SMALL, "scan": {"name": "omega", "values": [4.4]}, "grid": {"x": {"coord": "x_s", "num": 1},
-            "y": {"coord": "v_s", "num": 1}}, "integration": {"n_transient": 300_000, "n_record": 16,
-            "steps_per_period": 512, "early_stop": False}}
-    sid = client.submit(long)
-    wait_for(lambda: client.status(sid)["state"] == "running", 60, "running")
-    time.sleep(2)  # the block is inside the kernel now
-    t0 = time.monotonic()
-    client.cancel(sid)
-    final = client.wait(sid, timeout=60, poll=0.2, progress=False)
-    took = time.monotonic() - t0
-    assert final["state"] == "cancelled" and took < 10, (final["state"], took)
-    assert httpx.delete(f"{svc.url}/studies/{sid}", headers={"Authorization": f"Bearer {TOKEN}"}).status_code == 204
-    sid2 = client.submit(SMALL)  # the restarted workers take new work
-    assert client.wait(sid2, timeout=120, progress=False)["state"] == "done"
-    print(f"cancel of a running ~30 s block took {took:.1f} s")
+# one block of 256 cells, long by spec (~20 s on a free core): 16 slices of 16 cells, ~1 s each
+LONG = {**SMALL, "scan": {"name": "omega", "values": [4.4]}, "grid": {"x": {"coord": "x_s", "num": 16},
+        "y": {"coord": "v_s", "num": 16}}, "integration": {"method": "fixed", "n_transient": 2000, "n_record": 16,
+        "steps_per_period": 256}, "store": {"chunk_scan": 1, "chunk_x": 16, "chunk_y": 16}}
+
+
+def test_cancel_stops_a_long_running_block_within_seconds_and_disturbs_nobody(tmp_path):
+    """Cooperative: the block sees the store's cancel flag between slices and returns; the
+    workers are not restarted and the other study's blocks run on undisturbed."""
+    from distributed import Client as DaskClient
+
+    sched = Scheduler().start()
+    workers = [sched.worker(), sched.worker()]
+    svc = Service(tmp_path, {"PGT_SCHEDULER": sched.address})
+    try:
+        with DaskClient(sched.address, timeout=30) as dask:
+            dask.wait_for_workers(2, timeout=120)
+            svc.start()
+            before = set(dask.scheduler_info()["workers"])
+            client = Client(svc.url)
+            sid = client.submit(LONG)
+            wait_for(lambda: any(ks for ks in dask.processing().values()), 60, "the long block on a worker")
+            other = client.submit(MEDIUM)
+            wait_for(lambda: blocks_done(client, other, 1), 120, "the other study's first block")
+            t0 = time.monotonic()
+            client.cancel(sid)
+            final = client.wait(sid, timeout=60, poll=0.1, progress=False)
+            took = time.monotonic() - t0  # cancelled is booked once the block has returned
+            assert final["state"] == "cancelled" and took < 8, (final["state"], took)
+            assert final["progress"]["blocks_done"] == 0
+            assert not (tmp_path / "studies" / f"{sid}.zarr" / "progress" / "0.0.0").exists()  # not done
+            idle = wait_for(lambda: sum(len(ks) for ks in dask.processing().values()) <= 1 or None, 10,
+                            "only the other study's block running")
+            assert idle and set(dask.scheduler_info()["workers"]) == before  # no worker was restarted
+            done = client.wait(other, timeout=300, progress=False)
+            assert done["state"] == "done" and done["runs"] == 1, done
+            same_as_direct(tmp_path / "studies" / f"{other}.zarr", MEDIUM)
+            assert set(dask.scheduler_info()["workers"]) == before
+            r = httpx.post(f"{svc.url}/studies/{sid}/resume")  # the cancelled study resumes from scratch
+            assert r.status_code == 202
+            assert client.wait(sid, timeout=300, progress=False)["state"] == "done"
+            print(f"cancel of a running ~20 s block: cancelled after {took:.2f} s, workers kept")
+    finally:
+        svc.stop()
+        for w in workers:
+            kill(w)
+        kill(sched.proc)
 
 
 # -- 1 and 3: failed and damaged studies are resumed ------------------------------------------------
