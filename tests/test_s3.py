@@ -73,6 +73,7 @@ def assert_same(ds: xr.Dataset, local: xr.Dataset) -> None:
         np.testing.assert_array_equal(ds[name].values, local[name].values, err_msg=name)
 
 
+@pytest.mark.slow
 def test_pgt_run_on_s3_resumes_after_a_kill_and_equals_local_disk(tmp_path, s3, local):
     url = "s3://pgt/cli/s.zarr"
     env = {**CREDS, "FSSPEC_S3": json.dumps(s3["options"])}  # fsspec's own configuration variable
