@@ -101,6 +101,7 @@ def create_app(settings: Settings | None = None, *, start_orchestrator: bool = T
                warm_kernels: bool = True) -> FastAPI:
     settings = settings or Settings.from_env()
     settings.data_root.mkdir(parents=True, exist_ok=True)
+    settings.export_store_options()  # before the plot processes and the cluster start
     registry = Registry(settings.database_url)
     orchestrator = Orchestrator(registry, settings)
     renderer = render.Renderer(settings.plot_processes, settings.plot_queue)

@@ -80,11 +80,13 @@ def record_or_404(registry: Registry, study_id: str) -> StudyRecord:
 
 
 def store_of(registry: Registry, settings: Settings, study_id: str) -> str:
+    """The study's store URL (a local path or an object-store URL; the read paths get
+    the storage options from fsspec's defaults, see Settings.export_store_options)."""
     record_or_404(registry, study_id)
-    path = settings.store_path(study_id)
-    if not (path / "zarr.json").exists():
+    store = settings.store(study_id)
+    if not store.exists():
         raise HTTPException(status_code=409, detail="the study has no results yet")
-    return str(path)
+    return store.url
 
 
 def reading(fn, *args):

@@ -17,8 +17,15 @@ router = APIRouter(prefix="/studies/{study_id}", tags=["store"], dependencies=[A
 
 
 @router.get("/zarr/{path:path}", summary="A file of the study's Zarr store (xarray.open_zarr over HTTP)")
-def zarr_file(study_id: str, path: str, registry: RegistryDep, settings: SettingsDep) -> FileResponse:
-    root = Path(store_of(registry, settings, study_id)).resolve()
+def zarr_file(study_id: str, path: str, registry: RegistryDep, settings: SettingsDep) -> Response:
+    url = store_of(registry, settings, study_id)
+    if not settings.local_stores:  # an object store: relayed, keys confined by read_key
+        try:
+            data = settings.store(study_id).read_key(path)
+        except (FileNotFoundError, IsADirectoryError):
+            raise HTTPException(status_code=404, detail="not in the store") from None
+        return Response(content=data, media_type="application/octet-stream")
+    root = Path(url).resolve()
     target = (root / path).resolve()
     if root not in target.parents and target != root or not target.is_file():
         raise HTTPException(status_code=404, detail="not in the store")

@@ -14,7 +14,6 @@ from .. import limits
 from ..deps import Auth, KernelsDep, OrchestratorDep, RegistryDep, SettingsDep, record_or_404, unprocessable
 from ..kernels import KernelWarmup
 from ..registry import CANCELLED, DONE, FAILED, QUEUED, RUNNING, STATES, StudyRecord
-from worker.store import StudyStore
 
 router = APIRouter(prefix="/studies", tags=["studies"], dependencies=[Auth])
 
@@ -115,8 +114,8 @@ def resume(study_id: str, registry: RegistryDep, settings: SettingsDep) -> dict:
     (finished blocks verified and kept, damaged ones recomputed)."""
     rec = record_or_404(registry, study_id)
     if rec.state == DONE:
-        path = settings.store_path(study_id)
-        if (path / "zarr.json").exists() and StudyStore(str(path)).verify(deep=True).clean:
+        store = settings.store(study_id)
+        if store.exists() and store.verify(deep=True).clean:
             raise HTTPException(status_code=409, detail="the study is done and its store verifies clean")
     elif rec.state not in (FAILED, CANCELLED):
         raise HTTPException(status_code=409, detail=f"a {rec.state} study cannot be resumed")
