@@ -1,6 +1,6 @@
 """pgtcore: the multi-state planetary gear train model and its analyses (no I/O)."""
 
-from .evaluate import (MAX_SECTIONS, Evaluation, Integration, KnownOrbits, Trajectory, check_states, constraint_basis, effective_steps_per_period,
+from .evaluate import (MAX_SECTIONS, Evaluation, Integration, KnownOrbits, settle_batch, Trajectory, check_states, constraint_basis, effective_steps_per_period,
                        evaluate, fastest_natural_frequency, initial_states, trajectory)
 from .geometry import TrainGeometry, train_geometry
 from .mesh import MeshTables, geometry_of, mesh_tables
@@ -32,6 +32,7 @@ __all__ = [
     "mesh_tables",
     "monodromy",
     "period_map",
+    "settle_batch",
     "shoot",
     "train_geometry",
     "trajectory",

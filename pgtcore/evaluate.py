@@ -363,6 +363,7 @@ def evaluate(
     threads: int | None = None,
     parallel: bool = True,
     known_orbits: KnownOrbits | None = None,
+    settle: bool = True,
     **settings: object,
 ) -> Evaluation:
     """Integrate, resolve and classify a batch of cells (rows of `y0`) at one parameter set.
@@ -372,6 +373,10 @@ def evaluate(
     (`threads` of them, GIL released); with `parallel=False` they run serially on the
     calling thread, which is what a Dask worker thread wants, and stable orbits found by
     earlier cells are offered to later ones (`share_orbits`).
+
+    `settle` applies the transient-chaos rule (see `settle`) to the batch; evaluating a
+    block in slices, call each slice with `settle=False` and the same `known_orbits`, then
+    `settle` once on the concatenated result: the same as one call on the whole block.
     """
     cfg = Integration(**settings)  # type: ignore[arg-type]
     y0 = check_states(params, y0)
@@ -409,41 +414,51 @@ def evaluate(
 
     try:
         run(np.arange(cells), y0, icfg)
-        if cfg.method == "shooting":
-            _defer_early_verdicts(cfg, icfg, info, final, run)
     finally:
         numba.set_num_threads(previous)
-    return _assemble(n, cfg, prep, poincare, stats, sec, mult, final, info)
+    ev = _assemble(n, cfg, prep, poincare, stats, sec, mult, final, info)
+    if settle and cfg.method == "shooting":
+        ev = settle_batch(params, ev, known_orbits=known_orbits, parallel=parallel, threads=threads, **settings)
+    return ev
 
 
-def _defer_early_verdicts(cfg: Integration, icfg: np.ndarray, info: np.ndarray, final: np.ndarray, run) -> None:
-    """Transient chaos: from Sect. 4.2's (-3, 3)^2 many cells wander chaotically for
-    hundreds of periods (up to ~1450 at omega 3.8) before they settle on a periodic orbit.
-    A chaotic or quasi-periodic verdict therefore needs a window that starts after twice the
-    longest transient any cell of the batch needed to reach its periodic orbit (and after
-    probe_start). Cells judged earlier continue from their final state (the trajectory
-    itself, whole periods on) until their verdict is late enough or they resolve."""
+def settle_batch(params: Params, ev: Evaluation, *, known_orbits: KnownOrbits | None = None, parallel: bool = False,
+                 threads: int | None = None, **settings: object) -> Evaluation:
+    """The transient-chaos rule over a whole batch of cells at one parameter set.
+
+    From Sect. 4.2's (-3, 3)^2 many cells wander chaotically for hundreds of periods (up to
+    ~1450 at omega 3.8, ~3600 at omega 3.2) before they settle on a periodic orbit. A
+    chaotic or quasi-periodic verdict therefore needs a window that starts after twice the
+    longest transient any cell of the batch needed to reach its periodic orbit (at least
+    probe_start, at most the budget less one record). Cells judged earlier continue from
+    their final state (the trajectory itself, whole periods on) until their verdict is late
+    enough or they resolve; up to four rounds, as resolved cells may raise the horizon."""
+    cfg = Integration(**settings)  # type: ignore[arg-type]
     latest = cfg.transient_budget - cfg.n_record  # a verdict must still fit into the budget
     for _ in range(4):
-        periodic = info[:, K.O_MOTION] == K.M_PERIODIC
-        longest = float(info[periodic, K.O_TRANSIENT].max()) if periodic.any() else 0.0
+        periodic = ev.motion == K.M_PERIODIC
+        longest = float(ev.transient_periods[periodic].max()) if periodic.any() else 0.0
         horizon = min(max(float(cfg.probe_start), 2.0 * longest), float(latest))
-        window_start = info[:, K.O_TRANSIENT] - info[:, K.O_RECORD]
-        verdict = (info[:, K.O_MOTION] == K.M_CHAOTIC) | (info[:, K.O_MOTION] == K.M_QUASIPERIODIC)
+        window_start = ev.transient_periods - ev.record_periods
+        verdict = (ev.motion == K.M_CHAOTIC) | (ev.motion == K.M_QUASIPERIODIC)
         redo = np.flatnonzero(verdict & (window_start < horizon))
         if not redo.size:
-            return
-        done_all = info[redo, K.O_TRANSIENT].copy()
+            return ev
+        updated = {name: (ev[name].copy() if isinstance(ev[name], np.ndarray) else ev[name]) for name in ev.keys()}
+        done_all = ev.transient_periods[redo]
         for done in np.unique(done_all):  # cells judged at the same period continue together
             rows = redo[done_all == done]
-            work = info[rows, K.O_WORK].copy()
-            icfg_run = icfg.copy()
-            icfg_run[K.I_N_MIN] = 0
-            icfg_run[K.I_PROBE_START] = int(np.ceil(horizon - done))
-            icfg_run[K.I_BUDGET] = max(1, int(cfg.transient_budget - done))
-            run(rows, np.ascontiguousarray(final[rows]), icfg_run)
-            info[rows, K.O_TRANSIENT] += done
-            info[rows, K.O_WORK] += work
+            more = dict(settings, n_transient=0, probe_start=int(np.ceil(horizon - done)),
+                        transient_budget=max(1, int(cfg.transient_budget - done)))
+            r = evaluate(params, ev.final_state[rows], known_orbits=known_orbits, parallel=parallel, threads=threads,
+                         settle=False, **more)
+            for name, value in updated.items():
+                if isinstance(value, np.ndarray):
+                    value[rows] = r[name]
+            for name in ("transient_periods", "work", "steps"):
+                updated[name][rows] += ev[name][rows]
+        ev = Evaluation(**updated)
+    return ev
 
 
 def _assemble(n, cfg, prep, poincare, stats, sec, mult, final, info) -> Evaluation:

@@ -81,3 +81,12 @@ def test_a_cancelled_block_stops_between_slices_without_a_marker(tmp_path):
     assert result.get("cancelled") and store.done_blocks() == set(), result
     assert took < 2.0 + 5.0, took  # within a slice of the flag
     print(f"block cancelled {took - 2.0:.2f} s after the flag")
+
+
+def test_shooting_in_one_cell_slices_is_bit_identical_too(tmp_path, monkeypatch):
+    """The hardest case for the transient-chaos rule: every call sees one cell, yet the block
+    is settled as a whole (pgtcore.settle_batch), so verdicts and captures are the same."""
+    monkeypatch.setattr(blocks, "MIN_SLICE", 1)
+    monkeypatch.setattr(blocks, "SLICE_STEPS", 1)
+    kinds = _compare(tmp_path, SPEC)
+    assert len(kinds - {("captured", True), ("captured", False)}) >= 3, kinds

@@ -14,10 +14,9 @@ from .store import CELL_VARIABLES, StudyStore
 
 # A slice is one pgtcore.evaluate call: the cancel flag is checked between slices, so its
 # cost bounds how long a cancelled block keeps its worker busy (~1 s at ~5e6 RK4 steps/s
-# per core). At least MIN_SLICE cells: with method "shooting" a chaotic verdict waits for
-# twice the longest transient *of the call's batch* (pgtcore's _defer_early_verdicts), so a
-# slice must hold enough cells to see the block's long transients; with 1-cell slices
-# results differ (tests/test_slices.py). With method "fixed" any slice size is exact.
+# per core). The slices share one KnownOrbits and are settled together (the transient-chaos
+# rule looks at the whole block: pgtcore.settle_batch), so any slice size gives the result
+# of one call on the whole block (tests/test_slices.py).
 SLICE_STEPS = 5_000_000
 MIN_SLICE, MAX_SLICE = 16, 64
 
@@ -49,23 +48,25 @@ def evaluate_sliced(params: pgtcore.Params, y0: np.ndarray, settings: dict, size
     shared by the calls: the same result as one call on all rows (later cells are offered
     the orbits earlier ones found, in the same order). `stop()` is asked before every slice;
     True raises Cancelled. Returns the Evaluation's per-cell fields, concatenated."""
-    if len(y0) <= size:
-        if stop is not None and stop():
-            raise Cancelled()
-        return pgtcore.evaluate(params, y0, parallel=False, **settings)
     cfg = pgtcore.Integration(**settings)
     known = pgtcore.KnownOrbits(params.n_planets, cfg.largest_period, KNOWN_ORBITS if cfg.share_orbits else 0)
     parts = []
     for i in range(0, len(y0), size):
         if stop is not None and stop():
             raise Cancelled()
-        parts.append(pgtcore.evaluate(params, y0[i:i + size], parallel=False, known_orbits=known, **settings))
+        parts.append(pgtcore.evaluate(params, y0[i:i + size], parallel=False, known_orbits=known, settle=False,
+                                      **settings))
     first = parts[0]
     out = {}
     for name in first.keys():
         value = first[name]
         out[name] = np.concatenate([p[name] for p in parts]) if isinstance(value, np.ndarray) else value
-    return pgtcore.Evaluation(**out)
+    whole = pgtcore.Evaluation(**out)
+    if cfg.method != "shooting":
+        return whole
+    if stop is not None and stop():
+        raise Cancelled()
+    return pgtcore.settle_batch(params, whole, known_orbits=known, **settings)
 
 
 def evaluate_block(store_url: str, block: tuple[int, int, int], storage_options: dict | None = None) -> dict:
