@@ -448,7 +448,8 @@ def settle_batch(params: Params, ev: Evaluation, *, known_orbits: KnownOrbits | 
         done_all = ev.transient_periods[redo]
         for done in np.unique(done_all):  # cells judged at the same period continue together
             rows = redo[done_all == done]
-            more = dict(settings, n_transient=0, probe_start=int(np.ceil(horizon - done)),
+            # a window judged within one record of the horizon may end past it: probe at once
+            more = dict(settings, n_transient=0, probe_start=max(0, int(np.ceil(horizon - done))),
                         transient_budget=max(1, int(cfg.transient_budget - done)))
             r = evaluate(params, ev.final_state[rows], known_orbits=known_orbits, parallel=parallel, threads=threads,
                          settle=False, **more)

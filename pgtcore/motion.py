@@ -28,5 +28,4 @@ class Reason(IntEnum):
     CONTRACTING = _kernel.R_CONTRACTING  # exponent clearly negative, no orbit resolved within the budget
     INCONCLUSIVE = _kernel.R_INCONCLUSIVE  # exponent near zero without an invariant curve
     UNSTABLE_ONLY = _kernel.R_UNSTABLE_ONLY  # shooting found only unstable orbits
-    NO_REPEAT = _kernel.R_NO_REPEAT  # fixed method: the record does not repeat
     EARLY = _kernel.R_EARLY  # the budget ended before probe_start: a record that early may be a transient
