@@ -51,7 +51,7 @@ class Settings:
     max_block_memory: int = 512 * 2**20  # estimated bytes of one block's arrays on a worker
     max_trajectory_steps: int = 30_000_000  # worst case of /trajectory: classification budget + periods
     max_body_bytes: int = 1_000_000
-    plot_processes: int = 2  # PNG and trajectory rendering, off the request threads
+    plot_processes: int = 1  # PNG and trajectory rendering, off the request threads
     plot_queue: int = 64  # waiting renders beyond this answer 503 at once
     # -- where stores live: None keeps them under data_root/studies/ (local disk); else an
     # fsspec URL of an object-store prefix (s3://bucket/prefix) with its storage options
@@ -80,7 +80,7 @@ class Settings:
             max_block_memory=_num("PGT_MAX_BLOCK_MEMORY", 512 * 2**20, int, 1),
             max_trajectory_steps=_num("PGT_MAX_TRAJECTORY_STEPS", 30_000_000, int, 1),
             max_body_bytes=_num("PGT_MAX_BODY_BYTES", 1_000_000, int, 1024),
-            plot_processes=_num("PGT_PLOT_PROCESSES", 2, int, 1),
+            plot_processes=_num("PGT_PLOT_PROCESSES", max(1, (os.cpu_count() or 2) // 2), int, 1),
             plot_queue=_num("PGT_PLOT_QUEUE", 64, int, 1),
             store_url=(os.environ.get("PGT_STORE_URL") or "").rstrip("/") or None,
             store_options=_options(os.environ.get("PGT_STORE_OPTIONS")),
