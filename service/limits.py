@@ -4,34 +4,15 @@ from __future__ import annotations
 
 import numpy as np
 
-import pgtcore
 from worker.study import SpecError, Study
 
 from .settings import Settings
 
 
-def _periods(study: Study) -> int:
-    integ = study.spec.integration
-    return (integ.n_transient if integ.method == "fixed" else integ.transient_budget) + 2 * integ.n_record
-
-
-_PERIOD_ONLY = {"omega", "eps1", "eps2", "F1", "F2", "D1", "D2"}  # do not change the natural frequencies
-
-
-def _steps_per_period(study: Study) -> np.ndarray:
-    cfg = pgtcore.Integration(**study.spec.integration.kernel_settings())
-    if set(study.spec.scan.targets) <= _PERIOD_ONLY:  # one eigenvalue problem for the whole scan
-        base = study.params_at(0)
-        h_max = 2 * np.pi / pgtcore.fastest_natural_frequency(base) / cfg.steps_per_natural_period
-        omega = study.scan_values if "omega" in study.spec.scan.targets else np.full(study.shape[0], base.omega)
-        return np.maximum(cfg.steps_per_period, np.ceil(2 * np.pi / omega / h_max - 1e-9)).astype(np.int64)
-    return np.array([pgtcore.effective_steps_per_period(study.params_at(k), cfg) for k in range(study.shape[0])])
-
-
 def total_steps(study: Study) -> float:
     """Worst case RK4 steps of the study: every cell to its budget at its own scan value."""
     _, nx, ny = study.shape
-    return float(nx * ny * _periods(study) * _steps_per_period(study).sum())
+    return float(nx * ny * study.worst_case_periods() * study.steps_per_period().sum())
 
 
 def steps_per_cell(study: Study) -> int:
@@ -39,7 +20,7 @@ def steps_per_cell(study: Study) -> int:
     undetermined) plus a recorded window with its tangent, at the scan value with the most
     steps per period (the step follows the fastest natural period, so small omega costs
     more per period). Typical cells resolve far earlier (bench/orbits.py)."""
-    return int(_periods(study) * _steps_per_period(study).max())
+    return int(study.worst_case_periods() * study.steps_per_period().max())
 
 
 def block_cells(study: Study) -> int:
@@ -97,6 +78,6 @@ def trajectory_steps(spec: dict, periods: int, scan: float | None = None) -> int
     whole budget at worst), then `periods` are integrated densely, at the scan value asked
     for (the nearest one; without it, the costliest of the scan)."""
     study = Study.from_spec(spec)
-    spp = _steps_per_period(study)
+    spp = study.steps_per_period()
     k = int(np.abs(study.scan_values - scan).argmin()) if scan is not None else int(spp.argmax())
-    return int((_periods(study) + periods) * spp[k])
+    return int((study.worst_case_periods() + periods) * spp[k])

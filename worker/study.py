@@ -14,6 +14,7 @@ import numpy as np
 import pgtcore
 from api.spec import MAX_MAGNITUDE, SCAN_ALIASES, StudySpec, load_spec
 
+_PERIOD_ONLY = {"omega", "eps1", "eps2", "F1", "F2", "D1", "D2"}  # leave the natural frequencies alone
 STATE_INDEX = {"x_s": 0, "v_s": 1, "x_r": 2, "v_r": 3}  # block of N in the 4N state
 
 
@@ -150,6 +151,24 @@ class Study:
         integ = self.spec.integration
         if integ.n_record < 2:
             raise SpecError("integration.n_record", "must be >= 2")
+
+    # -- cost -----------------------------------------------------------------------------
+    def worst_case_periods(self) -> int:
+        """Periods one cell may integrate: the whole transient (its budget with shooting)
+        plus a recorded window with its tangent."""
+        integ = self.spec.integration
+        return (integ.n_transient if integ.method == "fixed" else integ.transient_budget) + 2 * integ.n_record
+
+    def steps_per_period(self) -> np.ndarray:
+        """RK4 steps per period at every scan value (the step follows the fastest natural
+        period, so small omega costs more per period)."""
+        cfg = pgtcore.Integration(**self.spec.integration.kernel_settings())
+        if set(self.spec.scan.targets) <= _PERIOD_ONLY:  # one eigenvalue problem for the whole scan
+            base = self.params_at(0)
+            h_max = 2 * np.pi / pgtcore.fastest_natural_frequency(base) / cfg.steps_per_natural_period
+            omega = self.scan_values if "omega" in self.spec.scan.targets else np.full(self.shape[0], base.omega)
+            return np.maximum(cfg.steps_per_period, np.ceil(2 * np.pi / omega / h_max - 1e-9)).astype(np.int64)
+        return np.array([pgtcore.effective_steps_per_period(self.params_at(k), cfg) for k in range(self.shape[0])])
 
     # -- layout ---------------------------------------------------------------------------
     @property
