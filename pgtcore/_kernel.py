@@ -754,12 +754,8 @@ def monodromy(n, x0, p, g, model, model_lin, locate, bound, out):
 
 
 @njit(**_fast)
-def _window(n, y, regime, count, g, model, model_lin, locate, ws, cw, tan1, tan1_new, stats, sec, poincare, logs,
-            period0, bound):
-    """A recorded window of `count` periods: Poincare points, regime statistics, sections,
-    and the tangent's logarithmic growth per period (a Lyapunov record). Returns False if
-    the state left the bound."""
-    nd = 4 * n
+def _reset_stats(n, stats):
+    """Empty statistics: no time in any regime, an empty x_s1 range, no crossings."""
     for q in range(6 * n):
         stats[q] = 0.0
     stats[6 * n] = np.inf
@@ -768,6 +764,16 @@ def _window(n, y, regime, count, g, model, model_lin, locate, ws, cw, tan1, tan1
     stats[6 * n + 3] = 0.0
     stats[6 * n + 4] = np.inf
     stats[6 * n + 5] = 0.0
+
+
+@njit(**_fast)
+def _window(n, y, regime, count, g, model, model_lin, locate, ws, cw, tan1, tan1_new, stats, sec, poincare, logs,
+            period0, bound):
+    """A recorded window of `count` periods: Poincare points, regime statistics, sections,
+    and the tangent's logarithmic growth per period (a Lyapunov record). Returns False if
+    the state left the bound."""
+    nd = 4 * n
+    _reset_stats(n, stats)
     direction = tan1[0]
     _constrained_direction(n, direction)
     empty_dense = np.empty((0, nd + 1))
@@ -893,14 +899,7 @@ def _orbit_record(n, x_star, p, g, model, model_lin, locate, ws, cw, stats, sec,
     regime = np.empty(2 * n, dtype=np.int64)
     _regimes_from_state(n, y, model, regime)
     tan = np.empty((0, nd))
-    for q in range(6 * n):
-        stats[q] = 0.0
-    stats[6 * n] = np.inf
-    stats[6 * n + 1] = -np.inf
-    stats[6 * n + 2] = 0.0
-    stats[6 * n + 3] = 0.0
-    stats[6 * n + 4] = np.inf
-    stats[6 * n + 5] = 0.0
+    _reset_stats(n, stats)
     cycle = np.empty((p, nd))
     empty_dense = np.empty((0, nd + 1))
     for j in range(p):
