@@ -83,8 +83,8 @@ def test_pgt_run_on_s3_resumes_after_a_kill_and_equals_local_disk(tmp_path, s3, 
                 tmp_path / "run.log")
     t0 = time.monotonic()
     fs = s3["fs"]
-    wait_for(lambda: fs.invalidate_cache() or len(fs.ls("pgt/cli/s.zarr/progress")) >= 3
-             if fs.exists("pgt/cli/s.zarr/progress") else None, 240, "three blocks on S3")
+    wait_for(lambda: fs.invalidate_cache() or len([p for p in fs.ls("pgt/cli/s.zarr/progress") if ".partial-" not in p])
+             >= 3 if fs.exists("pgt/cli/s.zarr/progress") else None, 240, "three blocks on S3")
     kill(run)  # SIGKILL: the CLI and its workers, mid-study
     killed_after = time.monotonic() - t0
     fs.invalidate_cache()
@@ -123,7 +123,7 @@ def test_service_on_s3_survives_a_killed_worker_and_serves_the_local_results(tmp
         url = f"s3://pgt/service/{sid}.zarr"
         assert_same(xr.open_zarr(url, storage_options=s3["options"]), local)
         # the queries and the store route answer what local disk gives
-        from service.app import _clean
+        from service.deps import clean as _clean
         from worker import queries
 
         r = httpx.get(f"{svc.url}/studies/{sid}/bifurcation", timeout=60)
