@@ -241,7 +241,12 @@ def test_failed_study_resumes_through_the_api_and_a_damaged_store_is_409_then_re
     auth = {"Authorization": f"Bearer {TOKEN}"}
     sid = client.submit(MEDIUM)
     wait_for(lambda: blocks_done(client, sid, 1), 120, "a block")
-    shutil.rmtree(svc.data / "studies" / f"{sid}.zarr")  # the data vanished under the running study
+    vanished = svc.data / "studies" / f"{sid}.zarr"
+    (vanished / "zarr.json").unlink()  # the data vanishes under the running study ...
+    deadline = time.monotonic() + 10
+    while vanished.exists() and time.monotonic() < deadline:  # ... while its workers still write chunks
+        shutil.rmtree(vanished, ignore_errors=True)
+        time.sleep(0.05)
     failed = client.wait(sid, timeout=120, progress=False)
     assert failed["state"] == "failed" and failed["error"]
     r = httpx.post(f"{svc.url}/studies/{sid}/resume", headers=auth)
