@@ -198,6 +198,11 @@ class StudySpec(_Strict):
     name: str | None = Field(default=None, max_length=200, description="a title for the study list and plots")
     tags: list[str] = Field(default_factory=list, max_length=20, description="free labels to find studies by")
     # scan and grid have no defaults: an empty spec used to be a 1.8 M-cell overnight job
+    model: str = Field(default="table1", max_length=64, description="a named model variant (docs/model.md, "
+                       "'Model presets'): table1 (the project's reading of the paper), paper-literal-stiffness, "
+                       "external-ring-tooth, ring-phase-0, no-temperature, no-friction, rectangular, harmonic, "
+                       "harmonic-frictionless-phase-0; `params` override its fields",
+                       examples=["table1", "harmonic-frictionless-phase-0"])
     params: dict[str, float | int | str | bool] = Field(
         default_factory=dict, description="model parameters that differ from Table 1 (pgtcore.Params); the "
         "service's OpenAPI schema lists every name with its default and range (GET /parameters)",

@@ -7,9 +7,13 @@ from .mesh import MeshTables, geometry_of, mesh_tables
 from .motion import Motion, Reason
 from .orbits import Orbit, monodromy, period_map, shoot
 from .params import STIFFNESS_MODELS, ParameterError, Params
+from .presets import DEFAULT_PRESET, PRESETS, Preset, preset_fields
 
 __all__ = [
+    "DEFAULT_PRESET",
     "MAX_SECTIONS",
+    "PRESETS",
+    "Preset",
     "Evaluation",
     "Integration",
     "KnownOrbits",
@@ -32,6 +36,7 @@ __all__ = [
     "mesh_tables",
     "monodromy",
     "period_map",
+    "preset_fields",
     "settle_batch",
     "shoot",
     "train_geometry",

@@ -149,6 +149,36 @@ def _run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
     return 0
 
 
+def _add_reproduce(sub) -> None:
+    p = sub.add_parser("reproduce", help="recompute the paper's Sect. 4 and write docs/reproduction.md")
+    level = p.add_mutually_exclusive_group()
+    level.add_argument("--quick", dest="level", action="store_const", const="quick",
+                       help="reduced resolution, ~30 min on 2 cores (default)")
+    level.add_argument("--full", dest="level", action="store_const", const="full", help="overnight resolution")
+    level.add_argument("--smoke", dest="level", action="store_const", const="smoke",
+                       help="the smallest slice, seconds (what the tests run)")
+    p.set_defaults(level="quick")
+    p.add_argument("--data", default="data/reproduction", help="where the studies' stores go (default %(default)s)")
+    p.add_argument("--out", help="the report (default docs/reproduction.md; --full: docs/reproduction-full.md)")
+    p.add_argument("--only", help="comma-separated experiments (fig10_eps, fig12_F, fig14_omega, fig17_basins, "
+                   "sect42_variants)")
+    p.add_argument("--variants", help="comma-separated model variants (default: all; see docs/reproduction.md)")
+    p.add_argument("--report-only", action="store_true", help="write the report from the stores there are")
+    p.add_argument("--workers", type=_positive, help="local cluster worker processes (default: all cores)")
+
+
+def _reproduce(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from .reproduction import reproduce
+
+    split = lambda text: {x.strip() for x in text.split(",") if x.strip()} if text else None  # noqa: E731
+    out = reproduce(args.level, data=Path(args.data), out=Path(args.out) if args.out else None, workers=args.workers,
+                    only=split(args.only), variants=split(args.variants), report_only=args.report_only, say=lambda m: print(m, file=sys.stderr))
+    print(out)
+    return 0
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = _Parser(prog="pgt", description="parameter-state studies of PGT dynamics")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -168,8 +198,11 @@ def main(argv: list[str] | None = None) -> int:
     resume.add_argument("study_id")
     resume.add_argument("--url", default="http://127.0.0.1:8000", help="the service (default %(default)s)")
     resume.add_argument("--token", help="bearer token (default: $PGT_API_TOKEN)")
+    _add_reproduce(sub)
     args = parser.parse_args(argv)
     try:
+        if args.command == "reproduce":
+            return _reproduce(args)
         if args.command == "info":
             return _info(args.store)
         if args.command == "verify":

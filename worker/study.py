@@ -98,9 +98,14 @@ class Study:
                 errors.append((f"params.{key}", f"{value:g} is out of range (|x| <= {MAX_MAGNITUDE:g})"))
             elif isinstance(value, str) and len(value) > 64:
                 errors.append((f"params.{key}", "longer than 64 characters"))
+        try:
+            preset = pgtcore.preset_fields(self.spec.model)
+        except pgtcore.ParameterError as err:
+            errors.insert(0, ("model", str(err).split(": ", 1)[-1]))
+            preset = {}
         _raise_all(errors)
         try:
-            return pgtcore.Params(**self.spec.params)
+            return pgtcore.Params(**{**preset, **self.spec.params})
         except pgtcore.ParameterError as err:
             # Params stops at the first bad value: try each value alone against its own range
             # so that every bad one is reported (only when the whole set fails, so that a
@@ -108,7 +113,7 @@ class Study:
             errors = [(f"params.{err.field}", str(err).split(": ", 1)[-1])]
             for key, value in self.spec.params.items():
                 try:
-                    pgtcore.Params(**{key: value})
+                    pgtcore.Params(**{**preset, key: value})
                 except pgtcore.ParameterError as one:
                     if f"params.{one.field}" not in dict(errors):
                         errors.append((f"params.{one.field}", str(one).split(": ", 1)[-1]))

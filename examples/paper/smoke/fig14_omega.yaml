@@ -1,0 +1,7 @@
+# The smallest slice of the reproduction (tests/test_reproduction.py): a few values, a few cells.
+name: "Fig. 14: omega scan, smallest slice"
+tags: [paper, fig14, smoke]
+model: table1
+params: {eps1: 0.14, eps2: 0.14, F1: 0.1, F2: 0.1}
+scan: {name: omega, values: [4.4, 4.14]}
+grid: {x: {coord: x_s, start: -3, stop: 3, num: 2}, y: {coord: v_s, start: -3, stop: 3, num: 2}, planets: all}

@@ -1,0 +1,117 @@
+"""What one finished study says at a scan value: its attractors with their basin fractions,
+periods and rates, in the terms the paper's statements use."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+MOTION_NAMES = {0: "undetermined", 1: "periodic", 2: "quasi-periodic", 3: "chaos", 4: "unbounded"}
+# An attractor reached from less than this share of the initial values is reported but not
+# counted as one of the "coexisting responses" a claim names (a 32 x 32 grid: 10 cells).
+MIN_SHARE = 0.01
+
+
+@dataclass
+class Attractor:
+    label: int
+    motion: int
+    period: int
+    fraction: float
+    dsr: float
+    dir: float
+    bdir: float
+    branch: int
+    response: int
+    grazing: bool
+    spectral_radius: float
+    state: np.ndarray = field(repr=False)
+
+    @property
+    def name(self) -> str:
+        if self.motion == 1:
+            return f"P{self.period}"
+        return {2: "QP", 3: "chaos"}.get(self.motion, MOTION_NAMES.get(self.motion, "?"))
+
+
+class StudyView:
+    def __init__(self, path: Path) -> None:
+        self.path = Path(path)
+        self.ds = xr.open_zarr(str(path))
+        self.spec: dict = self.ds.attrs["spec"] if isinstance(self.ds.attrs["spec"], dict) else json.loads(
+            self.ds.attrs["spec"])
+        self.values = self.ds.scan.values.astype(float)
+        names = ["motion", "period", "dsr", "dir", "bdir", "label", "grazing", "separation", "backside"]
+        self.cells = {n: self.ds[n].values.reshape(len(self.values), -1) for n in names}
+        cat = ["scan", "label", "branch", "response", "motion", "period", "fraction", "dsr", "grazing",
+               "spectral_radius"]
+        self.catalogue = {n: self.ds[f"attractor_{n}"].values for n in cat if f"attractor_{n}" in self.ds}
+        self._states = self.ds["attractor_state"].values if "attractor_state" in self.ds else None
+
+    @property
+    def backlash(self) -> float:
+        base = self.ds.attrs.get("base_params")
+        base = base if isinstance(base, dict) else json.loads(base or "{}")
+        return float(base.get("D1", 1.0))
+
+    @property
+    def scan_name(self) -> str:
+        return self.spec["scan"]["name"]
+
+    def index(self, value: float) -> int:
+        k = int(np.abs(self.values - value).argmin())
+        if abs(self.values[k] - value) > 1e-9 * max(1.0, abs(value)):
+            raise KeyError(f"{self.scan_name} = {value:g} is not a value of {self.path.name}")
+        return k
+
+    def attractors(self, value: float) -> list[Attractor]:
+        """The attractors at the scan value (largest basin first)."""
+        k = self.index(value)
+        sel = np.nonzero(self.catalogue["scan"] == k)[0]
+        labels = self.cells["label"][k]
+        out = []
+        for i in sel:
+            members = labels == self.catalogue["label"][i]
+            mean = lambda name: float(np.nanmean(self.cells[name][k][members])) if members.any() else float("nan")  # noqa: E731
+            out.append(Attractor(int(self.catalogue["label"][i]), int(self.catalogue["motion"][i]),
+                                 int(self.catalogue["period"][i]), float(self.catalogue["fraction"][i]),
+                                 float(self.catalogue["dsr"][i]), mean("dir"), mean("bdir"),
+                                 int(self.catalogue["branch"][i]), int(self.catalogue["response"][i]),
+                                 bool(self.catalogue["grazing"][i]), float(self.catalogue["spectral_radius"][i]),
+                                 self._states[i] if self._states is not None else np.empty(0)))
+        return sorted(out, key=lambda a: -a.fraction)
+
+    def main(self, value: float) -> list[Attractor]:
+        """The attractors with at least MIN_SHARE of the initial values."""
+        return [a for a in self.attractors(value) if a.fraction >= MIN_SHARE]
+
+    def unresolved(self, value: float) -> float:
+        """Share of the initial values without an attractor (undetermined or unbounded)."""
+        return float((self.cells["label"][self.index(value)] < -1).mean())
+
+    def describe(self, value: float) -> str:
+        parts = [f"{a.name} {a.fraction:.0%} (DSR {a.dsr:.3f}, DIR {a.dir:.3f}, BDIR {a.bdir:.3f})"
+                 for a in self.attractors(value)]
+        rest = self.unresolved(value)
+        if rest > 0:
+            parts.append(f"not resolved {rest:.0%}")
+        return "; ".join(parts) or "nothing"
+
+    # -- along the scan -----------------------------------------------------------------
+    def mean(self, name: str) -> np.ndarray:
+        """Mean over the initial values of a cell variable along the scan."""
+        v = self.cells[name].astype(float)
+        return np.array([np.nanmean(r) if np.isfinite(r).any() else np.nan for r in v])
+
+    def any_cell(self, predicate) -> np.ndarray:
+        return np.array([bool(predicate(k)) for k in range(len(self.values))])
+
+    @cached_property
+    def names(self) -> list[set[str]]:
+        """The names of the main attractors at every scan value."""
+        return [{a.name for a in self.main(v)} for v in self.values]
