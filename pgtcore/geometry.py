@@ -52,9 +52,30 @@ class Gear:
         return math.pi / (2 * self.teeth) + float(involute(self.pressure_angle))
 
     def half_angle_at(self, radius: float | np.ndarray) -> float | np.ndarray:
-        """Half tooth angle at `radius` (external tooth); radial flank below the base circle."""
+        """Half tooth angle at `radius` of the EXTERNAL tooth of this tooth count (also for
+        the ring: the "external-equivalent" model); radial flank below the base circle."""
         r = np.maximum(radius, self.base_radius)
         return self.base_half_angle - involute(np.arccos(self.base_radius / r))
+
+    @property
+    def internal_base_half_angle(self) -> float:
+        """beta_2 = pi/(2z) - inv(alpha): the internal tooth's half angle extrapolated to the
+        base circle (its flanks are involutes of the base circle, the material outside)."""
+        return math.pi / (2 * self.teeth) - float(involute(self.pressure_angle))
+
+    def tooth_half_angle(self, radius: float | np.ndarray) -> float | np.ndarray:
+        """Half angle of this gear's own tooth at `radius`. External: pi/(2z) + inv(alpha)
+        - inv(alpha_r) (radial flank below the base circle). Internal: the ring tooth fills
+        the space of the external gear of equal tooth count, whose half space angle is
+        pi/z minus the external half tooth angle: pi/(2z) - inv(alpha) + inv(alpha_r)."""
+        if not self.internal:
+            return self.half_angle_at(radius)
+        r = np.maximum(radius, self.base_radius)
+        return self.internal_base_half_angle + involute(np.arccos(self.base_radius / r))
+
+    def tooth_thickness(self, radius: float | np.ndarray) -> float | np.ndarray:
+        """Arc tooth thickness of this gear's own tooth at `radius` [mm]."""
+        return 2.0 * np.asarray(radius, dtype=float) * self.tooth_half_angle(radius)
 
 
 @dataclass(frozen=True)

@@ -6,6 +6,10 @@ its stiffness, load sharing or friction sign jump: the start of the cycle (a pai
 the end of double-tooth contact (contact_ratio - 1) and the pitch-point passages. On each
 piece every function is smooth and stored as a Chebyshev series, so an RK4 step that stays
 inside one piece keeps its fourth order.
+
+With `ring_mesh_stiffness="sun"` the ring table's stiffness is the sun table's, shifted
+into the ring table's phase frame (planet 1); its breakpoints then also contain the sun
+breakpoints shifted the same way, so every step still stays inside one smooth piece.
 """
 
 from __future__ import annotations
@@ -76,6 +80,7 @@ def _mesh_tables_cached(key: tuple, p: Params) -> MeshTables:
         rise_root=p.body_temperature_rise,
         rise_tip=p.tip_temperature_rise,
         line_load=p.reference_line_load,
+        ring_tooth=p.ring_tooth,
     )
     pair_k = {
         "sun_planet": lambda xi: pair_stiffness(geo, "sun_planet", xi, **kw),
@@ -83,6 +88,18 @@ def _mesh_tables_cached(key: tuple, p: Params) -> MeshTables:
     }
     pairs = {"sun_planet": geo.sun_planet, "planet_ring": geo.planet_ring}
     breaks = {name: _breakpoints(pair) for name, pair in pairs.items()}
+
+    n = p.n_planets
+    sun_default, ring_default = planet_mesh_phases(p.z_sun, p.z_ring, n)
+    sun_phases = np.mod(np.asarray(p.sun_mesh_phases if p.sun_mesh_phases is not None else sun_default, dtype=float), 1.0)
+    ring_rel = np.asarray(p.ring_mesh_phases if p.ring_mesh_phases is not None else ring_default, dtype=float)
+    gamma_rs = geo.ring_sun_phase if p.ring_mesh_phase is None else p.ring_mesh_phase
+    ring_phases = np.mod(gamma_rs + ring_rel, 1.0)
+    # Ring phase phi_r = t/T + ring_phases[0] meets sun phase phi_s = phi_r - sun_lag (planet 1).
+    sun_lag = float(ring_phases[0] - sun_phases[0])
+    ring_is_sun = p.ring_mesh_stiffness == "sun"
+    if ring_is_sun:
+        breaks["planet_ring"] = _merged_breaks(breaks["planet_ring"], np.mod(breaks["sun_planet"] + sun_lag, 1.0))
 
     def dimensional_k(name: str, phase: np.ndarray) -> np.ndarray:
         return mesh_stiffness(pair_k[name], pairs[name], phase)[0]
@@ -127,32 +144,58 @@ def _mesh_tables_cached(key: tuple, p: Params) -> MeshTables:
     padded = np.ones((2, max_pieces + 1))
     n_pieces = np.zeros(2, dtype=np.int64)
     nodes = np.cos(np.pi * (np.arange(CHEB_DEGREE + 1) + 0.5) / (CHEB_DEGREE + 1))  # first kind, in (-1, 1)
-    for t, name in enumerate(("sun_planet", "planet_ring")):
+    for t, name in enumerate(("sun_planet", "planet_ring")):  # the sun first: "sun" reads it
         b = breaks[name]
         n_pieces[t] = len(b) - 1
         padded[t, : len(b)] = b
         for j in range(len(b) - 1):
             phase = b[j] + 0.5 * (nodes + 1.0) * (b[j + 1] - b[j])
-            funcs = [stiffness(name, phase)] + friction_terms(name, phase)
+            if name == "planet_ring" and ring_is_sun:
+                # The sun table's own polynomial, re-expanded on this sub-piece of one of its
+                # pieces: exact up to rounding, so k_r(t) == k_s(t) to ~1e-15, not merely to
+                # the fit error of a second fit of the analytic stiffness.
+                sun_b = padded[0, : n_pieces[0] + 1]
+                k = _evaluate_pieces(sun_b, coeffs[0, : n_pieces[0], 0], np.mod(phase - sun_lag, 1.0))
+            else:
+                k = stiffness(name, phase)
+            funcs = [k] + friction_terms(name, phase)
             for f, values in enumerate(funcs):
                 coeffs[t, j, f] = cheb.chebfit(nodes, values, CHEB_DEGREE)
 
-    n = p.n_planets
-    sun_default, ring_default = planet_mesh_phases(p.z_sun, p.z_ring, n)
-    sun_phases = np.asarray(p.sun_mesh_phases if p.sun_mesh_phases is not None else sun_default, dtype=float)
-    ring_rel = np.asarray(p.ring_mesh_phases if p.ring_mesh_phases is not None else ring_default, dtype=float)
-    gamma_rs = geo.ring_sun_phase if p.ring_mesh_phase is None else p.ring_mesh_phase
     return MeshTables(
         breaks=padded,
         n_pieces=n_pieces,
         coeffs=coeffs,
-        sun_phases=np.mod(sun_phases, 1.0),
-        ring_phases=np.mod(gamma_rs + ring_rel, 1.0),
+        sun_phases=sun_phases,
+        ring_phases=ring_phases,
         contact_ratio_sun=geo.sun_planet.contact_ratio,
         contact_ratio_ring=geo.planet_ring.contact_ratio,
         mean_sun_stiffness=k_sp,
-        mean_ring_stiffness=mean_k["planet_ring"],
+        mean_ring_stiffness=k_sp if ring_is_sun else mean_k["planet_ring"],
     )
+
+
+def _merged_breaks(own: np.ndarray, extra: np.ndarray, gap: float = 1e-9) -> np.ndarray:
+    """Union of two breakpoint sets in [0, 1]; points closer than `gap` are one (a sliver
+    piece would only hold rounding)."""
+    points = np.unique(np.concatenate([own, extra, [0.0, 1.0]]))
+    keep = [points[0]]
+    for x in points[1:]:
+        if x - keep[-1] > gap:
+            keep.append(x)
+    keep[-1] = 1.0
+    return np.array(keep)
+
+
+def _evaluate_pieces(b: np.ndarray, coeffs: np.ndarray, phase: np.ndarray) -> np.ndarray:
+    """Evaluate one piecewise Chebyshev function (breaks `b`, coefficients per piece)."""
+    piece = np.clip(np.searchsorted(b, phase, side="right") - 1, 0, len(b) - 2)
+    out = np.empty_like(phase)
+    for j in np.unique(piece):
+        sel = piece == j
+        u = 2.0 * (phase[sel] - b[j]) / (b[j + 1] - b[j]) - 1.0
+        out[sel] = cheb.chebval(u, coeffs[j])
+    return out
 
 
 def _breakpoints(pair: PairGeometry) -> np.ndarray:
@@ -213,3 +256,36 @@ def step_grid(tables: MeshTables, steps_per_period: int) -> StepGrid:
         b = tables.breaks[t, : tables.n_pieces[t] + 1]
         piece[:, m] = np.clip(np.searchsorted(b, phase[:, m], side="right") - 1, 0, tables.n_pieces[t] - 1)
     return StepGrid(tau0=tau0, dtau=dtau, piece=piece, wrap=wrap)
+
+
+def stiffness_summary(p: Params) -> dict[str, float]:
+    """Mean mesh stiffnesses and double/single-tooth ratios of the tables for `p`:
+    `k_sp`, `k_rp` [N/mm] (means over a mesh cycle, k_rp as tabulated, i.e. k_sp x mean
+    k_r), `k_r_mean` (dimensionless mean of k_r; the mean of k_s is 1 by construction), and
+    `double_single_sun` / `double_single_ring` (mean stiffness in double-tooth contact over
+    the mean in single-tooth contact, from each mesh's own contact ratio)."""
+    tables = mesh_tables(p)
+    out = {"k_sp": tables.mean_sun_stiffness}
+    for t, name, cr in ((0, "sun", tables.contact_ratio_sun), (1, "ring", tables.contact_ratio_ring)):
+        b = tables.breaks[t, : tables.n_pieces[t] + 1]
+        k = lambda ph, t=t: tables.evaluate(t, 0, ph)  # noqa: E731
+        switch = cr - 1.0  # a breakpoint of both tables: the double part is [0, cr - 1)
+        double = _piecewise_mean(k, b[b <= switch]) / switch
+        single = _piecewise_mean(k, b[b >= switch]) / (1.0 - switch)
+        out[f"double_single_{name}"] = double / single
+        if t == 1:
+            out["k_r_mean"] = _piecewise_mean(k, b)
+    out["k_rp"] = out["k_r_mean"] * tables.mean_sun_stiffness
+    return out
+
+
+def reference_load_effect(p: Params, loads: tuple[float, ...] = (100.0, 300.0, 1000.0)) -> list[dict[str, float | None]]:
+    """How the temperature stiffness's reference load F_ref (`reference_line_load`, N/mm)
+    moves the stiffness: one row per load (temperature effect on) and a last row with the
+    temperature effect off (`reference_line_load` None), each with stiffness_summary's
+    values. For the generated report; nothing here is typed by hand."""
+    rows: list[dict[str, float | None]] = []
+    for load in loads:
+        rows.append({"reference_line_load": float(load), **stiffness_summary(p.replace(temperature_effect=True, reference_line_load=float(load)))})
+    rows.append({"reference_line_load": None, **stiffness_summary(p.replace(temperature_effect=False))})
+    return rows

@@ -8,6 +8,8 @@ from dataclasses import dataclass
 from typing import Any
 
 STIFFNESS_MODELS = ("analytic", "rectangular", "harmonic")
+RING_TOOTH_MODELS = ("internal", "external-equivalent")  # the analytic tooth model (docs/model.md)
+RING_MESH_STIFFNESS = ("own", "sun")  # sun: the literal Eq. (26) reading K_r(t) = K_s(t)
 
 
 class ParameterError(ValueError):
@@ -58,6 +60,13 @@ class Params:
     bore_ratio: float = 0.5  # shaft bore radius / root radius, for the fillet foundation (Sainsot)
 
     stiffness: str = "analytic"
+    # "internal": teeth rooted at their own root circles, the ring tooth with its internal
+    # involute profile; "external-equivalent": the earlier model (ring = external 123-tooth
+    # gear, Tian's integrals from the base circle), kept bit for bit.
+    ring_tooth: str = "internal"
+    # "own": the planet-ring mesh stiffness from its own geometry; "sun": k_r(t) = k_s(t) of
+    # planet 1 at every t (Eq. 26 read literally); load sharing and friction keep the ring's.
+    ring_mesh_stiffness: str = "own"
     stiffness_ratio: float = 1.5  # rectangular: double/single-tooth stiffness
     harmonic_amplitude: float = 0.2  # harmonic: a
     ring_stiffness_ratio: float = 1.0  # rectangular, harmonic: mean k_r / mean k_s
@@ -132,6 +141,10 @@ def _validate(p: Params) -> None:
     need("stiffness_ratio", p.stiffness_ratio > 0, "must be > 0")
     need("harmonic_amplitude", 0 <= p.harmonic_amplitude < 1, "must be in [0, 1)")
     need("ring_stiffness_ratio", p.ring_stiffness_ratio > 0, "must be > 0")
+    need("ring_tooth", p.ring_tooth in RING_TOOTH_MODELS, f"must be one of {RING_TOOTH_MODELS}")
+    need("ring_mesh_stiffness", p.ring_mesh_stiffness in RING_MESH_STIFFNESS, f"must be one of {RING_MESH_STIFFNESS}")
+    need("ring_stiffness_ratio", p.ring_mesh_stiffness == "own" or p.ring_stiffness_ratio == 1.0,
+         "must be 1 with ring_mesh_stiffness='sun' (k_r = k_s at every t)")
     for name in ("sun_mesh_phases", "ring_mesh_phases"):
         phases = getattr(p, name)
         need(name, phases is None or len(phases) == p.n_planets, "must have one phase per planet")
