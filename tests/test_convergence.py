@@ -1,5 +1,6 @@
 """Convergence order of the Poincare map under step refinement, with and without event
-location, on a periodic orbit with contact loss (Table 1, omega = 2.7, eps = 0.02)."""
+location, on a periodic orbit with contact loss (Table 1, omega = 2.7, eps = 0.02, on the
+external-equivalent tooth model: under the default internal model that cell is chaotic)."""
 
 import numpy as np
 import pytest
@@ -10,7 +11,7 @@ from pgtcore import Motion, Params
 
 @pytest.fixture(scope="module")
 def orbit():
-    p = Params(eps1=0.02, eps2=0.02)
+    p = Params(eps1=0.02, eps2=0.02, ring_tooth="external-equivalent")
     r = pgtcore.evaluate(p, pgtcore.initial_states(p, [1.05], [0.0]), n_transient=600, n_record=6, early_stop=False)
     assert r.motion[0] == Motion.PERIODIC and r.period[0] == 3
     assert r.separation[0] and r.n_separation[0] >= 2  # the orbit loses contact

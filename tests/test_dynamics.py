@@ -116,8 +116,11 @@ class TestPaperStatements:
 @pytest.mark.parametrize("omega, eps", [(2.7, 0.005), (1.2, 0.02)])
 def test_shooting_gives_the_brute_force_orbit(omega, eps):
     """The adaptive transient with shooting reaches the orbit that 2000 brute-force
-    transient periods converge to, at a fraction of the periods."""
-    p = Params(omega=omega, eps1=eps, eps2=eps)
+    transient periods converge to, at a fraction of the periods. On the external-equivalent
+    tooth model, where both orbits are stable: under the default internal model the
+    symmetric period-1 orbit at omega 1.2 that symmetric brute force reaches is unstable to
+    planet-asymmetric perturbations (tests/test_orbits.py), and shooting rightly rejects it."""
+    p = Params(omega=omega, eps1=eps, eps2=eps, ring_tooth="external-equivalent")
     y0 = pgtcore.initial_states(p, [1.05, 0.0, 2.0, 1.1], [0.0, 0.0, -1.0, 0.3])
     full = pgtcore.evaluate(p, y0, method="fixed", n_transient=2000)
     fast = pgtcore.evaluate(p, y0)
@@ -152,7 +155,8 @@ def test_divergence_is_labelled_and_isolated():
 
 
 def test_trajectory_is_consistent_with_evaluate():
-    p = Params(eps1=0.02, eps2=0.02)
+    # the period-3 orbit of the external-equivalent model (chaotic under the default one)
+    p = Params(eps1=0.02, eps2=0.02, ring_tooth="external-equivalent")
     y0 = pgtcore.initial_states(p, [1.05], [0.0])
     tr = pgtcore.trajectory(p, y0, n_periods=6)
     r = pgtcore.evaluate(p, y0, parallel=False)

@@ -13,6 +13,11 @@ from pgtcore import Motion, Params
 from worker.attractors import label_cells
 
 SECT42 = dict(eps1=0.14, eps2=0.14, F1=0.1, F2=0.1)
+# Tests of the method that need a particular orbit (the P3 orbit at omega 2.7, eps 0.02, the
+# P1 orbit at eps 0.035, the slow P1 at omega 4.4) run on the tooth model they were measured
+# with; under the default internal tooth model those orbits differ (docs/model.md, "Sect. 4
+# under the internal tooth model", and the tests at the end of this file).
+EXT = dict(ring_tooth="external-equivalent")
 
 
 def _grid(p: Params, num: int, planets: str = "all") -> np.ndarray:
@@ -26,7 +31,7 @@ def test_monodromy_matches_finite_differences_through_contact_loss():
     equations with saltation must give the derivative of the map; central differences
     along the constraint subspace (h = 1e-6: truncation ~h^2, round-off ~1e-16/h) agree to
     1e-6 of the matrix scale, far below the ~1e-2 a missing saltation would leave."""
-    p = Params(omega=2.7, eps1=0.02, eps2=0.02)
+    p = Params(omega=2.7, eps1=0.02, eps2=0.02, **EXT)
     r = pgtcore.evaluate(p, pgtcore.initial_states(p, [1.05], [0.0]), parallel=False)
     assert r.period[0] == 3 and r.separation[0]
     x = r.final_state[0] + 1e-3 * pgtcore.constraint_basis(3)[2]  # off the orbit, generic phase
@@ -108,7 +113,7 @@ def test_sect_4_2_at_omega_4_4_is_one_period_1_attractor():
     """The issue's own check: with the defaults every cell of (-3, 3)^2 resolves to the one
     stable period-1 orbit (DSR 0.381, contraction e^-0.018 per period), none is called
     quasi-periodic, and labelling finds one attractor, not a salt-and-pepper split."""
-    p = Params(omega=4.4, **SECT42)
+    p = Params(omega=4.4, **SECT42, **EXT)
     r = pgtcore.evaluate(p, _grid(p, 12), parallel=False)
     assert (r.motion == Motion.PERIODIC).all() and (r.period == 1).all()
     np.testing.assert_allclose(r.dsr, 0.381, atol=5e-4)
@@ -134,7 +139,7 @@ def test_omega_0_01_is_period_1_in_drive_side_contact():
 def test_table1_eps_0_035_converges_to_period_1():
     """Where 300 transient periods reported period 3 (repeat just under the tolerance),
     the orbit solve finds the stable period-1 orbit that 3000 periods also reach."""
-    p = Params(omega=2.7, eps1=0.035, eps2=0.035)
+    p = Params(omega=2.7, eps1=0.035, eps2=0.035, **EXT)
     y0 = pgtcore.initial_states(p, [1.05], [0.0])
     r = pgtcore.evaluate(p, y0, parallel=False)
     assert (r.motion[0], r.period[0]) == (Motion.PERIODIC, 1) and r.spectral_radius[0] < 1
@@ -147,7 +152,7 @@ def test_rates_over_whole_orbit_periods():
     """DSR of the period-3 orbit with separation (omega 2.7, eps 0.02): over exactly one
     cycle it equals the share over any whole number of cycles of a long run on the orbit
     (0.8478); a 64-period window, not a multiple of 3, reads otherwise."""
-    p = Params(omega=2.7, eps1=0.02, eps2=0.02)
+    p = Params(omega=2.7, eps1=0.02, eps2=0.02, **EXT)
     r = pgtcore.evaluate(p, pgtcore.initial_states(p, [1.05], [0.0]), parallel=False)
     assert r.period[0] == 3 and r.record_periods[0] == 3
     on_orbit = r.final_state[:1]
@@ -198,7 +203,7 @@ def test_undetermined_is_an_honest_answer():
     with a reason, never quasi-periodic or chaotic. After 40 periods the exponent over the
     window is positive (lambda T ~ 0.1-0.2: transient impacts from (-3, 3)^2), which proves
     nothing this early; after 300 it is clearly negative: 'contracting'."""
-    p = Params(omega=4.4, **SECT42)
+    p = Params(omega=4.4, **SECT42, **EXT)
     early = pgtcore.evaluate(p, _grid(p, 3), transient_budget=40, shoot_tol=1e-9, parallel=False)
     assert (early.motion == Motion.UNDETERMINED).all()
     assert set(early.reason) <= {pgtcore.Reason.EARLY, pgtcore.Reason.INCONCLUSIVE}
@@ -208,3 +213,53 @@ def test_undetermined_is_an_honest_answer():
     assert (late.lyapunov * T < -0.01).all()
     # with the default budget and tolerances the same cells resolve to the period-1 orbit
     assert (pgtcore.evaluate(p, _grid(p, 3), parallel=False).period == 1).all()
+
+
+# --- Sect. 4 under the default (internal) tooth model: measured, brute-force checked -----
+
+
+def test_sect_4_2_at_omega_4_4_default_model_is_period_1_like_brute_force():
+    """The internal tooth model keeps omega 4.4 a single slowly contracting period-1 orbit
+    (measured DSR 0.3799, spectral radius 0.983); the independent check is 3000 brute-force
+    periods from the same cells, which must land on the same orbit. The corner cells wander
+    chaotically for ~500-600 periods first: evaluated alone they get a (transient) chaotic
+    verdict at probe_start; with the centre cell in the block the horizon is twice its
+    transient (docs/model.md, transient chaos) and they resolve."""
+    p = Params(omega=4.4, **SECT42)
+    y0 = pgtcore.initial_states(p, [-3.0, 0.0, 3.0], [3.0, 0.0, -3.0])
+    r = pgtcore.evaluate(p, y0, parallel=False)
+    brute = pgtcore.evaluate(p, y0, method="fixed", n_transient=3000, parallel=False)
+    assert (r.motion == Motion.PERIODIC).all() and (r.period == 1).all() and (brute.period == 1).all()
+    assert np.nanmax(r.spectral_radius) < 1.0
+    np.testing.assert_allclose(r.dsr, brute.dsr, atol=1e-6)
+    np.testing.assert_allclose(r.poincare[:, 0], brute.poincare[:, 0], atol=1e-6)
+
+
+def test_symmetric_period_1_at_omega_1_2_is_unstable_to_asymmetric_perturbations():
+    """Default model, omega 1.2, eps 0.02: brute force from planet-symmetric states (which
+    the kernel keeps bitwise symmetric) settles on a period-1 orbit, but its multipliers on
+    the constraint subspace include a double real one above 1 (the two planet-asymmetric
+    modes), so shooting labels it UNSTABLE_ONLY. The physical check: a planet-1 rotation of
+    1e-9 grows under brute force at the rate of that multiplier, and planet-asymmetric
+    initial states settle elsewhere (a stable period-1 orbit with separation)."""
+    p = Params(omega=1.2, eps1=0.02, eps2=0.02)
+    symmetric = pgtcore.initial_states(p, [1.05], [0.0])
+    on_orbit = pgtcore.evaluate(p, symmetric, method="fixed", n_transient=3000, n_record=2, parallel=False)
+    x = on_orbit.final_state[0]
+    orbit = pgtcore.shoot(p, x, 1)
+    assert orbit.converged and orbit.residual < 1e-12  # brute force did reach a fixed point
+    leading = orbit.multipliers[np.argmax(np.abs(orbit.multipliers))]
+    assert abs(leading.imag) < 1e-9 and leading.real > 1.0
+    n = p.n_planets
+    kicked = x.copy()
+    kicked[0] += 1e-9  # planet 1 rotates: x_s1 + d, x_r1 - d keeps the kinematic constraint
+    kicked[2 * n] -= 1e-9
+    run = pgtcore.evaluate(p, kicked[None], method="fixed", n_transient=0, n_record=160, parallel=False)
+    spread = np.abs(run.poincare[0, :, 0] - run.poincare[0, :, 1])  # x_s1 - x_s2 at the sections
+    rate = (spread[150] / spread[50]) ** (1 / 100)  # still linear: spread stays below ~1e-6
+    assert spread[150] < 1e-5
+    assert rate == pytest.approx(leading.real, abs=2e-3)
+    assert pgtcore.evaluate(p, symmetric, parallel=False).reason[0] == pgtcore.Reason.UNSTABLE_ONLY
+    first = pgtcore.evaluate(p, pgtcore.initial_states(p, [1.05], [0.0], planets="first"), parallel=False)
+    assert first.motion[0] == Motion.PERIODIC and first.period[0] == 1 and first.spectral_radius[0] < 1
+    assert first.dsr[0] < 1.0  # the stable orbit separates; the symmetric one never does

@@ -80,15 +80,20 @@ def test_analytic_stiffness_with_friction_matches_scipy():
         assert np.abs(frictionless.poincare[0] - expected).max() > 1e-4  # friction matters here
 
 
-def test_zero_friction_reduces_exactly_to_the_frictionless_equations():
+@pytest.mark.parametrize("ring", [{}, {"ring_tooth": "external-equivalent"}, {"ring_mesh_stiffness": "sun"}])
+def test_zero_friction_reduces_exactly_to_the_frictionless_equations(ring):
     from pgtcore import _kernel as K
     from pgtcore.evaluate import Integration, _prepare
 
-    p = Params(mu_s=0.0, mu_r=0.0)
+    p = Params(mu_s=0.0, mu_r=0.0, **ring)
     prep = _prepare(p, Integration())
     n = p.n_planets
     _, _, _, _, table, breaks, coeffs, offsets = prep.g
     assert np.all(table[:, :, 2 * n : 7 * n] == 1.0)
+    if ring.get("ring_mesh_stiffness") == "sun":
+        # the kernel's own coefficients at every RK4 stage time: k_r1 == k_s1 (Eq. 26 read
+        # literally); a step straddling a piece would extrapolate a series and break this
+        np.testing.assert_allclose(table[:, :, n], table[:, :, 0], rtol=0, atol=1e-12)
     c = np.empty(7 * n + 1)
     K.coefficients_at(n, 0.3, prep.grid.piece[50], prep.grid.wrap[50], breaks, coeffs, offsets, prep.model, c)
     assert np.all(c[2 * n : 7 * n] == 1.0)
