@@ -3,10 +3,10 @@
 from .evaluate import (MAX_SECTIONS, Evaluation, Integration, KnownOrbits, settle_batch, Trajectory, check_states, constraint_basis, effective_steps_per_period,
                        evaluate, fastest_natural_frequency, initial_states, trajectory)
 from .geometry import TrainGeometry, train_geometry
-from .mesh import MeshTables, geometry_of, mesh_tables
+from .mesh import MeshTables, geometry_of, mesh_tables, reference_load_effect, stiffness_summary
 from .motion import Motion, Reason
 from .orbits import Orbit, monodromy, period_map, shoot
-from .params import STIFFNESS_MODELS, ParameterError, Params
+from .params import RING_MESH_STIFFNESS, RING_TOOTH_MODELS, STIFFNESS_MODELS, ParameterError, Params
 
 __all__ = [
     "MAX_SECTIONS",
@@ -19,6 +19,8 @@ __all__ = [
     "Reason",
     "ParameterError",
     "Params",
+    "RING_MESH_STIFFNESS",
+    "RING_TOOTH_MODELS",
     "STIFFNESS_MODELS",
     "TrainGeometry",
     "Trajectory",
@@ -31,9 +33,11 @@ __all__ = [
     "initial_states",
     "mesh_tables",
     "monodromy",
+    "reference_load_effect",
     "period_map",
     "settle_batch",
     "shoot",
+    "stiffness_summary",
     "train_geometry",
     "trajectory",
 ]
