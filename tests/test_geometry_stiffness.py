@@ -2,9 +2,10 @@ import numpy as np
 import pytest
 
 from pgtcore import Params
-from pgtcore.geometry import train_geometry
-from pgtcore.mesh import mesh_tables
-from pgtcore.stiffness import mesh_stiffness, pair_stiffness
+from pgtcore.geometry import Gear, involute, train_geometry
+from pgtcore.mesh import mesh_tables, reference_load_effect, step_grid, stiffness_summary
+from pgtcore.stiffness import (beam_compliance, load_direction, mesh_stiffness, pair_stiffness, thermal_deformation,
+                               tian_body_compliance)
 
 
 def table1_geometry():
@@ -107,11 +108,6 @@ def test_default_mesh_phases_follow_geometry():
 
 
 # --- The tooth models (docs/model.md, "Tooth models") ---------------------------------
-
-from pgtcore.geometry import Gear, involute  # noqa: E402
-from pgtcore.mesh import reference_load_effect, step_grid, stiffness_summary  # noqa: E402
-from pgtcore.stiffness import (beam_compliance, load_direction, thermal_deformation,  # noqa: E402
-                               tian_body_compliance)
 
 E, NU, WIDTH = 206e3, 0.3, 30.0
 

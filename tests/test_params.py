@@ -24,6 +24,9 @@ from pgtcore import ParameterError, Params
         ({"addendum_coef": 0.4}, "addendum_coef"),  # contact ratio below 1
         ({"sun_mesh_phases": (0.0, 0.1)}, "sun_mesh_phases"),
         ({"harmonic_amplitude": 1.2}, "harmonic_amplitude"),
+        ({"ring_tooth": "external"}, "ring_tooth"),
+        ({"ring_mesh_stiffness": "ring"}, "ring_mesh_stiffness"),
+        ({"ring_mesh_stiffness": "sun", "ring_stiffness_ratio": 1.3}, "ring_stiffness_ratio"),  # k_r = k_s
     ],
 )
 def test_invalid_values_name_the_field(changes, field):
@@ -44,6 +47,7 @@ def test_table_1_defaults():
     assert (p.o_s, p.o_p, p.o_c, p.n_planets) == (0.8, 0.65, 0.9, 3)
     assert (p.z_sun, p.z_planet, p.z_ring, p.module, p.pressure_angle_deg) == (27, 48, 123, 5.0, 20.0)
     assert p.stiffness == "analytic"
+    assert (p.ring_tooth, p.ring_mesh_stiffness) == ("internal", "own")
 
 
 def test_bad_initial_states_are_rejected():
