@@ -26,7 +26,10 @@ from helpers import direct
 ROOT = Path(__file__).resolve().parents[1]
 
 SMALL = {
-    "params": {"eps1": 0.14, "eps2": 0.14, "F1": 0.1, "F2": 0.1},
+    # the Sect. 4.2 regime on the tooth model these campaign tests were measured with: under
+    # the default internal model some of these short-budget cells (n_transient 60) stay
+    # undetermined (label -3), which the machinery handles but the label checks below exclude
+    "params": {"eps1": 0.14, "eps2": 0.14, "F1": 0.1, "F2": 0.1, "ring_tooth": "external-equivalent"},
     "scan": {"name": "omega", "values": [4.4, 4.2]},
     "grid": {"x": {"coord": "x_s", "num": 6}, "y": {"coord": "v_s", "num": 5}, "planets": "all"},
     "integration": {"n_transient": 60, "n_record": 16, "steps_per_period": 128},
