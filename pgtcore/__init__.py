@@ -3,10 +3,10 @@
 from .evaluate import (MAX_SECTIONS, Evaluation, Integration, KnownOrbits, settle_batch, Trajectory, check_states, constraint_basis, effective_steps_per_period,
                        evaluate, fastest_natural_frequency, initial_states, trajectory)
 from .geometry import TrainGeometry, train_geometry
-from .mesh import MeshTables, geometry_of, mesh_tables
+from .mesh import MeshTables, geometry_of, mesh_tables, reference_load_effect, stiffness_summary
 from .motion import Motion, Reason
 from .orbits import Orbit, monodromy, period_map, shoot
-from .params import STIFFNESS_MODELS, ParameterError, Params
+from .params import RING_MESH_STIFFNESS, RING_TOOTH_MODELS, STIFFNESS_MODELS, ParameterError, Params
 from .presets import DEFAULT_PRESET, PRESETS, Preset, preset_fields
 
 __all__ = [
@@ -23,6 +23,8 @@ __all__ = [
     "Reason",
     "ParameterError",
     "Params",
+    "RING_MESH_STIFFNESS",
+    "RING_TOOTH_MODELS",
     "STIFFNESS_MODELS",
     "TrainGeometry",
     "Trajectory",
@@ -35,10 +37,12 @@ __all__ = [
     "initial_states",
     "mesh_tables",
     "monodromy",
+    "reference_load_effect",
     "period_map",
     "preset_fields",
     "settle_batch",
     "shoot",
+    "stiffness_summary",
     "train_geometry",
     "trajectory",
 ]
