@@ -215,3 +215,21 @@ def test_a_store_of_the_previous_format_is_read_only(client, tmp_path):
     with pytest.raises(ValueError, match="store format 1"):
         StudyStore(url).study()
     assert len(queries.catalogue(xr.open_zarr(url), 0))  # still readable
+
+
+def test_a_store_computed_with_another_model_is_not_resumed(client, tmp_path):
+    """A store written before a model field existed (here: before `ring_tooth`) resolves to
+    another model under this code; resuming would mix two models in one store."""
+    url = str(tmp_path / "older-model.zarr")
+    run_study(url, SMALL, client=client)
+    import zarr
+
+    group = zarr.open_group(url, mode="r+")
+    base = dict(group.attrs["base_params"])
+    del base["ring_tooth"]
+    group.attrs["base_params"] = base
+    with pytest.raises(ValueError, match="ring_tooth"):
+        StudyStore(url).study()
+    with pytest.raises(ValueError, match="not be resumed|but not resumed"):
+        run_study(url, resume=True, client=client)
+    assert len(queries.catalogue(xr.open_zarr(url), 0))  # still readable

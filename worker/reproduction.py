@@ -66,10 +66,6 @@ def linear_contact(spec: dict, scan_value: float) -> LinearContact:
 
 
 def stiffness_summary(spec: dict, scan_value: float) -> dict:
-    """Mean mesh stiffnesses of the variant: k_sp [N/mm] (the normalising sun-planet mean) and
-    the dimensionless means of k_s (1 by construction) and k_r over one mesh cycle."""
-    params = params_at(spec, scan_value)
-    tables = pgtcore.mesh_tables(params)
-    phase = (np.arange(4096) + 0.5) / 4096
-    return {"k_sp": float(tables.mean_sun_stiffness), "k_s": float(tables.evaluate(0, 0, phase).mean()),
-            "k_r": float(tables.evaluate(1, 0, phase).mean())}
+    """pgtcore.stiffness_summary of the variant's model: k_sp, k_rp [N/mm per face width... see
+    pgtcore], double/single ratios and the dimensionless mean k_r."""
+    return pgtcore.stiffness_summary(params_at(spec, scan_value))

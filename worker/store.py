@@ -173,7 +173,18 @@ class StudyStore:
         if version != FORMAT_VERSION:
             raise ValueError(f"{self.url}: store format {version}, this version writes format {FORMAT_VERSION}; "
                              "it can be read (xarray.open_zarr, queries) but not resumed: recompute the study")
-        return Study.from_spec(self.spec())
+        study = Study.from_spec(self.spec())
+        stored = self.group("r").attrs.get("base_params")
+        if stored is not None:
+            now = _jsonable(study.base.to_dict())
+            changed = sorted(k for k in set(now) | set(stored) if now.get(k) != stored.get(k))
+            if changed:
+                # e.g. a store written before a model field existed: resuming would compute
+                # its remaining cells with another model than its finished ones
+                raise ValueError(f"{self.url}: the model this code resolves from the stored spec differs from the one "
+                                 f"the store was computed with ({', '.join(changed[:6])}); it can be read but not "
+                                 "resumed: recompute the study")
+        return study
 
     def exists(self) -> bool:
         """Whether the store holds a study (its root metadata was written)."""

@@ -178,7 +178,7 @@ def write(data: Path, level: str, out: Path) -> Path:
 
     def stiffness(v: str) -> str:
         s = stiffness_summary(sens[v].views["fig10_eps"].spec, 0.02)
-        return f"{s['k_r']:.3f}"
+        return f"{s['k_r_mean']:.3f}"
 
     def linear(v: str) -> str:
         lin = linear_contact(sens[v].views["fig12_F"].spec, 0.28)
