@@ -1,42 +1,159 @@
-"""The Python client of the REST service; returns xarray objects. Speaks HTTP only."""
+"""The Python client of the REST service; returns xarray and pandas objects. Speaks HTTP only.
+
+```python
+from api.client import Client
+c = Client("http://127.0.0.1:8000")          # or Client() with PGT_URL / PGT_PORT, PGT_API_TOKEN
+sid = c.submit(spec)                          # a dict, or load_spec("examples/first_study.yaml")
+c.wait(sid)                                   # progress bar (tqdm.auto: text or notebook widget)
+c.basin(sid, 4.4)                             # DataArray (x_s1, v_s1), the study's own names and units
+c.bifurcation(sid)                            # DataArray (omega, x_s1, v_s1, record)
+c.open(sid)                                   # the whole study, lazily over HTTP (the same view)
+c.export(sid)                                 # the whole study loaded from a NetCDF download
+c.plot(sid, "basin", value=4.4, path="basin.png")
+```
+
+Transient failures are retried with bounded exponential backoff: connection errors, 502,
+503 and 504, and 429 (after its Retry-After). A 4xx answer is never retried: it will not
+change. A POST is retried only where repeating it is harmless: `submit` always sends an
+Idempotency-Key (one is made up if none is given), so the service creates one study
+whatever the number of tries; other POSTs are retried only when they did not reach the
+service (connect errors) or were refused unprocessed (429).
+"""
 
 from __future__ import annotations
 
+import io
+import os
 import sys
 import time
-from typing import Any
+import uuid
+from pathlib import Path
+from typing import Any, Callable
 
 import httpx
 import numpy as np
+import pandas as pd
 import xarray as xr
+
+from . import views
+
+RETRY_STATUS = {502, 503, 504}
+FIGURES = ("basin", "bifurcation", "fractions", "dsr", "branches", "sections", "trajectory")
+FINAL_STATES = ("done", "failed", "cancelled")
 
 
 class ServiceError(RuntimeError):
+    """An answer of the service that is not a success: `status` and its `detail`."""
+
     def __init__(self, status: int, detail: Any) -> None:
-        super().__init__(f"HTTP {status}: {detail}")
+        super().__init__(f"HTTP {status}: {_describe(detail)}")
         self.status, self.detail = status, detail
 
 
-class Client:
-    def __init__(self, url: str, token: str | None = None, timeout: float = 60.0) -> None:
-        self.url = url.rstrip("/")
-        headers = {"Authorization": f"Bearer {token}"} if token else {}
-        self._http = httpx.Client(base_url=self.url, headers=headers, timeout=timeout)
-        self._token = token
+def _describe(detail: Any) -> str:
+    """FastAPI's list of field errors as `field: message; ...`, anything else as it is."""
+    if isinstance(detail, list) and detail and all(isinstance(e, dict) and "msg" in e for e in detail):
+        return "; ".join(f"{'.'.join(str(p) for p in e.get('loc', ()) if p not in ('body', 'query'))}: {e['msg']}"
+                         for e in detail[:5])
+    return str(detail)
 
-    def _call(self, method: str, path: str, **kw) -> Any:
-        r = self._http.request(method, path, **kw)
+
+def default_url() -> str:
+    """PGT_URL, else the local service on PGT_PORT (default 8000)."""
+    return os.environ.get("PGT_URL") or f"http://127.0.0.1:{os.environ.get('PGT_PORT', '8000')}"
+
+
+class Client:
+    """A session with one service. `retries`: tries after the first on transient failures;
+    `backoff`: the first wait in seconds, doubled each time up to `max_backoff`."""
+
+    def __init__(self, url: str | None = None, token: str | None = None, timeout: float = 60.0, retries: int = 5,
+                 backoff: float = 0.5, max_backoff: float = 10.0) -> None:
+        self.url = (url or default_url()).rstrip("/")
+        self._token = token if token is not None else os.environ.get("PGT_API_TOKEN") or None
+        headers = {"Authorization": f"Bearer {self._token}"} if self._token else {}
+        self._http = httpx.Client(base_url=self.url, headers=headers, timeout=timeout)
+        self.retries, self.backoff, self.max_backoff = retries, backoff, max_backoff
+        self.retried = 0  # transient failures ridden out so far (for logs and tests)
+
+    def close(self) -> None:
+        self._http.close()
+
+    def __enter__(self) -> "Client":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- transport --------------------------------------------------------------------------
+    def delay(self, attempt: int, retry_after: str | None = None) -> float:
+        """Seconds before try `attempt` + 1: the server's Retry-After if it gave one (bounded
+        by max_backoff), else backoff * 2^attempt, at most max_backoff."""
+        if retry_after is not None:
+            try:
+                return min(max(float(retry_after), 0.0), self.max_backoff)
+            except ValueError:
+                pass  # an HTTP date: fall back to our own schedule
+        return min(self.backoff * 2 ** attempt, self.max_backoff)
+
+    def _send(self, method: str, path: str, idempotent: bool | None = None, **kw: Any) -> httpx.Response:
+        idempotent = method in ("GET", "HEAD", "DELETE", "PUT") if idempotent is None else idempotent
+        attempt = 0
+        while True:
+            try:
+                r = self._http.request(method, path, **kw)
+            except (httpx.ConnectError, httpx.ConnectTimeout) as err:
+                # never reached the service: harmless to repeat whatever the method
+                if attempt >= self.retries:
+                    raise ConnectionError(f"{self.url}: service unreachable ({type(err).__name__}) "
+                                          f"after {attempt + 1} tries") from err
+                wait = self.delay(attempt)
+            except httpx.TransportError:
+                if not idempotent or attempt >= self.retries:
+                    raise
+                wait = self.delay(attempt)
+            else:
+                transient = r.status_code == 429 or r.status_code in RETRY_STATUS and idempotent
+                if not transient or attempt >= self.retries:
+                    return r
+                wait = self.delay(attempt, r.headers.get("Retry-After"))
+            attempt += 1
+            self.retried += 1
+            time.sleep(wait)
+
+    def _call(self, method: str, path: str, idempotent: bool | None = None, **kw: Any) -> Any:
+        return _json(self._checked(method, path, idempotent, **kw))
+
+    def _checked(self, method: str, path: str, idempotent: bool | None = None, **kw: Any) -> httpx.Response:
+        r = self._send(method, path, idempotent, **kw)
         if r.status_code >= 400:
             try:
                 detail = r.json().get("detail")
             except ValueError:
                 detail = r.text
             raise ServiceError(r.status_code, detail)
-        return r.json() if r.content else None
+        return r
 
-    def submit(self, spec: dict, priority: int = 0, key: str | None = None) -> str:
-        headers = {"Idempotency-Key": key} if key else {}
-        return self._call("POST", "/studies", json={"spec": spec, "priority": priority}, headers=headers)["id"]
+    # -- lifecycle ----------------------------------------------------------------------------
+    def submit(self, spec: dict | Any, priority: int = 0, key: str | None = None) -> str:
+        """Submit a study (a dict or an api.spec.StudySpec); returns its id. The same `key`
+        again returns the same study (with the same spec; another spec is a 409)."""
+        if hasattr(spec, "model_dump"):
+            spec = spec.model_dump(exclude_none=True)
+        headers = {"Idempotency-Key": key or f"client-{uuid.uuid4()}"}
+        return self._call("POST", "/studies", idempotent=True, json={"spec": spec, "priority": priority},
+                          headers=headers)["id"]
+
+    def submit_text(self, text: str, priority: int = 0, key: str | None = None) -> str:
+        """Submit a study given as YAML or JSON text (as in a study file)."""
+        headers = {"Idempotency-Key": key or f"client-{uuid.uuid4()}", "Content-Type": "text/plain"}
+        return self._call("POST", "/studies/text", idempotent=True, params={"priority": priority},
+                          content=text.encode(), headers=headers)["id"]
+
+    def list(self, state: str | None = None, offset: int = 0, limit: int = 50) -> list[dict]:
+        """Studies, newest first (each as `status` describes it)."""
+        params = {"offset": offset, "limit": limit, **({"state": state} if state else {})}
+        return self._call("GET", "/studies", params=params)["items"]
 
     def status(self, study_id: str) -> dict:
         return self._call("GET", f"/studies/{study_id}")
@@ -44,35 +161,191 @@ class Client:
     def cancel(self, study_id: str) -> dict:
         return self._call("POST", f"/studies/{study_id}/cancel")
 
+    def resume(self, study_id: str) -> dict:
+        return self._call("POST", f"/studies/{study_id}/resume")
+
+    def delete(self, study_id: str) -> None:
+        self._call("DELETE", f"/studies/{study_id}")
+
     def wait(self, study_id: str, timeout: float | None = None, poll: float = 0.5, progress: bool = True) -> dict:
+        """Poll until the study is done, failed or cancelled; returns its last status. With
+        `progress`, a bar of cells (tqdm.auto: a widget in notebooks, text elsewhere; a plain
+        line on stderr without tqdm)."""
         started = time.monotonic()
-        while True:
-            st = self.status(study_id)
-            if progress:
-                p = st["progress"]
-                eta = p["eta_seconds"]
-                sys.stderr.write(f"\r{st['state']:>9} {p['fraction']:6.1%} {p['cells_done']}/{p['cells_total']} cells"
-                                 f" ETA {'--' if eta is None else f'{eta:.0f} s'}   ")
-            if st["state"] in ("done", "failed", "cancelled"):
-                if progress:
-                    sys.stderr.write("\n")
-                return st
-            if timeout is not None and time.monotonic() - started > timeout:
-                raise TimeoutError(f"study {study_id} still {st['state']} after {timeout} s")
-            time.sleep(poll)
+        bar = _Progress(study_id) if progress else None
+        try:
+            while True:
+                st = self.status(study_id)
+                if bar:
+                    bar.update(st)
+                if st["state"] in FINAL_STATES:
+                    return st
+                if timeout is not None and time.monotonic() - started > timeout:
+                    raise TimeoutError(f"study {study_id} still {st['state']} after {timeout} s")
+                time.sleep(poll)
+        finally:
+            if bar:
+                bar.close()
 
+    # -- results as data ------------------------------------------------------------------------
     def basin(self, study_id: str, value: float) -> xr.DataArray:
-        b = self._call("GET", f"/studies/{study_id}/basin", params={"value": value})
-        return xr.DataArray(np.array(b["labels"]), dims=("x", "y"), coords={"x": b["x"], "y": b["y"], "scan": b["scan"]},
-                            name="label", attrs={"catalogue": b["catalogue"]})
+        """Attractor labels over the initial values at the scan value nearest `value`: the
+        service's selection of the study's dataset (dims e.g. x_s1, v_s1; the scan value
+        as a scalar coordinate named after the scanned parameter; units as stored), with
+        `attrs["catalogue_json"]` (see `attractors` for it as a table)."""
+        return self._netcdf(f"/studies/{study_id}/basin", {"value": value, "format": "netcdf"})["label"]
 
-    def bifurcation(self, study_id: str, coord: str = "x_s1", x: float | None = None, y: float | None = None) -> xr.DataArray:
-        params = {"coord": coord, **({"x": x} if x is not None else {}), **({"y": y} if y is not None else {})}
-        b = self._call("GET", f"/studies/{study_id}/bifurcation", params=params)
-        pts = np.array(b["points"], dtype=float)
-        return xr.DataArray(pts, dims=b["dims"], coords={"scan": b["scan"]}, name=coord)
+    def bifurcation(self, study_id: str, coord: str = "x_s1", x: float | None = None,
+                    y: float | None = None) -> xr.DataArray:
+        """Poincare points of `coord` along the scan: dims (scan parameter, grid axes, record),
+        or (scan parameter, record) for the initial value nearest (x, y)."""
+        params = {"coord": coord, "format": "netcdf", **({"x": x} if x is not None else {}),
+                  **({"y": y} if y is not None else {})}
+        return self._netcdf(f"/studies/{study_id}/bifurcation", params)["poincare"]
+
+    def dsr(self, study_id: str) -> xr.Dataset:
+        """DSR, DIR and BDIR of mesh s1 per branch along the scan (dims branch, scan
+        parameter) and their means over all computed initial values."""
+        r = self._call("GET", f"/studies/{study_id}/dsr")
+        scan = r["scan_name"]
+        branches = sorted({int(b) for c in r["rates"].values() for b in c})
+        data: dict[str, Any] = {}
+        for name, curves in r["rates"].items():
+            table = np.full((len(branches), len(r["scan"])), np.nan)
+            for i, b in enumerate(branches):
+                if str(b) in curves:
+                    table[i] = _floats(curves[str(b)])
+            data[name] = (("branch", scan), table, {"long_name": f"{name.upper()} of mesh s1, mean over the branch"})
+            data[f"mean_{name}"] = ((scan,), _floats(r["mean"][name]),
+                                    {"long_name": f"{name.upper()} of mesh s1, mean over all initial values"})
+        return xr.Dataset(data, coords={"branch": branches, scan: (scan, _floats(r["scan"]), {"long_name": scan})})
+
+    def attractors(self, study_id: str, value: float) -> pd.DataFrame:
+        """The attractor catalogue at the scan value nearest `value` (one row per attractor)."""
+        r = self._call("GET", f"/studies/{study_id}/attractors", params={"value": value})
+        frame = pd.DataFrame(r["attractors"])
+        frame.attrs["scan"] = r["scan"]
+        return frame
+
+    def events(self, study_id: str, basin_changes: bool = False) -> pd.DataFrame:
+        """Bifurcation events along the scan; basin changes between persisting attractors on request."""
+        r = self._call("GET", f"/studies/{study_id}/events", params={"basin_changes": str(basin_changes).lower()})
+        return pd.DataFrame(r["events"])
+
+    def trajectory(self, study_id: str, scan: float, x: float, y: float, periods: int = 8) -> xr.Dataset:
+        """One cell recomputed densely: x_s1, v_s1 over time and its Poincare points."""
+        r = self._call("GET", f"/studies/{study_id}/trajectory",
+                       params={"scan": scan, "x": x, "y": y, "periods": periods})
+        ds = xr.Dataset({"x_s1": ("t", _floats(r["x_s1"])), "v_s1": ("t", _floats(r["v_s1"])),
+                         "poincare_x_s1": ("point", _floats(r["poincare"]["x_s1"])),
+                         "poincare_v_s1": ("point", _floats(r["poincare"]["v_s1"]))},
+                        coords={"t": ("t", _floats(r["t"]), {"long_name": "time", "units": "dimensionless"})})
+        ds.attrs = views.safe_attrs({k: r[k] for k in ("scan", "x", "y", "period", "motion") if k in r})
+        return ds
+
+    def parameters(self) -> pd.DataFrame:
+        """The model parameters a spec's params can set: kind, default, range."""
+        return pd.DataFrame(self._call("GET", "/parameters")["parameters"])
+
+    # -- figures and files ------------------------------------------------------------------------
+    def plot(self, study_id: str, what: str = "basin", format: str = "png", dpi: int = 150,
+             path: str | os.PathLike | None = None, **query: Any) -> bytes:
+        """A figure as the service draws it (`what`: basin, bifurcation, fractions, dsr, branches,
+        sections, trajectory; query values such as value=4.4 for a basin or scan/x/y for a
+        trajectory); the bytes, also written to `path` if given."""
+        if what not in FIGURES:
+            raise ValueError(f"what: {what!r} is not a figure ({', '.join(FIGURES)})")
+        params = {**{k: v for k, v in query.items() if v is not None}, "format": format, "dpi": dpi}
+        data = self._checked("GET", f"/studies/{study_id}/{what}", params=params).content
+        if path is not None:
+            Path(path).write_bytes(data)
+        return data
+
+    def export(self, study_id: str, format: str = "netcdf", table: str | None = None,
+               variables: list[str] | None = None, path: str | os.PathLike | None = None,
+               as_text: bool = False) -> xr.Dataset | pd.DataFrame | str:
+        """Data to take away. netcdf: the whole study (or table=catalogue / events, or some
+        `variables`) as an xarray.Dataset loaded in memory; csv: the catalogue (default) or
+        the events as a DataFrame (the text with `as_text`). With `path` the file is also
+        written there as the service sent it."""
+        params: dict[str, Any] = {"format": format, **({"table": table} if table else {})}
+        if variables:
+            params["variables"] = ",".join(variables)
+        data = self._checked("GET", f"/studies/{study_id}/export", params=params).content
+        if path is not None:
+            Path(path).write_bytes(data)
+        if format == "netcdf":
+            return _open_netcdf(data)
+        text = data.decode()
+        return text if as_text else pd.read_csv(io.StringIO(text))
+
+    def download(self, study_id: str, resource: str, path: str | os.PathLike, **params: Any) -> Path:
+        """Any result of a study saved to `path` as the service sends it: `resource` is
+        export or a result endpoint (basin, bifurcation, dsr, ...), `params` its query
+        (format=netcdf|csv|png|svg|pdf, value=..., table=...)."""
+        query = {k: v for k, v in params.items() if v is not None}
+        data = self._checked("GET", f"/studies/{study_id}/{resource}", params=query).content
+        Path(path).write_bytes(data)
+        return Path(path)
 
     def open(self, study_id: str) -> xr.Dataset:
-        """The study's store, opened lazily over HTTP."""
+        """The whole study, lazily over HTTP (only the chunks a computation touches are read),
+        in the same view as `export` and the queries (api.views.named)."""
         options = {"headers": {"Authorization": f"Bearer {self._token}"}} if self._token else {}
-        return xr.open_zarr(f"{self.url}/studies/{study_id}/zarr", storage_options=options)
+        return views.named(xr.open_zarr(f"{self.url}/studies/{study_id}/zarr", storage_options=options))
+
+    def _netcdf(self, path: str, params: dict) -> xr.Dataset:
+        return _open_netcdf(self._checked("GET", path, params=params).content)
+
+
+def _open_netcdf(data: bytes) -> xr.Dataset:
+    with xr.open_dataset(io.BytesIO(data), engine="h5netcdf") as ds:
+        return ds.load()
+
+
+def _json(r: httpx.Response) -> Any:
+    return r.json() if r.content else None
+
+
+def _floats(values: list) -> np.ndarray:
+    """JSON numbers with null for NaN (the service's encoding) back to floats."""
+    return np.array([np.nan if v is None else v for v in values], dtype=float)
+
+
+class _Progress:
+    """Cells done of a study as a tqdm bar (tqdm.auto picks the notebook widget where one can
+    be shown), or a line on stderr without tqdm."""
+
+    def __init__(self, study_id: str) -> None:
+        self.study_id = study_id
+        self._bar: Any = None
+        self._line: Callable[[str], Any] | None = None
+        try:
+            from tqdm.auto import tqdm
+        except ImportError:  # tqdm is a dependency, but a trimmed environment may lack it
+            self._tqdm = None
+        else:
+            self._tqdm = tqdm
+
+    def update(self, st: dict) -> None:
+        p = st["progress"]
+        phase = st.get("phase") or st["state"]
+        if self._tqdm is not None:
+            if self._bar is None:
+                self._bar = self._tqdm(total=p["cells_total"], initial=p["cells_done"], unit="cells",
+                                       desc=self.study_id[:8], leave=True)
+            self._bar.n = p["cells_done"]
+            self._bar.set_postfix_str(phase, refresh=False)
+            self._bar.refresh()
+            return
+        eta = p.get("eta_seconds")
+        sys.stderr.write(f"\r{phase:>18} {p['fraction']:6.1%} {p['cells_done']}/{p['cells_total']} cells"
+                         f" ETA {'--' if eta is None else f'{eta:.0f} s'}   ")
+        sys.stderr.flush()
+        self._line = sys.stderr.write
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+        elif self._line is not None:
+            self._line("\n")

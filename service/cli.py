@@ -1,12 +1,26 @@
-"""`pgt`: run, resume, verify and inspect studies from the command line.
+"""`pgt`: run, resume, verify and inspect studies from the command line, locally (`run`,
+`info`, `verify`) or against a running service (`submit`, `list`, `status`, `wait`,
+`cancel`, `resume`, `delete`, `fetch`; `--url` or PGT_URL, else http://127.0.0.1:PGT_PORT,
+and `--token` or PGT_API_TOKEN).
+
+    ID=$(pgt submit examples/first_study.yaml)   # prints the study's id only
+    pgt wait $ID                                 # progress on stderr; exit 0 once done
+    pgt fetch $ID --out first.nc                 # the whole study as NetCDF
+    pgt fetch $ID --what basin --value 4.4 --out basin.png
 
 Every bad input ends in one line on stderr, `pgt: <what is wrong>`, and a non-zero exit:
-2 for bad input (spec, arguments, store), 3 for an unreachable scheduler or service,
-1 for a damaged store found by `verify`, 130 when interrupted."""
+2 for bad input (spec, arguments, store, a request the service refuses), 3 for an
+unreachable scheduler or service, 1 for a damaged store found by `verify` or a study that
+`wait` saw fail or be cancelled, 130 when interrupted.
+
+A subcommand is a parser and a handler: `sub.add_parser(...)` then
+`set_defaults(handler=fn)`, where `fn(args) -> int` (see `_remote_parser` for the service's
+options)."""
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 import time
@@ -14,8 +28,8 @@ import time
 import httpx
 from pydantic import ValidationError
 
-from api.client import Client, ServiceError
-from api.spec import SpecFileError
+from api.client import Client, ServiceError, default_url
+from api.spec import SpecFileError, load_spec
 from worker.store import StudyStore
 from worker.study import SpecError
 
@@ -58,6 +72,16 @@ def _bar(p: Progress) -> None:
     sys.stderr.write(f"\r[{'#' * fill}{'.' * (width - fill)}] {frac:6.1%} {p.blocks_done}/{p.blocks_total} blocks "
                      f"{rate:8.1f} cells/s ETA {_format_seconds(p.eta)}")
     sys.stderr.flush()
+
+
+def _count(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {n}")
+    return n
 
 
 def _positive(text: str) -> int:
@@ -121,19 +145,182 @@ def _verify(args: argparse.Namespace) -> int:
     return 0
 
 
-def _resume_remote(args: argparse.Namespace) -> int:
-    token = args.token or os.environ.get("PGT_API_TOKEN")
+# -- against a running service -------------------------------------------------------------
+FETCH_FORMATS = {".nc": "netcdf", ".csv": "csv", ".png": "png", ".svg": "svg", ".pdf": "pdf"}
+FETCHABLE = {  # what -> (endpoint, formats it comes in, default suffix)
+    "dataset": ("export", ("netcdf",), ".nc"),
+    "catalogue": ("export", ("csv", "netcdf"), ".csv"),
+    "events": ("export", ("csv", "netcdf"), ".csv"),
+    "basin": ("basin", ("netcdf", "png", "svg", "pdf"), ".png"),
+    "bifurcation": ("bifurcation", ("netcdf", "png", "svg", "pdf"), ".png"),
+    **{w: (w, ("png", "svg", "pdf"), ".png") for w in ("fractions", "dsr", "branches", "sections")},
+}
+
+
+def _client(args: argparse.Namespace) -> Client:
+    return Client(args.url, token=args.token, timeout=args.timeout_http, retries=args.retries)
+
+
+def _remote(fn):
+    """A handler speaking to the service: its failures as one line with the exit code."""
+
+    def handler(args: argparse.Namespace) -> int:
+        try:
+            return fn(args, _client(args))
+        except ServiceError as err:
+            raise CliError(f"{args.url}: {err}", 2 if err.status < 500 else 3) from None
+        except (ConnectionError, httpx.HTTPError) as err:
+            raise CliError(f"{args.url}: service unreachable ({type(err).__name__})", 3) from None
+
+    return handler
+
+
+def _status_line(st: dict) -> str:
+    p = st["progress"]
+    eta = p.get("eta_seconds")
+    phase = st.get("phase")
+    line = (f"{st['id']} {st['state']}{f' ({phase})' if phase and phase != st['state'] else ''} "
+            f"{p['fraction']:.1%} {p['cells_done']}/{p['cells_total']} cells ETA {_format_seconds(eta)}")
+    return line + (f" ({st['error']})" if st.get("error") else "")
+
+
+@_remote
+def _submit(args: argparse.Namespace, c: Client) -> int:
+    spec = load_spec(args.spec)  # validated here first: a typo is one line before any request
+    sid = c.submit(spec.model_dump(exclude_none=True), priority=args.priority, key=args.key)
+    print(sid)
+    return _wait(args, c, sid) if args.wait else 0
+
+
+@_remote
+def _list(args: argparse.Namespace, c: Client) -> int:
+    for st in c.list(state=args.state, limit=args.limit):
+        print(f"{_status_line(st)}  {st.get('name') or ''}".rstrip())
+    return 0
+
+
+@_remote
+def _status(args: argparse.Namespace, c: Client) -> int:
+    st = c.status(args.study_id)
+    print(json.dumps(st, indent=1) if args.json else _status_line(st))
+    return 0
+
+
+def _wait(args: argparse.Namespace, c: Client, study_id: str) -> int:
     try:
-        st = Client(args.url, token=token, timeout=30)._call("POST", f"/studies/{args.study_id}/resume")
-    except ServiceError as err:
-        raise CliError(f"{args.url}: {err}", 2 if err.status < 500 else 3) from None
-    except (OSError, httpx.HTTPError) as err:
-        raise CliError(f"{args.url}: service unreachable ({type(err).__name__})", 3) from None
+        st = c.wait(study_id, timeout=args.timeout, progress=not args.quiet)
+    except TimeoutError as err:
+        raise CliError(str(err), 3) from None
+    if st["state"] != "done":
+        print(f"pgt: study {study_id} {st['state']}" + (f": {st['error']}" if st.get("error") else ""),
+              file=sys.stderr)
+        return 1
+    print(_status_line(st), file=sys.stderr)
+    return 0
+
+
+@_remote
+def _wait_cmd(args: argparse.Namespace, c: Client) -> int:
+    return _wait(args, c, args.study_id)
+
+
+@_remote
+def _cancel(args: argparse.Namespace, c: Client) -> int:
+    st = c.cancel(args.study_id)
+    print(f"{st['id']} {st['state']}" + (" (cancel requested)" if st.get("cancel_requested") else ""))
+    return 0
+
+
+@_remote
+def _resume_remote(args: argparse.Namespace, c: Client) -> int:
+    st = c.resume(args.study_id)
     print(f"{st['id']} {st['state']}")
     return 0
 
 
-def _run(args: argparse.Namespace, parser: argparse.ArgumentParser) -> int:
+@_remote
+def _delete(args: argparse.Namespace, c: Client) -> int:
+    c.delete(args.study_id)
+    print(f"{args.study_id} deleted")
+    return 0
+
+
+@_remote
+def _fetch(args: argparse.Namespace, c: Client) -> int:
+    endpoint, formats, suffix = FETCHABLE[args.what]
+    if args.what == "basin" and args.value is None:
+        raise CliError("fetch --what basin: give the scan value with --value")
+    out = args.out or f"{args.study_id}-{args.what}{'-' + format(args.value, 'g') if args.value is not None else ''}{suffix}"
+    fmt = FETCH_FORMATS.get(os.path.splitext(out)[1].lower())
+    if fmt not in formats:
+        wanted = ", ".join(s for s, f in FETCH_FORMATS.items() if f in formats)
+        raise CliError(f"--out {out}: {args.what} comes as {wanted}")
+    query = {"format": fmt}
+    if endpoint == "export":
+        query["table"] = args.what
+    else:
+        query.update({"value": args.value, "coord": args.coord, "x": args.x, "y": args.y,
+                      **({"dpi": args.dpi} if fmt != "netcdf" else {})})
+        if endpoint != "basin":
+            query.pop("value")
+        if endpoint != "bifurcation":
+            query.update({"coord": None, "x": None, "y": None})
+    try:
+        c.download(args.study_id, endpoint, out, **query)
+    except ConnectionError:
+        raise
+    except OSError as err:  # the service answered; the file cannot be written here
+        raise CliError(f"--out {out}: cannot write it ({err.strerror or type(err).__name__})") from None
+    print(out)
+    return 0
+
+
+def _remote_parser(sub, name: str, help: str, handler, study_id: bool = True) -> argparse.ArgumentParser:
+    p = sub.add_parser(name, help=help)
+    if study_id:
+        p.add_argument("study_id", help="the study's id (as `pgt submit` printed it)")
+    p.add_argument("--url", default=default_url(), help="the service (default: $PGT_URL, else "
+                   "http://127.0.0.1:$PGT_PORT; now %(default)s)")
+    p.add_argument("--token", default=os.environ.get("PGT_API_TOKEN") or None,
+                   help="bearer token (default: $PGT_API_TOKEN)")
+    p.add_argument("--retries", type=_count, default=3, help="tries after the first on transient failures "
+                   "(connection refused, 502/503/504, 429); default %(default)s")
+    p.add_argument("--timeout-http", type=float, default=120.0, help=argparse.SUPPRESS)
+    p.set_defaults(handler=handler)
+    return p
+
+
+def _add_remote_commands(sub) -> None:
+    submit = _remote_parser(sub, "submit", "submit a study to the service; prints its id", _submit, study_id=False)
+    submit.add_argument("spec", help="study spec, YAML or JSON file")
+    submit.add_argument("--priority", type=int, default=0, help="higher runs first")
+    submit.add_argument("--key", help="idempotency key: the same key again gives the same study")
+    submit.add_argument("--wait", action="store_true", help="then wait for it (as `pgt wait`)")
+    lst = _remote_parser(sub, "list", "list the service's studies, newest first", _list, study_id=False)
+    lst.add_argument("--state", choices=("queued", "running", "done", "failed", "cancelled"))
+    lst.add_argument("--limit", type=_positive, default=50)
+    status = _remote_parser(sub, "status", "one line: state, phase, progress, ETA", _status)
+    status.add_argument("--json", action="store_true", help="the whole status as JSON")
+    for p in (_remote_parser(sub, "wait", "wait for a study (progress on stderr); exit 1 unless done",
+                             _wait_cmd), submit):
+        p.add_argument("--timeout", type=float, help="give up after this many seconds (exit 3)")
+        p.add_argument("--quiet", action="store_true", help="no progress bar")
+    _remote_parser(sub, "cancel", "cancel a queued or running study", _cancel)
+    _remote_parser(sub, "resume", "resume a failed or cancelled study of a running service", _resume_remote)
+    _remote_parser(sub, "delete", "delete a study that is not running, with its store", _delete)
+    fetch = _remote_parser(sub, "fetch", "save results: the dataset (NetCDF), tables (CSV/NetCDF) or figures",
+                           _fetch)
+    fetch.add_argument("--what", choices=sorted(FETCHABLE), default="dataset", help="default: dataset")
+    fetch.add_argument("--out", help="the file; its suffix picks the format (.nc, .csv, .png, .svg, .pdf); "
+                       "default ID-WHAT.nc for the dataset, .csv for tables, .png for figures")
+    fetch.add_argument("--value", type=float, help="basin: the scan value")
+    fetch.add_argument("--coord", help="bifurcation: the stored coordinate (default x_s1)")
+    fetch.add_argument("--x", type=float, help="bifurcation: one initial value's x")
+    fetch.add_argument("--y", type=float, help="bifurcation: one initial value's y")
+    fetch.add_argument("--dpi", type=int, default=150, help="figures: PNG resolution")
+
+
+def _run(args: argparse.Namespace) -> int:
     if not args.resume and not args.study:
         raise CliError("run: give a STUDY file, or --resume")
     if args.resume:
@@ -156,32 +343,29 @@ def main(argv: list[str] | None = None) -> int:
     run.add_argument("study", nargs="?", help="study spec, YAML or JSON file")
     run.add_argument("--store", required=True, help="store location: a path or an fsspec URL")
     run.add_argument("--resume", action="store_true", help="continue the study already in --store")
+    run.set_defaults(handler=_run)
     info = sub.add_parser("info", help="describe a store")
     info.add_argument("store")
+    info.set_defaults(handler=lambda args: _info(args.store))
     verify = sub.add_parser("verify", help="check every finished block's data against its marker")
     verify.add_argument("store")
     verify.add_argument("--repair", action="store_true", help="recompute damaged blocks (local cluster or --scheduler)")
+    verify.set_defaults(handler=_verify)
     for p in (run, verify):
         p.add_argument("--scheduler", help="Dask scheduler address (default: a local cluster)")
         p.add_argument("--workers", type=_positive, help="local cluster worker processes (default: all cores)")
-    resume = sub.add_parser("resume", help="resume a failed or cancelled study of a running service")
-    resume.add_argument("study_id")
-    resume.add_argument("--url", default="http://127.0.0.1:8000", help="the service (default %(default)s)")
-    resume.add_argument("--token", help="bearer token (default: $PGT_API_TOKEN)")
+    _add_remote_commands(sub)
     args = parser.parse_args(argv)
     try:
-        if args.command == "info":
-            return _info(args.store)
-        if args.command == "verify":
-            return _verify(args)
-        if args.command == "resume":
-            return _resume_remote(args)
-        return _run(args, parser)
+        return args.handler(args)
     except CliError as err:
         print(f"pgt: {err}", file=sys.stderr)
         return err.code
     except KeyboardInterrupt:
-        print(f"{_eol()}pgt: interrupted; finished blocks are kept, continue with --resume", file=sys.stderr)
+        if getattr(args, "url", None):
+            print("\npgt: interrupted; the study goes on in the service", file=sys.stderr)
+        else:
+            print(f"{_eol()}pgt: interrupted; finished blocks are kept, continue with --resume", file=sys.stderr)
         return 130
     except (ValidationError, SpecError, SpecFileError, FileExistsError) as err:
         print(f"{_eol()}pgt: {_first_line(err)}", file=sys.stderr)

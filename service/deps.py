@@ -6,11 +6,17 @@ from __future__ import annotations
 import hmac
 import logging
 import math
-from typing import Annotated, Any
+import os
+import tempfile
+from typing import Annotated, Any, Callable
 
 import numpy as np
 from fastapi import Depends, Header, HTTPException, Query, Request
+from fastapi.responses import FileResponse
 from sqlalchemy.exc import SQLAlchemyError
+from starlette.background import BackgroundTask
+
+from worker import queries
 
 from . import render
 from .kernels import KernelWarmup
@@ -119,3 +125,22 @@ def clean(value: Any) -> Any:
     if isinstance(value, np.bool_):
         return bool(value)
     return value
+
+
+NETCDF_TYPE = "application/x-netcdf"
+
+
+def netcdf_file(settings: Settings, view: Callable[[], Any], filename: str) -> FileResponse:
+    """A view of a study (what `view()` returns: a Dataset or DataArray) as a NetCDF-4 file
+    to download. Written to a temporary file under the data root, not memory: a whole
+    study can be large; the file is removed once sent."""
+    folder = settings.data_root / "exports"
+    folder.mkdir(parents=True, exist_ok=True)
+    fd, path = tempfile.mkstemp(suffix=".nc", dir=folder)
+    os.close(fd)
+    try:
+        reading(lambda: queries.write_netcdf(view(), path))
+    except BaseException:
+        os.unlink(path)
+        raise
+    return FileResponse(path, media_type=NETCDF_TYPE, filename=filename, background=BackgroundTask(os.unlink, path))

@@ -48,12 +48,14 @@ def _heading(spec: dict, what: str, value: float | None = None) -> str:
 def basin_plot(store: str, spec: dict, value: float, fmt: str, dpi: int) -> bytes:
     labels = queries.basin(store, value)
     scan, xn, yn, _ = _names(spec)
+    xd, yd = labels.dims
+    at = float(labels[scan])
     ds = queries.open_study(store)
-    k = int(np.abs(ds.scan.values - float(labels.scan)).argmin())
+    k = int(np.abs(ds.scan.values - at).argmin())
     points = queries.attractor_points(ds, k, xn, yn)
-    return plots.basin(labels.values, labels.x.values, labels.y.values, labels.attrs["catalogue"], points, xn, yn,
-                       _heading(spec, "basins of attraction" + (" (running: partial)" if labels.attrs.get("partial")
-                                                                 else ""), float(labels.scan)), fmt, dpi)
+    return plots.basin(labels.values, labels[xd].values, labels[yd].values, queries.basin_catalogue(labels), points,
+                       xn, yn, _heading(spec, "basins of attraction" + (" (running: partial)" if labels.attrs.get(
+                           "partial") else ""), at), fmt, dpi)
 
 
 def bifurcation_plot(store: str, spec: dict, coord: str, x: float | None, y: float | None, fmt: str, dpi: int) -> bytes:
@@ -62,8 +64,8 @@ def bifurcation_plot(store: str, spec: dict, coord: str, x: float | None, y: flo
     if x is not None or y is not None:  # one initial value: its points only
         ds = queries.open_study(store)
         pts = queries.bifurcation(ds, coord, x, y).load()
-        flat = pts.values.reshape(pts.sizes["scan"], -1)
-        xs = np.repeat(pts.scan.values, flat.shape[1])
+        flat = pts.values.reshape(pts.sizes[scan], -1)
+        xs = np.repeat(pts[scan].values, flat.shape[1])
         ok = np.isfinite(flat.ravel())
         data = {"scan": xs[ok], "value": flat.ravel()[ok], "branch": np.full(ok.sum(), -4),
                 "motion": np.repeat(ds.motion.sel(x=x if x is not None else ds.x.values[0], y=y if y is not None

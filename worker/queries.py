@@ -1,10 +1,18 @@
-"""Read-side queries on a study store (used by the service; usable from Python)."""
+"""Read-side queries on a study store (used by the service; usable from Python).
+
+What they return as xarray objects is in the view of `api.views` (dimensions named after
+what they hold: `omega`, `x_s1`, `v_s1`, ...; NetCDF-safe attrs); `open_study` is the raw
+store for the readers inside this package and the service (dims `scan`, `x`, `y`)."""
 
 from __future__ import annotations
+
+import json
 
 import numpy as np
 import pandas as pd
 import xarray as xr
+
+from api import views
 
 
 class OutOfGrid(LookupError):
@@ -20,7 +28,13 @@ class NotComputed(LookupError):
 
 
 def open_study(store: str | xr.Dataset) -> xr.Dataset:
+    """The store as written (dims scan, x, y), for code that works on any study."""
     return store if isinstance(store, xr.Dataset) else xr.open_zarr(store)
+
+
+def dataset(store: str | xr.Dataset) -> xr.Dataset:
+    """The whole study as a researcher takes it away: the view of `api.views.named` (lazy)."""
+    return views.named(open_study(store))
 
 
 def nearest_index(values: np.ndarray, value: float, field: str) -> int:
@@ -37,19 +51,32 @@ def nearest_index(values: np.ndarray, value: float, field: str) -> int:
 
 def basin(store: str | xr.Dataset, value: float) -> xr.DataArray:
     """Attractor labels over the initial-value grid at the scan value nearest `value`
-    (raises OutOfGrid beyond the scan, NotComputed where no cell of that value is done)."""
+    (raises OutOfGrid beyond the scan, NotComputed where no cell of that value is done).
+
+    Dims: the grid's coordinates (e.g. x_s1, v_s1), the scan value as a scalar coordinate
+    named after the scanned parameter; attrs `catalogue_json` (the attractors at this
+    value, JSON records) and `partial` (1: labelled on the fly, the study is running)."""
     ds = open_study(store)
     k = nearest_index(ds.scan.values, value, "value")
     labels = ds.label.isel(scan=k).load()
     if (labels.values == -1).all():
         if not (ds.motion.isel(scan=k).values >= 0).any():
             raise NotComputed(f"no cell at scan value {float(ds.scan.values[k]):g} is computed yet")
-        return _label_on_the_fly(ds, k)  # a running study: its slice may be computed, not labelled yet
-    labels.attrs["catalogue"] = catalogue(ds, k).to_dict("records")
-    return labels
+        labels, records = _label_on_the_fly(ds, k)  # a running study: computed, not labelled yet
+        partial = 1
+    else:
+        records, partial = catalogue(ds, k).to_dict("records"), 0
+    labels.attrs = {**labels.attrs, **views.flags(views.RESERVED_LABELS)}
+    labels.attrs.update({"catalogue_json": json.dumps(views.jsonable(records)), "partial": partial})
+    return views.named_array(labels, views.axis_names(ds))
 
 
-def _label_on_the_fly(ds: xr.Dataset, k: int) -> xr.DataArray:
+def basin_catalogue(labels: xr.DataArray) -> list[dict]:
+    """The catalogue records a `basin` result carries."""
+    return json.loads(labels.attrs.get("catalogue_json", "[]"))
+
+
+def _label_on_the_fly(ds: xr.Dataset, k: int) -> tuple[xr.DataArray, list[dict]]:
     from .attractors import label_cells
 
     cut = ds.isel(scan=k)[["poincare", "period", "motion", "dsr"]].load()
@@ -65,8 +92,8 @@ def _label_on_the_fly(ds: xr.Dataset, k: int) -> xr.DataArray:
         records = [{"label": a.label, "branch": -1, "motion": a.motion, "period": a.period,
                     "fraction": a.cells / (nx * ny), "dsr": a.dsr} for a in cat]
     out = xr.DataArray(values.reshape(nx, ny), dims=("x", "y"), coords={"x": cut.x, "y": cut.y, "scan": cut.scan},
-                       name="label", attrs={"catalogue": records, "partial": True})
-    return out
+                       name="label", attrs=dict(ds.label.attrs))
+    return out, records
 
 
 def catalogue(store: str | xr.Dataset, scan_index: int) -> pd.DataFrame:
@@ -82,14 +109,16 @@ def catalogue(store: str | xr.Dataset, scan_index: int) -> pd.DataFrame:
 def bifurcation(store: str | xr.Dataset, coord: str = "x_s1", x: float | None = None,
                 y: float | None = None) -> xr.DataArray:
     """Poincare points of `coord` along the scan axis, for all initial values or the one
-    nearest (x, y)."""
+    nearest (x, y) (lazy; dims named as in the view: e.g. omega, x_s1, v_s1, record)."""
     ds = open_study(store)
     pts = ds.poincare.sel(coord=coord)
     if x is not None:
         pts = pts.sel(x=x, method="nearest")
     if y is not None:
         pts = pts.sel(y=y, method="nearest")
-    return pts
+    if "record" not in pts.coords:
+        pts = pts.assign_coords(record=np.arange(pts.sizes["record"]))
+    return views.named_array(pts, views.axis_names(ds))
 
 
 def sections(store: str | xr.Dataset, section: int | None = None) -> pd.DataFrame:
@@ -115,8 +144,9 @@ def dsr_curve(store: str | xr.Dataset) -> xr.DataArray:
     index = {b: i for i, b in enumerate(branches)}
     for k, b, d in zip(ds.attractor_scan.values, ds.attractor_branch.values, ds.attractor_dsr.values):
         curve[index[b], k] = d
-    return xr.DataArray(curve, dims=("branch", "scan"), coords={"branch": branches, "scan": ds.scan.values},
-                        name="dsr")
+    out = xr.DataArray(curve, dims=("branch", "scan"), coords={"branch": branches, "scan": ds.scan}, name="dsr",
+                       attrs={"long_name": "mean DSR of the branch's cells (mesh s1)"})
+    return views.named_array(out, views.axis_names(ds))
 
 
 EVENT_COLUMNS = ["scan", "scan_before", "scan_after", "kind", "type", "branch_from", "branch_to", "response_from",
@@ -292,3 +322,27 @@ def catalogue_table(store: str | xr.Dataset) -> pd.DataFrame:
         if f"attractor_{n}" in ds:
             frame[n] = ds[f"attractor_{n}"].values
     return frame
+
+
+# -- take-away files ------------------------------------------------------------------------
+NETCDF_ENGINE = "h5netcdf"  # netCDF-4: 64-bit integers, strings and compression (scipy's netCDF-3 has none)
+
+
+def write_netcdf(obj: xr.Dataset | xr.DataArray, path: str) -> None:
+    """A view (`dataset`, `basin`, `bifurcation`, ...) as a NetCDF-4 file, chunk by chunk
+    for a lazy dataset (memory stays bounded whatever the study's size)."""
+    ds = obj.to_dataset(promote_attrs=True) if isinstance(obj, xr.DataArray) else obj
+    ds = ds.copy()
+    encoding = {}
+    for name, var in ds.variables.items():
+        var.encoding = {}  # the store's zarr codecs and chunking mean nothing to NetCDF
+        if var.ndim and var.dtype.kind in "fiub" and var.size > 1:
+            encoding[name] = {"zlib": True, "complevel": 4}
+    ds.to_netcdf(path, engine=NETCDF_ENGINE, encoding=encoding)
+
+
+def table_view(ds: xr.Dataset, table: str) -> xr.Dataset:
+    """The catalogue (`attractor` dim) or events (`event` dim) of a view as a Dataset."""
+    dim = {"catalogue": "attractor", "events": "event"}[table]
+    keep = [n for n, v in ds.data_vars.items() if v.dims[:1] == (dim,)]
+    return ds[keep]  # with the coordinates of those variables' dims

@@ -1,5 +1,6 @@
-"""Results of a study: JSON for programs, PNG/SVG/PDF figures for people (the same figures
-the page shows). Values outside the study's grid are 422 naming the query field; a scan
+"""Results of a study: JSON for programs, NetCDF for xarray (basin, bifurcation: the
+study's named view, `api.views`), PNG/SVG/PDF figures for people (the same figures the
+page shows). Values outside the study's grid are 422 naming the query field; a scan
 value with nothing computed yet is 409 (not a map of "unbounded" cells)."""
 
 from __future__ import annotations
@@ -15,11 +16,14 @@ from worker import queries
 
 from .. import limits, plots, render
 from ..deps import (Auth, Finite, OptFinite, RegistryDep, RendererDep, SettingsDep, StoreUnreadable, clean,
-                    reading, record_or_404, store_of, unprocessable)
+                    netcdf_file, reading, record_or_404, store_of, unprocessable)
 
 router = APIRouter(prefix="/studies/{study_id}", tags=["queries"], dependencies=[Auth])
 
 Format = Annotated[str, Query(pattern="^(json|png|svg|pdf)$", description="json, or a figure: png, svg or pdf")]
+DataFormat = Annotated[str, Query(pattern="^(json|png|svg|pdf|netcdf)$", description="json, a figure (png, svg "
+                                  "or pdf) or netcdf: the data as xarray gives it (xarray.open_dataset), with "
+                                  "the dimensions, coordinates and units of the study's dataset")]
 Figure = Annotated[str, Query(pattern="^(png|svg|pdf)$", description="png, svg or pdf")]
 Dpi = Annotated[int, Query(ge=50, le=600, description="resolution of a PNG (dots per inch)")]
 
@@ -59,18 +63,23 @@ def _context(registry, settings, study_id: str) -> tuple[str, dict]:
 
 @router.get("/basin", summary="Attractor labels over the initial values at one scan value")
 async def basin(study_id: str, value: Finite, registry: RegistryDep, settings: SettingsDep, renderer: RendererDep,
-                format: Format = "json", dpi: Dpi = 150):
+                format: DataFormat = "json", dpi: Dpi = 150):
     store, spec = await run_in_threadpool(_context, registry, settings, study_id)
     on_grid(spec, value=value)
     try:
         labels = await run_in_threadpool(reading, queries.basin, store, value)
     except queries.NotComputed as err:
         raise HTTPException(status_code=409, detail=str(err)) from None
+    if format == "netcdf":
+        name = f"{study_id}-basin-{spec['scan']['name']}-{float(labels[spec['scan']['name']]):g}.nc"
+        return await run_in_threadpool(netcdf_file, settings, lambda: labels, name)
     if format != "json":
         data = await _figure(renderer, registry, study_id, ("basin", value, format, dpi), render.basin_plot, store,
                              spec, value, format, dpi)
-        return _as(format, data, f"basin-{spec['scan']['name']}-{float(labels.scan):g}")
-    cat = labels.attrs["catalogue"]
+        return _as(format, data, f"basin-{spec['scan']['name']}-{float(labels[spec['scan']['name']]):g}")
+    cat = queries.basin_catalogue(labels)
+    xd, yd = labels.dims
+    scan_value = float(labels[spec["scan"]["name"]])
     colors = {int(a["label"]): plots.branch_color(int(a.get("branch", -1))) if a.get("branch", -1) >= 0
               else plots.UNLABELLED for a in cat}
     colors.update({k: c for k, (_, c) in plots.RESERVED.items()})
@@ -78,12 +87,12 @@ async def basin(study_id: str, value: Finite, registry: RegistryDep, settings: S
 
     def points():
         ds = queries.open_study(store)
-        k = int(np.abs(ds.scan.values - float(labels.scan)).argmin())
+        k = int(np.abs(ds.scan.values - scan_value).argmin())
         return {str(lab): p[np.isfinite(p).all(axis=1)] for lab, p in queries.attractor_points(ds, k, xn, yn).items()}
 
-    return clean({"scan_name": spec["scan"]["name"], "scan": float(labels.scan), "x_name": xn, "y_name": yn,
-                  "x": labels.x.values, "y": labels.y.values, "labels": labels.values, "catalogue": cat,
-                  "partial": bool(labels.attrs.get("partial", False)),
+    return clean({"scan_name": spec["scan"]["name"], "scan": scan_value, "x_name": xn, "y_name": yn,
+                  "x": labels[xd].values, "y": labels[yd].values, "labels": labels.values, "catalogue": cat,
+                  "partial": bool(labels.attrs.get("partial", 0)),
                   "colors": {str(k): v for k, v in colors.items()},
                   "reserved": {str(k): n for k, (n, _) in plots.RESERVED.items()},
                   "points": await run_in_threadpool(reading, points)})
@@ -92,18 +101,21 @@ async def basin(study_id: str, value: Finite, registry: RegistryDep, settings: S
 @router.get("/bifurcation", summary="Poincare points along the scan, coloured by branch and motion class")
 async def bifurcation(study_id: str, registry: RegistryDep, settings: SettingsDep, renderer: RendererDep,
                       coord: Annotated[str, Query(max_length=16)] = "x_s1", x: OptFinite = None, y: OptFinite = None,
-                      format: Format = "json", dpi: Dpi = 150):
+                      format: DataFormat = "json", dpi: Dpi = 150):
     store, spec = await run_in_threadpool(_context, registry, settings, study_id)
     on_grid(spec, x=x, y=y)
     if coord not in spec.get("store", {}).get("poincare_coords", ["x_s1", "v_s1"]):
         raise unprocessable(["query", "coord"], f"{coord} is not stored")
+    if format == "netcdf":
+        return await run_in_threadpool(netcdf_file, settings, lambda: queries.bifurcation(store, coord, x, y),
+                                       f"{study_id}-bifurcation-{coord}.nc")
     if format != "json":
         data = await _figure(renderer, registry, study_id, ("bifurcation", coord, x, y, format, dpi),
                              render.bifurcation_plot, store, spec, coord, x, y, format, dpi)
         return _as(format, data, f"bifurcation-{coord}")
     points = await run_in_threadpool(reading, lambda: queries.bifurcation(store, coord, x, y).load())
-    return clean({"scan_name": spec["scan"]["name"], "scan": points.scan.values, "dims": list(points.dims),
-                  "points": points.values})
+    return clean({"scan_name": spec["scan"]["name"], "scan": points[spec["scan"]["name"]].values,
+                  "dims": list(points.dims), "points": points.values})
 
 
 @router.get("/fractions", summary="Basin fraction of every branch along the scan")

@@ -11,7 +11,7 @@ from fastapi.responses import FileResponse
 
 from worker import queries
 
-from ..deps import Auth, RegistryDep, SettingsDep, reading, store_of
+from ..deps import Auth, RegistryDep, SettingsDep, netcdf_file, reading, store_of, unprocessable
 
 router = APIRouter(prefix="/studies/{study_id}", tags=["store"], dependencies=[Auth])
 
@@ -32,10 +32,39 @@ def zarr_file(study_id: str, path: str, registry: RegistryDep, settings: Setting
     return FileResponse(target, media_type="application/octet-stream")
 
 
-@router.get("/export", summary="Tables to take away: the attractor catalogue or the events as CSV")
+@router.get("/export", summary="Data to take away: the whole study as NetCDF, or the catalogue / events as CSV "
+            "or NetCDF")
 def export(study_id: str, registry: RegistryDep, settings: SettingsDep,
-           table: Annotated[str, Query(pattern="^(catalogue|events)$")] = "catalogue") -> Response:
+           format: Annotated[str, Query(pattern="^(csv|netcdf)$", description="csv (a table) or netcdf "
+                                        "(NetCDF-4, open with xarray.open_dataset)")] = "csv",
+           table: Annotated[str | None, Query(pattern="^(dataset|catalogue|events)$", description="dataset (the "
+                                              "whole study, netcdf only), catalogue or events; default: catalogue "
+                                              "for csv, dataset for netcdf")] = None,
+           variables: Annotated[str | None, Query(max_length=2000, description="netcdf: comma-separated "
+                                                  "variables to include (with their coordinates), e.g. "
+                                                  "label,motion,period; default all")] = None) -> Response:
+    """NetCDF: the study in the view every reader gets (dimensions named after what they hold:
+    the scanned parameter, the grid's state coordinates; attrs readable by any NetCDF tool,
+    the spec as JSON in `spec_json`); docs/campaign.md, "Store format and views"."""
+    table = table or ("dataset" if format == "netcdf" else "catalogue")
+    if format == "csv" and table == "dataset":
+        raise unprocessable(["query", "table"], "the whole dataset is exported as format=netcdf; "
+                            "csv tables: catalogue or events")
+    if variables is not None and format != "netcdf":
+        raise unprocessable(["query", "variables"], "variables selects from a netcdf export (format=netcdf)")
     store = store_of(registry, settings, study_id)
+    if format == "netcdf":
+        ds = reading(queries.dataset, store)
+        if table != "dataset":
+            ds = queries.table_view(ds, table)
+        if variables is not None:
+            names = [v.strip() for v in variables.split(",") if v.strip()]
+            unknown = [v for v in names if v not in ds.variables]
+            if unknown or not names:
+                raise unprocessable(["query", "variables"], f"not in the study: {', '.join(unknown) or '(none given)'}"
+                                    f" (variables: {', '.join(sorted(ds.data_vars))})")
+            ds = ds[names]
+        return netcdf_file(settings, lambda: ds, f"{study_id}-{table}.nc")
 
     def frame():
         ds = queries.open_study(store)

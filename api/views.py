@@ -1,0 +1,136 @@
+"""The names a study's data goes by outside its store: the view every reader gets.
+
+The store keeps generic dimension names (`scan`, `x`, `y`) because its writers are generic
+over the spec; a researcher's data should say what it holds. `named(ds)` renames the scan
+dimension after the scanned parameter (`omega`, `eps`, `F`, ...) and the grid axes after
+their state coordinates (`x_s1`, `v_s1`, ...), gives `record`, `state`, `attractor`,
+`event`, ... coordinates, and makes every attribute storable in NetCDF (`ds.to_netcdf()`).
+The queries (worker) and the client's `open` (over HTTP) apply the same function, so
+names agree wherever the data comes from. Pure xarray: api imports nothing of the project.
+
+Attributes, NetCDF-safe (`safe_attrs`): strings and numbers stay; a bool becomes 0/1; None
+is dropped; a mapping, a list of non-numbers or anything nested becomes JSON text under
+`<name>_json` (the spec: `spec_json`, read it back with `json.loads(ds.attrs["spec_json"])`).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from numbers import Number
+from typing import Any
+
+import numpy as np
+import xarray as xr
+
+STORE_AXES = ("scan", "x", "y")  # the store's dimension names of a cell
+VIEW_ATTR = "pgt_view"  # marks a dataset already renamed (named() is idempotent)
+RESERVED_LABELS = {-3: "undetermined", -2: "unbounded", -1: "not_computed"}
+
+
+def jsonable(value: Any) -> Any:
+    """Plain JSON types with NaN/inf as null (strict JSON for every reader, not only Python)."""
+    if isinstance(value, dict):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return [jsonable(v) for v in value]
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (np.integer, int)):
+        return int(value)
+    if isinstance(value, (np.floating, float)):
+        return float(value) if math.isfinite(float(value)) else None
+    return value
+
+
+def safe_attrs(attrs: dict) -> dict:
+    """Attributes NetCDF can store (see the module docstring for the rule)."""
+    out: dict[str, Any] = {}
+    for key, value in attrs.items():
+        if value is None:
+            continue
+        if isinstance(value, (bool, np.bool_)):
+            out[key] = int(value)
+        elif isinstance(value, (str, Number, np.number)):
+            out[key] = value
+        elif isinstance(value, (list, tuple, np.ndarray)) and len(value) and all(
+                isinstance(v, (Number, np.number)) and not isinstance(v, (bool, np.bool_)) for v in value):
+            out[key] = np.asarray(value)
+        else:
+            out[key if key.endswith("_json") else f"{key}_json"] = json.dumps(jsonable(value))
+    return out
+
+
+def axis_names(obj: xr.Dataset | xr.DataArray) -> dict[str, str]:
+    """Store axis -> the name it goes by: the axis coordinate's `long_name`, which the store
+    writes from the spec (scan.name; grid coord + planet 1: x_s1)."""
+    names = {}
+    for axis in STORE_AXES:
+        if axis in obj.coords and obj.coords[axis].attrs.get("long_name"):
+            names[axis] = str(obj.coords[axis].attrs["long_name"])
+    return names
+
+
+def named_array(da: xr.DataArray, names: dict[str, str] | None = None) -> xr.DataArray:
+    """A DataArray cut from the store, with the view's names and NetCDF-safe attrs."""
+    names = axis_names(da) if names is None else names
+    rename = {k: v for k, v in names.items() if k in da.coords or k in da.dims}
+    out = da.rename(rename) if rename else da
+    out.attrs = safe_attrs(out.attrs)
+    for c in out.coords.values():
+        c.attrs = safe_attrs(c.attrs)
+    return out
+
+
+def named(ds: xr.Dataset) -> xr.Dataset:
+    """The user-facing view of a study store opened with xarray (lazy stays lazy)."""
+    if ds.attrs.get(VIEW_ATTR):
+        return ds
+    ds = ds.copy()  # attrs are edited below; the caller's dataset stays as it was
+    names = axis_names(ds)
+    scan = names.get("scan", "scan")
+    ds = ds.rename({k: v for k, v in names.items() if k in ds.dims or k in ds.coords})
+    coords: dict[str, Any] = {}
+    index = {"record": "recorded forcing period after the transient (t = k T)",
+             "point": "point of the attractor's cycle or cloud", "multiplier": "Floquet multiplier, by decreasing modulus",
+             "section": "crossing of a section, in time order", "attractor": "row of the attractor catalogue",
+             "event": "row of the event table"}
+    for dim, long_name in index.items():
+        if dim in ds.dims and dim not in ds.coords:
+            coords[dim] = (dim, np.arange(ds.sizes[dim]), {"long_name": long_name})
+    if "state" in ds.dims and "state" not in ds.coords and ds.sizes["state"] % 4 == 0:
+        n = ds.sizes["state"] // 4  # pgtcore's layout: x_s1..x_sN, v_s1..v_sN, x_r1..x_rN, v_r1..v_rN
+        coords["state"] = ("state", [f"{c}{i + 1}" for c in ("x_s", "v_s", "x_r", "v_r") for i in range(n)],
+                           {"long_name": "state coordinate"})
+    ds = ds.assign_coords(coords)
+    values = ds[scan].values if scan in ds.coords else None
+    for table in ("attractor", "event"):
+        at = f"{table}_scan"
+        if at in ds and values is not None:
+            k = np.asarray(ds[at].values, dtype=int)
+            ds = ds.assign_coords({f"{table}_{scan}": (table, values[k] if len(k) else np.zeros(0),
+                                                       {"long_name": f"{scan} of the {table}",
+                                                        **ds[scan].attrs})})
+            ds = ds.set_coords(at)
+            ds[at].attrs.setdefault("long_name", f"index of the {table}'s {scan} value")
+    if "attractor_label" in ds:
+        ds = ds.set_coords("attractor_label")
+    for table, variables in (("motion_codes", ("motion", "attractor_motion")), ("reason_codes", ("reason",))):
+        codes = ds.attrs.get(table)
+        for var in variables:
+            if isinstance(codes, dict) and var in ds:
+                ds[var].attrs.update(flags({**codes, -1: "not computed"}))
+    if "label" in ds:
+        ds["label"].attrs.update(flags(RESERVED_LABELS))
+    for v in ds.variables.values():
+        v.attrs = safe_attrs(v.attrs)
+    ds.attrs = {**safe_attrs(ds.attrs), VIEW_ATTR: 1,
+                "dimensions_json": json.dumps({k: v for k, v in names.items()})}
+    return ds
+
+
+def flags(codes: dict) -> dict:
+    """CF `flag_values` / `flag_meanings` for a code table {code: name}."""
+    items = sorted((int(k), str(v).replace(" ", "_").replace("-", "_")) for k, v in codes.items())
+    return {"flag_values": np.array([k for k, _ in items], dtype=np.int32),
+            "flag_meanings": " ".join(v for _, v in items)}
