@@ -25,15 +25,21 @@ import os
 import sys
 import time
 
+from typing import TYPE_CHECKING
+
 import httpx
 from pydantic import ValidationError
 
 from api.client import Client, ServiceError, default_url
 from api.spec import SpecFileError, load_spec
-from worker.store import StudyStore
-from worker.study import SpecError
 
-from .campaign import Progress, run_study
+if TYPE_CHECKING:
+    from worker.store import StudyStore
+
+    from .campaign import Progress
+
+# The local commands (run, info, verify) import the worker, Numba's kernels and Dask when they
+# run: the commands that only talk to a service start in a fraction of the time without them.
 
 
 class _Parser(argparse.ArgumentParser):
@@ -96,6 +102,8 @@ def _positive(text: str) -> int:
 
 def _open_store(url: str) -> StudyStore:
     """A store that exists and holds a study, or a CliError saying which of the two not."""
+    from worker.store import StudyStore
+
     store = StudyStore(url)
     try:
         store.group("r")
@@ -140,6 +148,8 @@ def _verify(args: argparse.Namespace) -> int:
     if not args.repair:
         print("pgt: the store is damaged; `pgt verify --repair` recomputes the damaged blocks", file=sys.stderr)
         return 1
+    from .campaign import run_study
+
     progress = run_study(args.store, resume=True, scheduler=args.scheduler, n_workers=args.workers, on_progress=_bar)
     print(f"\nrepaired: {progress.cells_done} cells in the store", file=sys.stderr)
     return 0
@@ -329,6 +339,8 @@ def _run(args: argparse.Namespace) -> int:
         raise CliError(f"{args.study}: no such file")
     elif not os.path.isfile(args.study):
         raise CliError(f"{args.study}: not a file")
+    from .campaign import run_study
+
     started = time.perf_counter()
     progress = run_study(args.store, args.study, resume=args.resume, scheduler=args.scheduler,
                          n_workers=args.workers, on_progress=_bar)
@@ -367,7 +379,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             print(f"{_eol()}pgt: interrupted; finished blocks are kept, continue with --resume", file=sys.stderr)
         return 130
-    except (ValidationError, SpecError, SpecFileError, FileExistsError) as err:
+    except (ValidationError, SpecFileError, FileExistsError) as err:  # worker.study.SpecError: a ValueError
         print(f"{_eol()}pgt: {_first_line(err)}", file=sys.stderr)
         return 2
     except (OSError, TimeoutError) as err:

@@ -330,7 +330,13 @@ NETCDF_ENGINE = "h5netcdf"  # netCDF-4: 64-bit integers, strings and compression
 
 def write_netcdf(obj: xr.Dataset | xr.DataArray, path: str) -> None:
     """A view (`dataset`, `basin`, `bifurcation`, ...) as a NetCDF-4 file, chunk by chunk
-    for a lazy dataset (memory stays bounded whatever the study's size)."""
+    for a lazy dataset (memory stays bounded whatever the study's size).
+
+    The chunks are read in this process, whatever dask's default scheduler: in the service
+    that is the study cluster's client, and shipping every chunk through the workers made a
+    384-cell export take 6 s instead of 0.8 s (and took the workers from the studies)."""
+    import dask
+
     ds = obj.to_dataset(promote_attrs=True) if isinstance(obj, xr.DataArray) else obj
     ds = ds.copy()
     encoding = {}
@@ -338,7 +344,8 @@ def write_netcdf(obj: xr.Dataset | xr.DataArray, path: str) -> None:
         var.encoding = {}  # the store's zarr codecs and chunking mean nothing to NetCDF
         if var.ndim and var.dtype.kind in "fiub" and var.size > 1:
             encoding[name] = {"zlib": True, "complevel": 4}
-    ds.to_netcdf(path, engine=NETCDF_ENGINE, encoding=encoding)
+    with dask.config.set(scheduler="synchronous"):
+        ds.to_netcdf(path, engine=NETCDF_ENGINE, encoding=encoding)
 
 
 def table_view(ds: xr.Dataset, table: str) -> xr.Dataset:

@@ -1,0 +1,195 @@
+"""The researcher's front end against a real service (uvicorn, LocalCluster, SQLite, Zarr):
+the client rides out a service that is still starting and a full render queue, never
+repeats a refused request; its data come in the study's own names and survive NetCDF;
+`pgt` drives the service from a shell; the example notebook runs."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import httpx
+import numpy as np
+import pytest
+import xarray as xr
+
+from api.client import Client, ServiceError
+from api.spec import SCAN_ALIASES, load_spec
+from service import cli
+
+from procs import ROOT, Service, free_port, spawn, wait_for
+
+EXAMPLE = ROOT / "examples" / "basin_and_bifurcation.yaml"
+EXAMPLE_KEY = "example-basin-and-bifurcation"  # the notebook's key: it finds this study done
+
+
+@pytest.fixture(scope="module")
+def service(tmp_path_factory):
+    # one render process and one waiting render: concurrent figures get 503 + Retry-After
+    svc = Service(tmp_path_factory.mktemp("client"), env={"PGT_PLOT_PROCESSES": "1", "PGT_PLOT_QUEUE": "1"})
+    svc.proc = spawn([sys.executable, "-m", "service", "--port", str(svc.port)], svc.env, svc.log)
+    yield svc  # not waited for: the first client call has to ride out the start
+    svc.stop()
+
+
+@pytest.fixture(scope="module")
+def study(service):
+    """The example study, submitted while the service is still starting."""
+    c = Client(service.url, retries=60, backoff=0.25, max_backoff=1.0)
+    sid = c.submit(load_spec(EXAMPLE), key=EXAMPLE_KEY)
+    retried_at_start = c.retried
+    final = c.wait(sid, timeout=240, progress=False)
+    assert final["state"] == "done", final
+    return sid, retried_at_start
+
+
+def test_submit_rides_out_a_starting_service_and_stays_one_study(service, study):
+    sid, retried = study
+    assert retried >= 1  # connection refused while the service imported and bound its port
+    c = Client(service.url)
+    assert [s["id"] for s in c.list()] == [sid]  # the retried POST created one study (its Idempotency-Key)
+    assert c.submit(load_spec(EXAMPLE), key=EXAMPLE_KEY) == sid
+
+
+def test_refused_requests_are_not_repeated(service, study):
+    sid, _ = study
+    c = Client(service.url, backoff=0.01)
+    with pytest.raises(ServiceError) as err:
+        c.basin(sid, 9.0)
+    assert err.value.status == 422 and err.value.detail[0]["loc"] == ["query", "value"]
+    with pytest.raises(ServiceError) as err:
+        c.cancel(sid)  # done: 409
+    assert err.value.status == 409
+    with pytest.raises(ServiceError) as err:
+        c.status("nope")
+    assert err.value.status == 404 and c.retried == 0
+    dead = Client(f"http://127.0.0.1:{free_port()}", retries=2, backoff=0.01)
+    with pytest.raises(ConnectionError):
+        dead.list()
+    assert dead.retried == 2  # bounded
+    assert dead.delay(0) == 0.01 and dead.delay(10) == 10.0 and dead.delay(0, "3") == 3.0  # cap and Retry-After
+
+
+def test_data_in_the_studys_names_and_netcdf_round_trip(service, study, tmp_path):
+    sid, _ = study
+    c = Client(service.url)
+    ds = c.open(sid)
+    assert ds.label.dims == ("omega", "x_s1", "v_s1") and ds.poincare.dims == ("omega", "x_s1", "v_s1", "record",
+                                                                             "coord")
+    assert ds.x_s1.attrs["units"].startswith("dimensionless") and ds.omega.attrs["long_name"] == "omega"
+    assert list(ds.state.values[:2]) == ["x_s1", "x_s2"] and ds.attractor_omega.dims == ("attractor",)
+    assert "spec_json" in ds.attrs and ds.motion.attrs["flag_meanings"].split()[0] == "not_computed"
+    basin = c.basin(sid, 4.2)  # the service's selection: same names, coordinates, values and units
+    view = ds.label.sel(omega=4.2).load()
+    assert basin.dims == ("x_s1", "v_s1") and float(basin.omega) == 4.2
+    xr.testing.assert_equal(basin, view)
+    assert {k: str(v) for k, v in view.attrs.items()}.items() <= {k: str(v) for k, v in basin.attrs.items()}.items()
+    assert basin.x_s1.attrs == view.x_s1.attrs
+    bif = c.bifurcation(sid, x=0.4, y=0.4)
+    assert bif.dims == ("omega", "record") and float(bif.x_s1) == pytest.approx(3 / 7)
+    xr.testing.assert_equal(bif, ds.poincare.sel(coord="x_s1").sel(x_s1=0.4, v_s1=0.4, method="nearest").load())
+    assert c.dsr(sid).dsr.dims == ("branch", "omega")
+    # the whole study as NetCDF, back with xarray: every variable with its dims, type and
+    # attributes; the values of one of each kind (reading all of them over HTTP costs seconds)
+    nc = c.export(sid, path=tmp_path / "study.nc")
+    assert set(nc.variables) == set(ds.variables)
+    for name in ds.variables:
+        kind = {"T": "U"}.get(ds[name].dtype.kind, ds[name].dtype.kind)  # numpy's StringDType comes back as str
+        assert ds[name].dims == nc[name].dims and kind == nc[name].dtype.kind, name
+        assert {k: str(v) for k, v in ds[name].attrs.items()} == {k: str(v) for k, v in nc[name].attrs.items()}, name
+    kinds = ["poincare", "label", "captured", "mesh", "attractor_points", "attractor_omega", "event_kind", "state"]
+    for name in kinds:
+        np.testing.assert_array_equal(ds[name].values, nc[name].values, err_msg=name)
+    assert {k: str(v) for k, v in nc.attrs.items()} == {k: str(v) for k, v in ds.attrs.items()}
+    assert load_spec(nc.attrs["spec_json"]) == load_spec(EXAMPLE)
+    ds[kinds].to_netcdf(tmp_path / "opened.nc")  # the lazy view over HTTP writes as it is, attrs included
+    xr.testing.assert_identical(xr.open_dataset(tmp_path / "opened.nc").load(), nc[kinds])
+    part = c.export(sid, table="events", variables=["event_kind"])
+    assert list(part.data_vars) == ["event_kind"] and "event_omega" in part.coords
+    csv = c.export(sid, "csv")
+    assert {"omega", "label", "branch", "motion", "fraction"} <= set(csv.columns)
+    assert c.export(sid, "csv", table="events", as_text=True).startswith("scan,")
+    for query, field in (({"format": "csv", "table": "dataset"}, "table"), ({"format": "netcdf", "variables": "nope"},
+                                                                             "variables")):
+        r = httpx.get(f"{service.url}/studies/{sid}/export", params=query)
+        assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["query", field]
+
+
+def test_no_scannable_name_collides_with_a_stored_name():
+    """The view names the scan dimension after the parameter and the grid axes after state
+    coordinates: none of them may already name a variable or dimension of a store."""
+    import pgtcore
+    from worker.store import CELL_VARIABLES
+
+    taken = set(CELL_VARIABLES) | {"scan", "x", "y", "record", "coord", "state", "mesh", "multiplier", "section",
+                                   "section_field", "attractor", "point", "event", "branch"}
+    scannable = {f.name for f in dataclasses.fields(pgtcore.Params)} | set(SCAN_ALIASES)
+    axes = {f"{c}1" for c in ("x_s", "v_s", "x_r", "v_r")}
+    assert not (scannable | axes) & taken
+
+
+def _pgt(*args: str, env: dict | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "service.cli", *args], cwd=ROOT, capture_output=True, text=True,
+                          timeout=120, env={**os.environ, **(env or {})})
+
+
+def test_pgt_drives_the_service(service, study, tmp_path, capsys):
+    sid, _ = study
+    # in a shell: the URL from the environment, the id on stdout, the file's path on stdout
+    r = _pgt("submit", str(EXAMPLE), "--key", EXAMPLE_KEY, "--wait", env={"PGT_URL": service.url})
+    assert r.returncode == 0 and r.stdout.strip() == sid, r.stderr
+    out = tmp_path / "study.nc"
+    r = _pgt("fetch", sid, "--out", str(out), "--url", service.url)
+    assert r.returncode == 0 and r.stdout.strip() == str(out), r.stderr
+    assert xr.open_dataset(out).label.dims == ("omega", "x_s1", "v_s1")
+    # the same entry point in this process (no interpreter start per command)
+    assert cli.main(["status", sid, "--url", service.url]) == 0
+    assert capsys.readouterr().out.split()[:2] == [sid, "done"]
+    assert cli.main(["fetch", sid, "--what", "basin", "--value", "4.2", "--out", str(tmp_path / "b.svg"),
+                     "--url", service.url]) == 0
+    assert (tmp_path / "b.svg").read_text().lstrip().startswith("<?xml")
+    # one line on stderr for every refusal; 2 for bad input, 3 for no service
+    capsys.readouterr()
+    for args, code in ((("status", "nope", "--url", service.url), 2),
+                       (("fetch", sid, "--what", "dsr", "--out", "x.nc", "--url", service.url), 2),
+                       (("cancel", sid, "--url", f"http://127.0.0.1:{free_port()}", "--retries", "0"), 3)):
+        assert cli.main(list(args)) == code
+        err = capsys.readouterr().err
+        assert err.startswith("pgt: ") and err.count("\n") == 1, (args, err)
+
+
+def test_busy_renderer_503_is_retried_after_its_retry_after(service, study, tmp_path):
+    sid, _ = study
+    clients = [Client(service.url, retries=40, max_backoff=0.2) for _ in range(4)]
+    got: dict[int, bytes] = {}
+
+    def draw(i: int) -> None:  # distinct dpi: no cached figure, every one is a render
+        got[i] = clients[i].plot(sid, "basin", value=4.2, dpi=60 + 5 * i, path=tmp_path / f"b{i}.png")
+
+    threads = [threading.Thread(target=draw, args=(i,)) for i in range(len(clients))]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(timeout=120)
+    assert sorted(got) == list(range(4)) and all(v[:4] == b"\x89PNG" for v in got.values())
+    assert (tmp_path / "b0.png").read_bytes() == got[0]
+    assert sum(c.retried for c in clients) >= 1  # the queue of one turned some away with 503
+
+
+def test_example_notebook_runs_against_the_service(service, study, monkeypatch):
+    import nbclient
+    import nbformat
+
+    monkeypatch.setenv("PGT_URL", service.url)  # the kernel inherits it
+    nb = nbformat.read(ROOT / "examples" / "basin_and_bifurcation.ipynb", as_version=4)
+    nbclient.NotebookClient(nb, timeout=120, kernel_name="python3",
+                            resources={"metadata": {"path": str(ROOT / "examples")}}).execute()
+    images = [o for cell in nb.cells if cell.cell_type == "code" for o in cell.outputs
+              if "image/png" in o.get("data", {})]
+    assert len(images) == 4  # basin and bifurcation from the data, then the service's two figures
+    first = "".join(o.get("text", "") for o in nb.cells[1].outputs)
+    assert "'done', 384" in str([o.get("data", {}).get("text/plain") for o in nb.cells[1].outputs]), first
