@@ -134,3 +134,17 @@ def flags(codes: dict) -> dict:
     items = sorted((int(k), str(v).replace(" ", "_").replace("-", "_")) for k, v in codes.items())
     return {"flag_values": np.array([k for k, _ in items], dtype=np.int32),
             "flag_meanings": " ".join(v for _, v in items)}
+
+
+def unnamed(ds: xr.Dataset) -> xr.Dataset:
+    """A view back in the store's axis names (for code written against the store: the
+    queries accept either). Data and the view's extra coordinates stay as they are."""
+    if not ds.attrs.get(VIEW_ATTR):
+        return ds
+    names = json.loads(ds.attrs.get("dimensions_json", "{}"))
+    ds = ds.rename({v: k for k, v in names.items() if v in ds.dims or v in ds.coords})
+    attrs = {k: v for k, v in ds.attrs.items() if k != VIEW_ATTR}
+    if "spec_json" in attrs:
+        attrs["spec"] = json.loads(attrs["spec_json"])
+    ds.attrs = attrs
+    return ds

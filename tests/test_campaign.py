@@ -62,10 +62,10 @@ def test_study_equals_direct_evaluation(client, tmp_path):
     assert ds.n_attractors.values.min() >= 1
     fractions = queries.catalogue(ds, 0).fraction.sum()
     assert fractions == pytest.approx(1.0 - np.mean(ds.label.values[0] == -2))
-    basin = queries.basin(url, 4.35)
-    assert basin.dims == ("x", "y") and basin.shape == (6, 5) and float(basin.scan) == 4.4
-    assert queries.bifurcation(url, x=0.0, y=0.0).dims == ("scan", "record")
-    assert queries.dsr_curve(url).dims == ("branch", "scan")
+    basin = queries.basin(url, 4.35)  # the view's names: the scanned parameter, the grid's state coordinates
+    assert basin.dims == ("x_s1", "v_s1") and basin.shape == (6, 5) and float(basin.omega) == 4.4
+    assert queries.bifurcation(url, x=0.0, y=0.0).dims == ("omega", "record")
+    assert queries.dsr_curve(url).dims == ("branch", "omega")
     assert set(queries.events(url).columns) >= {"scan", "kind", "branch_from", "branch_to", "fraction"}
     with pytest.raises(FileExistsError):
         run_study(url, SMALL, client=client)
@@ -77,6 +77,7 @@ def test_continuation_follows_each_cell_along_the_scan(client, tmp_path):
     url = "file://" + str(tmp_path / "cont.zarr")  # an fsspec URL, not a plain path
     run_study(url, spec, client=client)
     ds = xr.open_zarr(url)
+    assert queries.dataset(url).label.dims == ("eps", "x_s1", "v_s1")  # an alias scan names its dim too
     study = Study.from_spec(spec)
     settings = study.spec.integration.kernel_settings()
     for xs in (slice(0, 3), slice(3, 6)):  # the column blocks, each a chain along the scan

@@ -87,11 +87,11 @@ def test_submit_complete_query_and_open_over_http(service):
     final = client.wait(sid, timeout=240, progress=False)
     assert final["state"] == "done" and final["progress"]["cells_done"] == 72
     basin = client.basin(sid, 4.3)
-    assert basin.dims == ("x", "y") and basin.shape == (6, 4) and basin.scan == 4.3
+    assert basin.dims == ("x_s1", "v_s1") and basin.shape == (6, 4) and basin.omega == 4.3
     bif = client.bifurcation(sid, x=0.6, y=1.0)
-    assert bif.dims == ("scan", "record") and bif.shape == (3, 16)
+    assert bif.dims == ("omega", "record") and bif.shape == (3, 16)
     remote = client.open(sid)  # xarray over fsspec's HTTP filesystem
-    assert remote.sizes["scan"] == 3
+    assert remote.sizes["omega"] == 3
     r = direct(SPEC, 1)
     np.testing.assert_array_equal(remote.poincare.values[1].reshape(24, 16, 2), r.poincare[:, :, [0, 3]])
     np.testing.assert_array_equal(remote.label.values[1], basin.values)

@@ -28,8 +28,9 @@ class NotComputed(LookupError):
 
 
 def open_study(store: str | xr.Dataset) -> xr.Dataset:
-    """The store as written (dims scan, x, y), for code that works on any study."""
-    return store if isinstance(store, xr.Dataset) else xr.open_zarr(store)
+    """The store as written (dims scan, x, y), for code that works on any study; a view
+    (`dataset`) is taken back to those names."""
+    return views.unnamed(store) if isinstance(store, xr.Dataset) else xr.open_zarr(store)
 
 
 def dataset(store: str | xr.Dataset) -> xr.Dataset:
