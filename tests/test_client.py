@@ -74,6 +74,16 @@ def test_refused_requests_are_not_repeated(service, study):
     assert dead.delay(0) == 0.01 and dead.delay(10) == 10.0 and dead.delay(0, "3") == 3.0  # cap and Retry-After
 
 
+def test_wait_shows_progress_with_or_without_tqdm(service, study, monkeypatch, capsys):
+    sid, _ = study
+    c = Client(service.url)
+    assert c.wait(sid)["state"] == "done"
+    assert "384/384" in capsys.readouterr().err  # tqdm's bar (text here; a widget in notebooks)
+    monkeypatch.setitem(sys.modules, "tqdm.auto", None)  # an environment without tqdm
+    assert c.wait(sid)["state"] == "done"
+    assert capsys.readouterr().err.strip().startswith("done 100.0% 384/384 cells")
+
+
 def test_data_in_the_studys_names_and_netcdf_round_trip(service, study, tmp_path):
     sid, _ = study
     c = Client(service.url)
