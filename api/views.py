@@ -92,7 +92,8 @@ def named(ds: xr.Dataset) -> xr.Dataset:
     ds = ds.rename({k: v for k, v in names.items() if k in ds.dims or k in ds.coords})
     coords: dict[str, Any] = {}
     index = {"record": "recorded forcing period after the transient (t = k T)",
-             "point": "point of the attractor's cycle or cloud", "multiplier": "Floquet multiplier, by decreasing modulus",
+             "point": "point of the attractor's cycle or cloud",
+             "multiplier": "Floquet multiplier, by decreasing modulus",
              "section": "crossing of a section, in time order", "attractor": "row of the attractor catalogue",
              "event": "row of the event table"}
     for dim, long_name in index.items():
@@ -109,8 +110,8 @@ def named(ds: xr.Dataset) -> xr.Dataset:
         if at in ds and values is not None:
             k = np.asarray(ds[at].values, dtype=int)
             ds = ds.assign_coords({f"{table}_{scan}": (table, values[k] if len(k) else np.zeros(0),
-                                                       {"long_name": f"{scan} of the {table}",
-                                                        **ds[scan].attrs})})
+                                                       {**ds[scan].attrs,
+                                                        "long_name": f"{scan} of the {table}"})})
             ds = ds.set_coords(at)
             ds[at].attrs.setdefault("long_name", f"index of the {table}'s {scan} value")
     if "attractor_label" in ds:
@@ -125,7 +126,7 @@ def named(ds: xr.Dataset) -> xr.Dataset:
     for v in ds.variables.values():
         v.attrs = safe_attrs(v.attrs)
     ds.attrs = {**safe_attrs(ds.attrs), VIEW_ATTR: 1,
-                "dimensions_json": json.dumps({k: v for k, v in names.items()})}
+                "dimensions_json": json.dumps(names)}
     return ds
 
 

@@ -260,21 +260,21 @@ def _fetch(args: argparse.Namespace, c: Client) -> int:
     endpoint, formats, suffix = FETCHABLE[args.what]
     if args.what == "basin" and args.value is None:
         raise CliError("fetch --what basin: give the scan value with --value")
-    out = args.out or f"{args.study_id}-{args.what}{'-' + format(args.value, 'g') if args.value is not None else ''}{suffix}"
+    at = f"-{args.value:g}" if args.value is not None and args.what == "basin" else ""
+    out = args.out or f"{args.study_id}-{args.what}{at}{suffix}"
     fmt = FETCH_FORMATS.get(os.path.splitext(out)[1].lower())
     if fmt not in formats:
         wanted = ", ".join(s for s, f in FETCH_FORMATS.items() if f in formats)
         raise CliError(f"--out {out}: {args.what} comes as {wanted}")
-    query = {"format": fmt}
+    query: dict = {"format": fmt}
     if endpoint == "export":
         query["table"] = args.what
-    else:
-        query.update({"value": args.value, "coord": args.coord, "x": args.x, "y": args.y,
-                      **({"dpi": args.dpi} if fmt != "netcdf" else {})})
-        if endpoint != "basin":
-            query.pop("value")
-        if endpoint != "bifurcation":
-            query.update({"coord": None, "x": None, "y": None})
+    elif fmt != "netcdf":
+        query["dpi"] = args.dpi
+    if endpoint == "basin":
+        query["value"] = args.value
+    if endpoint == "bifurcation":
+        query.update({"coord": args.coord, "x": args.x, "y": args.y})  # None: not sent
     try:
         c.download(args.study_id, endpoint, out, **query)
     except ConnectionError:
