@@ -8,6 +8,7 @@ import logging
 import math
 import os
 import tempfile
+import time
 from typing import Annotated, Any, Callable
 
 import numpy as np
@@ -136,6 +137,12 @@ def netcdf_file(settings: Settings, view: Callable[[], Any], filename: str) -> F
     study can be large; the file is removed once sent."""
     folder = settings.data_root / "exports"
     folder.mkdir(parents=True, exist_ok=True)
+    for stale in folder.glob("*.nc"):  # a download cut short never runs its clean-up task
+        try:
+            if time.time() - stale.stat().st_mtime > 3600:
+                stale.unlink()  # safe under a transfer still reading it: its open file stays
+        except OSError:
+            pass
     fd, path = tempfile.mkstemp(suffix=".nc", dir=folder)
     os.close(fd)
     try:
