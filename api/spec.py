@@ -155,6 +155,11 @@ class IntegrationSpec(_Strict):
     chaos_tol: float = Field(default=0.01, ge=0, le=10, description="largest Lyapunov exponent per period (lambda T) above which, beyond 3 standard errors, a response is chaotic")
     probe_start: int = Field(default=256, ge=0, le=1_000_000, description="earliest period a chaotic or quasi-periodic verdict may start at (it also waits for twice the longest transient of the block); transient_budget - n_record gives brute-force-grade verdicts at a higher cost")
     verify_factor: float = Field(default=0.1, gt=0, lt=1, description="a cell's distance to its periodic orbit must fall by this factor before the orbit is its attractor")
+    subspace: Literal["constraint", "symmetric"] = Field(
+        default="constraint", description="where stability and Lyapunov exponents are judged: constraint, the whole "
+        "physical state space; symmetric, only among states with every planet alike (an invariant subspace when the "
+        "planets' meshes are in phase and grid.planets is all): what a simulation that never breaks the planets' "
+        "symmetry sees. An orbit stable there but not in the whole space is an attractor only of the symmetric model")
 
     @model_validator(mode="after")
     def _budget(self) -> "IntegrationSpec":

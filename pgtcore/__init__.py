@@ -1,6 +1,6 @@
 """pgtcore: the multi-state planetary gear train model and its analyses (no I/O)."""
 
-from .evaluate import (MAX_SECTIONS, Evaluation, Integration, KnownOrbits, settle_batch, Trajectory, check_states, constraint_basis, effective_steps_per_period,
+from .evaluate import (MAX_SECTIONS, Evaluation, Integration, KnownOrbits, settle_batch, Trajectory, check_states, constraint_basis, effective_steps_per_period, state_basis, symmetric_basis,
                        evaluate, fastest_natural_frequency, initial_states, trajectory)
 from .geometry import TrainGeometry, train_geometry
 from .mesh import MeshTables, geometry_of, mesh_tables, reference_load_effect, stiffness_summary
@@ -42,7 +42,9 @@ __all__ = [
     "preset_fields",
     "settle_batch",
     "shoot",
+    "state_basis",
     "stiffness_summary",
+    "symmetric_basis",
     "train_geometry",
     "trajectory",
 ]

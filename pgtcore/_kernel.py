@@ -572,23 +572,27 @@ def _recent_period(hist, k, n_max, tol):
 
 
 @njit(**_fast)
-def _project_on_constraint(n, d):
-    """Orthogonal projection onto x_s,i + x_r,i = x_s,j + x_r,j (and velocities), renormalised."""
-    for off in (0, n):
-        mean = 0.0
-        for i in range(n):
-            mean += d[off + i] + d[2 * n + off + i]
-        mean /= n
-        for i in range(n):
-            excess = 0.5 * (d[off + i] + d[2 * n + off + i] - mean)
-            d[off + i] -= excess
-            d[2 * n + off + i] -= excess
+def _project_on_basis(basis, d):
+    """Orthogonal projection onto the span of the orthonormal rows of `basis` (the
+    kinematic-constraint subspace, or the planet-symmetric one), renormalised."""
+    nd = d.shape[0]
+    coef = np.empty(basis.shape[0])
+    for r in range(basis.shape[0]):
+        acc = 0.0
+        for q in range(nd):
+            acc += basis[r, q] * d[q]
+        coef[r] = acc
+    for q in range(nd):
+        acc = 0.0
+        for r in range(basis.shape[0]):
+            acc += coef[r] * basis[r, q]
+        d[q] = acc
     norm = 0.0
-    for q in range(4 * n):
+    for q in range(nd):
         norm += d[q] * d[q]
     norm = math.sqrt(norm)
     if norm > 0.0:
-        for q in range(4 * n):
+        for q in range(nd):
             d[q] /= norm
 
 
@@ -768,7 +772,7 @@ def _reset_stats(n, stats):
 
 @njit(**_fast)
 def _window(n, y, regime, count, g, model, model_lin, locate, ws, cw, tan1, tan1_new, stats, sec, poincare, logs,
-            period0, bound):
+            period0, bound, basis):
     """A recorded window of `count` periods: Poincare points, regime statistics, sections,
     and the tangent's logarithmic growth per period (a Lyapunov record). Returns False if
     the state left the bound."""
@@ -776,6 +780,7 @@ def _window(n, y, regime, count, g, model, model_lin, locate, ws, cw, tan1, tan1
     _reset_stats(n, stats)
     direction = tan1[0]
     _constrained_direction(n, direction)
+    _project_on_basis(basis, direction)
     empty_dense = np.empty((0, nd + 1))
     for j in range(count):
         _advance_period(n, y, regime, g, model, model_lin, locate, ws, cw, tan1, tan1_new, True, stats, sec,
@@ -791,10 +796,11 @@ def _window(n, y, regime, count, g, model, model_lin, locate, ws, cw, tan1, tan1
         if norm > 0.0 and math.isfinite(norm):
             logs[j] = math.log(norm)
             # round-off leaks into the neutral modes, renormalisation would amplify it
-            _project_on_constraint(n, direction)
+            _project_on_basis(basis, direction)
         else:
             logs[j] = 0.0
             _constrained_direction(n, direction)
+            _project_on_basis(basis, direction)
     return True
 
 
@@ -1025,7 +1031,7 @@ def integrate_cell(n, y0, icfg, fcfg, basis, g, model, model_lin, known_pts, kno
                 if per > 0:
                     transient_end = k + ((n_tr - k) % per)
         if not _window(n, y, regime, n_record, g, model, model_lin, locate, ws, cw, tan1, tan1_new, stats, sec,
-                       poincare, logs, 0, bound):
+                       poincare, logs, 0, bound, basis):
             _mark_unbounded(poincare, final, info, k, work + 2.0 * n_record)
             return
         work += 2.0 * n_record
@@ -1146,13 +1152,15 @@ def integrate_cell(n, y0, icfg, fcfg, basis, g, model, model_lin, known_pts, kno
         if candidate == 0 and k >= next_probe and k + n_record <= budget:
             next_probe = k + icfg[I_PROBE_EVERY]
             ok = _window(n, y, regime, n_record, g, model, model_lin, locate, ws, cw, tan1, tan1_new, stats, sec,
-                         poincare, logs, 0, bound)
+                         poincare, logs, 0, bound, basis)
             k += n_record
             work += 2.0 * n_record
             if not ok:
                 _mark_unbounded(poincare, final, info, k, work)
                 return
             m = _classify_window(n, poincare, n_record, logs, T, fcfg[F_CHAOS_TOL], info)
+            if m != M_UNDETERMINED and _period_of(poincare, n_record, min(n_max, n_record // 2), 1e-6) > 0:
+                m = M_UNDETERMINED  # the record repeats: a periodic orbit, however its tangent grows
             if m == M_CHAOTIC or m == M_QUASIPERIODIC:
                 motion = m
                 resolved = True
@@ -1192,12 +1200,18 @@ def integrate_cell(n, y0, icfg, fcfg, basis, g, model, model_lin, known_pts, kno
     if not resolved:
         # budget spent: a last recorded window, classified by its evidence
         ok = _window(n, y, regime, n_record, g, model, model_lin, locate, ws, cw, tan1, tan1_new, stats, sec,
-                     poincare, logs, 0, bound)
+                     poincare, logs, 0, bound, basis)
         work += 2.0 * n_record
         if not ok:
             _mark_unbounded(poincare, final, info, k, work)
             return
         motion = _classify_window(n, poincare, n_record, logs, T, fcfg[F_CHAOS_TOL], info)
+        if _period_of(poincare, n_record, min(n_max, n_record // 2), 1e-6) > 0:
+            # the record repeats: the cell sits on a periodic orbit, e.g. a planet-symmetric
+            # orbit in its invariant subspace that shooting found unstable to planet-asymmetric
+            # perturbations. A growing tangent there is no chaos.
+            motion = M_UNDETERMINED
+            info[O_REASON] = R_INCONCLUSIVE
         if motion == M_UNDETERMINED and found_unstable:
             info[O_REASON] = R_UNSTABLE_ONLY
         if motion != M_UNDETERMINED and k < icfg[I_PROBE_START]:

@@ -65,6 +65,10 @@ class Integration:
     graze_tol: float = 1e-3
     event_location: bool = True
     bound: float = DEFAULT_BOUND
+    # "constraint": stability and exponents in the whole physical state space (the
+    # kinematic-constraint subspace); "symmetric": only within the invariant subspace of
+    # planets moving alike (what a simulation that never breaks the planets' symmetry sees)
+    subspace: Literal["constraint", "symmetric"] = "constraint"
 
     def __post_init__(self) -> None:
         def need(name: str, ok: bool, what: str) -> None:
@@ -90,6 +94,7 @@ class Integration:
             need(name, isinstance(v, (int, float)) and math.isfinite(v) and v > 0, "must be a finite number > 0")
         need("chaos_tol", math.isfinite(self.chaos_tol) and self.chaos_tol >= 0, "must be >= 0")
         need("verify_factor", self.verify_factor < 1, "must be < 1")
+        need("subspace", self.subspace in ("constraint", "symmetric"), "must be 'constraint' or 'symmetric'")
 
     @property
     def largest_period(self) -> int:
@@ -226,6 +231,35 @@ def constraint_basis(n: int) -> np.ndarray:
     basis = np.ascontiguousarray(vt[rank:])
     basis.setflags(write=False)
     return basis
+
+
+@functools.lru_cache(maxsize=16)
+def symmetric_basis(n: int) -> np.ndarray:
+    """Orthonormal rows spanning the states with every planet alike: 4 directions (x_s, x_s',
+    x_r, x_r' of all planets together), inside the constraint subspace."""
+    basis = np.zeros((4, 4 * n))
+    for block in range(4):
+        basis[block, block * n:(block + 1) * n] = 1.0 / math.sqrt(n)
+    basis.setflags(write=False)
+    return basis
+
+
+def state_basis(params: Params, cfg: Integration, y0: np.ndarray | None = None) -> np.ndarray:
+    """The subspace Newton, the multipliers and the Lyapunov exponent work in. The
+    symmetric one is invariant only when the planets' meshes are in phase and the states
+    have every planet alike; anything else is refused (field `subspace`)."""
+    n = params.n_planets
+    if cfg.subspace == "constraint":
+        return constraint_basis(n)
+    tables = mesh_tables(params)
+    if np.ptp(tables.sun_phases) > 1e-12 or np.ptp(tables.ring_phases) > 1e-12:
+        raise ValueError("subspace: 'symmetric' needs the planets' meshes in phase (sun and ring mesh phases equal "
+                         "for every planet)")
+    if y0 is not None:
+        blocks = np.asarray(y0, dtype=float).reshape(len(y0), 4, n)
+        if np.abs(blocks - blocks[:, :, :1]).max(initial=0.0) > 1e-12 * max(1.0, np.abs(blocks).max(initial=0.0)):
+            raise ValueError("subspace: 'symmetric' needs every planet alike in the initial states (planets: all)")
+    return symmetric_basis(n)
 
 
 @dataclass(frozen=True)
@@ -385,7 +419,7 @@ def evaluate(
     n = params.n_planets
     cells = y0.shape[0]
     nd = 4 * n
-    basis = constraint_basis(n)
+    basis = state_basis(params, cfg, y0)
     d = basis.shape[0]
     poincare = np.empty((cells, cfg.n_record, nd))
     stats = np.zeros((cells, K.n_stats(n)))
@@ -416,6 +450,8 @@ def evaluate(
         run(np.arange(cells), y0, icfg)
     finally:
         numba.set_num_threads(previous)
+    if d < 2 * n + 2:  # the symmetric subspace: its 4 multipliers, the rest unknown
+        mult = np.concatenate([mult, np.full((cells, 2 * n + 2 - d, 2), np.nan)], axis=1)
     ev = _assemble(n, cfg, prep, poincare, stats, sec, mult, final, info)
     if settle and cfg.method == "shooting":
         ev = settle_batch(params, ev, known_orbits=known_orbits, parallel=parallel, threads=threads, **settings)

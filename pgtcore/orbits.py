@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _kernel as K
-from .evaluate import Integration, _prepare, check_states, constraint_basis
+from .evaluate import Integration, _prepare, check_states, state_basis
 from .params import Params
 
 
@@ -43,7 +43,7 @@ def shoot(params: Params, x0: np.ndarray, period: int, **settings: object) -> Or
         raise ValueError(f"period: must be an integer >= 1, got {period!r}")
     prep = _prepare(params, cfg)
     n = params.n_planets
-    basis = constraint_basis(n)
+    basis = state_basis(params, cfg, x0[None, :])
     x = np.empty(4 * n)
     mult = np.full((basis.shape[0], 2), np.nan)
     status, res, iters = K.shoot_one(n, x0, int(period), prep.g, prep.model, prep.model_lin, basis,

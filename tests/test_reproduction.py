@@ -13,6 +13,7 @@ import pytest
 import yaml
 
 from linear import frequency_response, static_deflection
+from api.spec import load_spec
 from service.reproduction import EXPERIMENTS, reproduce
 from service.reproduction.claims import CLAIMS
 from service.reproduction.experiments import SPECS, VARIANTS
@@ -99,7 +100,7 @@ def test_variants_change_one_reading_each():
     for v in VARIANTS:
         p = Study.from_spec(EXPERIMENTS[0].spec("smoke", v.key)).base
         changed = {f for f in base.to_dict() if getattr(p, f) != getattr(base, f)}
-        if v.key == "table1":
+        if v.key in ("table1", "symmetric"):
             assert not changed
         elif v.key == "harmonic-mu0-phase0":
             assert changed == {"stiffness", "mu_s", "mu_r", "ring_mesh_phase"}
@@ -107,3 +108,6 @@ def test_variants_change_one_reading_each():
             assert changed == {"mu_s", "mu_r"}
         else:
             assert len(changed) == 1, (v.key, changed)
+    sym = load_spec(EXPERIMENTS[0].spec("smoke", "symmetric"))
+    assert sym.integration.subspace == "symmetric" and sym.model_dump(exclude={"integration", "name", "tags"}) == \
+        load_spec(EXPERIMENTS[0].spec("smoke", "table1")).model_dump(exclude={"integration", "name", "tags"})

@@ -154,6 +154,13 @@ class Study:
             if int(name[3:]) > base.n_planets:
                 raise SpecError("store.poincare_coords", f"{name}: there are {base.n_planets} planets")
         integ = self.spec.integration
+        if integ.subspace == "symmetric":
+            if self.spec.grid.planets != "all":
+                raise SpecError("integration.subspace", "'symmetric' needs grid.planets: all (every planet alike)")
+            try:
+                pgtcore.state_basis(base, pgtcore.Integration(subspace="symmetric"))
+            except ValueError as err:
+                raise SpecError("integration.subspace", str(err).split(": ", 1)[-1]) from None
         if integ.n_record < 2:
             raise SpecError("integration.n_record", "must be >= 2")
 

@@ -20,6 +20,7 @@ class Variant:
     model: str  # a pgtcore preset
     params: tuple[tuple[str, float], ...] = ()
     question: str = ""
+    integration: tuple[tuple[str, str], ...] = ()
 
 
 VARIANTS = (
@@ -37,6 +38,9 @@ VARIANTS = (
     Variant("rectangular", "rectangular stiffness", "rectangular", question="does the stiffness waveform move it?"),
     Variant("harmonic", "harmonic stiffness", "harmonic"),
     Variant("harmonic-mu0-phase0", "harmonic, mu 0, ring phase 0", "harmonic-frictionless-phase-0"),
+    Variant("symmetric", "table1, planet-symmetric subspace", "table1", integration=(("subspace", "symmetric"),),
+            question="does judging stability only among planet-symmetric states (as a simulation that never breaks "
+                     "the planets' symmetry does) move it?"),
 )
 VARIANT = {v.key: v for v in VARIANTS}
 
@@ -53,6 +57,8 @@ class Experiment:
         v = VARIANT[variant]
         spec["model"] = v.model
         spec["params"] = {**spec.get("params", {}), **dict(v.params)}
+        if v.integration:
+            spec["integration"] = {**spec.get("integration", {}), **dict(v.integration)}
         spec["name"] = f"{spec.get('name', self.key)} [{v.label}]"
         spec["tags"] = [*spec.get("tags", []), f"variant:{v.key}"]
         return spec
@@ -62,8 +68,8 @@ ALL = tuple(v.key for v in VARIANTS)
 EXPERIMENTS = (
     Experiment("fig10_eps", "Figs. 10-11: eps scan at omega 2.7", ALL),
     Experiment("fig12_F", "Figs. 12-13: F scan at omega 1, eps 0.21", ALL),
-    Experiment("fig14_omega", "Figs. 14-15: omega scan, Sect. 4.2", ("table1",)),
-    Experiment("fig17_basins", "Figs. 16-17: the panel omegas", ("table1",)),
+    Experiment("fig14_omega", "Figs. 14-15: omega scan, Sect. 4.2", ("table1", "symmetric")),
+    Experiment("fig17_basins", "Figs. 16-17: the panel omegas", ("table1", "symmetric")),
     Experiment("sect42_variants", "Sect. 4.2 panel omegas under each variant", ALL),
 )
 EXPERIMENT = {e.key: e for e in EXPERIMENTS}
