@@ -46,12 +46,22 @@ class StudyView:
         self.spec: dict = self.ds.attrs["spec"] if isinstance(self.ds.attrs["spec"], dict) else json.loads(
             self.ds.attrs["spec"])
         self.values = self.ds.scan.values.astype(float)
-        names = ["motion", "period", "dsr", "dir", "bdir", "label", "grazing", "separation", "backside"]
+        names = ["motion", "period", "dsr", "dir", "bdir", "label", "grazing", "separation", "backside", "reason"]
         self.cells = {n: self.ds[n].values.reshape(len(self.values), -1) for n in names}
         cat = ["scan", "label", "branch", "response", "motion", "period", "fraction", "dsr", "grazing",
                "spectral_radius"]
         self.catalogue = {n: self.ds[f"attractor_{n}"].values for n in cat if f"attractor_{n}" in self.ds}
         self._states = self.ds["attractor_state"].values if "attractor_state" in self.ds else None
+
+    @property
+    def code_version(self) -> str:
+        return str(self.ds.attrs.get("code_version", "?"))
+
+    def unstable_only(self, value: float) -> float:
+        """Share of the initial values whose cell ended on (or near) periodic orbits that
+        shooting found unstable only (pgtcore.Reason.UNSTABLE_ONLY = 3)."""
+        k = self.index(value)
+        return float(((self.cells["motion"][k] == 0) & (self.cells["reason"][k] == 3)).mean())
 
     @property
     def backlash(self) -> float:

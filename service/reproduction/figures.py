@@ -41,8 +41,10 @@ def portraits(view: StudyView, values: list[float], heading: str, path: Path, la
             ax.plot(p["px"], p["pv"], "x", ms=4, color="#CC3311", mew=1.0, zorder=3)
             ax.plot([], [], "-", color=color, label=f"{a.name} {a.fraction:.0%}")
             drawn.append({"value": value, "name": a.name, "amplitude": p["amplitude"]})
+        lo, hi = ax.get_xlim()
         for x in (-view.backlash, view.backlash):
-            ax.axvline(x, color="gray", lw=0.6, ls="--")
+            if lo - 0.5 * (hi - lo) <= x <= hi + 0.5 * (hi - lo):  # a far line would squeeze the portrait
+                ax.axvline(x, color="gray", lw=0.6, ls="--")
         ax.set_title(f"({panel}) {view.scan_name} = {value:g}", fontsize=8)
         if found:
             ax.legend(frameon=False, fontsize=6, loc="upper right")

@@ -73,6 +73,8 @@ def write(data: Path, level: str, out: Path) -> Path:
     """Write the report to `out` (a .md file) and its figures to `out`'s stem folder."""
     fig_dir = out.parent / out.stem
     fig_dir.mkdir(parents=True, exist_ok=True)
+    for old in fig_dir.glob("*.png"):  # every figure is redrawn: none may outlive its study
+        old.unlink()
     rel = fig_dir.name
     ctx = contexts(data, level)
     sens = contexts(data, level, alias={"fig17_basins": "sect42_variants"})
@@ -98,15 +100,16 @@ def write(data: Path, level: str, out: Path) -> Path:
         w("")
     w("## Studies")
     w("")
-    w("| study | variant | size | wall time |")
-    w("|---|---|---|---|")
+    w("| study | variant | size | wall time | code |")
+    w("|---|---|---|---|---|")
     for e in EXPERIMENTS:
         for v in e.variants:
             path = store_path(data, level, e.key, v)
             t = timings.get(path.name)
             if t:
+                code = ctx[v].views[e.key].code_version if v in ctx and e.key in ctx[v].views else "?"
                 w(f"| {e.title} | {VARIANT[v].label} | {t['cells']} cells | {t['seconds']:.0f} s on {t['workers']} "
-                  f"workers |")
+                  f"workers | {code} |")
     total = sum(t["seconds"] for t in timings.values())
     w(f"| **total** | | {sum(t['cells'] for t in timings.values())} cells | {total / 60:.1f} min |")
     w("")
@@ -206,6 +209,27 @@ def write(data: Path, level: str, out: Path) -> Path:
             lambda v, x=value: at(v, "fig17_basins", x))
     w("")
 
+    # -- symmetric vs whole state space ------------------------------------------------------
+    if base is not None and "symmetric" in ctx and "fig17_basins" in base.views and "fig17_basins" in ctx["symmetric"].views:
+        whole, sym = base.views["fig17_basins"], ctx["symmetric"].views["fig17_basins"]
+        w("## Sect. 4.2: the whole state space vs the planet-symmetric subspace")
+        w("")
+        w("Omega sets every planet alike (x_r = x_r' = 0), and with the meshes in phase the states with all planets "
+          "equal form an invariant subspace: a simulation started there never leaves it. An orbit can be stable "
+          "within it and unstable to planet-asymmetric perturbations; such cells are 'unstable orbits only' in the "
+          "physical state space (tests/test_symmetry.py: the period-2 orbit at omega 1.4 has transverse multipliers "
+          "1.75), but attractors for a computation that judges stability among symmetric states only "
+          "(`integration.subspace: symmetric`).")
+        w("")
+        w(f"| omega | the paper | whole state space ({whole.ds.sizes['x']} x {whole.ds.sizes['y']}) | cells on "
+          "symmetric orbits unstable across | symmetric subspace |")
+        w("|---|---|---|---|---|")
+        for value, _, _, text in PANELS:
+            if value in whole.values and value in sym.values:
+                w(f"| {value:g} | {text} | {whole.describe(value)} | {whole.unstable_only(value):.0%} | "
+                  f"{sym.describe(value)} |")
+        w("")
+
     # -- the linear argument ----------------------------------------------------------------
     w("## Fig. 12/13a: can the response at omega 1, eps 0.21, F 0.28 be drive-side only?")
     w("")
@@ -263,18 +287,20 @@ def write(data: Path, level: str, out: Path) -> Path:
         w("")
         w(" ".join(f"![{k}]({rel}/{name})" for k, name in made.items()))
         w("")
-    if base is not None and "fig17_basins" in base.views:
-        view = base.views["fig17_basins"]
+    for v in ("table1", "symmetric"):
+        if v not in ctx or "fig17_basins" not in ctx[v].views:
+            continue
+        view, label = ctx[v].views["fig17_basins"], VARIANT[v].label
         values = [p[0] for p in PANELS if p[0] in view.values]
-        figures.portraits(view, values, "Fig. 16 (table1): coexisting orbits", fig_dir / "fig16.png",
+        figures.portraits(view, values, f"Fig. 16 ({label}): coexisting orbits", fig_dir / f"fig16-{v}.png",
                           [p[1][-1] for p in PANELS if p[0] in view.values])
-        w("### Fig. 16 (table1): coexisting orbits at the panel omegas")
+        w(f"### Fig. 16 ({label}): coexisting orbits at the panel omegas")
         w("")
-        w(f"![Fig. 16]({rel}/fig16.png)")
+        w(f"![Fig. 16 {label}]({rel}/fig16-{v}.png)")
         w("")
-        w("### Fig. 17 (table1): basins of attraction, attractors marked")
+        w(f"### Fig. 17 ({label}): basins of attraction, attractors marked")
         w("")
-        made = figures.basin_figures(view, fig_dir, "fig17")
+        made = figures.basin_figures(view, fig_dir, f"fig17-{v}")
         for i in range(0, len(made), 3):
             w(" ".join(f"![omega {value:g}]({rel}/{name})" for value, name in made[i:i + 3]))
             w("")
