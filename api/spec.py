@@ -11,7 +11,8 @@ from pathlib import Path
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic_core import InitErrorDetails, PydanticCustomError
 
 STATE_COORDS = ("x_s", "v_s", "x_r", "v_r")
 SCAN_ALIASES = {"eps": ("eps1", "eps2"), "F": ("F1", "F2"), "zeta": ("zeta_s", "zeta_r"),
@@ -29,6 +30,13 @@ def _bounded(v: float, what: str = "value") -> float:
     if abs(v) > MAX_MAGNITUDE:
         raise ValueError(f"{what} {v:g} is out of range (|x| <= {MAX_MAGNITUDE:g})")
     return v
+
+
+def field_error(title: str, loc: tuple, message: str, value: Any = None) -> ValidationError:
+    """A validation error at `loc` inside the model being validated (a model validator's own
+    errors are otherwise reported at the model, not at the field they are about)."""
+    return ValidationError.from_exception_data(title, [InitErrorDetails(
+        type=PydanticCustomError("value_error", "{message}", {"message": message}), loc=loc, input=value)])
 
 
 class _Strict(BaseModel):
@@ -130,6 +138,148 @@ class GridSpec(_Strict):
         return float(self.fixed.get(coord, 0.0))
 
 
+SAMPLERS = ("uniform", "gaussian", "sobol", "lhs", "table")
+MAX_SAMPLES = 10_000_000  # a budget beyond this is a typo, not a study
+MAX_TABLE_ROWS = 20_000  # rows given inline (a spec is at most MAX_SPEC_BYTES anyway)
+
+
+def is_sample_coord(name: str) -> bool:
+    """x_s/v_s/x_r/v_r (a coordinate of every planet) or x_s1, v_r2, ... (one planet's)."""
+    return name in STATE_COORDS or _is_state_coord(name)
+
+
+class SampleSpec(_Strict):
+    """Initial values drawn at random (or read from a table) in any subspace of the 4N-dimensional
+    state, for basin stability: the share of initial values that reach each attractor, with its
+    standard error. Sample i is a function of (seed, i) alone, so the same spec gives the same
+    samples on any cluster, and a study extended by more rounds never redraws the first ones.
+
+    `coords` names the sampled coordinates: `x_s1`, `v_r2` (one planet's), or `x_s`, `v_s`, `x_r`,
+    `v_r` (every planet's: one value for all planets with `planets: all`, an independent draw per
+    planet with `planets: independent`). The other coordinates take `fixed` values (same names;
+    default 0). Every state is projected onto the kinematic constraint x_s,i + x_r,i = x_s,j + x_r,j
+    (docs/campaign.md says how); table rows must satisfy it.
+
+    Size: `n` samples, or `target_error` with `max_samples`: rounds of `round_size` samples are
+    added until every fraction's standard error sqrt(S (1 - S) / N) is below the target, or the
+    budget is spent."""
+
+    sampler: Literal["uniform", "gaussian", "sobol", "lhs", "table"] = Field(
+        default="uniform", description="uniform: independent uniform draws in `bounds`; gaussian: normal around "
+        "`mean` with `std`; sobol: scrambled Sobol' points in `bounds`; lhs: a Latin hypercube per round in `bounds`; "
+        "table: the states of `rows`")
+    coords: list[str] = Field(description="the sampled state coordinates: x_s, v_s, x_r, v_r (every planet) or x_s1, "
+                              "v_r2, ... (one planet's)", examples=[["x_s", "v_s"]], min_length=1, max_length=64)
+    bounds: dict[str, list[float]] | None = Field(default=None, description="uniform/sobol/lhs: [low, high] of every "
+                                                  "coordinate in coords", examples=[{"x_s": [-3, 3], "v_s": [-3, 3]}])
+    mean: dict[str, float] | None = Field(default=None, description="gaussian: the centre of every coordinate")
+    std: dict[str, float] | None = Field(default=None, description="gaussian: the standard deviation of every coordinate")
+    rows: list[list[float]] | None = Field(default=None, description="table: one row of values of coords per sample",
+                                           max_length=MAX_TABLE_ROWS)
+    fixed: dict[str, float] = Field(default_factory=dict, description="values of the coordinates that are not sampled "
+                                    "(x_r, v_r1, ...; default 0)")
+    planets: Literal["all", "independent"] = Field(default="all", description="what x_s/v_s/x_r/v_r in coords mean: "
+                                                   "all: one value for every planet; independent: one draw per planet")
+    seed: int = Field(default=0, ge=0, le=2**63 - 1, description="the random seed: sample i depends on (seed, i) only")
+    n: int | None = Field(default=None, ge=1, le=MAX_SAMPLES, description="the number of samples (or target_error)")
+    target_error: float | None = Field(default=None, gt=0, lt=0.5, description="stop adding samples at a scan value "
+                                       "once every basin fraction's standard error is below this")
+    max_samples: int | None = Field(default=None, ge=1, le=MAX_SAMPLES, description="with target_error: the budget "
+                                    "(samples per scan value at most)")
+    round_size: int = Field(default=256, ge=1, le=1_000_000, description="samples added per round (a multiple of "
+                            "store.chunk_x; a power of 2 for sobol); lhs: the size of each Latin hypercube")
+
+    @model_validator(mode="after")
+    def _consistent(self) -> "SampleSpec":
+        try:
+            return self._check()
+        except ValueError as err:  # "field: message" -> the error at that field
+            head, _, rest = str(err).partition(": ")
+            if head in type(self).model_fields and rest:
+                raise field_error("SampleSpec", (head,), rest, getattr(self, head)) from None
+            raise
+
+    def _check(self) -> "SampleSpec":
+        if len(set(self.coords)) != len(self.coords):
+            raise ValueError("coords: coordinates must be distinct")
+        for name in self.coords:
+            if not is_sample_coord(name):
+                raise ValueError(f"coords: {name!r} is not a state coordinate like x_s, v_s1, x_r2")
+        for name in self.coords:  # x_s and x_s1 would set planet 1's x_s twice
+            if name in STATE_COORDS and any(c != name and c[:3] == name for c in self.coords):
+                raise ValueError(f"coords: {name} (every planet) and a single planet's {name} both given")
+        for name, value in self.fixed.items():
+            if not is_sample_coord(name):
+                raise ValueError(f"fixed: {name!r} is not a state coordinate")
+            if name in self.coords:
+                raise ValueError(f"fixed: {name} is sampled")
+            _bounded(value, f"fixed: {name} =")
+        generated = self.sampler != "table"
+        if self.sampler in ("uniform", "sobol", "lhs"):
+            if self.bounds is None:
+                raise ValueError(f"bounds: required by the {self.sampler} sampler ([low, high] per coordinate)")
+            _same_keys(self.bounds, self.coords, "bounds")
+            for name, b in self.bounds.items():
+                if len(b) != 2 or not b[0] < b[1]:
+                    raise ValueError(f"bounds: {name} must be [low, high] with low < high")
+                _bounded(b[0], f"bounds: {name}")
+                _bounded(b[1], f"bounds: {name}")
+        elif self.bounds is not None:
+            raise ValueError(f"bounds: not used by the {self.sampler} sampler")
+        if self.sampler == "gaussian":
+            if self.mean is None or self.std is None:
+                raise ValueError("mean: the gaussian sampler needs mean and std per coordinate")
+            _same_keys(self.mean, self.coords, "mean")
+            _same_keys(self.std, self.coords, "std")
+            for name in self.coords:
+                _bounded(self.mean[name], f"mean: {name}")
+                if not 0 < self.std[name] <= MAX_MAGNITUDE:
+                    raise ValueError(f"std: {name} must be > 0")
+        elif self.mean is not None or self.std is not None:
+            raise ValueError(f"mean: not used by the {self.sampler} sampler")
+        if self.sampler == "table":
+            if not self.rows:
+                raise ValueError("rows: the table sampler needs at least one row")
+            for i, row in enumerate(self.rows):
+                if len(row) != len(self.coords):
+                    raise ValueError(f"rows: row {i} has {len(row)} values, coords has {len(self.coords)}")
+                for v in row:
+                    _bounded(v, f"rows: row {i} value")
+        elif self.rows is not None:
+            raise ValueError(f"rows: only the table sampler reads rows, not {self.sampler}")
+        if self.sampler == "sobol" and self.round_size & (self.round_size - 1):
+            raise ValueError("round_size: must be a power of 2 for sobol (Sobol' points are balanced in base-2 blocks)")
+        if self.n is not None and self.target_error is not None:
+            raise ValueError("n: give either n (a sample count) or target_error (with max_samples), not both")
+        if self.n is None and self.target_error is None and generated:  # a table defaults to all its rows
+            raise ValueError("n: give n (a sample count) or target_error (with max_samples)")
+        if self.target_error is not None and self.max_samples is None:
+            raise ValueError("max_samples: required with target_error (the budget per scan value)")
+        if self.target_error is None and self.max_samples is not None:
+            raise ValueError("max_samples: only with target_error (n is the sample count)")
+        if not generated and self.capacity > len(self.rows or ()):
+            raise ValueError(f"n: the table has {len(self.rows or ())} rows, fewer than the {self.capacity} samples asked for")
+        return self
+
+    @property
+    def capacity(self) -> int:
+        """Samples the store has room for: n, or the budget max_samples."""
+        if self.n is not None:
+            return int(self.n)
+        if self.max_samples is not None:
+            return int(self.max_samples)
+        return len(self.rows or ())
+
+
+def _same_keys(given: dict, coords: list[str], what: str) -> None:
+    missing = [c for c in coords if c not in given]
+    extra = [k for k in given if k not in coords]
+    if missing:
+        raise ValueError(f"{what}: no value for {', '.join(missing)}")
+    if extra:
+        raise ValueError(f"{what}: {', '.join(extra)} is not in coords")
+
+
 class IntegrationSpec(_Strict):
     """How each cell is integrated and classified (pgtcore.Integration; docs/model.md).
 
@@ -209,8 +359,17 @@ class StudySpec(_Strict):
         examples=[{"eps1": 0.14, "eps2": 0.14, "F1": 0.1, "F2": 0.1}])
     scan: ScanSpec = Field(description="the parameter axis (required)",
                            examples=[{"name": "omega", "values": [4.4, 4.14]}])
-    grid: GridSpec = Field(description="the initial values: a grid of two state coordinates (required)",
-                           examples=[{"x": {"coord": "x_s", "num": 40}, "y": {"coord": "v_s", "num": 40}}])
+    # grid and samples are alternatives (exactly one): a regular grid of two coordinates, or a
+    # sampled set in any subspace stored along x (sample index) with y of size 1, so that the
+    # blocks, labelling, events and queries treat both alike
+    grid: GridSpec | None = Field(default=None, description="the initial values: a grid of two state coordinates "
+                                  "(this or samples is required)",
+                                  examples=[{"x": {"coord": "x_s", "num": 40}, "y": {"coord": "v_s", "num": 40}}])
+    samples: SampleSpec | None = Field(default=None, description="the initial values drawn at random in any state "
+                                       "subspace, for basin stability with standard errors (instead of grid)",
+                                       examples=[{"sampler": "uniform", "coords": ["x_s", "v_s"],
+                                                  "bounds": {"x_s": [-3, 3], "v_s": [-3, 3]},
+                                                  "target_error": 0.01, "max_samples": 4096}])
     mode: Literal["grid", "continuation"] = Field(default="grid", description="grid: every cell from its initial "
                                                   "value at every scan value; continuation: each cell follows its "
                                                   "response along the scan (the scan direction matters)")
@@ -222,6 +381,16 @@ class StudySpec(_Strict):
 
     @model_validator(mode="after")
     def _size(self) -> "StudySpec":
+        if self.grid is None and self.samples is None:
+            raise field_error("StudySpec", ("grid",), "required: give grid (a regular grid of initial values) or "
+                              "samples (sampled initial values)")
+        if self.grid is not None and self.samples is not None:
+            raise field_error("StudySpec", ("samples",), "give either grid or samples, not both")
+        if self.samples is not None:
+            if self.samples.round_size % min(self.store.chunk_x, self.samples.round_size):
+                raise field_error("StudySpec", ("samples", "round_size"), f"{self.samples.round_size} must be a "
+                                  f"multiple of store.chunk_x ({self.store.chunk_x}): a round is whole blocks",
+                                  self.samples.round_size)
         if self.n_cells > self.max_cells:
             s, x, y = self.shape
             raise ValueError(f"the study has {self.n_cells} cells ({s} scan values x {x} x {y}), more than "
@@ -233,7 +402,19 @@ class StudySpec(_Strict):
 
     @property
     def shape(self) -> tuple[int, int, int]:
+        if self.samples is not None:  # samples along x (capacity: n or the budget), y of size 1
+            return (len(self.scan.array()), self.samples.capacity, 1)
         return (len(self.scan.array()), self.grid.x.num, self.grid.y.num)
+
+    @property
+    def sampled(self) -> bool:
+        return self.samples is not None
+
+    def initial_axes(self) -> tuple[np.ndarray, np.ndarray]:
+        """The values of the store's x and y coordinates: the grid's, or sample index and [0]."""
+        if self.samples is not None:
+            return np.arange(self.samples.capacity, dtype=float), np.zeros(1)
+        return self.grid.x.array(), self.grid.y.array()
 
     @property
     def n_cells(self) -> int:

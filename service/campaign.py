@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import os
 import time
+
+import numpy as np
 from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Callable, Iterator
@@ -19,7 +21,8 @@ from distributed import Client, LocalCluster
 from api.spec import StudySpec
 from worker.blocks import evaluate_block
 from worker.plugins import WarmKernels
-from worker.postprocess import label_store
+from worker.postprocess import label_store, sample_counts
+from worker.sampling import largest_error, stop_reason
 from worker.store import StudyStore
 from worker.study import Study
 
@@ -64,8 +67,20 @@ def pending_blocks(study: Study, store: StudyStore) -> list[tuple[int, int, int]
     if study.spec.mode == "continuation":
         columns = sorted({(0, bx, by) for _, bx, by in study.blocks()})
         n_scan = study.block_grid[0]
-        return [c for c in columns if any((bs, c[1], c[2]) not in done for bs in range(n_scan))]
-    return [b for b in study.blocks() if b not in done]
+        todo = [c for c in columns if any((bs, c[1], c[2]) not in done for bs in range(n_scan))]
+    else:
+        todo = [b for b in study.blocks() if b not in done]
+    if study.sampled:  # only the rounds assigned so far; later ones are decided by the stopping rule
+        assigned = store.sampling_state().get("assigned", {})
+        cx = study.chunks[1]
+        todo = [b for b in todo if b[1] * cx < int(assigned.get(str(_group(study, b[0])), 0))]
+    return todo
+
+
+def _group(study: Study, scan_block: int) -> int:
+    """The stopping rule's unit: a scan chunk (its blocks add samples together), or the whole
+    scan in continuation mode (a block is a column through every scan value)."""
+    return 0 if study.spec.mode == "continuation" else scan_block
 
 
 @contextmanager
@@ -128,50 +143,128 @@ def _run(study: Study, store: StudyStore, client: Client, on_progress, should_st
     client.register_plugin(WarmKernels())
     todo = pending_blocks(study, store)
     total_blocks = len(study.blocks())
-    done_before = total_blocks - _count_blocks(study, todo)
-    cells_total = study.spec.n_cells
+    done_before = len(store.done_blocks())  # one marker a block (continuation: a column's scan chunk)
+    cells_total = study.spec.n_cells  # a sampled study with a target error: its budget, an upper bound
     cells_before = sum(info["cells"] for info in store.block_info())
-    started = time.perf_counter()
     progress = Progress(done_before, total_blocks, cells_before, cells_total, 0.0)
-    threads = max(1, sum(client.nthreads().values()))
-    queue = list(todo)
-    inflight = set()
-    for _ in range(min(len(queue), 2 * threads)):
-        inflight.add(_submit(client, store, queue.pop(0)))
-    try:
-        while inflight:
-            # poll rather than block on the next result: a stop, a cancel or a lost
-            # scheduler is noticed within a second, not after the slowest block
-            finished = [f for f in inflight if f.done()]
-            if not finished:
-                time.sleep(0.2)
-            for future in finished:
-                inflight.discard(future)
-                if future.status == "error":
-                    err = future.exception()
-                    raise BlockFailed(f"{future.key}: {type(err).__name__}: {err}") from err
-                result = future.result()
-                if result.get("cancelled"):  # a cancel flag left by another run: not done
-                    raise Interrupted("cancelled by request")
-                progress.blocks_done += _count_blocks(study, [result["block"]])
-                progress.cells_done += result["cells"]
-                progress.elapsed = time.perf_counter() - started
-                if on_progress:
-                    on_progress(progress)
-                if queue:
-                    inflight.add(_submit(client, store, queue.pop(0)))
-            stop = should_stop() if should_stop else None
-            if stop is not None:
-                reason, hard = stop
-                _abandon(client, store, inflight, hard, cancel_timeout)
-                inflight.clear()
-                raise Interrupted(reason)
-    except BaseException:
-        for future in list(inflight):
-            future.cancel()
-        raise
+    wave = _Wave(study, store, client, progress, on_progress, should_stop, cancel_timeout)
+    wave.run(todo)  # a resumed sampled study first finishes the round it was in
+    if study.sampled:
+        _sample_rounds(study, store, client, wave)
     label_store(store.url, client=client, storage_options=store.storage_options)
     return progress
+
+
+class _Wave:
+    """Runs a list of blocks on the cluster with a bounded number in flight (twice the
+    cluster's threads), watching for stops; progress accumulates over calls."""
+
+    def __init__(self, study: Study, store: StudyStore, client: Client, progress: Progress, on_progress,
+                 should_stop: StopCheck | None, cancel_timeout: float) -> None:
+        self.study, self.store, self.client, self.progress = study, store, client, progress
+        self.on_progress, self.should_stop, self.cancel_timeout = on_progress, should_stop, cancel_timeout
+        self.started = time.perf_counter()
+
+    def run(self, blocks: list[tuple[int, int, int]]) -> None:
+        client, store, study, progress = self.client, self.store, self.study, self.progress
+        threads = max(1, sum(client.nthreads().values()))
+        queue = list(blocks)
+        inflight = set()
+        for _ in range(min(len(queue), 2 * threads)):
+            inflight.add(_submit(client, store, queue.pop(0)))
+        try:
+            while inflight:
+                # poll rather than block on the next result: a stop, a cancel or a lost
+                # scheduler is noticed within a second, not after the slowest block
+                finished = [f for f in inflight if f.done()]
+                if not finished:
+                    time.sleep(0.2)
+                for future in finished:
+                    inflight.discard(future)
+                    if future.status == "error":
+                        err = future.exception()
+                        raise BlockFailed(f"{future.key}: {type(err).__name__}: {err}") from err
+                    result = future.result()
+                    if result.get("cancelled"):  # a cancel flag left by another run: not done
+                        raise Interrupted("cancelled by request")
+                    progress.blocks_done += _count_blocks(study, [result["block"]])
+                    progress.cells_done += result["cells"]
+                    progress.elapsed = time.perf_counter() - self.started
+                    if self.on_progress:
+                        self.on_progress(progress)
+                    if queue:
+                        inflight.add(_submit(client, store, queue.pop(0)))
+                self.check_stop(inflight)
+        except BaseException:
+            for future in list(inflight):
+                future.cancel()
+            raise
+
+    def check_stop(self, inflight: set | None = None) -> None:
+        stop = self.should_stop() if self.should_stop else None
+        if stop is not None:
+            reason, hard = stop
+            _abandon(self.client, self.store, inflight or set(), hard, self.cancel_timeout)
+            if inflight:
+                inflight.clear()
+            raise Interrupted(reason)
+
+
+def _sample_rounds(study: Study, store: StudyStore, client: Client, wave: _Wave) -> None:
+    """Add rounds of samples until every scan group has stopped.
+
+    Between rounds the fractions of every scan value still running are recomputed over its
+    computed samples (a labelling task per value on the cluster); a group stops when every
+    fraction of every one of its values has a standard error below the target, or when its
+    next round would exceed the budget. Every decision and every drawn sample is persisted
+    in the store before the blocks that use it are submitted, so a killed client resumes
+    where it was: finishing the round in flight, never redrawing."""
+    smp = study.spec.samples
+    cap = study.shape[1]
+    cs, cx, _ = study.chunks
+    per_round = cap if smp.target_error is None else smp.round_size  # n: one round of everything
+    groups: dict[int, list[int]] = {}
+    for bs in range(study.block_grid[0]):
+        groups.setdefault(_group(study, bs), []).extend(range(bs * cs, min((bs + 1) * cs, study.shape[0])))
+    state = store.sampling_state() or {"drawn": 0, "assigned": {}, "stopped": {}, "errors": {}}
+    state["group_of"] = [_group(study, k // cs) for k in range(study.shape[0])]
+    state.setdefault("errors", {})
+    while True:
+        wave.check_stop()
+        active = [g for g in groups if str(g) not in state["stopped"]]
+        assigned = {g: int(state["assigned"].get(str(g), 0)) for g in groups}
+        looked = [g for g in active if assigned[g] > 0 and smp.target_error is not None]
+        if looked:  # the stopping rule over what is computed
+            ks = [k for g in looked for k in groups[g]]
+            results = client.gather(client.map(sample_counts, [store.url] * len(ks), ks,
+                                               [assigned[_group(study, k // cs)] for k in ks],
+                                               [store.storage_options] * len(ks), pure=False))
+            errors = {k: largest_error(np.array(c), n) for k, (c, n) in zip(ks, results)}
+            state["errors"].update({str(k): e for k, e in errors.items()})
+            for g in looked:
+                reason = stop_reason(max(errors[k] for k in groups[g]), assigned[g], smp.target_error, cap)
+                if reason is not None:
+                    state["stopped"][str(g)] = reason
+        elif smp.target_error is None:
+            for g in active:
+                if assigned[g] >= cap:
+                    state["stopped"][str(g)] = "n"
+        active = [g for g in groups if str(g) not in state["stopped"]]
+        if not active:
+            store.save_sampling_state(state)
+            return
+        new = {g: min(cap, assigned[g] + per_round) for g in active}
+        need = max(new.values())
+        drawn = int(state.get("drawn", 0))
+        for start in range(drawn, need, max(per_round, cx)):  # draw and store before any block reads them
+            stop = min(need, start + max(per_round, cx))
+            store.write_samples(start, study.sample_states(start, stop))
+            state["drawn"] = stop
+            store.save_sampling_state(state)
+        for g in active:
+            state["assigned"][str(g)] = new[g]
+        store.save_sampling_state(state)
+        wave.run(pending_blocks(study, store))
 
 
 def _submit(client: Client, store: StudyStore, block: tuple[int, int, int]):

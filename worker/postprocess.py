@@ -11,8 +11,9 @@ import warnings
 import numpy as np
 import zarr
 
-from .attractors import (Attractor, Continuation, basin_entropy, continue_orbit, label_cells, link_scan,
-                         match_continuations)
+from .attractors import (NOT_COMPUTED_LABEL, UNBOUNDED_LABEL, UNDETERMINED_LABEL, Attractor, Continuation,
+                         basin_entropy, continue_orbit, label_cells, link_scan, match_continuations)
+from .sampling import fraction_error
 from .store import StudyStore
 
 ChunkResult = tuple[list[list[Attractor]], list[dict[int, object]]]  # catalogues, continued orbits
@@ -24,11 +25,38 @@ def label_slice(root: zarr.Group, k: int) -> tuple[np.ndarray, list[Attractor]]:
                                             "multiplier_im", "grazing", "lyapunov")}
     nx, ny = cut["period"].shape
     flat = {name: v.reshape((nx * ny,) + v.shape[2:]) for name, v in cut.items()}
-    labels, catalogue = label_cells(flat["poincare"], flat["period"], flat["motion"], flat["dsr"],
-                                    states=flat["final_state"],
-                                    multipliers=flat["multiplier_re"] + 1j * flat["multiplier_im"],
-                                    grazing=flat["grazing"], lyapunov=flat["lyapunov"])
+    labels, catalogue = label_computed(flat)
     return labels.reshape(nx, ny), catalogue
+
+
+def label_computed(flat: dict[str, np.ndarray]) -> tuple[np.ndarray, list[Attractor]]:
+    """Labels of the computed cells (motion >= 0); cells not computed keep NOT_COMPUTED_LABEL
+    and count in no fraction (a sampled study's capacity beyond the samples it needed). For a
+    finished grid every cell is computed and this is label_cells itself."""
+    computed = flat["motion"] >= 0
+    labels = np.full(computed.shape, NOT_COMPUTED_LABEL, dtype=np.int32)
+    if not computed.any():
+        return labels, []
+    sub = {name: v[computed] for name, v in flat.items()}
+    lab, catalogue = label_cells(sub["poincare"], sub["period"], sub["motion"], sub.get("dsr"),
+                                 states=sub.get("final_state"),
+                                 multipliers=sub["multiplier_re"] + 1j * sub["multiplier_im"]
+                                 if "multiplier_re" in sub else None,
+                                 grazing=sub.get("grazing"), lyapunov=sub.get("lyapunov"))
+    labels[computed] = lab
+    return labels, catalogue
+
+
+def sample_counts(store_url: str, k: int, n: int, storage_options: dict | None = None) -> tuple[list[int], int]:
+    """The stopping rule's input at scan index k over the first n samples of a sampled study:
+    cells per attractor, then unbounded and undetermined (every fraction the study reports),
+    and how many of the n are computed."""
+    root = StudyStore(store_url, storage_options).group("r")
+    flat = {name: root[name][k, :n, 0] for name in ("poincare", "period", "motion")}
+    labels, catalogue = label_computed(flat)
+    counts = [a.cells for a in catalogue] + [int((labels == UNBOUNDED_LABEL).sum()),
+                                             int((labels == UNDETERMINED_LABEL).sum())]
+    return counts, int((labels != NOT_COMPUTED_LABEL).sum())
 
 
 def label_chunk(store_url: str, scan_chunk: int, storage_options: dict | None = None) -> ChunkResult:
@@ -77,19 +105,22 @@ def label_store(store_url: str, client=None, storage_options: dict | None = None
     root = store.group("r+")
     labels = [root["label"][k].ravel() for k in range(study.shape[0])]
     events = link_scan(catalogues, labels, continuations)
-    _write_tables(root, study, catalogues, labels, events, continuations)
+    _write_tables(root, study, catalogues, labels, events, continuations, store.sampling_state())
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", category=UserWarning)
         zarr.consolidate_metadata(store._mapper())
 
 
-def _write_tables(root: zarr.Group, study, catalogues, labels, events, continuations) -> None:
+def _write_tables(root: zarr.Group, study, catalogues, labels, events, continuations, sampling: dict | None = None
+                  ) -> None:
     rows = [(k, a) for k, cat in enumerate(catalogues) for a in cat]
+    # fractions are over the computed initial values of each scan value (all cells of a
+    # finished grid; the N samples a sampled scan value needed, not the store's capacity)
+    computed = np.array([int((lab != NOT_COMPUTED_LABEL).sum()) for lab in labels], dtype=np.int64)
     n_coord = root["poincare"].shape[-1]
     n_points = root["poincare"].shape[-2]
     n_state = root["final_state"].shape[-1]
     n_mult = root["multiplier_re"].shape[-1]
-    cells = labels[0].size if labels else 0
     ends = {(k, lab): c for k, conts in enumerate(continuations) for lab, c in conts.items()}
     table = {
         "attractor_scan": np.array([k for k, _ in rows], dtype=np.int32),
@@ -98,7 +129,11 @@ def _write_tables(root: zarr.Group, study, catalogues, labels, events, continuat
         "attractor_response": np.array([a.response for _, a in rows], dtype=np.int32),
         "attractor_motion": np.array([a.motion for _, a in rows], dtype=np.int8),
         "attractor_period": np.array([a.period for _, a in rows], dtype=np.int16),
-        "attractor_fraction": np.array([a.cells / cells for _, a in rows], dtype=np.float64),
+        "attractor_fraction": np.array([a.cells / max(1, computed[k]) for k, a in rows], dtype=np.float64),
+        # binomial standard error sqrt(S (1 - S) / N): exact for random samples, an
+        # approximation for grids (docs/campaign.md, "Basin stability")
+        "attractor_fraction_err": np.array([fraction_error(a.cells, computed[k]) for k, a in rows],
+                                           dtype=np.float64),
         "attractor_dsr": np.array([a.dsr for _, a in rows], dtype=np.float64),
         "attractor_lyapunov": np.array([a.lyapunov for _, a in rows], dtype=np.float64),
         "attractor_spectral_radius": np.array([a.spectral_radius for _, a in rows], dtype=np.float64),
@@ -133,6 +168,8 @@ def _write_tables(root: zarr.Group, study, catalogues, labels, events, continuat
         "boundary_entropy": (boundary, ("scan",)),
         "n_attractors": (np.array([len(c) for c in catalogues], dtype=np.int32), ("scan",)),
         "n_undetermined": (np.array([int((lab == -3).sum()) for lab in labels], dtype=np.int32), ("scan",)),
+        "n_unbounded": (np.array([int((lab == -2).sum()) for lab in labels], dtype=np.int32), ("scan",)),
+        "n_computed": (computed.astype(np.int64), ("scan",)),
         "event_scan": (np.array([e.scan_index for e in events], dtype=np.int32), ("event",)),
         "event_scan_before": (np.array([values[e.scan_index - 1] for e in events], dtype=np.float64), ("event",)),
         "event_scan_after": (np.array([values[e.scan_index] for e in events], dtype=np.float64), ("event",)),
@@ -146,6 +183,9 @@ def _write_tables(root: zarr.Group, study, catalogues, labels, events, continuat
         "event_fraction": (np.array([e.fraction for e in events], dtype=np.float64), ("event",)),
         "event_basin_share": (np.array([e.basin_share for e in events], dtype=np.float64), ("event",)),
     }
+    if study.sampled:
+        stop = _sample_stops(study, sampling or {}, computed)
+        arrays["sample_stop"] = (strings(stop), ("scan",))
     for name, (values_, dims) in arrays.items():
         shape = values_.shape
         chunks = tuple(max(1, n) for n in shape)
@@ -154,3 +194,16 @@ def _write_tables(root: zarr.Group, study, catalogues, labels, events, continuat
                                 dimension_names=dims, overwrite=True)
         if values_.size:
             arr[...] = values_
+
+
+def _sample_stops(study, sampling: dict, computed: np.ndarray) -> list[str]:
+    """Why each scan value of a sampled study has the samples it has: `n` (the count the
+    spec asked for), `target` (every fraction's standard error below the target), `budget`
+    (max_samples spent first) or `incomplete` (the campaign did not finish its rounds)."""
+    stopped = sampling.get("stopped", {})
+    group_of = sampling.get("group_of", [])
+    out = []
+    for k in range(study.shape[0]):
+        g = str(group_of[k]) if k < len(group_of) else None
+        out.append(stopped.get(g, "incomplete") if g is not None else "incomplete")
+    return out

@@ -6,6 +6,8 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
+from .sampling import fraction_error
+
 
 class OutOfGrid(LookupError):
     """A query value outside the study's grid (the service answers 422 naming `field`)."""
@@ -74,8 +76,8 @@ def catalogue(store: str | xr.Dataset, scan_index: int) -> pd.DataFrame:
     if "attractor_scan" not in ds:
         return pd.DataFrame()
     sel = ds.attractor_scan.values == scan_index
-    names = ["label", "branch", "response", "motion", "period", "fraction", "dsr", "lyapunov", "spectral_radius",
-             "grazing", "continues"]
+    names = ["label", "branch", "response", "motion", "period", "fraction", "fraction_err", "dsr", "lyapunov",
+             "spectral_radius", "grazing", "continues"]
     return pd.DataFrame({n: ds[f"attractor_{n}"].values[sel] for n in names if f"attractor_{n}" in ds})
 
 
@@ -151,16 +153,17 @@ def cell_trajectory(spec: dict, scan: float, x: float, y: float, periods: int = 
 
     study = Study.from_spec(spec)
     k = nearest_index(study.scan_values, scan, "scan")
-    i = nearest_index(study.spec.grid.x.array(), x, "x")
-    j = nearest_index(study.spec.grid.y.array(), y, "y")
+    xv, yv = study.spec.initial_axes()  # a sampled study: x is the sample index, y is 0
+    i = nearest_index(xv, x, "x")
+    j = nearest_index(yv, y, "y")
     y0 = study.initial_states(slice(i, i + 1), slice(j, j + 1))
     integ = study.spec.integration
     params = study.params_at(k)
     tr = pgtcore.trajectory(params, y0, n_periods=periods, **integ.kernel_settings())
     n = params.n_planets
     motion = f"period-{tr.period}" if tr.period else pgtcore.Motion(tr.motion).name.lower()
-    return {"scan": float(study.scan_values[k]), "x": float(study.spec.grid.x.array()[i]),
-            "y": float(study.spec.grid.y.array()[j]), "t": tr.t, "x_s1": tr.y[:, 0], "v_s1": tr.y[:, n],
+    return {"scan": float(study.scan_values[k]), "x": float(xv[i]),
+            "y": float(yv[j]), "t": tr.t, "x_s1": tr.y[:, 0], "v_s1": tr.y[:, n],
             "poincare": {"x_s1": tr.poincare[:, 0], "v_s1": tr.poincare[:, n]}, "period": tr.period,
             "motion": motion, "backlash": params.D1, "scan_name": study.spec.scan.name}
 
@@ -232,17 +235,109 @@ def fractions(store: str | xr.Dataset) -> dict:
     s = ds.sizes["scan"]
     table = branch_of_labels(ds)
     labels = ds.label.values.reshape(s, -1)
-    cells = labels.shape[1]
+    sampled = _sampled(ds)
+    # a grid's fractions are over all its cells (a running study shows its "not computed"
+    # share); a sampled study's over the N samples each scan value computed, not the capacity
+    cells = (labels != -1).sum(axis=1) if sampled else np.full(s, labels.shape[1])
+    per = np.maximum(cells, 1)
     branches: dict[int, np.ndarray] = {}
-    reserved = {r: (labels == r).mean(axis=1) for r in (-2, -3, -1)}
+    reserved = {r: (labels == r).sum(axis=1) / per for r in ((-2, -3) if sampled else (-2, -3, -1))}
     for k in range(s):
         counts = np.bincount(labels[k][labels[k] >= 0])
         for lab in np.nonzero(counts)[0]:
             b = int(table[k, lab + 3]) if lab + 3 < table.shape[1] else -4
             if b < 0:
                 continue
-            branches.setdefault(b, np.zeros(s))[k] += counts[lab] / cells
-    return {"scan": ds.scan.values, "branches": dict(sorted(branches.items())), "reserved": reserved}
+            branches.setdefault(b, np.zeros(s))[k] += counts[lab] / per[k]
+    n = np.where(cells > 0, cells, 0)
+
+    def err(f: np.ndarray) -> np.ndarray:
+        return fraction_error(f * n, n)
+
+    return {"scan": ds.scan.values, "branches": dict(sorted(branches.items())), "reserved": reserved, "n": n,
+            "branches_err": {b: err(f) for b, f in sorted(branches.items())},
+            "reserved_err": {r: err(f) for r, f in reserved.items()}}
+
+
+def _sampled(ds: xr.Dataset) -> bool:
+    return "initial_state" in ds or bool((ds.attrs.get("spec") or {}).get("samples"))
+
+
+def basin_stability(store: str | xr.Dataset) -> pd.DataFrame:
+    """Basin stability along the scan: per scan value the fraction of the initial values
+    (samples, or grid cells) that reach each attractor, with its standard error
+    sqrt(S (1 - S) / N) and N, and the reserved classes (unbounded, undetermined); for a
+    sampled study also why it stopped (n, target, budget)."""
+    ds = open_study(store)
+    columns = ["scan_index", "scan", "label", "branch", "response", "motion", "period", "fraction", "fraction_err", "n"]
+    if "attractor_scan" not in ds or "n_computed" not in ds:
+        return pd.DataFrame(columns=columns)
+    k = ds.attractor_scan.values
+    n = ds.n_computed.values
+    frame = pd.DataFrame({"scan_index": k, "scan": ds.scan.values[k], "label": ds.attractor_label.values,
+                          "branch": ds.attractor_branch.values, "response": ds.attractor_response.values,
+                          "motion": ds.attractor_motion.values, "period": ds.attractor_period.values,
+                          "fraction": ds.attractor_fraction.values,
+                          "fraction_err": ds.attractor_fraction_err.values if "attractor_fraction_err" in ds
+                          else fraction_error(ds.attractor_fraction.values * n[k], n[k]), "n": n[k]})
+    rows = [frame]
+    for label, var, motion in ((-2, "n_unbounded", 4), (-3, "n_undetermined", 0)):
+        if var in ds:
+            c = ds[var].values
+            keep = c > 0
+            idx = np.nonzero(keep)[0]
+            rows.append(pd.DataFrame({"scan_index": idx, "scan": ds.scan.values[idx], "label": label, "branch": -1,
+                                      "response": -1, "motion": motion, "period": 0,
+                                      "fraction": c[idx] / np.maximum(n[idx], 1),
+                                      "fraction_err": fraction_error(c[idx], n[idx]), "n": n[idx]}))
+    out = pd.concat(rows, ignore_index=True).sort_values(["scan_index", "label"], kind="stable").reset_index(drop=True)
+    if "sample_stop" in ds:
+        out["stop"] = ds.sample_stop.values[out.scan_index.values]
+    return out
+
+
+def state_names(n_planets: int) -> list[str]:
+    """The 4N state coordinates in the order of the state vector: x_s1..x_sN, v_s1.., x_r1.., v_r1.."""
+    return [f"{c}{i + 1}" for c in ("x_s", "v_s", "x_r", "v_r") for i in range(n_planets)]
+
+
+def sampled_states(store: str | xr.Dataset, value: float, coords: list[str] | None = None,
+                   label: int | None = None, branch: int | None = None) -> pd.DataFrame:
+    """The initial states of the computed samples at the scan value nearest `value`, with each
+    one's label and branch, optionally only those of one attractor (`label`) or branch: where
+    in state space its basin lies. `coords` picks state coordinates (default: all 4N), e.g.
+    two for a projection. A grid study answers with its cells' initial states (x-major)."""
+    ds = open_study(store)
+    k = nearest_index(ds.scan.values, value, "value")
+    if "initial_state" in ds:
+        states = ds.initial_state.values
+    else:
+        from .study import Study
+
+        study = Study.from_spec(ds.attrs["spec"])
+        _, nx, ny = study.shape
+        states = study.initial_states(slice(0, nx), slice(0, ny))
+    names = state_names(states.shape[1] // 4)
+    coords = list(coords) if coords else names
+    for c in coords:
+        if c not in names:
+            raise OutOfGrid("coords", f"{c} is not a state coordinate ({names[0]} .. {names[-1]})")
+    labels = ds.label.isel(scan=k).values.reshape(-1)
+    if (labels == -1).all():
+        raise NotComputed(f"no initial value at scan value {float(ds.scan.values[k]):g} is labelled yet")
+    table = branch_of_labels(ds)
+    branches = np.where(labels >= 0, table[k, np.clip(labels + 3, 0, table.shape[1] - 1)], labels)
+    keep = labels != -1
+    if label is not None:
+        keep &= labels == label
+    if branch is not None:
+        keep &= branches == branch
+    idx = np.nonzero(keep)[0]
+    frame = pd.DataFrame({"sample": idx, "label": labels[idx], "branch": branches[idx]})
+    for c in coords:
+        frame[c] = states[idx, names.index(c)]
+    frame.attrs["scan"] = float(ds.scan.values[k])
+    return frame
 
 
 def rate_curves(store: str | xr.Dataset) -> dict:
@@ -276,6 +371,8 @@ def branch_nodes(store: str | xr.Dataset) -> list[dict]:
     frame = pd.DataFrame({"scan": ds.scan.values[k], "branch": ds.attractor_branch.values,
                           "response": ds.attractor_response.values, "motion": ds.attractor_motion.values,
                           "period": ds.attractor_period.values, "fraction": ds.attractor_fraction.values})
+    if "attractor_fraction_err" in ds:
+        frame["fraction_err"] = ds.attractor_fraction_err.values
     return frame.to_dict("records")
 
 
@@ -287,8 +384,8 @@ def catalogue_table(store: str | xr.Dataset) -> pd.DataFrame:
     k = ds.attractor_scan.values
     frame = pd.DataFrame({"scan_index": k, ds.attrs.get("spec", {}).get("scan", {}).get("name", "scan"):
                           ds.scan.values[k]})
-    for n in ("label", "branch", "response", "motion", "period", "fraction", "dsr", "lyapunov", "spectral_radius",
-              "grazing", "continues"):
+    for n in ("label", "branch", "response", "motion", "period", "fraction", "fraction_err", "dsr", "lyapunov",
+              "spectral_radius", "grazing", "continues"):
         if f"attractor_{n}" in ds:
             frame[n] = ds[f"attractor_{n}"].values
     return frame

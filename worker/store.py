@@ -117,10 +117,23 @@ class StudyStore:
                                     compressors=compressor, dimension_names=CELL_DIMS + dims)
             arr.attrs["description"] = doc
         spec = study.spec
+        xv, yv = spec.initial_axes()
+        if spec.samples is not None:
+            # a sampled study: x is the sample index (the states are in `initial_state`), y has size 1
+            names = (("sample", "index of the sampled initial value (its state: initial_state)"), ("none", "1"))
+            # capacity = n or the budget: zarr writes no chunk that is never written, so the
+            # unused part of a budget costs nothing
+            arr = root.create_array("initial_state", shape=(x, 4 * n), chunks=(cx, 4 * n), dtype="f8",
+                                    fill_value=np.nan, compressors=compressor, dimension_names=("x", "state"))
+            arr.attrs["description"] = ("sampled initial state (x_s1..x_sN, v_s1..v_sN, x_r1..x_rN, v_r1..v_rN), "
+                                        "on the kinematic constraint; NaN: not drawn (yet)")
+        else:
+            names = ((spec.grid.x.coord + "1", "dimensionless (units of D0)"),
+                     (spec.grid.y.coord + "1", "dimensionless (units of D0)"))
         coords = {
             "scan": (study.scan_values, spec.scan.name, "dimensionless"),
-            "x": (spec.grid.x.array(), spec.grid.x.coord + "1", "dimensionless (units of D0)"),
-            "y": (spec.grid.y.array(), spec.grid.y.coord + "1", "dimensionless (units of D0)"),
+            "x": (xv, *names[0]),
+            "y": (yv, *names[1]),
         }
         for dim, (values, long_name, units) in coords.items():
             arr = root.create_array(dim, shape=values.shape, chunks=values.shape, dtype="f8",
@@ -206,6 +219,31 @@ class StudyStore:
         if fs.isdir(f"{path}/{key}"):
             raise FileNotFoundError(key)
         return fs.cat_file(f"{path}/{key}")
+
+    # -- sampled initial values ---------------------------------------------------------------
+    def write_samples(self, start: int, states: np.ndarray) -> None:
+        """Store sampled states start .. start + len(states) - 1 (whole chunks: a round is a
+        multiple of chunk_x, and the last one ends at the capacity)."""
+        self.group("r+")["initial_state"][start:start + len(states)] = states
+
+    def sampling_state(self) -> dict:
+        """The campaign's progress through the rounds of a sampled study: samples drawn and
+        stored, samples assigned per scan group, groups stopped and why (empty before the
+        first round)."""
+        fs, path = _fs(self.url, self.storage_options)
+        try:
+            state = json.loads(fs.cat_file(f"{path}/sampling.json"))
+        except (FileNotFoundError, ValueError):
+            return {}
+        return state if isinstance(state, dict) else {}
+
+    def save_sampling_state(self, state: dict) -> None:
+        """Written under a temporary name, then renamed (a killed client never leaves half a file)."""
+        fs, path = _fs(self.url, self.storage_options)
+        partial = f"{path}/sampling.json.partial-{uuid.uuid4().hex}"
+        with fs.open(partial, "w") as f:
+            f.write(json.dumps(state))
+        fs.mv(partial, f"{path}/sampling.json")
 
     # -- cooperative cancellation ------------------------------------------------------------
     # The flag is an object in the store, not cluster state: every worker that can write the

@@ -14,6 +14,8 @@ import numpy as np
 import pgtcore
 from api.spec import MAX_MAGNITUDE, SCAN_ALIASES, StudySpec, load_spec
 
+from . import sampling
+
 _PERIOD_ONLY = {"omega", "eps1", "eps2", "F1", "F2", "D1", "D2"}  # leave the natural frequencies alone
 STATE_INDEX = {"x_s": 0, "v_s": 1, "x_r": 2, "v_r": 3}  # block of N in the 4N state
 
@@ -156,6 +158,27 @@ class Study:
         integ = self.spec.integration
         if integ.n_record < 2:
             raise SpecError("integration.n_record", "must be >= 2")
+        if self.spec.samples is not None:
+            self._validate_samples()
+
+    def _validate_samples(self) -> None:
+        """Planet numbers against the model's N; table rows on the kinematic constraint (a
+        row is never changed: a state the user gave is computed as given or refused)."""
+        smp = self.spec.samples
+        n = self.base.n_planets
+        for what, names in (("samples.coords", smp.coords), ("samples.fixed", list(smp.fixed))):
+            for name in names:
+                try:
+                    sampling.coord_indices(name, n)
+                except ValueError as err:
+                    raise SpecError(what, str(err)) from None
+        if smp.sampler == "table":
+            rows = sampling.raw_states(smp, n, 0, smp.capacity)
+            bad = sampling.constraint_violation(rows, n)
+            if bad.size:
+                raise SpecError(f"samples.rows[{int(bad[0])}]",
+                                "violates the kinematic constraint x_s,i + x_r,i = x_s,j + x_r,j (and for the "
+                                "velocities) with the fixed values; such a state never converges (docs/model.md)")
 
     # -- cost -----------------------------------------------------------------------------
     def worst_case_periods(self) -> int:
@@ -201,13 +224,24 @@ class Study:
         return [STATE_INDEX[name[:3]] * n + int(name[3:]) - 1 for name in self.spec.store.poincare_coords]
 
     # -- initial states ---------------------------------------------------------------------
+    @property
+    def sampled(self) -> bool:
+        return self.spec.samples is not None
+
+    def sample_states(self, start: int, stop: int) -> np.ndarray:
+        """Samples start .. stop - 1 (rows, 4N), drawn deterministically from (seed, index) and
+        projected onto the kinematic constraint (worker.sampling)."""
+        return sampling.draw_states(self.spec.samples, self.base.n_planets, start, min(stop, self.shape[1]))
+
     def initial_states(self, xs: slice, ys: slice) -> np.ndarray:
-        """States (len(xs) * len(ys), 4N) of a tile, x-major.
+        """States (len(xs) * len(ys), 4N) of a tile, x-major (a sampled study: samples xs).
 
         'all': every planet takes the grid and fixed values. 'first': planet 1 takes the grid
         values, the others the fixed ones, and the kinematic constraint x_s1 + x_r1 = x_sj + x_rj
         (same for velocities) is met by planet 1's partner coordinate (a physical rotation of
         planet 1), or by the other planets' ring coordinate when both are on the grid."""
+        if self.sampled:
+            return self.sample_states(xs.start or 0, xs.stop)
         g = self.spec.grid
         xv, yv = np.meshgrid(g.x.array()[xs], g.y.array()[ys], indexing="ij")
         on_grid = {g.x.coord: xv.ravel(), g.y.coord: yv.ravel()}

@@ -59,9 +59,12 @@ def link_scan(catalogues: list[list[Attractor]], labels: list[np.ndarray],
                 b.response, b.branch = a.response, a.branch
                 continued.add(b.label)
         new_labels = {a.label for a in cur} - continued
-        total = labels[k - 1].size
+        # the initial values computed at both values (all of a grid; a sampled study's scan
+        # values may have stopped at different sample counts)
+        both = (labels[k - 1] != -1) & (labels[k] != -1)
+        total = max(1, int(both.sum()))
         for a in prev:
-            cells = labels[k - 1] == a.label
+            cells = (labels[k - 1] == a.label) & both
             n = int(cells.sum())
             if n == 0:
                 continue
@@ -97,7 +100,7 @@ def link_scan(catalogues: list[list[Attractor]], labels: list[np.ndarray],
             if b.branch < 0:
                 b.response, b.branch = fresh("response"), fresh("branch")
                 events.append(Event(k, "new", "", -1, b.response, -1, b.branch,
-                                    1.0, b.cells / max(1, labels[k].size), "from initial values without an attractor "
+                                    1.0, b.cells / max(1, int((labels[k] != -1).sum())), "from initial values without an attractor "
                                     "before (undetermined or unbounded)"))
     return events
 
