@@ -72,6 +72,45 @@ class Client:
         pts = np.array(b["points"], dtype=float)
         return xr.DataArray(pts, dims=b["dims"], coords={"scan": b["scan"]}, name=coord)
 
+    def fractions(self, study_id: str) -> xr.Dataset:
+        """Basin fraction of every branch along the scan with its standard error and N:
+        variables `fraction` and `fraction_err` (branch, scan), `n` (scan)."""
+        f = self._call("GET", f"/studies/{study_id}/fractions")
+        names = list(f["branches"]) + list(f["reserved"])
+        value = [f["branches"][b] for b in f["branches"]] + [f["reserved"][r] for r in f["reserved"]]
+        errors = [f.get("branches_err", {}).get(b) for b in f["branches"]] + \
+                 [f.get("reserved_err", {}).get(r) for r in f["reserved"]]
+        nan = [np.nan] * len(f["scan"])
+        as_float = lambda rows: np.array([[np.nan if v is None else v for v in (r or nan)] for r in rows],  # noqa: E731
+                                         dtype=float).reshape(len(rows), len(f["scan"]))
+        return xr.Dataset({"fraction": (("branch", "scan"), as_float(value)),
+                           "fraction_err": (("branch", "scan"), as_float(errors)),
+                           "n": (("scan",), np.array(f.get("n") or nan, dtype=float))},
+                          coords={"branch": names, "scan": f["scan"]}, attrs={"scan_name": f["scan_name"]})
+
+    def basin_stability(self, study_id: str) -> list[dict]:
+        """Per scan value and attractor: fraction, fraction_err (sqrt(S (1 - S) / N)), n, and
+        for a sampled study why it stopped (n, target, budget). Rows for pandas.DataFrame."""
+        return self._call("GET", f"/studies/{study_id}/basin-stability")["rows"]
+
+    def samples(self, study_id: str, value: float, coords: list[str] | None = None, label: int | None = None,
+                branch: int | None = None) -> dict[str, np.ndarray]:
+        """The initial states at the scan value nearest `value` (all, or one attractor's or
+        branch's), as columns: sample, label, branch and the requested state coordinates."""
+        params: dict[str, Any] = {"value": value}
+        if coords:
+            params["coords"] = ",".join(coords)
+        if label is not None:
+            params["label"] = label
+        if branch is not None:
+            params["branch"] = branch
+        r = self._call("GET", f"/studies/{study_id}/samples", params=params)
+        rows = np.array(r["rows"], dtype=float).reshape(-1, len(r["columns"]))
+        out = {c: rows[:, i] for i, c in enumerate(r["columns"])}
+        for c in ("sample", "label", "branch"):
+            out[c] = out[c].astype(int)
+        return out
+
     def open(self, study_id: str) -> xr.Dataset:
         """The study's store, opened lazily over HTTP."""
         options = {"headers": {"Authorization": f"Bearer {self._token}"}} if self._token else {}

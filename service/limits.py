@@ -50,8 +50,10 @@ def check(study: Study, settings: Settings) -> None:
     """Raise SpecError naming the field that makes the study exceed a limit."""
     n = study.spec.n_cells
     if n > settings.max_cells:
-        raise SpecError("grid", f"the study has {n} cells; this service allows at most {settings.max_cells} "
-                                "(operator setting PGT_MAX_CELLS)")
+        smp = study.spec.samples
+        where = "grid" if smp is None else ("samples.n" if smp.n is not None else "samples.max_samples")
+        raise SpecError(where, f"the study has {n} cells; this service allows at most {settings.max_cells} "
+                               "(operator setting PGT_MAX_CELLS)")
     steps = steps_per_cell(study)
     if steps > settings.max_steps_per_cell:
         raise SpecError("integration.steps_per_period",

@@ -141,22 +141,55 @@ def bifurcation(scan: np.ndarray, xs: np.ndarray, ys: np.ndarray, branch: np.nda
 
 
 def fractions(scan: np.ndarray, table: dict[int, np.ndarray], reserved: dict[int, np.ndarray], scan_name: str,
-              heading: str, fmt: str = "png", dpi: int = 150) -> bytes:
-    """Basin fractions stacked along the scan (one band a branch, then the reserved states)."""
+              heading: str, fmt: str = "png", dpi: int = 150, errors: dict[int, np.ndarray] | None = None,
+              reserved_errors: dict[int, np.ndarray] | None = None) -> bytes:
+    """Basin fractions along the scan. With standard errors (the default of the service): one
+    curve a branch and reserved state with a +-1 s.e. band and +-2 s.e. error bars (the
+    fractions are estimates from N initial values); without: stacked bands."""
     order = np.argsort(scan)
     fig, ax = plt.subplots(figsize=(7, 3.6))
     names = [f"branch {b}" for b in table] + [RESERVED[r][0] for r in reserved]
     stack = [table[b][order] for b in table] + [reserved[r][order] for r in reserved]
     colors = [branch_color(b) for b in table] + [RESERVED[r][1] for r in reserved]
-    if stack:
+    if errors is not None:
+        errs = [errors.get(b, np.zeros_like(table[b]))[order] for b in table]
+        errs += [(reserved_errors or {}).get(r, np.zeros_like(reserved[r]))[order] for r in reserved]
+        x = scan[order]
+        for f, e, c, name in zip(stack, errs, colors, names):
+            e = np.nan_to_num(e)
+            ax.fill_between(x, np.clip(f - e, 0, 1), np.clip(f + e, 0, 1), color=c, alpha=0.25, lw=0, step=None)
+            ax.errorbar(x, f, yerr=2 * e, fmt="o-", ms=3, lw=1.1, capsize=2.5, elinewidth=0.8, color=c, label=name)
+        ax.set_ylim(-0.02, 1.02)
+    elif stack:
         ax.stackplot(scan[order], *stack, colors=colors, labels=names, edgecolor="white", linewidth=0.3, step=None)
+        ax.set_ylim(0, 1)
     ax.set_xlim(scan.min(), scan.max()) if len(scan) > 1 else None
-    ax.set_ylim(0, 1)
     ax.set_xlabel(scan_name)
-    ax.set_ylabel("basin fraction")
+    ax.set_ylabel("basin fraction" + (" (band: +-1 s.e., bars: +-2 s.e.)" if errors is not None else ""))
     ax.set_title(heading)
     handles = [Patch(facecolor=c, edgecolor="0.4", label=n) for c, n in zip(colors, names)][:20]
     ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1), frameon=False)
+    _ticks(ax)
+    return _save(fig, fmt, dpi)
+
+
+def samples(points: np.ndarray, branch: np.ndarray, x_name: str, y_name: str, heading: str, fmt: str = "png",
+            dpi: int = 150) -> bytes:
+    """Sampled initial values projected onto two state coordinates, coloured by the branch
+    of the attractor each one reaches: where in state space each basin lies."""
+    fig, ax = plt.subplots(figsize=(5.8, 4.2))
+    handles = []
+    for b in np.unique(branch):
+        sel = branch == b
+        c = branch_color(int(b))
+        ax.plot(points[sel, 0], points[sel, 1], "o", ms=3 if len(points) < 2000 else 1.5, color=c, alpha=0.8,
+                mec="none", rasterized=True)
+        name = RESERVED[int(b)][0] if int(b) in RESERVED else (f"branch {int(b)}" if b >= 0 else "unlabelled")
+        handles.append(Line2D([], [], ls="", marker="o", color=c, label=f"{name} ({sel.sum()})"))
+    ax.legend(handles=handles[:20], loc="upper left", bbox_to_anchor=(1.02, 1), frameon=False)
+    ax.set_xlabel(x_name)
+    ax.set_ylabel(y_name)
+    ax.set_title(heading)
     _ticks(ax)
     return _save(fig, fmt, dpi)
 

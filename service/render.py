@@ -36,6 +36,8 @@ def _names(spec: dict) -> tuple[str, str, str, dict]:
     """Scan name, grid axis names and the parameters the spec sets (for titles)."""
     scan = spec["scan"]["name"]
     others = dict(list((spec.get("params") or {}).items())[:5])
+    if not spec.get("grid"):  # a sampled study: x is the sample index
+        return scan, "sample", "", others
     return scan, spec["grid"]["x"]["coord"] + "1", spec["grid"]["y"]["coord"] + "1", others
 
 
@@ -78,7 +80,19 @@ def fractions_plot(store: str, spec: dict, fmt: str, dpi: int) -> bytes:
     f = queries.fractions(store)
     reserved = {r: v for r, v in f["reserved"].items() if v.any()}
     return plots.fractions(f["scan"], f["branches"], reserved, spec["scan"]["name"],
-                           _heading(spec, "basin fractions along the scan"), fmt, dpi)
+                           _heading(spec, "basin fractions along the scan"
+                                    + (" (basin stability, sampled)" if spec.get("samples") else "")), fmt, dpi,
+                           errors=f["branches_err"], reserved_errors=f["reserved_err"])
+
+
+def samples_plot(store: str, spec: dict, value: float, coords: list[str], label: int | None, branch: int | None,
+                 fmt: str, dpi: int) -> bytes:
+    frame = queries.sampled_states(store, value, coords, label, branch)
+    what = "initial values by the attractor they reach"
+    if label is not None or branch is not None:
+        what += f" ({'label ' + str(label) if label is not None else 'branch ' + str(branch)})"
+    return plots.samples(frame[coords].to_numpy(), frame.branch.to_numpy(), coords[0], coords[1],
+                         _heading(spec, what, frame.attrs["scan"]), fmt, dpi)
 
 
 def rates_plot(store: str, spec: dict, fmt: str, dpi: int) -> bytes:

@@ -27,7 +27,8 @@ Dpi = Annotated[int, Query(ge=50, le=600, description="resolution of a PNG (dots
 def on_grid(spec: dict, **values: float | None) -> None:
     """422 naming the field for a query value outside the study's scan or grid."""
     s = StudySpec.model_validate(spec)
-    axes = {"value": s.scan.array(), "scan": s.scan.array(), "x": s.grid.x.array(), "y": s.grid.y.array()}
+    xv, yv = s.initial_axes()  # a sampled study: x is the sample index, y is 0
+    axes = {"value": s.scan.array(), "scan": s.scan.array(), "x": xv, "y": yv}
     for field, v in values.items():
         if v is not None:
             try:
@@ -62,6 +63,9 @@ async def basin(study_id: str, value: Finite, registry: RegistryDep, settings: S
                 format: Format = "json", dpi: Dpi = 150):
     store, spec = await run_in_threadpool(_context, registry, settings, study_id)
     on_grid(spec, value=value)
+    if spec.get("samples"):
+        raise HTTPException(status_code=409, detail="a sampled study has no basin map over a grid: GET "
+                            f"/studies/{study_id}/samples?value={value:g} gives its sampled states by attractor")
     try:
         labels = await run_in_threadpool(reading, queries.basin, store, value)
     except queries.NotComputed as err:
@@ -116,7 +120,49 @@ async def fractions(study_id: str, registry: RegistryDep, settings: SettingsDep,
     f = await run_in_threadpool(reading, queries.fractions, store)
     return clean({"scan_name": spec["scan"]["name"], "scan": f["scan"],
                   "branches": {str(b): v for b, v in f["branches"].items()},
-                  "reserved": {plots.RESERVED[r][0]: v for r, v in f["reserved"].items()}})
+                  "reserved": {plots.RESERVED[r][0]: v for r, v in f["reserved"].items()},
+                  # the binomial standard error sqrt(S (1 - S) / N) of every fraction, N per scan
+                  # value (docs/campaign.md, "Basin stability": exact for random samples, an
+                  # approximation for a grid)
+                  "n": f["n"], "branches_err": {str(b): v for b, v in f["branches_err"].items()},
+                  "reserved_err": {plots.RESERVED[r][0]: v for r, v in f["reserved_err"].items()}})
+
+
+@router.get("/basin-stability", summary="Basin stability: each attractor's fraction with its standard error and N, "
+            "per scan value")
+def basin_stability(study_id: str, registry: RegistryDep, settings: SettingsDep) -> dict:
+    store, spec = _context(registry, settings, study_id)
+    frame = reading(queries.basin_stability, store)
+    return clean({"scan_name": spec["scan"]["name"], "sampled": bool(spec.get("samples")),
+                  "error": "binomial standard error sqrt(S (1 - S) / N)", "rows": frame.to_dict("records")})
+
+
+@router.get("/samples", summary="The initial states at one scan value by the attractor they reach (a projection "
+            "onto two coordinates as a figure)")
+async def samples(study_id: str, value: Finite, registry: RegistryDep, settings: SettingsDep, renderer: RendererDep,
+                  coords: Annotated[str | None, Query(max_length=400, description="comma-separated state "
+                                                      "coordinates (x_s1, v_r2, ...); a figure needs two; "
+                                                      "default: all (JSON), x_s1,v_s1 (figure)")] = None,
+                  label: Annotated[int | None, Query(ge=-3, le=10**6)] = None,
+                  branch: Annotated[int | None, Query(ge=-3, le=10**6)] = None,
+                  format: Format = "json", dpi: Dpi = 150):
+    store, spec = await run_in_threadpool(_context, registry, settings, study_id)
+    on_grid(spec, value=value)
+    names = [c.strip() for c in coords.split(",")] if coords else None
+    if format != "json":
+        names = names or ["x_s1", "v_s1"]
+        if len(names) != 2:
+            raise unprocessable(["query", "coords"], f"a figure needs two coordinates, got {len(names)}")
+    try:
+        frame = await run_in_threadpool(reading, queries.sampled_states, store, value, names, label, branch)
+    except queries.NotComputed as err:
+        raise HTTPException(status_code=409, detail=str(err)) from None
+    if format != "json":
+        data = await _figure(renderer, registry, study_id, ("samples", value, tuple(names), label, branch, format, dpi),
+                             render.samples_plot, store, spec, value, names, label, branch, format, dpi)
+        return _as(format, data, f"samples-{spec['scan']['name']}-{frame.attrs['scan']:g}")
+    return clean({"scan_name": spec["scan"]["name"], "scan": frame.attrs["scan"], "columns": list(frame.columns),
+                  "rows": frame.to_numpy().tolist()})
 
 
 @router.get("/dsr", summary="DSR, DIR and BDIR per branch along the scan")
