@@ -379,11 +379,29 @@ class StudySpec(_Strict):
                            f"(scan values x grid points); default {DEFAULT_MAX_CELLS}, raise it for overnight "
                            "studies (the operator's PGT_MAX_CELLS still applies)")
 
+    @model_validator(mode="wrap")
+    @classmethod
+    def _initial_values(cls, data: Any, handler: Any) -> "StudySpec":
+        # neither grid nor samples: reported at `grid` (the field a spec used to require)
+        # together with every other field's error, as a missing required field would be
+        missing = isinstance(data, dict) and data.get("grid") is None and data.get("samples") is None
+        error = InitErrorDetails(type=PydanticCustomError("missing", "required: give grid (a regular grid of initial "
+                                                          "values) or samples (sampled initial values)"),
+                                 loc=("grid",), input=data)
+        try:
+            spec = handler(data)
+        except ValidationError as err:
+            if not missing:
+                raise
+            others = [InitErrorDetails(type=PydanticCustomError(e["type"], e["msg"].replace("{", "(").replace("}", ")")),
+                                       loc=e["loc"], input=e.get("input")) for e in err.errors()]
+            raise ValidationError.from_exception_data(err.title, [*others, error]) from None
+        if missing:
+            raise ValidationError.from_exception_data(cls.__name__, [error])
+        return spec
+
     @model_validator(mode="after")
     def _size(self) -> "StudySpec":
-        if self.grid is None and self.samples is None:
-            raise field_error("StudySpec", ("grid",), "required: give grid (a regular grid of initial values) or "
-                              "samples (sampled initial values)")
         if self.grid is not None and self.samples is not None:
             raise field_error("StudySpec", ("samples",), "give either grid or samples, not both")
         if self.samples is not None:

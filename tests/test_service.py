@@ -114,6 +114,43 @@ def test_submit_complete_query_and_open_over_http(service):
     assert sid in [s["id"] for s in listed["items"]]
 
 
+def test_a_sampled_study_reports_fractions_with_errors_everywhere(service):
+    """Basin stability through the service: fractions with standard errors and N in JSON,
+    figures and the client; the sampled states of one attractor; a grid's fractions carry
+    the (approximate) binomial error too."""
+    client = Client(service.url)
+    spec = {"params": {"eps1": 0.14, "eps2": 0.14, "F1": 0.1, "F2": 0.1}, "scan": {"name": "omega", "values": [4.14]},
+            "samples": {"coords": ["x_s", "v_s"], "bounds": {"x_s": [-3, 3], "v_s": [-3, 3]}, "n": 16, "seed": 1},
+            "integration": {"n_record": 16, "steps_per_period": 128}, "store": {"chunk_x": 8, "chunk_y": 1}}
+    bad = {**spec, "samples": {**spec["samples"], "bounds": {"x_s": [-3, 3]}}}
+    r = httpx.post(f"{service.url}/studies", json={"spec": bad})
+    assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["body", "spec", "samples", "bounds"]
+    sid = client.submit(spec)
+    final = client.wait(sid, timeout=240, progress=False)
+    assert final["state"] == "done" and final["progress"]["cells_done"] == 16
+    f = client.fractions(sid)
+    assert list(f.n.values) == [16] and float(f.fraction.sum()) == pytest.approx(1.0)
+    np.testing.assert_allclose(f.fraction_err.values, np.sqrt(f.fraction.values * (1 - f.fraction.values) / 16))
+    rows = client.basin_stability(sid)
+    assert {r["stop"] for r in rows} == {"n"} and all(r["n"] == 16 and r["fraction_err"] is not None for r in rows)
+    top = max(rows, key=lambda r: r["fraction"])
+    mine = client.samples(sid, 4.14, ["x_s1", "v_s1"], label=top["label"])
+    assert len(mine["sample"]) == round(top["fraction"] * 16) and (mine["label"] == top["label"]).all()
+    assert set(mine) == {"sample", "label", "branch", "x_s1", "v_s1"}
+    for path in ("samples?value=4.14&format=png", "samples?value=4.14&coords=x_s1,x_s2&format=png",
+                 "fractions?format=png", "trajectory?scan=4.14&x=3&y=0&periods=2&format=png"):
+        r = httpx.get(f"{service.url}/studies/{sid}/{path}", timeout=60)
+        assert r.status_code == 200 and r.content[:4] == b"\x89PNG", (path, r.text)
+    assert httpx.get(f"{service.url}/studies/{sid}/basin", params={"value": 4.14}).status_code == 409
+    r = httpx.get(f"{service.url}/studies/{sid}/samples", params={"value": 4.14, "coords": "x_s9"})
+    assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["query", "coords"]
+    grid = client.submit(SPEC, key="first-study")  # the grid study of the first test (or a new one)
+    client.wait(grid, timeout=240, progress=False)
+    g = httpx.get(f"{service.url}/studies/{grid}/fractions").json()
+    assert g["n"] == [24, 24, 24] and set(g["branches_err"]) == set(g["branches"])
+    assert "fraction_err" in client.basin_stability(grid)[0]
+
+
 def test_bad_input_gets_422_with_the_field(service):
     r = httpx.post(f"{service.url}/studies", json={"spec": {**SPEC, "params": {"D1": -1.0}}})
     assert r.status_code == 422 and r.json()["detail"][0]["loc"][-2:] == ["params", "D1"]
