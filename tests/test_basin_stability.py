@@ -151,31 +151,34 @@ def true_fractions() -> np.ndarray:
 
 def coverage_limits(p: float, trials: int) -> tuple[float, float]:
     """3-sigma binomial limits of an observed coverage rate (the seeds are fixed, so the test
-    is deterministic; the limits say the rate is what it claims, not a lucky value)."""
+    is deterministic; the limits say the rate is what it claims, not a lucky value). The
+    three fractions of one draw are dependent (they sum to 1): `trials` counts draws, not
+    fractions, which widens the limits (the mean of 3 x 200 dependent indicators varies at
+    most like that of 200 independent ones)."""
     sd = np.sqrt(p * (1 - p) / trials)
     return p - 3 * sd, p + 3 * sd
 
 
-@pytest.mark.parametrize("sampler", ["uniform", "lhs"])
+@pytest.mark.parametrize("sampler", ["uniform", "lhs", "sobol"])
 def test_the_standard_error_covers_the_true_fraction_at_its_nominal_rate(sampler):
     truth = true_fractions()
-    seeds, n = 200, 400
+    seeds, n = 200, 512  # a power of 2: Sobol' points balanced
     inside = {1: [], 2: []}
     for seed in range(seeds):
-        s = study(smp(sampler=sampler, seed=seed, n=n))
+        s = study(smp(sampler=sampler, seed=seed, n=n, round_size=512))
         counts = np.bincount(synthetic_labels(s.sample_states(0, n)), minlength=3)
         frac, err = counts / n, sampling.fraction_error(counts, n)
         for z in inside:
             inside[z].append(np.abs(frac - truth) <= z * err)
     one, two = np.mean(inside[1]), np.mean(inside[2])
     if sampler == "uniform":  # random sampling: the binomial error is the error
-        lo, hi = coverage_limits(0.6827, 3 * seeds)
+        lo, hi = coverage_limits(0.6827, seeds)
         assert lo <= one <= hi, one
-        lo, hi = coverage_limits(0.9545, 3 * seeds)
+        lo, hi = coverage_limits(0.9545, seeds)
         assert lo <= two <= hi, two
-    else:  # stratified: the binomial error overstates, the intervals cover at least as often
-        assert one >= coverage_limits(0.6827, 3 * seeds)[0], one
-        assert two >= coverage_limits(0.9545, 3 * seeds)[0], two
+    else:  # stratified / low-discrepancy: the binomial error overstates, the intervals cover at least as often
+        assert one >= coverage_limits(0.6827, seeds)[0], one
+        assert two >= coverage_limits(0.9545, seeds)[0], two
 
 
 def test_the_target_error_rule_stops_below_the_target_and_keeps_coverage():
@@ -201,7 +204,7 @@ def test_the_target_error_rule_stops_below_the_target_and_keeps_coverage():
         assert sampling.largest_error(previous, len(labels) - rounds) >= target  # the first look below it
         hits.append(np.abs(counts / len(labels) - truth) <= 2 * err)
         sizes.append(len(labels))
-    lo, hi = coverage_limits(0.9545, 600)
+    lo, hi = coverage_limits(0.9545, 200)
     assert lo <= np.mean(hits) <= hi, np.mean(hits)
     # N follows the worst fraction: S (1 - S) / target^2 for S = 0.45 is 619
     assert 560 <= np.median(sizes) <= 704, np.median(sizes)

@@ -1,0 +1,103 @@
+"""Basin stability by sampling against a regular grid, measured in one run on this machine.
+
+The Fig. 17 omega values (4.4 and 4.14; eps 0.14, F 0.1, the default model): a sampled study
+(uniform in (x_s, v_s) in (-3, 3)^2, every planet alike, as the paper's grid) adds rounds of
+256 samples per omega value until every basin fraction's standard error is below 1 %, then
+a regular grid with the same total number of cells, equally split between the two values,
+runs through the same campaign engine. Printed: cells and wall time of each, every fraction
+with its standard error, and the grid each value would need for 1 % by the same (binomial)
+measure.
+
+Run: .venv/bin/python bench/basin_stability.py [--target 0.01] [--workers 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import xarray as xr  # noqa: E402
+
+from service.campaign import connect, run_study  # noqa: E402
+from worker import queries  # noqa: E402
+
+BASE = {
+    "params": {"eps1": 0.14, "eps2": 0.14, "F1": 0.1, "F2": 0.1},
+    "scan": {"name": "omega", "values": [4.4, 4.14]},
+    # a 16-period record (the classification's; 64 by default) keeps the run to minutes
+    "integration": {"n_record": 16, "steps_per_period": 128},
+}
+
+
+def describe(ds: xr.Dataset) -> list[str]:
+    table = queries.basin_stability(ds)
+    lines = []
+    for k, rows in table.groupby("scan_index"):
+        parts = []
+        for r in rows.itertuples():
+            name = {-2: "unbounded", -3: "undetermined"}.get(r.label) or (
+                f"P{r.period}" if r.motion == 1 else {2: "QP", 3: "chaos"}.get(r.motion, "?"))
+            parts.append(f"{name} {r.fraction:.4f} +- {r.fraction_err:.4f}")
+        worst = rows.fraction_err.max()
+        stop = f", stop: {rows.stop.iloc[0]}" if "stop" in rows else ""
+        lines.append(f"  omega {rows.scan.iloc[0]:g}: N = {rows.n.iloc[0]}, largest s.e. {worst:.4f}{stop}; "
+                     + "; ".join(parts))
+    return lines
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--target", type=float, default=0.01)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--budget", type=int, default=8192)
+    args = parser.parse_args()
+    sampled = {**BASE, "samples": {"sampler": "uniform", "coords": ["x_s", "v_s"],
+                                   "bounds": {"x_s": [-3, 3], "v_s": [-3, 3]}, "seed": 17,
+                                   "target_error": args.target, "max_samples": args.budget, "round_size": 256},
+               "store": {"chunk_scan": 1, "chunk_x": 64, "chunk_y": 1}}
+    with tempfile.TemporaryDirectory() as tmp, connect(n_workers=args.workers) as client:
+        client.run(lambda: None)  # workers up before the clock starts
+        t0 = time.perf_counter()
+        run_study(f"{tmp}/sampled.zarr", sampled, client=client)
+        t_sampled = time.perf_counter() - t0
+        ds = xr.open_zarr(f"{tmp}/sampled.zarr")
+        n = [int(v) for v in ds.n_computed.values]
+        total = sum(n)
+        side = max(1, round(math.sqrt(total / len(n))))
+        grid = {**BASE, "grid": {"x": {"coord": "x_s", "start": -3, "stop": 3, "num": side},
+                                 "y": {"coord": "v_s", "start": -3, "stop": 3, "num": side}},
+                "store": {"chunk_scan": 1, "chunk_x": 16, "chunk_y": 16}}
+        t0 = time.perf_counter()
+        run_study(f"{tmp}/grid.zarr", grid, client=client)
+        t_grid = time.perf_counter() - t0
+        dg = xr.open_zarr(f"{tmp}/grid.zarr")
+        print(f"sampled, target s.e. {args.target:g} (rounds of 256, {args.workers} worker processes): "
+              f"{total} cells ({' + '.join(map(str, n))}) in {t_sampled:.1f} s ({total / t_sampled:.1f} cells/s)")
+        for line in describe(ds):
+            print(line)
+        cells_grid = int(dg.n_computed.values.sum())
+        print(f"grid {side} x {side} per value (same total): {cells_grid} cells in {t_grid:.1f} s "
+              f"({cells_grid / t_grid:.1f} cells/s)")
+        for line in describe(dg):
+            print(line)
+        table = queries.basin_stability(dg)
+        needed = []
+        for _, rows in table.groupby("scan_index"):
+            s = rows.fraction.to_numpy()
+            worst = float((s * (1 - s)).max())
+            cells = math.ceil(worst / args.target**2)
+            needed.append(math.ceil(math.sqrt(cells)) ** 2)
+        print(f"a grid reaching s.e. {args.target:g} at every value by the same binomial measure: "
+              f"{' + '.join(map(str, needed))} = {sum(needed)} cells (equal grids: "
+              f"{len(needed) * max(needed)} cells) vs {total} sampled")
+
+
+if __name__ == "__main__":
+    main()
