@@ -87,11 +87,11 @@ def test_submit_complete_query_and_open_over_http(service):
     final = client.wait(sid, timeout=240, progress=False)
     assert final["state"] == "done" and final["progress"]["cells_done"] == 72
     basin = client.basin(sid, 4.3)
-    assert basin.dims == ("x", "y") and basin.shape == (6, 4) and basin.scan == 4.3
+    assert basin.dims == ("x_s1", "v_s1") and basin.shape == (6, 4) and basin.omega == 4.3
     bif = client.bifurcation(sid, x=0.6, y=1.0)
-    assert bif.dims == ("scan", "record") and bif.shape == (3, 16)
+    assert bif.dims == ("omega", "record") and bif.shape == (3, 16)
     remote = client.open(sid)  # xarray over fsspec's HTTP filesystem
-    assert remote.sizes["scan"] == 3
+    assert remote.sizes["omega"] == 3
     r = direct(SPEC, 1)
     np.testing.assert_array_equal(remote.poincare.values[1].reshape(24, 16, 2), r.poincare[:, :, [0, 3]])
     np.testing.assert_array_equal(remote.label.values[1], basin.values)
@@ -129,14 +129,16 @@ def test_a_sampled_study_reports_fractions_with_errors_everywhere(service):
     final = client.wait(sid, timeout=240, progress=False)
     assert final["state"] == "done" and final["progress"]["cells_done"] == 16
     f = client.fractions(sid)
-    assert list(f.n.values) == [16] and float(f.fraction.sum()) == pytest.approx(1.0)
+    assert f.fraction.dims == ("branch", "omega") and list(f.n.values) == [16]
+    assert float(f.fraction.sum()) == pytest.approx(1.0)
     np.testing.assert_allclose(f.fraction_err.values, np.sqrt(f.fraction.values * (1 - f.fraction.values) / 16))
     rows = client.basin_stability(sid)
-    assert {r["stop"] for r in rows} == {"n"} and all(r["n"] == 16 and r["fraction_err"] is not None for r in rows)
-    top = max(rows, key=lambda r: r["fraction"])
-    mine = client.samples(sid, 4.14, ["x_s1", "v_s1"], label=top["label"])
-    assert len(mine["sample"]) == round(top["fraction"] * 16) and (mine["label"] == top["label"]).all()
-    assert set(mine) == {"sample", "label", "branch", "x_s1", "v_s1"}
+    assert set(rows.stop) == {"n"} and (rows.n == 16).all() and rows.fraction_err.notna().all()
+    top = rows.loc[rows.fraction.idxmax()]
+    mine = client.samples(sid, 4.14, ["x_s1", "v_s1"], label=int(top.label))
+    assert len(mine) == round(top.fraction * 16) and (mine.label == top.label).all()
+    assert list(mine.columns) == ["sample", "label", "branch", "x_s1", "v_s1"]
+    assert len(client.plot(sid, "samples", value=4.14)) > 1000
     for path in ("samples?value=4.14&format=png", "samples?value=4.14&coords=x_s1,x_s2&format=png",
                  "fractions?format=png", "trajectory?scan=4.14&x=3&y=0&periods=2&format=png"):
         r = httpx.get(f"{service.url}/studies/{sid}/{path}", timeout=60)
@@ -148,7 +150,7 @@ def test_a_sampled_study_reports_fractions_with_errors_everywhere(service):
     client.wait(grid, timeout=240, progress=False)
     g = httpx.get(f"{service.url}/studies/{grid}/fractions").json()
     assert g["n"] == [24, 24, 24] and set(g["branches_err"]) == set(g["branches"])
-    assert "fraction_err" in client.basin_stability(grid)[0]
+    assert "fraction_err" in client.basin_stability(grid).columns
 
 
 def test_bad_input_gets_422_with_the_field(service):

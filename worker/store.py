@@ -120,7 +120,8 @@ class StudyStore:
         xv, yv = spec.initial_axes()
         if spec.samples is not None:
             # a sampled study: x is the sample index (the states are in `initial_state`), y has size 1
-            names = (("sample", "index of the sampled initial value (its state: initial_state)"), ("none", "1"))
+            names = (("sample", "index of the sampled initial value (its state: initial_state)"),
+                     ("y", "a single column: sampled initial values have no second axis"))
             # capacity = n or the budget: zarr writes no chunk that is never written, so the
             # unused part of a budget costs nothing
             arr = root.create_array("initial_state", shape=(x, 4 * n), chunks=(cx, 4 * n), dtype="f8",
