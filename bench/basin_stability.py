@@ -4,9 +4,10 @@ The Fig. 17 omega values (4.4 and 4.14; eps 0.14, F 0.1, the default model): a s
 (uniform in (x_s, v_s) in (-3, 3)^2, every planet alike, as the paper's grid) adds rounds of
 256 samples per omega value until every basin fraction's standard error is below 1 %, then
 a regular grid with the same total number of cells, equally split between the two values,
-runs through the same campaign engine. Printed: cells and wall time of each, every fraction
-with its standard error, and the grid each value would need for 1 % by the same (binomial)
-measure.
+runs through the same campaign engine, and finally the (equal) grids that reach 1 % at every
+value by the same binomial measure. Printed: cells, wall time and worker utilisation (block
+seconds / (workers x wall)) of each, every fraction with its standard error, and the cost of
+one look of the stopping rule (labelling the computed samples of a value).
 
 Run: .venv/bin/python bench/basin_stability.py [--target 0.01] [--workers 2]
 """
@@ -27,6 +28,8 @@ import xarray as xr  # noqa: E402
 
 from service.campaign import connect, run_study  # noqa: E402
 from worker import queries  # noqa: E402
+from worker.postprocess import sample_counts  # noqa: E402
+from worker.store import StudyStore  # noqa: E402
 
 BASE = {
     "params": {"eps1": 0.14, "eps2": 0.14, "F1": 0.1, "F2": 0.1},
@@ -52,6 +55,21 @@ def describe(ds: xr.Dataset) -> list[str]:
     return lines
 
 
+def grid_spec(side: int) -> dict:
+    return {**BASE, "grid": {"x": {"coord": "x_s", "start": -3, "stop": 3, "num": side},
+                             "y": {"coord": "v_s", "start": -3, "stop": 3, "num": side}},
+            "store": {"chunk_scan": 1, "chunk_x": 16, "chunk_y": 16}}
+
+
+def timed(client, url: str, spec: dict, workers: int) -> tuple[xr.Dataset, float, float]:
+    """The study's dataset, its wall time and the workers' utilisation."""
+    t0 = time.perf_counter()
+    run_study(url, spec, client=client)
+    wall = time.perf_counter() - t0
+    busy = sum(info.get("seconds", 0.0) for info in StudyStore(url).block_info())
+    return xr.open_zarr(url), wall, busy / (workers * wall)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--target", type=float, default=0.01)
@@ -64,39 +82,40 @@ def main() -> None:
                "store": {"chunk_scan": 1, "chunk_x": 64, "chunk_y": 1}}
     with tempfile.TemporaryDirectory() as tmp, connect(n_workers=args.workers) as client:
         client.run(lambda: None)  # workers up before the clock starts
-        t0 = time.perf_counter()
-        run_study(f"{tmp}/sampled.zarr", sampled, client=client)
-        t_sampled = time.perf_counter() - t0
-        ds = xr.open_zarr(f"{tmp}/sampled.zarr")
+        ds, t_sampled, use = timed(client, f"{tmp}/sampled.zarr", sampled, args.workers)
         n = [int(v) for v in ds.n_computed.values]
         total = sum(n)
-        side = max(1, round(math.sqrt(total / len(n))))
-        grid = {**BASE, "grid": {"x": {"coord": "x_s", "start": -3, "stop": 3, "num": side},
-                                 "y": {"coord": "v_s", "start": -3, "stop": 3, "num": side}},
-                "store": {"chunk_scan": 1, "chunk_x": 16, "chunk_y": 16}}
+        rounds = max(n) // 256
         t0 = time.perf_counter()
-        run_study(f"{tmp}/grid.zarr", grid, client=client)
-        t_grid = time.perf_counter() - t0
-        dg = xr.open_zarr(f"{tmp}/grid.zarr")
+        sample_counts(f"{tmp}/sampled.zarr", int(max(range(len(n)), key=lambda k: n[k])), max(n))
+        look = time.perf_counter() - t0
         print(f"sampled, target s.e. {args.target:g} (rounds of 256, {args.workers} worker processes): "
-              f"{total} cells ({' + '.join(map(str, n))}) in {t_sampled:.1f} s ({total / t_sampled:.1f} cells/s)")
+              f"{total} cells ({' + '.join(map(str, n))}) in {t_sampled:.1f} s ({total / t_sampled:.1f} cells/s, "
+              f"utilisation {use:.0%}, {rounds} rounds; one look of the stopping rule at N = {max(n)}: {look:.2f} s)")
         for line in describe(ds):
             print(line)
+        side = max(1, round(math.sqrt(total / len(n))))
+        dg, t_grid, use = timed(client, f"{tmp}/grid.zarr", grid_spec(side), args.workers)
         cells_grid = int(dg.n_computed.values.sum())
         print(f"grid {side} x {side} per value (same total): {cells_grid} cells in {t_grid:.1f} s "
-              f"({cells_grid / t_grid:.1f} cells/s)")
+              f"({cells_grid / t_grid:.1f} cells/s, utilisation {use:.0%})")
         for line in describe(dg):
             print(line)
-        table = queries.basin_stability(dg)
         needed = []
-        for _, rows in table.groupby("scan_index"):
+        for _, rows in queries.basin_stability(dg).groupby("scan_index"):
             s = rows.fraction.to_numpy()
-            worst = float((s * (1 - s)).max())
-            cells = math.ceil(worst / args.target**2)
-            needed.append(math.ceil(math.sqrt(cells)) ** 2)
-        print(f"a grid reaching s.e. {args.target:g} at every value by the same binomial measure: "
-              f"{' + '.join(map(str, needed))} = {sum(needed)} cells (equal grids: "
-              f"{len(needed) * max(needed)} cells) vs {total} sampled")
+            needed.append(math.ceil(math.sqrt(math.ceil(float((s * (1 - s)).max()) / args.target**2))))
+        side = max(needed)
+        print(f"grid sides reaching s.e. {args.target:g} by the same binomial measure (from the fractions above): "
+              f"{', '.join(map(str, needed))}; one grid serves every scan value: {side} x {side}")
+        d2, t_grid2, use = timed(client, f"{tmp}/grid2.zarr", grid_spec(side), args.workers)
+        cells2 = int(d2.n_computed.values.sum())
+        print(f"grid {side} x {side} per value (reaching the target): {cells2} cells in {t_grid2:.1f} s "
+              f"({cells2 / t_grid2:.1f} cells/s, utilisation {use:.0%})")
+        for line in describe(d2):
+            print(line)
+        print(f"to s.e. {args.target:g} at both values: sampled {total} cells in {t_sampled:.1f} s, grid {cells2} cells "
+              f"in {t_grid2:.1f} s ({cells2 / total:.2f}x the cells, {t_grid2 / t_sampled:.2f}x the wall time)")
 
 
 if __name__ == "__main__":

@@ -269,6 +269,12 @@ def test_each_scan_value_stops_by_its_own_rule_and_fractions_are_over_its_sample
     assert len(table[table.scan_index == 1]) >= 2  # coexisting responses at 4.14
     f = queries.fractions(ds)
     assert list(f["n"]) == [16, 48] and -1 not in f["reserved"]
+    # events on samples: a source basin's share is over the 16 samples computed at both values,
+    # a new response's over the 48 of its own value
+    ev = queries.events(ds, include_basin_changes=True)
+    assert len(ev) and (ev.fraction <= 1).all()
+    per = np.where(ev.kind == "new", 48, 16)
+    np.testing.assert_allclose(ev.basin_share * per, np.round(ev.basin_share * per), atol=1e-9)
     one = queries.sampled_states(ds, 4.14, ["x_s1", "v_s1"], label=0)
     assert len(one) == int((labels[1] == 0).sum()) and (one.label == 0).all()
     np.testing.assert_array_equal(one[["x_s1", "v_s1"]].to_numpy(), ds.initial_state.values[one["sample"], :][:, [0, 3]])

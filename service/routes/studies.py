@@ -21,7 +21,7 @@ router = APIRouter(prefix="/studies", tags=["studies"], dependencies=[Auth])
 class Submission(BaseModel):
     model_config = ConfigDict(extra="forbid", strict=True)
 
-    spec: StudySpec = Field(description="the study (see StudySpec); scan and grid are required")
+    spec: StudySpec = Field(description="the study (see StudySpec); scan and grid (or samples) are required")
     priority: int = Field(default=0, ge=-1000, le=1000, description="higher runs first")
 
 
