@@ -124,6 +124,10 @@ def test_bad_samples_are_422_material_naming_the_field():
     with pytest.raises(SpecError) as err:
         study(smp(coords=["x_s4"], bounds={"x_s4": [0, 1]}))
     assert err.value.field == "samples.coords"
+    with pytest.raises(SpecError) as err:  # the symmetric subspace needs every planet alike
+        study(smp(coords=["x_s1", "v_s"], bounds={"x_s1": [0, 1], "v_s": [0, 1]}),
+              integration={"subspace": "symmetric"})
+    assert err.value.field == "integration.subspace"
     # a table row off the constraint is refused, never changed: x_s1 alone moves planet 1
     with pytest.raises(SpecError) as err:
         study({"sampler": "table", "coords": ["x_s", "v_s"], "rows": [[0.0, 0.0], [1.0, 0.0]],

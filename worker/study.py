@@ -157,8 +157,14 @@ class Study:
                 raise SpecError("store.poincare_coords", f"{name}: there are {base.n_planets} planets")
         integ = self.spec.integration
         if integ.subspace == "symmetric":
-            if self.spec.grid.planets != "all":
+            smp = self.spec.samples
+            if smp is None and self.spec.grid.planets != "all":
                 raise SpecError("integration.subspace", "'symmetric' needs grid.planets: all (every planet alike)")
+            if smp is not None and (smp.planets != "all" or any(c not in sampling.STATE_INDEX
+                                                                for c in [*smp.coords, *smp.fixed])):
+                # sampled states must stay in the symmetric subspace: every planet alike
+                raise SpecError("integration.subspace", "'symmetric' needs samples.planets: all and only coordinates "
+                                "of every planet (x_s, v_s, x_r, v_r) in samples.coords and samples.fixed")
             try:
                 pgtcore.state_basis(base, pgtcore.Integration(subspace="symmetric"))
             except ValueError as err:
