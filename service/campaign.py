@@ -147,7 +147,7 @@ def _run(study: Study, store: StudyStore, client: Client, on_progress, should_st
     client.register_plugin(WarmKernels())
     todo = pending_blocks(study, store)
     total_blocks = len(study.blocks())
-    done_before = len(store.done_blocks())  # one marker a block (continuation: a column's scan chunk)
+    done_before = _done_count(study, store)
     cells_total = study.spec.n_cells  # a sampled study with a target error: its budget, an upper bound
     cells_before = sum(info["cells"] for info in store.block_info())
     progress = Progress(done_before, total_blocks, cells_before, cells_total, 0.0)
@@ -157,6 +157,17 @@ def _run(study: Study, store: StudyStore, client: Client, on_progress, should_st
         _sample_rounds(study, store, client, wave)
     label_store(store.url, client=client, storage_options=store.storage_options)
     return progress
+
+
+def _done_count(study: Study, store: StudyStore) -> int:
+    """Blocks done, counted as progress counts them: a continuation column only when all its
+    scan chunks are (it is resubmitted whole and then counts whole)."""
+    done = store.done_blocks()
+    if study.spec.mode != "continuation":
+        return len(done)
+    per = study.block_grid[0]
+    columns = {(bx, by) for _, bx, by in study.blocks()}
+    return per * sum(all((bs, bx, by) in done for bs in range(per)) for bx, by in columns)
 
 
 class _Wave:
