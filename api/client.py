@@ -38,7 +38,7 @@ import xarray as xr
 from . import views
 
 RETRY_STATUS = {502, 503, 504}
-FIGURES = ("basin", "bifurcation", "fractions", "dsr", "branches", "sections", "trajectory")
+FIGURES = ("basin", "bifurcation", "fractions", "dsr", "branches", "sections", "trajectory", "samples")
 FINAL_STATES = ("done", "failed", "cancelled")
 
 
@@ -251,7 +251,7 @@ class Client:
     def plot(self, study_id: str, what: str = "basin", format: str = "png", dpi: int = 150,
              path: str | os.PathLike | None = None, **query: Any) -> bytes:
         """A figure as the service draws it (`what`: basin, bifurcation, fractions, dsr, branches,
-        sections, trajectory; query values such as value=4.4 for a basin or scan/x/y for a
+        sections, trajectory, samples; query values such as value=4.4 for a basin or scan/x/y for a
         trajectory); the bytes, also written to `path` if given."""
         if what not in FIGURES:
             raise ValueError(f"what: {what!r} is not a figure ({', '.join(FIGURES)})")
@@ -287,6 +287,53 @@ class Client:
         data = self._checked("GET", f"/studies/{study_id}/{resource}", params=query).content
         Path(path).write_bytes(data)
         return Path(path)
+
+    def fractions(self, study_id: str) -> xr.Dataset:
+        """Basin fraction of every branch (and of unbounded / undetermined, not computed)
+        along the scan with its standard error sqrt(S (1 - S) / N): `fraction` and
+        `fraction_err` (branch, scan parameter), `n` (scan parameter)."""
+        f = self._call("GET", f"/studies/{study_id}/fractions")
+        scan = f["scan_name"]
+        names = list(f["branches"]) + list(f["reserved"])
+        values = [f["branches"][b] for b in f["branches"]] + [f["reserved"][r] for r in f["reserved"]]
+        errors = [f.get("branches_err", {}).get(b) for b in f["branches"]] + \
+                 [f.get("reserved_err", {}).get(r) for r in f["reserved"]]
+        width = len(f["scan"])
+
+        def table(rows: list) -> np.ndarray:
+            return np.array([_floats(r) if r is not None else np.full(width, np.nan) for r in rows]).reshape(-1, width)
+
+        return xr.Dataset({"fraction": (("branch", scan), table(values), {"long_name": "basin fraction"}),
+                           "fraction_err": (("branch", scan), table(errors),
+                                            {"long_name": "standard error of the basin fraction, sqrt(S (1 - S) / N)"}),
+                           "n": ((scan,), _floats(f.get("n") or [None] * width),
+                                 {"long_name": "initial values the fractions are over"})},
+                          coords={"branch": names, scan: (scan, _floats(f["scan"]), {"long_name": scan})})
+
+    def basin_stability(self, study_id: str) -> pd.DataFrame:
+        """Basin stability along the scan: one row per scan value and attractor (and for
+        unbounded / undetermined, labels -2 / -3) with fraction, fraction_err (sqrt(S (1 - S)
+        / N)) and n; for a sampled study also why its sampling stopped (n, target, budget)."""
+        return pd.DataFrame(self._call("GET", f"/studies/{study_id}/basin-stability")["rows"])
+
+    def samples(self, study_id: str, value: float, coords: list[str] | None = None, label: int | None = None,
+                branch: int | None = None) -> pd.DataFrame:
+        """The initial states at the scan value nearest `value` (all, or one attractor's
+        `label` or one `branch`'s): columns sample, label, branch and the state coordinates
+        asked for (default all 4N), e.g. two to plot where the basin lies."""
+        params: dict[str, Any] = {"value": value}
+        if coords:
+            params["coords"] = ",".join(coords)
+        if label is not None:
+            params["label"] = label
+        if branch is not None:
+            params["branch"] = branch
+        r = self._call("GET", f"/studies/{study_id}/samples", params=params)
+        frame = pd.DataFrame(r["rows"], columns=r["columns"])
+        for c in ("sample", "label", "branch"):
+            frame[c] = frame[c].astype(int)
+        frame.attrs["scan"] = r["scan"]
+        return frame
 
     def open(self, study_id: str) -> xr.Dataset:
         """The whole study, lazily over HTTP (only the chunks a computation touches are read),
