@@ -61,18 +61,23 @@ def tian_body_compliance(gear: Gear, alpha1: np.ndarray, E: float, nu: float, wi
     return ((bending + shear + axial) * w).sum(axis=1)
 
 
+def _foundation(angle: np.ndarray, ratio: np.ndarray, h_f: float, theta_f: float, E: float, width: float) -> np.ndarray:
+    """Sainsot et al. (2004), Eq. (31): fillet-foundation compliance [mm/N] for a load at
+    `angle` to the normal of the tooth centre line, `ratio` = u_f / S_f."""
+    return np.cos(angle) ** 2 / (E * width) * (
+        _sainsot("L", h_f, theta_f) * ratio**2
+        + _sainsot("M", h_f, theta_f) * ratio
+        + _sainsot("P", h_f, theta_f) * (1.0 + _sainsot("Q", h_f, theta_f) * np.tan(angle) ** 2)
+    )
+
+
 def _external_equivalent_fillet(gear: Gear, alpha1: np.ndarray, E: float, width: float, bore_ratio: float) -> np.ndarray:
     root = gear.pitch_radius - gear.dedendum_coef * gear.module  # the external-equivalent tooth
     theta_f = float(gear.half_angle_at(root))
     s_f = 2.0 * root * theta_f
     h_f = 1.0 / bore_ratio  # r_f / r_int
     u_f = gear.base_radius / np.cos(alpha1) - root * math.cos(theta_f)
-    ratio = u_f / s_f
-    return np.cos(alpha1) ** 2 / (E * width) * (
-        _sainsot("L", h_f, theta_f) * ratio**2
-        + _sainsot("M", h_f, theta_f) * ratio
-        + _sainsot("P", h_f, theta_f) * (1.0 + _sainsot("Q", h_f, theta_f) * np.tan(alpha1) ** 2)
-    )
+    return _foundation(alpha1, u_f / s_f, h_f, theta_f, E, width)
 
 
 def tooth_compliance(gear: Gear, alpha1: np.ndarray, E: float, nu: float, width: float, bore_ratio: float) -> np.ndarray:
@@ -173,12 +178,7 @@ def fillet_compliance(gear: Gear, contact_radius: np.ndarray, E: float, width: f
     h_f = 1.0 / bore_ratio
     crossing = gear.base_radius / np.cos(beta)
     u_f = (root * math.cos(theta_f) - crossing) if gear.internal else (crossing - root * math.cos(theta_f))
-    ratio = u_f / s_f
-    return np.cos(beta) ** 2 / (E * width) * (
-        _sainsot("L", h_f, theta_f) * ratio**2
-        + _sainsot("M", h_f, theta_f) * ratio
-        + _sainsot("P", h_f, theta_f) * (1.0 + _sainsot("Q", h_f, theta_f) * np.tan(beta) ** 2)
-    )
+    return _foundation(beta, u_f / s_f, h_f, theta_f, E, width)
 
 
 def own_tooth_compliance(gear: Gear, contact_radius: np.ndarray, E: float, nu: float, width: float, bore_ratio: float) -> np.ndarray:

@@ -51,7 +51,7 @@ def test_every_preset_and_variant_resolves_and_is_documented():
         assert f"`{name}`" in model_doc, f"docs/model.md does not describe preset {name}"
     for e in EXPERIMENTS:
         for level in ("smoke", "quick", "full"):
-            for v in e.variants:
+            for v in e.variants_at(level):
                 Study.from_spec(e.spec(level, v))  # every spec file under every variant is a valid study
     with pytest.raises(pgtcore.ParameterError, match="did you mean 'harmonic'"):
         pgtcore.preset_fields("harmonik")
@@ -73,7 +73,7 @@ def test_the_smallest_slice_runs_end_to_end_and_resumes(tmp_path):
     said: list[str] = []
     reproduce("smoke", data=data, out=out, variants=variants, workers=2, say=said.append)
     stores = sorted(p.name for p in (data / "smoke").glob("*.zarr"))
-    expected = sorted(f"{e.key}--{v}.zarr" for e in EXPERIMENTS for v in e.variants if v in variants)
+    expected = sorted(f"{e.key}--{v}.zarr" for e in EXPERIMENTS for v in e.variants_at("smoke") if v in variants)
     assert stores == expected
     text = out.read_text()
     for claim in CLAIMS:

@@ -50,6 +50,10 @@ class Experiment:
     key: str  # the spec file's stem
     title: str
     variants: tuple[str, ...]
+    full_variants: tuple[str, ...] | None = None  # where the full resolution cannot afford every variant
+
+    def variants_at(self, level: str) -> tuple[str, ...]:
+        return self.full_variants if level == "full" and self.full_variants is not None else self.variants
 
     def spec(self, level: str, variant: str) -> dict:
         """The spec file of `level` with the variant's preset and parameter overrides."""
@@ -68,7 +72,8 @@ ALL = tuple(v.key for v in VARIANTS)
 EXPERIMENTS = (
     Experiment("fig10_eps", "Figs. 10-11: eps scan at omega 2.7", ALL),
     Experiment("fig12_F", "Figs. 12-13: F scan at omega 1, eps 0.21", ALL),
-    Experiment("fig14_omega", "Figs. 14-15: omega scan, Sect. 4.2", ("table1", "symmetric")),
+    # full: 1.8 M cells a variant; the symmetric subspace is compared on fig17_basins instead
+    Experiment("fig14_omega", "Figs. 14-15: omega scan, Sect. 4.2", ("table1", "symmetric"), ("table1",)),
     Experiment("fig17_basins", "Figs. 16-17: the panel omegas", ("table1", "symmetric")),
     Experiment("sect42_variants", "Sect. 4.2 panel omegas under each variant", ALL),
 )

@@ -39,7 +39,7 @@ def contexts(data: Path, level: str, alias: dict[str, str] | None = None) -> dic
         views = {}
         for e in EXPERIMENTS:
             path = store_path(data, level, e.key, v.key)
-            if path.exists() and v.key in e.variants:
+            if path.exists() and v.key in e.variants_at(level):
                 try:
                     views[e.key] = StudyView(path)
                 except KeyError:  # not labelled yet (interrupted): its claims are not checkable
@@ -103,7 +103,7 @@ def write(data: Path, level: str, out: Path) -> Path:
     w("| study | variant | size | wall time | code |")
     w("|---|---|---|---|---|")
     for e in EXPERIMENTS:
-        for v in e.variants:
+        for v in e.variants_at(level):
             path = store_path(data, level, e.key, v)
             t = timings.get(path.name)
             if t:
@@ -256,29 +256,21 @@ def write(data: Path, level: str, out: Path) -> Path:
     for v in show:
         cx = ctx[v]
         label = VARIANT[v].label
-        if "fig10_eps" in cx.views:
-            view = cx.views["fig10_eps"]
-            made = figures.study_figures(view, fig_dir, f"fig10-{v}", ("bifurcation", "sections", "rates"))
-            w(f"### Fig. 10 ({label}): eps scan at omega 2.7")
+        for key, fig, what, panels, portrait_fig in (
+                ("fig10_eps", "10", "eps scan at omega 2.7", FIG11, "11"),
+                ("fig12_F", "12", "F scan at omega 1, eps 0.21", FIG13, "13")):
+            if key not in cx.views:
+                continue
+            view = cx.views[key]
+            made = figures.study_figures(view, fig_dir, f"fig{fig}-{v}", ("bifurcation", "sections", "rates"))
+            w(f"### Fig. {fig} ({label}): {what}")
             w("")
             w(" ".join(f"![{k}]({rel}/{name})" for k, name in made.items()))
             w("")
-            values = [e for e, _ in FIG11 if e in view.values]
-            figures.portraits(view, values, f"Fig. 11 ({label})", fig_dir / f"fig11-{v}.png",
-                              [p for e, p in FIG11 if e in view.values])
-            w(f"![Fig. 11 {label}]({rel}/fig11-{v}.png)")
-            w("")
-        if "fig12_F" in cx.views:
-            view = cx.views["fig12_F"]
-            made = figures.study_figures(view, fig_dir, f"fig12-{v}", ("bifurcation", "sections", "rates"))
-            w(f"### Fig. 12 ({label}): F scan at omega 1, eps 0.21")
-            w("")
-            w(" ".join(f"![{k}]({rel}/{name})" for k, name in made.items()))
-            w("")
-            values = [f for f, _ in FIG13 if f in view.values]
-            figures.portraits(view, values, f"Fig. 13 ({label})", fig_dir / f"fig13-{v}.png",
-                              [p for f, p in FIG13 if f in view.values])
-            w(f"![Fig. 13 {label}]({rel}/fig13-{v}.png)")
+            shown = [(x, p) for x, p in panels if x in view.values]
+            figures.portraits(view, [x for x, _ in shown], f"Fig. {portrait_fig} ({label})",
+                              fig_dir / f"fig{portrait_fig}-{v}.png", [p for _, p in shown])
+            w(f"![Fig. {portrait_fig} {label}]({rel}/fig{portrait_fig}-{v}.png)")
             w("")
     if base is not None and "fig14_omega" in base.views:
         view = base.views["fig14_omega"]

@@ -27,7 +27,7 @@ def _finished(store: StudyStore, study: Study) -> bool:
 
 
 def studies(level: str, only: set[str] | None = None, variants: set[str] | None = None) -> list[tuple[Experiment, str]]:
-    return [(e, v) for e in EXPERIMENTS if not only or e.key in only for v in e.variants if not variants or v in variants]
+    return [(e, v) for e in EXPERIMENTS if not only or e.key in only for v in e.variants_at(level) if not variants or v in variants]
 
 
 def run_all(level: str, data: Path, *, workers: int | None = None, only: set[str] | None = None,
