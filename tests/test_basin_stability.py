@@ -300,6 +300,7 @@ def _pgt(*args: str) -> subprocess.Popen:
                             stderr=subprocess.PIPE, start_new_session=True)
 
 
+@pytest.mark.slow
 def test_a_killed_client_resumes_by_adding_rounds_and_never_redraws(reference, tmp_path):
     spec_file = tmp_path / "sampled.json"
     spec_file.write_text(json.dumps(SAMPLED))

@@ -190,6 +190,7 @@ def test_busy_renderer_503_is_retried_after_its_retry_after(service, study, tmp_
     assert sum(c.retried for c in clients) >= 1  # the queue of one turned some away with 503
 
 
+@pytest.mark.slow
 def test_example_notebook_runs_against_the_service(service, study, monkeypatch):
     import nbclient
     import nbformat

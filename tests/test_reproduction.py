@@ -67,6 +67,7 @@ def test_a_misspelt_model_preset_is_reported_at_its_field():
     assert err.value.field == "model" and "table1" in str(err.value)
 
 
+@pytest.mark.slow
 def test_the_smallest_slice_runs_end_to_end_and_resumes(tmp_path):
     data, out = tmp_path / "data", tmp_path / "docs" / "reproduction.md"
     variants = {"table1", "harmonic-mu0-phase0"}

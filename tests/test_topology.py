@@ -93,6 +93,7 @@ def _spawn(args: list[str], env: dict | None = None) -> subprocess.Popen:
                             stderr=subprocess.DEVNULL, start_new_session=True)
 
 
+@pytest.mark.slow
 def test_scheduler_workers_api_and_postgres_as_processes(postgres, tmp_path):
     sched_port, api_port = _free_port(), _free_port()
     scheduler = f"tcp://127.0.0.1:{sched_port}"
@@ -122,7 +123,7 @@ def test_scheduler_workers_api_and_postgres_as_processes(postgres, tmp_path):
         sid = client.submit(spec)
         assert client.wait(sid, timeout=240, progress=False)["state"] == "done"
         ds = client.open(sid)
-        assert ds.sizes["scan"] == 2 and np.isfinite(ds.dsr.values).all()
+        assert ds.sizes["eps"] == 2 and np.isfinite(ds.dsr.values).all()  # named after the scanned parameter
         assert client.basin(sid, 0.005).shape == (4, 4)
     finally:
         for p in reversed(procs):
