@@ -94,13 +94,17 @@ def main() -> None:
               f"utilisation {use:.0%}, {rounds} rounds; one look of the stopping rule at N = {max(n)}: {look:.2f} s)")
         for line in describe(ds):
             print(line)
-        side = max(1, round(math.sqrt(total / len(n))))
-        dg, t_grid, use = timed(client, f"{tmp}/grid.zarr", grid_spec(side), args.workers)
-        cells_grid = int(dg.n_computed.values.sum())
-        print(f"grid {side} x {side} per value (same total): {cells_grid} cells in {t_grid:.1f} s "
-              f"({cells_grid / t_grid:.1f} cells/s, utilisation {use:.0%})")
-        for line in describe(dg):
-            print(line)
+
+        def grid_run(side: int, name: str, why: str) -> tuple[xr.Dataset, int, float]:
+            dg, wall, use = timed(client, f"{tmp}/{name}.zarr", grid_spec(side), args.workers)
+            cells = int(dg.n_computed.values.sum())
+            print(f"grid {side} x {side} per value ({why}): {cells} cells in {wall:.1f} s "
+                  f"({cells / wall:.1f} cells/s, utilisation {use:.0%})")
+            for line in describe(dg):
+                print(line)
+            return dg, cells, wall
+
+        dg, _, _ = grid_run(max(1, round(math.sqrt(total / len(n)))), "grid", "same total")
         needed = []
         for _, rows in queries.basin_stability(dg).groupby("scan_index"):
             s = rows.fraction.to_numpy()
@@ -108,12 +112,7 @@ def main() -> None:
         side = max(needed)
         print(f"grid sides reaching s.e. {args.target:g} by the same binomial measure (from the fractions above): "
               f"{', '.join(map(str, needed))}; one grid serves every scan value: {side} x {side}")
-        d2, t_grid2, use = timed(client, f"{tmp}/grid2.zarr", grid_spec(side), args.workers)
-        cells2 = int(d2.n_computed.values.sum())
-        print(f"grid {side} x {side} per value (reaching the target): {cells2} cells in {t_grid2:.1f} s "
-              f"({cells2 / t_grid2:.1f} cells/s, utilisation {use:.0%})")
-        for line in describe(d2):
-            print(line)
+        _, cells2, t_grid2 = grid_run(side, "grid2", "reaching the target")
         print(f"to s.e. {args.target:g} at both values: sampled {total} cells in {t_sampled:.1f} s, grid {cells2} cells "
               f"in {t_grid2:.1f} s ({cells2 / total:.2f}x the cells, {t_grid2 / t_sampled:.2f}x the wall time)")
 

@@ -14,7 +14,10 @@ from .study import Study
 
 def params_at(spec: dict, scan_value: float) -> pgtcore.Params:
     """The model parameters of `spec` (preset and overrides applied) at one scan value."""
-    study = Study.from_spec(spec)
+    return _at(Study.from_spec(spec), scan_value)
+
+
+def _at(study: Study, scan_value: float) -> pgtcore.Params:
     return study.base.replace(**{t: float(scan_value) for t in study.spec.scan.targets})
 
 
@@ -22,10 +25,11 @@ def orbit_portrait(spec: dict, scan_value: float, state: np.ndarray, periods: in
     """Dense x_s1(t), x_s1'(t) over `periods` mesh periods from a state on a stored attractor
     (taken at a Poincare section, t = 0 mod T) and its Poincare points; the amplitude of
     x_s1 is half its peak-to-peak range over those periods."""
-    params = params_at(spec, scan_value)
+    study = Study.from_spec(spec)
+    params = _at(study, scan_value)
     n = params.n_planets
     tr = pgtcore.trajectory(params, np.asarray(state, dtype=float)[None, :], n_periods=periods,
-                            **Study.from_spec(spec).spec.integration.kernel_settings())
+                            **study.spec.integration.kernel_settings())
     x, v = tr.y[:, 0], tr.y[:, n]
     return {"t": tr.t, "x_s1": x, "v_s1": v, "px": tr.poincare[:, 0], "pv": tr.poincare[:, n],
             "amplitude": 0.5 * float(np.ptp(x)) if x.size else float("nan"), "backlash": params.D1,
@@ -54,8 +58,9 @@ def linear_contact(spec: dict, scan_value: float) -> LinearContact:
     shifted by D (x = D + x_lin). That linear, time-periodic system has one periodic
     response; if its x_s1 goes below 0 anywhere, x = D + x_lin goes below D: the teeth separate,
     contradicting the assumption. So min x_lin < 0 proves separation under Eq. (18)."""
-    params = params_at(spec, scan_value).replace(D1=0.0, D2=0.0)
-    settings = Study.from_spec(spec).spec.integration.kernel_settings()
+    study = Study.from_spec(spec)
+    params = _at(study, scan_value).replace(D1=0.0, D2=0.0)
+    settings = study.spec.integration.kernel_settings()
     y0 = pgtcore.initial_states(params, x_s=np.array([0.0]), v_s=np.array([0.0]))
     tr = pgtcore.trajectory(params, y0, n_periods=4, **settings)
     x = tr.y[:, 0]
