@@ -35,7 +35,7 @@ DRIVE, GAP, BACK = 0, 1, 2
 # motion codes (mirrored by pgtcore.motion.Motion)
 M_UNDETERMINED, M_PERIODIC, M_QUASIPERIODIC, M_CHAOTIC, M_UNBOUNDED = 0, 1, 2, 3, 4
 # why a cell is undetermined (mirrored by pgtcore.motion.Reason)
-R_NONE, R_CONTRACTING, R_INCONCLUSIVE, R_UNSTABLE_ONLY, R_EARLY = 0, 1, 2, 3, 5
+R_NONE, R_CONTRACTING, R_INCONCLUSIVE, R_UNSTABLE_ONLY, R_EARLY, R_TRANSIENT = 0, 1, 2, 3, 5, 6
 
 MAX_EVENTS_PER_STEP = 64
 MAX_SECTIONS = 32  # Pi_s / Pi_b crossings kept per cell

@@ -29,3 +29,6 @@ class Reason(IntEnum):
     INCONCLUSIVE = _kernel.R_INCONCLUSIVE  # exponent near zero without an invariant curve
     UNSTABLE_ONLY = _kernel.R_UNSTABLE_ONLY  # shooting found only unstable orbits
     EARLY = _kernel.R_EARLY  # the budget ended before probe_start: a record that early may be a transient
+    # still chaotic at the budget while other cells of its parameter value kept escaping from
+    # chaos in the last stage: a chaotic transient the budget cannot tell from an attractor
+    TRANSIENT = _kernel.R_TRANSIENT
