@@ -293,7 +293,7 @@ class IntegrationSpec(_Strict):
 
     method: Literal["shooting", "fixed"] = Field(default="shooting", description="shooting: adaptive transient, Newton on periodic orbits, Floquet verdicts; fixed: brute force")
     n_transient: int = Field(default=32, ge=0, le=1_000_000, description="transient periods before the first check (fixed: all of them)")
-    transient_budget: int = Field(default=3000, ge=1, le=1_000_000, description="most transient periods before a cell is undetermined")
+    transient_budget: int = Field(default=5000, ge=1, le=1_000_000, description="most periods a cell is integrated: a periodic orbit must capture it by then, and a chaos verdict needs its set to stop escaping (Reason.TRANSIENT otherwise)")
     n_record: int = Field(default=64, ge=2, le=4096, description="recorded periods (Poincare points, rates)")
     steps_per_period: int = Field(default=256, ge=8, le=100_000, description="RK4 steps per forcing period (a minimum)")
     steps_per_natural_period: int = Field(default=32, ge=8, le=4096, description="steps per fastest natural period (bounds the step)")

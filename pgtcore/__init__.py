@@ -8,12 +8,14 @@ from .motion import Motion, Reason
 from .orbits import Orbit, monodromy, period_map, shoot
 from .params import RING_MESH_STIFFNESS, RING_TOOTH_MODELS, STIFFNESS_MODELS, ParameterError, Params
 from .presets import DEFAULT_PRESET, PRESETS, Preset, preset_fields
+from .survival import EscapeRate, escape_rate, escapes_stopped, survival_curve
 
 __all__ = [
     "DEFAULT_PRESET",
     "MAX_SECTIONS",
     "PRESETS",
     "Preset",
+    "EscapeRate",
     "Evaluation",
     "Integration",
     "KnownOrbits",
@@ -32,6 +34,8 @@ __all__ = [
     "constraint_basis",
     "effective_steps_per_period",
     "fastest_natural_frequency",
+    "escape_rate",
+    "escapes_stopped",
     "evaluate",
     "geometry_of",
     "initial_states",
@@ -44,6 +48,7 @@ __all__ = [
     "shoot",
     "state_basis",
     "stiffness_summary",
+    "survival_curve",
     "symmetric_basis",
     "train_geometry",
     "trajectory",

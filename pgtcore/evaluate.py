@@ -43,7 +43,7 @@ class Integration:
 
     method: Literal["shooting", "fixed"] = "shooting"
     n_transient: int = 32
-    transient_budget: int = 3000
+    transient_budget: int = 5000
     n_record: int = 64
     steps_per_period: int = 256
     steps_per_natural_period: int = 32
@@ -408,7 +408,7 @@ def evaluate(
     calling thread, which is what a Dask worker thread wants, and stable orbits found by
     earlier cells are offered to later ones (`share_orbits`).
 
-    `settle` applies the transient-chaos rule (see `settle`) to the batch; evaluating a
+    `settle` applies the staged chaos verdict (see `settle_batch`) to the batch; evaluating a
     block in slices, call each slice with `settle=False` and the same `known_orbits`, then
     `settle` once on the concatenated result: the same as one call on the whole block.
     """
@@ -460,42 +460,51 @@ def evaluate(
 
 def settle_batch(params: Params, ev: Evaluation, *, known_orbits: KnownOrbits | None = None, parallel: bool = False,
                  threads: int | None = None, **settings: object) -> Evaluation:
-    """The transient-chaos rule over a whole batch of cells at one parameter set.
+    """Chaos verdicts that hold: the staged rule over a whole batch of cells at one parameter set.
 
-    From Sect. 4.2's (-3, 3)^2 many cells wander chaotically for hundreds of periods (up to
-    ~1450 at omega 3.8, ~3600 at omega 3.2) before they settle on a periodic orbit. A
-    chaotic or quasi-periodic verdict therefore needs a window that starts after twice the
-    longest transient any cell of the batch needed to reach its periodic orbit (at least
-    probe_start, at most the budget less one record). Cells judged earlier continue from
-    their final state (the trajectory itself, whole periods on) until their verdict is late
-    enough or they resolve; up to four rounds, as resolved cells may raise the horizon."""
+    Where Sect. 4.2's main study lives most cells wander chaotically for hundreds to
+    thousands of periods before a periodic orbit captures them, so a chaotic (or
+    quasi-periodic) record is first only a provisional verdict. The batch's cells form the
+    set whose survival is watched: a cell "escapes" when it is captured by a periodic orbit
+    or diverges (pgtcore.survival). A provisional cell judged at time t
+
+    - stands early when the set's escapes have stopped: none in the stage (t/2, t] (a
+      stage as long as all time before it) although the earlier escape rate made one
+      likely (`survival.escapes_stopped`, 5 % level): the plateau of the survival curve
+      that a coexisting chaotic attractor leaves;
+    - otherwise goes on from its final state (the trajectory itself) to min(2 t, budget)
+      and is judged again; a cell that escapes meanwhile is classified by where it goes,
+      with its whole transient;
+    - at the budget stands when no cell of the set escaped in (t/2, t]; if the set still
+      escapes there, the cell is UNDETERMINED with Reason.TRANSIENT: a chaotic transient
+      the budget cannot tell from an attractor. Its exponent over the last record stays.
+
+    A set that never escaped gives no early evidence (a long transient and an attractor look
+    alike until then), so its cells run to the budget. Counting starts at probe_start: a
+    cell captured before it never wandered long enough to be judged chaotic."""
+    from .survival import settle_verdicts
+
     cfg = Integration(**settings)  # type: ignore[arg-type]
-    latest = cfg.transient_budget - cfg.n_record  # a verdict must still fit into the budget
-    for _ in range(4):
-        periodic = ev.motion == K.M_PERIODIC
-        longest = float(ev.transient_periods[periodic].max()) if periodic.any() else 0.0
-        horizon = min(max(float(cfg.probe_start), 2.0 * longest), float(latest))
-        window_start = ev.transient_periods - ev.record_periods
-        verdict = (ev.motion == K.M_CHAOTIC) | (ev.motion == K.M_QUASIPERIODIC)
-        redo = np.flatnonzero(verdict & (window_start < horizon))
-        if not redo.size:
-            return ev
-        updated = {name: (ev[name].copy() if isinstance(ev[name], np.ndarray) else ev[name]) for name in ev.keys()}
-        done_all = ev.transient_periods[redo]
-        for done in np.unique(done_all):  # cells judged at the same period continue together
-            rows = redo[done_all == done]
-            # a window judged within one record of the horizon may end past it: probe at once
-            more = dict(settings, n_transient=0, probe_start=max(0, int(np.ceil(horizon - done))),
-                        transient_budget=max(1, int(cfg.transient_budget - done)))
-            r = evaluate(params, ev.final_state[rows], known_orbits=known_orbits, parallel=parallel, threads=threads,
-                         settle=False, **more)
-            for name, value in updated.items():
-                if isinstance(value, np.ndarray):
-                    value[rows] = r[name]
-            for name in ("transient_periods", "work", "steps"):
-                updated[name][rows] += ev[name][rows]
-        ev = Evaluation(**updated)
-    return ev
+    if cfg.method != "shooting":
+        return ev
+    fields_ = {name: (ev[name].copy() if isinstance(ev[name], np.ndarray) else ev[name]) for name in ev.keys()}
+
+    def advance(rows: np.ndarray, now: int, target: int) -> None:
+        # the stage's record ends at the target: probe once, as late as the record allows
+        more = dict(settings, n_transient=0, probe_start=max(0, target - now - cfg.n_record),
+                    transient_budget=max(1, target - now))
+        r = evaluate(params, fields_["final_state"][rows], known_orbits=known_orbits, parallel=parallel,
+                     threads=threads, settle=False, **more)
+        before = {name: fields_[name][rows].copy() for name in ("transient_periods", "work", "steps")}
+        for name, value in fields_.items():
+            if isinstance(value, np.ndarray):
+                value[rows] = r[name]
+        for name, value in before.items():
+            fields_[name][rows] += value
+
+    settle_verdicts(fields_["motion"], fields_["reason"], fields_["period"], fields_["transient_periods"],
+                    cfg.transient_budget, float(min(cfg.probe_start, cfg.transient_budget)), advance)
+    return Evaluation(**fields_)
 
 
 def _assemble(n, cfg, prep, poincare, stats, sec, mult, final, info) -> Evaluation:
