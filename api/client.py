@@ -38,7 +38,8 @@ import xarray as xr
 from . import views
 
 RETRY_STATUS = {502, 503, 504}
-FIGURES = ("basin", "bifurcation", "fractions", "dsr", "branches", "sections", "trajectory", "samples")
+FIGURES = ("basin", "bifurcation", "fractions", "dsr", "branches", "sections", "trajectory", "samples",
+           "escape-rates", "lifetime")
 FINAL_STATES = ("done", "failed", "cancelled")
 
 
@@ -232,16 +233,60 @@ class Client:
         r = self._call("GET", f"/studies/{study_id}/events", params={"basin_changes": str(basin_changes).lower()})
         return pd.DataFrame(r["events"])
 
-    def trajectory(self, study_id: str, scan: float, x: float, y: float, periods: int = 8) -> xr.Dataset:
-        """One cell recomputed densely: x_s1, v_s1 over time and its Poincare points."""
+    def trajectory(self, study_id: str, scan: float, x: float, y: float, periods: int = 8,
+                   transient: bool = False) -> xr.Dataset:
+        """One stored cell: x_s1, v_s1 over time on its stored attractor (drawn from its stored
+        final state) and its Poincare points; attrs: the stored class and its evidence
+        (motion, period, reason, spectral radius and residual, or lambda T +- its error over
+        record_periods ending at transient_periods). `transient`: also x_s1, v_s1 at every
+        t = k T from t = 0 (variables transient_x_s1 / transient_v_s1 over `period`),
+        replayed for exactly the stored transient, with `capture` and `replay_distance`."""
         r = self._call("GET", f"/studies/{study_id}/trajectory",
-                       params={"scan": scan, "x": x, "y": y, "periods": periods})
-        ds = xr.Dataset({"x_s1": ("t", _floats(r["x_s1"])), "v_s1": ("t", _floats(r["v_s1"])),
-                         "poincare_x_s1": ("point", _floats(r["poincare"]["x_s1"])),
-                         "poincare_v_s1": ("point", _floats(r["poincare"]["v_s1"]))},
-                        coords={"t": ("t", _floats(r["t"]), {"long_name": "time", "units": "dimensionless"})})
-        ds.attrs = views.safe_attrs({k: r[k] for k in ("scan", "x", "y", "period", "motion") if k in r})
+                       params={"scan": scan, "x": x, "y": y, "periods": periods,
+                               "transient": str(bool(transient)).lower()})
+        data = {"x_s1": ("t", _floats(r["x_s1"])), "v_s1": ("t", _floats(r["v_s1"])),
+                "poincare_x_s1": ("point", _floats(r["poincare"]["x_s1"])),
+                "poincare_v_s1": ("point", _floats(r["poincare"]["v_s1"]))}
+        coords = {"t": ("t", _floats(r["t"]), {"long_name": "time", "units": "dimensionless"})}
+        if r.get("transient") is not None:
+            data["transient_x_s1"] = ("period", _floats(r["transient"]["x_s1"]))
+            data["transient_v_s1"] = ("period", _floats(r["transient"]["v_s1"]))
+            coords["period"] = ("period", np.asarray(r["transient"]["period"], dtype=int),
+                                {"long_name": "period k of t = k T"})
+        ds = xr.Dataset(data, coords=coords)
+        keep = ("scan", "x", "y", "period", "motion", "reason", "label", "transient_periods", "record_periods",
+                "lyapunov_T", "lyapunov_T_err", "spectral_radius", "residual", "closure", "capture",
+                "replay_distance")
+        ds.attrs = views.safe_attrs({k: r[k] for k in keep if r.get(k) is not None})
         return ds
+
+    def escape_rates(self, study_id: str) -> pd.DataFrame:
+        """Per scan value, the escape rate kappa (1/period) of the cells from the chaotic set
+        with its standard error, or the 95 % bound without an escape; escapes, cell-periods,
+        cells left chaotic transients, the mean lifetime."""
+        r = self._call("GET", f"/studies/{study_id}/escape-rates")
+        return pd.DataFrame(r["rows"], columns=r["columns"])
+
+    def survival(self, study_id: str) -> xr.DataArray:
+        """The stored survival curves S(t): share of each scan value's cells not yet captured."""
+        r = self._call("GET", f"/studies/{study_id}/escape-rates")
+        rates = pd.DataFrame(r["rows"], columns=r["columns"])
+        name = r["scan_name"]
+        return xr.DataArray(np.asarray(r["survival"], dtype=float).reshape(len(rates), -1),
+                            dims=(name, "survival_time"),
+                            coords={name: rates[name].to_numpy(dtype=float),
+                                    "survival_time": ("survival_time", _floats(r["survival_time"]),
+                                                      {"units": "period"})},
+                            name="survival")
+
+    def lifetime(self, study_id: str, value: float) -> xr.DataArray:
+        """Transient-lifetime map at one scan value: periods before capture (or integrated, for
+        cells never captured: attrs `captured`, a boolean mask)."""
+        r = self._call("GET", f"/studies/{study_id}/lifetime", params={"value": value})
+        da = xr.DataArray(np.asarray(r["transient_periods"], dtype=float), dims=(r["x_name"], r["y_name"]),
+                          coords={r["x_name"]: _floats(r["x"]), r["y_name"]: _floats(r["y"])},
+                          name="transient_periods", attrs={"units": "period", r["scan_name"]: r["scan"]})
+        return da.assign_coords(captured=((r["x_name"], r["y_name"]), np.asarray(r["captured"], dtype=bool)))
 
     def parameters(self) -> pd.DataFrame:
         """The model parameters a spec's params can set: kind, default, range."""

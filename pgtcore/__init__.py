@@ -1,6 +1,6 @@
 """pgtcore: the multi-state planetary gear train model and its analyses (no I/O)."""
 
-from .evaluate import (MAX_SECTIONS, Evaluation, Integration, KnownOrbits, settle_batch, Trajectory, check_states, constraint_basis, effective_steps_per_period, state_basis, symmetric_basis,
+from .evaluate import (MAX_SECTIONS, Evaluation, Integration, KnownOrbits, settle_batch, Trajectory, check_states, constraint_basis, dense_series, stroboscopic, effective_steps_per_period, state_basis, symmetric_basis,
                        evaluate, fastest_natural_frequency, initial_states, trajectory)
 from .geometry import TrainGeometry, train_geometry
 from .mesh import MeshTables, geometry_of, mesh_tables, reference_load_effect, stiffness_summary
@@ -32,6 +32,7 @@ __all__ = [
     "Trajectory",
     "check_states",
     "constraint_basis",
+    "dense_series",
     "effective_steps_per_period",
     "fastest_natural_frequency",
     "escape_rate",
@@ -48,6 +49,7 @@ __all__ = [
     "shoot",
     "state_basis",
     "stiffness_summary",
+    "stroboscopic",
     "survival_curve",
     "symmetric_basis",
     "train_geometry",

@@ -1205,6 +1205,7 @@ def integrate_cell(n, y0, icfg, fcfg, basis, g, model, model_lin, known_pts, kno
         if not ok:
             _mark_unbounded(poincare, final, info, k, work)
             return
+        k += n_record  # the cell's time is that of its final state, the end of the record
         motion = _classify_window(n, poincare, n_record, logs, T, fcfg[F_CHAOS_TOL], info)
         if _period_of(poincare, n_record, min(n_max, n_record // 2), 1e-6) > 0:
             # the record repeats: the cell sits on a periodic orbit, e.g. a planet-symmetric
@@ -1214,7 +1215,7 @@ def integrate_cell(n, y0, icfg, fcfg, basis, g, model, model_lin, known_pts, kno
             info[O_REASON] = R_INCONCLUSIVE
         if motion == M_UNDETERMINED and found_unstable:
             info[O_REASON] = R_UNSTABLE_ONLY
-        if motion != M_UNDETERMINED and k < icfg[I_PROBE_START]:
+        if motion != M_UNDETERMINED and k - n_record < icfg[I_PROBE_START]:
             # a record this early may still be a transient (transient chaos): no verdict
             motion = M_UNDETERMINED
             info[O_REASON] = R_EARLY
@@ -1318,3 +1319,26 @@ def coefficient_table(n, grid_tau0, grid_dtau, grid_piece, grid_wrap, breaks, co
         coefficients_at(n, 0.5 * (a + b), grid_piece[s], grid_wrap[s], breaks, coeffs, offsets, model, table[s, 1])
         coefficients_at(n, b, grid_piece[s], grid_wrap[s], breaks, coeffs, offsets, model, table[s, 2])
     return table
+
+
+@njit(nogil=True, cache=True, error_model="numpy")
+def poincare_periods(n, y0, count, g, model, model_lin, locate, bound, out):
+    """The states at t = k T, k = 1..count, from y0 (a transient replayed as the kernel ran
+    it: regimes carried across periods, no tangents). Returns the periods done (fewer if
+    the state left the bound)."""
+    literally(n)
+    nd = 4 * n
+    ws = np.empty((11, nd))
+    cw = np.empty((3, 7 * n + 1))
+    no_tan = np.empty((0, nd))
+    y = y0.copy()
+    regime = np.empty(2 * n, dtype=np.int64)
+    _regimes_from_state(n, y, model, regime)
+    for k in range(count):
+        _advance_period(n, y, regime, g, model, model_lin, locate, ws, cw, no_tan, no_tan, False, np.empty(0),
+                        np.empty((0, 4)), k, np.empty((0, nd + 1)), 0, 0.0)
+        for q in range(nd):
+            out[k, q] = y[q]
+        if not _bounded(y, bound):
+            return k + 1
+    return count

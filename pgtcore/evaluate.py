@@ -137,7 +137,7 @@ class Evaluation:
     dir_mesh: np.ndarray  # (cells, 2N)
     bdir_mesh: np.ndarray  # (cells, 2N)
     final_state: np.ndarray  # (cells, 4N) state at the end of the record (on the orbit if periodic)
-    transient_periods: np.ndarray  # (cells,) transient periods integrated
+    transient_periods: np.ndarray  # (cells,) periods integrated: a periodic cell's capture time; otherwise (shooting) the time of final_state, the end of the last record
     record_periods: np.ndarray  # (cells,) periods the rates are taken over
     work: np.ndarray  # (cells,) integration work in state-period equivalents (tangents count)
     steps: np.ndarray  # (cells,) RK4 steps, work x grid steps per period (event redos not counted)
@@ -579,6 +579,46 @@ class Trajectory:
         return getattr(self, key)
 
 
+def dense_series(params: Params, state: np.ndarray, n_periods: int, *, t0: float = 0.0,
+                 **settings: object) -> tuple[np.ndarray, np.ndarray]:
+    """Dense samples (t, y) over `n_periods` from `state` at time `t0` (step ends and located
+    contact switches), without classifying anything: drawing a stored cell's attractor
+    from its stored final state."""
+    state = check_states(params, state)
+    if state.shape[0] != 1:
+        raise ValueError(f"state: one state, got {state.shape[0]}")
+    if not (isinstance(n_periods, (int, np.integer)) and 1 <= n_periods <= 4096):
+        raise ValueError(f"n_periods: must be an integer in [1, 4096], got {n_periods!r}")
+    cfg = Integration(**settings)  # type: ignore[arg-type]
+    prep = _prepare(params, cfg)
+    n = params.n_planets
+    capacity = int(n_periods) * (len(prep.grid.tau0) + 4 * K.MAX_EVENTS_PER_STEP) + 1
+    dense = np.empty((capacity, 4 * n + 1))
+    count = K.dense_periods(n, state[0], int(n_periods), prep.g, prep.model, prep.model_lin, cfg.event_location,
+                            cfg.bound, dense, float(t0))
+    return dense[:count, 0].copy(), dense[:count, 1:].copy()
+
+
+def stroboscopic(params: Params, y0: np.ndarray, n_periods: int, **settings: object) -> np.ndarray:
+    """The states at t = k T, k = 1..n_periods, from one initial state: the transient replayed
+    as `evaluate` integrated it (the same steps and contact switches; the trajectory never
+    depends on the tangents, records or Newton solves beside it). Replaying a shooting cell's
+    `transient_periods` from its initial state ends on its `final_state` (non-periodic cells)
+    or next to its orbit (periodic cells). Rows after a divergence are NaN."""
+    y0 = check_states(params, y0)
+    if y0.shape[0] != 1:
+        raise ValueError(f"y0: one state, got {y0.shape[0]}")
+    if not (isinstance(n_periods, (int, np.integer)) and 0 <= n_periods <= 1_000_000):
+        raise ValueError(f"n_periods: must be an integer in [0, 1000000], got {n_periods!r}")
+    cfg = Integration(**settings)  # type: ignore[arg-type]
+    prep = _prepare(params, cfg)
+    out = np.full((int(n_periods), y0.shape[1]), np.nan)
+    if n_periods:
+        K.poincare_periods(params.n_planets, y0[0], int(n_periods), prep.g, prep.model, prep.model_lin,
+                           cfg.event_location, cfg.bound, out)
+    return out
+
+
 def trajectory(params: Params, y0: np.ndarray, *, n_periods: int = 16, **settings: object) -> Trajectory:
     """Dense time series of one cell over `n_periods` on its attractor (after the cell was
     classified like `evaluate` does): phase portraits and time histories."""
@@ -588,20 +628,14 @@ def trajectory(params: Params, y0: np.ndarray, *, n_periods: int = 16, **setting
     if not (isinstance(n_periods, int) and 1 <= n_periods <= 4096):
         raise ValueError(f"n_periods: must be an integer in [1, 4096], got {n_periods!r}")
     ev = evaluate(params, y0, parallel=False, **settings)
-    cfg = Integration(**settings)  # type: ignore[arg-type]
-    prep = _prepare(params, cfg)
     n = params.n_planets
     start = ev.final_state[0]
     T = 2.0 * np.pi / params.omega
     if not np.isfinite(start).all():
         empty = np.empty((0, 4 * n))
         return Trajectory(np.empty(0), empty, empty, 0, int(ev.motion[0]), float("nan"), ev)
-    capacity = n_periods * (len(prep.grid.tau0) + 4 * K.MAX_EVENTS_PER_STEP) + 1
-    dense = np.empty((capacity, 4 * n + 1))
-    t0 = float(ev.transient_periods[0] + ev.record_periods[0]) * T
-    count = K.dense_periods(n, start, n_periods, prep.g, prep.model, prep.model_lin, cfg.event_location, cfg.bound,
-                            dense, t0)
-    t, y = dense[:count, 0].copy(), dense[:count, 1:].copy()
+    t0 = float(ev.transient_periods[0]) * T
+    t, y = dense_series(params, start[None, :], n_periods, t0=t0, **settings)
     marks = t0 + T * np.arange(1, n_periods + 1)
     idx = np.clip(np.searchsorted(t, marks - 1e-9 * T), 0, len(t) - 1)
     return Trajectory(t=t, y=y, poincare=y[idx], period=int(ev.period[0]), motion=int(ev.motion[0]),

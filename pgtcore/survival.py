@@ -133,6 +133,21 @@ def escapes_stopped(times: np.ndarray, escaped: np.ndarray, now: float, start: f
     return (e_early / (e_early + e_late)) ** d < level
 
 
+def escaped_cells(motion: np.ndarray) -> np.ndarray:
+    """Cells that left the chaotic set: captured by a periodic orbit, or diverged. Every other
+    computed cell was still uncaptured when last seen (a censored lifetime)."""
+    motion = np.asarray(motion)
+    return (motion == K.M_PERIODIC) | (motion == K.M_UNBOUNDED)
+
+
+def cells_escape_rate(motion: np.ndarray, times: np.ndarray, start: float) -> EscapeRate:
+    """The escape rate of the cells of one parameter value (motion codes < 0, not computed,
+    left out): capture times of the escaped cells, last-seen times of the others."""
+    motion = np.asarray(motion).ravel()
+    computed = motion >= 0
+    return escape_rate(np.asarray(times).ravel()[computed], escaped_cells(motion[computed]), start)
+
+
 def settle_verdicts(motion: np.ndarray, reason: np.ndarray, period: np.ndarray, times: np.ndarray, budget: int,
                     start: float, advance: Callable[[np.ndarray, int, int], None]) -> None:
     """The staged chaos verdict (pgtcore.settle_batch) on a batch's arrays, in place.
@@ -154,9 +169,8 @@ def settle_verdicts(motion: np.ndarray, reason: np.ndarray, period: np.ndarray, 
             return
         now = int(times[pending].min())
         group = pending[times[pending] == now]
-        escaped = (motion == K.M_PERIODIC) | (motion == K.M_UNBOUNDED)
-        member = escaped | verdict()
-        if escapes_stopped(times[member], escaped[member], now, start):
+        escaped = escaped_cells(motion)
+        if escapes_stopped(times, escaped, now, start):
             confirmed[group] = True
         elif now >= budget:
             half = max(start, 0.5 * now)

@@ -75,11 +75,12 @@ def check(study: Study, settings: Settings) -> None:
                                  "use smaller chunks")
 
 
-def trajectory_steps(spec: dict, periods: int, scan: float | None = None) -> int:
-    """Worst case RK4 steps of one /trajectory request: the cell is classified first (its
-    whole budget at worst), then `periods` are integrated densely, at the scan value asked
-    for (the nearest one; without it, the costliest of the scan)."""
+def trajectory_steps(spec: dict, periods: int, scan: float | None = None, transient: bool = False) -> int:
+    """Worst case RK4 steps of one /trajectory request: `periods` integrated densely from the
+    stored final state, and with `transient` the cell's stored transient replayed (its whole
+    budget and last record at worst), at the scan value asked for (the nearest one; without
+    it, the costliest of the scan)."""
     study = Study.from_spec(spec)
     spp = study.steps_per_period()
     k = int(np.abs(study.scan_values - scan).argmin()) if scan is not None else int(spp.argmax())
-    return int((study.worst_case_periods() + periods) * spp[k])
+    return int(((study.worst_case_periods() if transient else 0) + periods) * spp[k])

@@ -276,28 +276,47 @@ def branches(scan: np.ndarray, nodes: list[dict], events: list[dict], scan_name:
 
 
 def trajectory(t: np.ndarray, x: np.ndarray, v: np.ndarray, px: np.ndarray, pv: np.ndarray, backlash: float,
-               heading: str, fmt: str = "png", dpi: int = 150) -> bytes:
-    """Phase portrait with the Poincare points, and the time history of x_s1."""
-    fig, (left, right) = plt.subplots(1, 2, figsize=(8.4, 3.6), gridspec_kw={"width_ratios": [1, 1.4]})
-    left.plot(x, v, "-", lw=0.7, color="#4477AA")
-    left.plot(px, pv, "o", ms=6, mfc="white", mec="#CC3311", mew=1.5, label="Poincare points", zorder=3)
-    right.plot(t, x, "-", lw=0.7, color="#4477AA")
+               heading: str, fmt: str = "png", dpi: int = 150, evidence: str = "",
+               transient: dict | None = None, capture: int | None = None) -> bytes:
+    """Phase portrait with the Poincare points and the time history of x_s1 on the stored
+    attractor; with `transient`, a third panel: x_s1 at t = k T from t = 0, the capture
+    point marked."""
+    panels = 3 if transient is not None else 2
+    fig, axes = plt.subplots(1, panels, figsize=(8.4 + 3.6 * (panels - 2), 3.8),
+                             gridspec_kw={"width_ratios": [1, 1.4] + [1.4] * (panels - 2)})
+    left, right = axes[0], axes[1]
+    if len(x):
+        left.plot(x, v, "-", lw=0.7, color="#4477AA")
+        left.plot(px, pv, "o", ms=6, mfc="white", mec="#CC3311", mew=1.5, label="Poincare points", zorder=3)
+        right.plot(t, x, "-", lw=0.7, color="#4477AA")
+        # a sliver (small amplitude around the backlash) still gets a readable aspect: pad the
+        # narrow axis to a share of the wide one
+        span_x, span_v = np.ptp(x) or 1.0, np.ptp(v) or 1.0
+        left.set_xlim(x.min() - 0.08 * span_x, x.max() + 0.08 * span_x)
+        left.set_ylim(v.min() - 0.08 * span_v, v.max() + 0.08 * span_v)
+        left.legend(frameon=False, loc="best")
     for d in (-backlash, backlash):
         left.axvline(d, color="gray", lw=0.8, ls="--")
         right.axhline(d, color="gray", lw=0.8, ls="--")
-    # a sliver (small amplitude around the backlash) still gets a readable aspect: pad the
-    # narrow axis to a share of the wide one
-    span_x, span_v = np.ptp(x) or 1.0, np.ptp(v) or 1.0
-    left.set_xlim(x.min() - 0.08 * span_x, x.max() + 0.08 * span_x)
-    left.set_ylim(v.min() - 0.08 * span_v, v.max() + 0.08 * span_v)
     left.set_xlabel("x_s1")
     left.set_ylabel("v_s1 = dx_s1/dt")
-    left.legend(frameon=False, loc="best")
     right.set_xlabel("t (dimensionless time)")
     right.set_ylabel("x_s1")
-    for ax in (left, right):
+    if transient is not None:
+        ax = axes[2]
+        k = np.concatenate([[0], np.asarray(transient["period"])])
+        xs = np.concatenate([[transient["x_s1_0"]], np.asarray(transient["x_s1"])])
+        ax.plot(k, xs, ".", ms=1.5, color="#4477AA", label="x_s1 at t = k T (replayed)")
+        if capture is not None:
+            ax.axvline(capture, color="#CC3311", lw=1.2, label=f"captured at period {capture}")
+        for d in (-backlash, backlash):
+            ax.axhline(d, color="gray", lw=0.8, ls="--")
+        ax.set_xlabel("period k")
+        ax.set_ylabel("x_s1 (Poincare points)")
+        ax.legend(frameon=False, loc="best", fontsize=8)
+    for ax in axes:
         _ticks(ax)
-    fig.suptitle(heading, fontsize=9.5)
+    fig.suptitle(heading + (f"\n{evidence}" if evidence else ""), fontsize=9.5)
     return _save(fig, fmt, dpi)
 
 
@@ -321,3 +340,64 @@ def sections(scan: np.ndarray, crossings: dict[str, tuple[np.ndarray, np.ndarray
 
 def hex_rgb(color: str) -> tuple[float, float, float]:
     return to_rgb(color)
+
+
+def survival(times: np.ndarray, curves: np.ndarray, scan: np.ndarray, kappa: np.ndarray, start: float,
+             scan_name: str, heading: str, fmt: str = "png", dpi: int = 150, most: int = 6) -> bytes:
+    """Survival curves S(t) (share of cells not yet captured) on a log axis, one per scan
+    value (at most `most`, evenly chosen among those with cells left after `start`), each
+    with its fit S(start) exp(-kappa (t - start)) dashed; the scan values' kappa on the right."""
+    fig, (left, right) = plt.subplots(1, 2, figsize=(8.6, 3.8), gridspec_kw={"width_ratios": [1.5, 1]})
+    i0 = int(np.searchsorted(times, start))
+    alive = np.flatnonzero(np.isfinite(curves[:, min(i0, curves.shape[1] - 1)])
+                           & (np.nan_to_num(curves[:, min(i0, curves.shape[1] - 1)]) > 0))
+    shown = alive[np.unique(np.linspace(0, len(alive) - 1, min(most, len(alive))).round().astype(int))] \
+        if len(alive) else alive
+    for n, k in enumerate(shown):
+        color = PALETTE[n % len(PALETTE)]
+        ok = np.isfinite(curves[k]) & (curves[k] > 0)
+        left.step(times[ok], curves[k][ok], where="post", color=color, lw=1.2, label=f"{scan_name} = {scan[k]:g}")
+        if np.isfinite(kappa[k]) and kappa[k] > 0 and i0 < len(times):
+            t = times[i0:]
+            fit = curves[k][i0] * np.exp(-kappa[k] * (t - times[i0]))
+            left.plot(t, fit, "--", color=color, lw=0.9)
+    left.set_yscale("log")
+    left.axvline(start, color="gray", lw=0.8, ls=":")
+    left.set_xlabel("t (periods)")
+    left.set_ylabel("share of cells not yet captured, S(t)")
+    if len(shown):
+        left.legend(frameon=False, loc="lower left", fontsize=7)
+    ok = np.isfinite(kappa) & (kappa > 0)
+    right.semilogy(scan[ok], kappa[ok], "o", ms=3.5, color="#332288")
+    right.set_xlabel(scan_name)
+    right.set_ylabel("escape rate kappa (1/period)")
+    margin = 0.04 * (np.ptp(scan) or 1.0)
+    right.set_xlim(scan.min() - margin, scan.max() + margin)
+    _ticks(left)
+    right.xaxis.set_major_locator(MaxNLocator(5))
+    fig.suptitle(heading, fontsize=9.5)
+    return _save(fig, fmt, dpi)
+
+
+def lifetime(times: np.ndarray, captured: np.ndarray, x: np.ndarray, y: np.ndarray, x_name: str, y_name: str,
+             heading: str, fmt: str = "png", dpi: int = 150) -> bytes:
+    """Transient-lifetime map: periods before capture in log colour; cells never captured
+    within their time are hatched grey (their time is a lower bound)."""
+    from matplotlib.colors import LogNorm
+
+    fig, ax = plt.subplots(figsize=(5.6, 4.4))
+    shown = np.where(captured, times, np.nan).astype(float)
+    finite = shown[np.isfinite(shown) & (shown > 0)]
+    norm = LogNorm(vmin=max(1.0, finite.min()), vmax=max(2.0, finite.max())) if finite.size else None
+    mesh = ax.pcolormesh(x, y, shown.T, cmap="viridis", norm=norm, shading="nearest")
+    left = np.where(captured, np.nan, 1.0)
+    if np.isfinite(left).any():
+        ax.pcolormesh(x, y, left.T, cmap=ListedColormap(["#BBBBBB"]), shading="nearest", hatch="//")
+    fig.colorbar(mesh, ax=ax, label="periods before capture")
+    ax.set_xlabel(x_name)
+    ax.set_ylabel(y_name)
+    ax.legend(handles=[Patch(facecolor="#BBBBBB", hatch="//", label="not captured within its time")],
+              loc="upper left", bbox_to_anchor=(0, -0.14), frameon=False)
+    _ticks(ax)
+    ax.set_title(heading)
+    return _save(fig, fmt, dpi)

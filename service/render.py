@@ -121,13 +121,46 @@ def sections_plot(store: str, spec: dict, fmt: str, dpi: int) -> bytes:
                           fmt, dpi)
 
 
-def trajectory(spec: dict, scan: float, x: float, y: float, periods: int, fmt: str | None, dpi: int = 150) -> Any:
-    tr = queries.cell_trajectory(spec, scan, x, y, periods)
+def survival_plot(store: str, spec: dict, fmt: str, dpi: int) -> bytes:
+    curves = queries.survival(store)
+    rates = queries.escape_rates(store)
+    scan = spec["scan"]["name"]
+    return plots.survival(curves["survival_time"].values, curves.values, rates[scan].to_numpy(),
+                          rates.escape_rate.to_numpy(), float(curves.attrs["start"]), scan,
+                          _heading(spec, "survival of the chaotic transients and escape rates"), fmt, dpi)
+
+
+def lifetime_plot(store: str, spec: dict, value: float, fmt: str, dpi: int) -> bytes:
+    import json
+
+    times = queries.lifetime_map(store, value)
+    scan, xn, yn, _ = _names(spec)
+    xd, yd = times.dims
+    captured = np.array(json.loads(times.attrs["captured_json"]), dtype=bool)
+    return plots.lifetime(times.values, captured, times[xd].values, times[yd].values, xn, yn,
+                          _heading(spec, "transient lifetimes", float(times[scan])), fmt, dpi)
+
+
+def evidence_line(tr: dict) -> str:
+    """The stored class of a trajectory's cell with its evidence, one line."""
+    if tr["motion"].startswith("period"):
+        return (f"stored: {tr['motion']}, spectral radius {tr['spectral_radius']:.4g}, Newton residual "
+                f"{tr['residual']:.1e}, captured after {tr['transient_periods']} periods")
+    if tr["motion"] in ("chaotic", "quasiperiodic"):
+        return (f"stored: {tr['motion']}, lambda T = {tr['lyapunov_T']:.3g} +- {tr['lyapunov_T_err']:.2g} over the "
+                f"{tr['record_periods']} periods before period {tr['transient_periods']}")
+    return f"stored: {tr['motion']} ({tr['reason']}) after {tr['transient_periods']} periods"
+
+
+def trajectory(store: str, spec: dict, scan: float, x: float, y: float, periods: int, transient: bool,
+               fmt: str | None, dpi: int = 150) -> Any:
+    tr = queries.cell_trajectory(store, scan, x, y, periods, transient=transient)
     if fmt:
         _, xn, yn, _ = _names(spec)
         what = f"cell {xn} = {tr['x']:g}, {yn} = {tr['y']:g}: {tr['motion']}"
         return plots.trajectory(tr["t"], tr["x_s1"], tr["v_s1"], tr["poincare"]["x_s1"], tr["poincare"]["v_s1"],
-                                tr["backlash"], _heading(spec, what, tr["scan"]), fmt, dpi)
+                                tr["backlash"], _heading(spec, what, tr["scan"]), fmt, dpi,
+                                evidence=evidence_line(tr), transient=tr.get("transient"), capture=tr.get("capture"))
     return {k: v for k, v in tr.items() if k not in ("backlash", "scan_name")}
 
 

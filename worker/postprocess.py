@@ -11,6 +11,9 @@ import warnings
 import numpy as np
 import zarr
 
+import pgtcore
+from pgtcore.survival import cells_escape_rate, escaped_cells, survival_curve
+
 from .attractors import (NOT_COMPUTED_LABEL, UNBOUNDED_LABEL, UNDETERMINED_LABEL, Attractor, Continuation,
                          basin_entropy, continue_orbit, label_cells, link_scan, match_continuations)
 from .sampling import fraction_error
@@ -183,6 +186,7 @@ def _write_tables(root: zarr.Group, study, catalogues, labels, events, continuat
         "event_fraction": (np.array([e.fraction for e in events], dtype=np.float64), ("event",)),
         "event_basin_share": (np.array([e.basin_share for e in events], dtype=np.float64), ("event",)),
     }
+    arrays.update(escape_tables(root, study))
     if study.sampled:
         stop = _sample_stops(study, sampling or {}, computed)
         arrays["sample_stop"] = (strings(stop), ("scan",))
@@ -194,6 +198,63 @@ def _write_tables(root: zarr.Group, study, catalogues, labels, events, continuat
                                 dimension_names=dims, overwrite=True)
         if values_.size:
             arr[...] = values_
+        if name in ESCAPE_DOCS:
+            arr.attrs.update(ESCAPE_DOCS[name])
+
+
+ESCAPE_DOCS = {
+    "escape_rate": {"description": "escape rate kappa of the cells from the chaotic set (capture by a periodic orbit "
+                    "or divergence), maximum likelihood over the cell-periods after probe_start", "units": "1/period"},
+    "escape_rate_err": {"description": "standard error of escape_rate", "units": "1/period"},
+    "escape_rate_bound": {"description": "95 % upper bound of the escape rate when no cell escaped after probe_start",
+                          "units": "1/period"},
+    "escapes": {"description": "cells captured or diverged after probe_start"},
+    "escape_exposure": {"description": "cell-periods at risk after probe_start", "units": "period"},
+    "escape_at_risk": {"description": "cells not captured by probe_start"},
+    "n_transient": {"description": "cells still chaotic at the budget while their set still escaped "
+                    "(undetermined, reason transient)"},
+    "survival": {"description": "Kaplan-Meier share of the scan value's cells not yet captured by a periodic orbit "
+                 "(nor diverged) at survival_time"},
+    "survival_time": {"description": "time of the survival curve", "units": "period"},
+}
+SURVIVAL_POINTS = 65  # times the stored survival curve is given at, 0 .. the budget
+
+
+def escape_tables(root: zarr.Group, study) -> dict[str, tuple[np.ndarray, tuple[str, ...]]]:
+    """Per scan value: the escape rate of its cells from the chaotic set (capture by a
+    periodic orbit or divergence; pgtcore.survival) counted from probe_start on, with its
+    standard error or, without an escape, a 95 % bound; how many cells stayed chaotic
+    transients (Reason.TRANSIENT); and the Kaplan-Meier survival curve from t = 0."""
+    integ = study.spec.integration
+    budget = integ.transient_budget
+    start = float(min(integ.probe_start, budget))
+    times_grid = np.linspace(0.0, float(budget), SURVIVAL_POINTS)
+    s = study.shape[0]
+    kappa, err, bound, exposure = (np.full(s, np.nan) for _ in range(4))
+    escapes, at_risk, transient = (np.zeros(s, dtype=np.int64) for _ in range(3))
+    survival = np.full((s, SURVIVAL_POINTS), np.nan)
+    for k in range(s):
+        motion = root["motion"][k].ravel()
+        times = root["transient_periods"][k].ravel().astype(float)
+        computed = motion >= 0
+        if not computed.any():
+            continue
+        rate = cells_escape_rate(motion, times, start)
+        kappa[k], err[k], bound[k], exposure[k] = rate.kappa, rate.err, rate.bound, rate.exposure
+        escapes[k], at_risk[k] = rate.escapes, rate.at_risk
+        transient[k] = int((root["reason"][k].ravel() == pgtcore.Reason.TRANSIENT).sum())
+        survival[k] = survival_curve(times[computed], escaped_cells(motion[computed]), times_grid)
+    return {
+        "escape_rate": (kappa, ("scan",)),
+        "escape_rate_err": (err, ("scan",)),
+        "escape_rate_bound": (bound, ("scan",)),
+        "escapes": (escapes, ("scan",)),
+        "escape_exposure": (exposure, ("scan",)),
+        "escape_at_risk": (at_risk, ("scan",)),
+        "n_transient": (transient, ("scan",)),
+        "survival": (survival, ("scan", "survival_time")),
+        "survival_time": (times_grid, ("survival_time",)),
+    }
 
 
 def _sample_stops(study, sampling: dict, computed: np.ndarray) -> list[str]:

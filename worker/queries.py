@@ -176,27 +176,89 @@ def events(store: str | xr.Dataset, include_basin_changes: bool = False) -> pd.D
     return frame
 
 
-def cell_trajectory(spec: dict, scan: float, x: float, y: float, periods: int = 8) -> dict:
-    """Recompute one cell (nearest grid point and scan value) densely for a phase portrait."""
+TRAJECTORY_VARIABLES = ("motion", "period", "reason", "lyapunov", "lyapunov_err", "transient_periods",
+                        "record_periods", "final_state", "multiplier_re", "multiplier_im", "spectral_radius",
+                        "residual", "label", "orbit_distance")
+
+
+def motion_name(motion: int, period: int) -> str:
+    import pgtcore
+
+    if motion < 0:
+        return "not computed"
+    return f"period-{period}" if motion == pgtcore.Motion.PERIODIC else pgtcore.Motion(motion).name.lower()
+
+
+def cell_trajectory(store: str | xr.Dataset, scan: float, x: float, y: float, periods: int = 8,
+                    transient: bool = False) -> dict:
+    """One stored cell (nearest grid point and scan value) as the study stored it: its class
+    and the evidence for it, and a dense series on its attractor integrated from its stored
+    final state (on the orbit if periodic, the end of the last record otherwise), so the
+    figure shows the stored attractor, never a fresh transient.
+
+    `transient`: also the stroboscopic transient from t = 0, replayed from the cell's initial
+    state for exactly its stored `transient_periods` (the same steps as the study's run), with
+    the capture point and how far the replay ends from the stored state (0 for non-periodic
+    cells, the distance to the orbit for periodic ones)."""
     import pgtcore
 
     from .study import Study
 
-    study = Study.from_spec(spec)
+    ds = open_study(store)
+    study = Study.from_spec(ds.attrs["spec"])
     k = nearest_index(study.scan_values, scan, "scan")
     xv, yv = study.spec.initial_axes()  # a sampled study: x is the sample index, y is 0
     i = nearest_index(xv, x, "x")
     j = nearest_index(yv, y, "y")
-    y0 = study.initial_states(slice(i, i + 1), slice(j, j + 1))
-    integ = study.spec.integration
+    cell = ds[[v for v in TRAJECTORY_VARIABLES if v in ds]].isel(scan=k, x=i, y=j).load()
+    motion, period = int(cell.motion), int(cell.period)
+    if motion < 0:
+        raise NotComputed(f"the cell at {study.spec.scan.name} = {study.scan_values[k]:g}, x = {xv[i]:g}, "
+                          f"y = {yv[j]:g} is not computed yet")
     params = study.params_at(k)
-    tr = pgtcore.trajectory(params, y0, n_periods=periods, **integ.kernel_settings())
+    settings = study.spec.integration.kernel_settings()
     n = params.n_planets
-    motion = f"period-{tr.period}" if tr.period else pgtcore.Motion(tr.motion).name.lower()
-    return {"scan": float(study.scan_values[k]), "x": float(xv[i]),
-            "y": float(yv[j]), "t": tr.t, "x_s1": tr.y[:, 0], "v_s1": tr.y[:, n],
-            "poincare": {"x_s1": tr.poincare[:, 0], "v_s1": tr.poincare[:, n]}, "period": tr.period,
-            "motion": motion, "backlash": params.D1, "scan_name": study.spec.scan.name}
+    T = 2.0 * np.pi / params.omega
+    state = cell.final_state.values
+    at = int(cell.transient_periods)
+    mult = cell.multiplier_re.values + 1j * cell.multiplier_im.values
+    evidence = {"motion": motion_name(motion, period), "period": period,
+                "reason": pgtcore.Reason(int(cell.reason)).name.lower(), "label": int(cell.label),
+                "transient_periods": at, "record_periods": int(cell.record_periods),
+                "lyapunov_T": float(cell.lyapunov) * T, "lyapunov_T_err": float(cell.lyapunov_err) * T,
+                "spectral_radius": float(cell.spectral_radius), "residual": float(cell.residual),
+                "multipliers_abs": np.abs(mult[np.isfinite(mult)]),
+                "stored": True}
+    out = {"scan": float(study.scan_values[k]), "x": float(xv[i]), "y": float(yv[j]), "scan_name": study.spec.scan.name,
+           "backlash": params.D1, **evidence, "t": np.empty(0), "x_s1": np.empty(0), "v_s1": np.empty(0),
+           "poincare": {"x_s1": np.empty(0), "v_s1": np.empty(0)}}
+    if np.isfinite(state).all():
+        t, series = pgtcore.dense_series(params, state[None, :], periods, t0=at * T, **settings)
+        marks = at * T + T * np.arange(1, periods + 1)
+        idx = np.clip(np.searchsorted(t, marks - 1e-9 * T), 0, len(t) - 1)
+        out.update(t=t, x_s1=series[:, 0], v_s1=series[:, n],
+                   poincare={"x_s1": series[idx, 0], "v_s1": series[idx, n]})
+        if motion == pgtcore.Motion.PERIODIC and period >= 1 and periods >= period:
+            # the stored orbit closes on itself: P^p of the stored point, recomputed here
+            back = series[idx[period - 1]]
+            out["closure"] = float(np.abs(back - state).max() / max(1.0, np.abs(state).max()))
+    if transient:
+        y0 = study.initial_states(slice(i, i + 1), slice(j, j + 1)) if not study.sampled else \
+            np.asarray(ds.initial_state.isel(x=i).values, dtype=float)[None, :]
+        replay = pgtcore.stroboscopic(params, y0, at, **settings)
+        ok = np.isfinite(replay).all(axis=1)
+        end = replay[-1] if at and ok.all() else np.full(4 * n, np.nan)
+        if motion == pgtcore.Motion.PERIODIC and np.isfinite(state).all():
+            cycle = np.vstack([state[None, :], pgtcore.stroboscopic(params, state[None, :], max(period - 1, 0),
+                                                                    **settings)])
+            distance = float(np.abs(cycle - end[None, :]).max(axis=1).min()) if np.isfinite(end).all() else np.nan
+        else:
+            distance = float(np.abs(end - state).max()) if np.isfinite(end).all() else np.nan
+        out["transient"] = {"period": np.arange(1, at + 1), "x_s1": replay[:, 0], "v_s1": replay[:, n],
+                            "x_s1_0": float(y0[0, 0]), "v_s1_0": float(y0[0, n])}
+        out["capture"] = at if motion == pgtcore.Motion.PERIODIC else None
+        out["replay_distance"] = distance
+    return out
 
 
 # -- figure data (the service's plots and the page draw from these) ---------------------------
@@ -420,6 +482,57 @@ def catalogue_table(store: str | xr.Dataset) -> pd.DataFrame:
         if f"attractor_{n}" in ds:
             frame[n] = ds[f"attractor_{n}"].values
     return frame
+
+
+ESCAPE_COLUMNS = ("escape_rate", "escape_rate_err", "escape_rate_bound", "escapes", "escape_exposure",
+                  "escape_at_risk", "n_transient")
+
+
+def escape_rates(store: str | xr.Dataset) -> pd.DataFrame:
+    """Per scan value, the escape rate of its cells from the chaotic set, as stored by the
+    labelling (worker.postprocess.escape_tables): kappa per period with its standard error,
+    or without an escape the 95 % bound; the mean lifetime 1 / kappa; the escapes and
+    cell-periods it rests on; the cells left chaotic transients (reason transient)."""
+    ds = open_study(store)
+    if "escape_rate" not in ds:
+        return pd.DataFrame()
+    name = ds.attrs.get("spec", {}).get("scan", {}).get("name", "scan")
+    frame = pd.DataFrame({name: ds.scan.values})
+    for column in ESCAPE_COLUMNS:
+        frame[column] = ds[column].values
+    with np.errstate(divide="ignore"):
+        frame["lifetime"] = np.where(frame.escape_rate > 0, 1.0 / frame.escape_rate, np.inf)
+    return frame
+
+
+def survival(store: str | xr.Dataset) -> xr.DataArray:
+    """The stored Kaplan-Meier survival curves (scan value x time in periods): the share of
+    a scan value's cells not yet captured by a periodic orbit (nor diverged)."""
+    ds = open_study(store)
+    if "survival" not in ds:
+        raise NotComputed("the study is not labelled yet: its survival curves come with the labels")
+    da = ds.survival.assign_coords(survival_time=ds.survival_time.values)
+    da.attrs = {**da.attrs, "start": float(ds.attrs.get("spec", {}).get("integration", {}).get("probe_start", 256))}
+    return views.named_array(da, views.axis_names(ds))
+
+
+def lifetime_map(store: str | xr.Dataset, value: float) -> xr.DataArray:
+    """How long each initial value wandered at the scan value nearest `value`: the capture
+    time of periodic cells, the periods integrated for the others (attrs `captured_json`: per
+    row, which cells were captured; the others never escaped within their time)."""
+    import pgtcore
+
+    ds = open_study(store)
+    k = nearest_index(ds.scan.values, value, "value")
+    cut = ds[["transient_periods", "motion"]].isel(scan=k).load()
+    motion = cut.motion.values
+    if not (motion >= 0).any():
+        raise NotComputed(f"no cell at scan value {float(ds.scan.values[k]):g} is computed yet")
+    times = cut.transient_periods.where(motion >= 0)
+    captured = (motion == pgtcore.Motion.PERIODIC) | (motion == pgtcore.Motion.UNBOUNDED)
+    times.attrs = {"long_name": "periods before capture (or integrated, if never captured)", "units": "period",
+                   "captured_json": json.dumps(captured.tolist())}
+    return views.named_array(times.rename("transient_periods"), views.axis_names(ds))
 
 
 # -- take-away files ------------------------------------------------------------------------

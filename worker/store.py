@@ -28,7 +28,7 @@ from api.spec import StudySpec
 from .study import Study
 
 CELL_DIMS = ("scan", "x", "y")
-FORMAT_VERSION = 2  # 2: shooting classification, multipliers, sections (1: fixed transient)
+FORMAT_VERSION = 3  # 3: staged chaos verdicts, escape rates (2: shooting classification, multipliers, sections; 1: fixed transient)
 SECTION_FIELDS = ("section", "period", "phase", "v_s1")
 POSTPROCESSED = {"label"}  # cell variables written after the blocks, not by them
 
@@ -64,7 +64,7 @@ CELL_VARIABLES: dict[str, tuple[str, tuple[str, ...], object, str]] = {
     "xs1_max": ("f8", (), np.nan, "maximum of x_s1 over the record"),
     "graze_distance": ("f4", (), np.nan, "closest interior extremum of x_s1 to +-D1"),
     "grazing": ("bool", (), False, "periodic orbit whose extremum of x_s1 touches +-D1"),
-    "transient_periods": ("i4", (), -1, "transient periods integrated (adaptive)"),
+    "transient_periods": ("i4", (), -1, "periods integrated: the capture time of a periodic cell (its transient), else the time of final_state (the end of the last record)"),
     "record_periods": ("i4", (), -1, "periods the rates are taken over (the cycle if periodic)"),
     "steps": ("i8", (), -1, "RK4 steps spent on the cell (tangent integrations included)"),
     "label": ("i4", (), -1, "attractor label within the scan value, -1 before labelling"),

@@ -5,6 +5,7 @@ value with nothing computed yet is 409 (not a map of "unbounded" cells)."""
 
 from __future__ import annotations
 
+import json
 from typing import Annotated, Any
 
 import numpy as np
@@ -237,19 +238,70 @@ async def sections(study_id: str, registry: RegistryDep, settings: SettingsDep, 
                   "rows": frame.to_numpy().tolist()})
 
 
-@router.get("/trajectory", summary="One cell recomputed densely: phase portrait, time history, Poincare points")
+@router.get("/trajectory", summary="One stored cell: its stored class and evidence, its attractor drawn from its "
+            "stored final state, optionally its transient replayed from t = 0")
 async def trajectory(study_id: str, scan: Finite, x: Finite, y: Finite, registry: RegistryDep,
                      settings: SettingsDep, renderer: RendererDep,
-                     periods: Annotated[int, Query(ge=1, le=256)] = 8, format: Format = "json", dpi: Dpi = 150):
-    rec = await run_in_threadpool(record_or_404, registry, study_id)
-    on_grid(rec.spec, scan=scan, x=x, y=y)
-    steps = limits.trajectory_steps(rec.spec, periods, scan)
+                     periods: Annotated[int, Query(ge=1, le=256)] = 8,
+                     transient: Annotated[bool, Query(description="also the transient from t = 0 (x_s1, v_s1 at "
+                                                      "every t = k T), replayed for exactly the stored transient, "
+                                                      "with the capture point")] = False,
+                     format: Format = "json", dpi: Dpi = 150):
+    store, spec = await run_in_threadpool(_context, registry, settings, study_id)
+    on_grid(spec, scan=scan, x=x, y=y)
+    steps = limits.trajectory_steps(spec, periods, scan, transient)
     if steps > settings.max_trajectory_steps:
-        raise unprocessable(["query", "periods"], f"worst case {steps} RK4 steps (classification budget + periods); "
-                            f"at most {settings.max_trajectory_steps} (PGT_MAX_TRAJECTORY_STEPS)")
+        raise unprocessable(["query", "periods"], f"worst case {steps} RK4 steps (the periods drawn, and the replayed "
+                            f"transient if asked for); at most {settings.max_trajectory_steps} "
+                            "(PGT_MAX_TRAJECTORY_STEPS)")
     if format != "json":
-        return _as(format, await _figure(renderer, registry, study_id, ("trajectory", scan, x, y, periods, format, dpi),
-                                         render.trajectory, rec.spec, scan, x, y, periods, format, dpi),
-                   "trajectory")
-    return clean(await _figure(renderer, registry, study_id, None, render.trajectory, rec.spec, scan, x, y, periods,
-                               None))
+        return _as(format, await _figure(renderer, registry, study_id,
+                                         ("trajectory", scan, x, y, periods, transient, format, dpi),
+                                         render.trajectory, store, spec, scan, x, y, periods, transient, format,
+                                         dpi), "trajectory")
+    return clean(await _figure(renderer, registry, study_id, None, render.trajectory, store, spec, scan, x, y,
+                               periods, transient, None))
+
+
+@router.get("/escape-rates", summary="Escape rate from the chaotic set per scan value (transient chaos)")
+async def escape_rates(study_id: str, registry: RegistryDep, settings: SettingsDep, renderer: RendererDep,
+                       format: DataFormat = "json", dpi: Dpi = 150):
+    """kappa per period with its standard error (or a 95 % bound without an escape), the
+    escapes and cell-periods it rests on, the cells left chaotic transients, and the
+    Kaplan-Meier survival curve; a figure draws the survival curves with their fits."""
+    store, spec = await run_in_threadpool(_context, registry, settings, study_id)
+    if format == "netcdf":
+        return await run_in_threadpool(netcdf_file, settings, lambda: queries.survival(store),
+                                       f"{study_id}-survival.nc")
+    if format != "json":
+        return _as(format, await _figure(renderer, registry, study_id, ("survival", format, dpi), render.survival_plot,
+                                         store, spec, format, dpi), "survival")
+    frame = await run_in_threadpool(reading, queries.escape_rates, store)
+    if frame.empty:
+        raise HTTPException(status_code=409, detail="the study is not labelled yet: escape rates come with it")
+    curves = await run_in_threadpool(reading, lambda: queries.survival(store).load())
+    return clean({"scan_name": spec["scan"]["name"], "columns": list(frame.columns),
+                  "rows": frame.to_numpy().tolist(), "survival_time": curves["survival_time"].values,
+                  "survival": curves.values})
+
+
+@router.get("/lifetime", summary="Transient-lifetime map: how long each initial value wanders before capture")
+async def lifetime(study_id: str, value: Finite, registry: RegistryDep, settings: SettingsDep,
+                   renderer: RendererDep, format: DataFormat = "json", dpi: Dpi = 150):
+    store, spec = await run_in_threadpool(_context, registry, settings, study_id)
+    on_grid(spec, value=value)
+    if spec.get("samples"):
+        raise HTTPException(status_code=409, detail="a sampled study has no map over a grid")
+    try:
+        times = await run_in_threadpool(reading, queries.lifetime_map, store, value)
+    except queries.NotComputed as err:
+        raise HTTPException(status_code=409, detail=str(err)) from None
+    if format == "netcdf":
+        return await run_in_threadpool(netcdf_file, settings, lambda: times, f"{study_id}-lifetime-{value:g}.nc")
+    if format != "json":
+        return _as(format, await _figure(renderer, registry, study_id, ("lifetime", value, format, dpi),
+                                         render.lifetime_plot, store, spec, value, format, dpi), "lifetime")
+    xd, yd = times.dims
+    return clean({"scan_name": spec["scan"]["name"], "scan": float(times[spec["scan"]["name"]]),
+                  "x_name": xd, "y_name": yd, "x": times[xd].values, "y": times[yd].values,
+                  "transient_periods": times.values, "captured": json.loads(times.attrs["captured_json"])})

@@ -1,0 +1,108 @@
+"""What the store says about transient chaos, and the views that draw a stored cell: a real
+LocalCluster (worker processes) computes small studies into real Zarr stores."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import xarray as xr
+from distributed import Client, LocalCluster
+
+import pgtcore
+from pgtcore.survival import cells_escape_rate
+from service.campaign import run_study
+from worker import queries
+
+SECT_4_2 = {  # where most cells wander before a periodic orbit captures them
+    "params": {"eps1": 0.14, "eps2": 0.14, "F1": 0.1, "F2": 0.1},
+    "scan": {"name": "omega", "values": [4.4, 4.08]},
+    "grid": {"x": {"coord": "x_s", "num": 5}, "y": {"coord": "v_s", "num": 4}},
+    "integration": {"transient_budget": 3000},
+    "store": {"chunk_scan": 1, "chunk_x": 5, "chunk_y": 4},
+}
+CHAOTIC = {  # Table 1's chaotic window (Fig. 11d)
+    "params": {"omega": 2.7},
+    "scan": {"name": "eps", "values": [0.06]},
+    "grid": {"x": {"coord": "x_s", "start": 0.9, "stop": 1.2, "num": 3},
+             "y": {"coord": "v_s", "start": -0.05, "stop": 0.05, "num": 2}},
+    "integration": {"transient_budget": 1000},
+    "store": {"chunk_scan": 1, "chunk_x": 3, "chunk_y": 2},
+}
+
+
+@pytest.fixture(scope="module")
+def stores(tmp_path_factory):
+    root = tmp_path_factory.mktemp("transient")
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        urls = {}
+        for name, spec in (("sect42", SECT_4_2), ("chaotic", CHAOTIC)):
+            urls[name] = str(root / f"{name}.zarr")
+            run_study(urls[name], spec, client=client)
+    return urls
+
+
+def test_the_trajectory_shows_the_stored_class(stores):
+    """For every cell: the class the view reports is the class stored; a periodic cell's
+    drawn orbit closes on itself (P^p of the stored point, recomputed); the replayed
+    transient ends bit for bit on the stored final state of a non-periodic cell and within
+    the capture distance of a periodic cell's orbit."""
+    seen = set()
+    for url in stores.values():
+        ds = xr.open_zarr(url)
+        scan = ds.scan.values
+        for k in range(ds.sizes["scan"]):
+            for i, x in enumerate(ds.x.values):
+                for j, y in enumerate(ds.y.values):
+                    motion = int(ds.motion.values[k, i, j])
+                    period = int(ds.period.values[k, i, j])
+                    tr = queries.cell_trajectory(url, float(scan[k]), float(x), float(y), periods=4, transient=True)
+                    assert tr["motion"] == queries.motion_name(motion, period)
+                    assert tr["transient_periods"] == int(ds.transient_periods.values[k, i, j])
+                    seen.add(tr["motion"])
+                    if motion == pgtcore.Motion.UNBOUNDED:
+                        continue
+                    if motion == pgtcore.Motion.PERIODIC:
+                        if period <= 4:
+                            assert tr["closure"] < 1e-8
+                        assert tr["replay_distance"] < 0.05
+                        assert tr["capture"] == tr["transient_periods"]
+                    else:
+                        assert tr["replay_distance"] == 0.0
+                        if motion == pgtcore.Motion.CHAOTIC:
+                            assert tr["lyapunov_T"] > 3 * tr["lyapunov_T_err"]
+    assert {"period-1", "chaotic"} <= seen
+
+
+def test_escape_rates_are_stored_and_agree_with_the_cells(stores):
+    """The stored per-scan escape statistics are what the stored cells give (a view that
+    recomputes agrees with the store); survival starts at 1 and never rises."""
+    url = stores["sect42"]
+    ds = xr.open_zarr(url)
+    rates = queries.escape_rates(url)
+    assert list(rates.omega) == [4.4, 4.08]
+    for k in range(2):
+        r = cells_escape_rate(ds.motion.values[k], ds.transient_periods.values[k], 256.0)
+        assert rates.escapes[k] == r.escapes and rates.escape_exposure[k] == pytest.approx(r.exposure)
+        if r.escapes:
+            assert rates.escape_rate[k] == pytest.approx(r.kappa) and rates.escape_rate_err[k] == pytest.approx(r.err)
+        assert rates.n_transient[k] == int((ds.reason.values[k] == pgtcore.Reason.TRANSIENT).sum())
+    s = queries.survival(url)
+    assert s.dims == ("omega", "survival_time") and (s.isel(survival_time=0) == 1).all()
+    values = s.values
+    assert (np.diff(values, axis=1)[np.isfinite(np.diff(values, axis=1))] <= 1e-12).all()
+    whole = queries.dataset(url)  # the NetCDF export's view
+    assert {"escape_rate", "escape_rate_err", "survival"} <= set(whole.data_vars)
+    life = queries.lifetime_map(url, 4.08)
+    assert life.dims == ("x_s1", "v_s1") and np.array_equal(life.values, ds.transient_periods.values[1])
+
+
+def test_a_persistent_attractor_is_chaotic_with_a_bound(stores):
+    url = stores["chaotic"]
+    ds = xr.open_zarr(url)
+    assert (ds.motion.values == pgtcore.Motion.CHAOTIC).all()
+    rates = queries.escape_rates(url)
+    assert rates.escapes[0] == 0 and rates.escape_rate_bound[0] == pytest.approx(
+        -np.log(0.05) / (6 * (1000 - 256)))
+    cat = queries.catalogue_table(url)
+    assert (cat.motion == pgtcore.Motion.CHAOTIC).any()
