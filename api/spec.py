@@ -303,7 +303,7 @@ class IntegrationSpec(_Strict):
     capture_radius: float = Field(default=0.05, gt=0, le=1, description="relative distance at which a cell is assigned to a known orbit")
     max_period: int = Field(default=32, ge=1, le=2048, description="longest period n searched for")
     chaos_tol: float = Field(default=0.01, ge=0, le=10, description="largest Lyapunov exponent per period (lambda T) above which, beyond 3 standard errors, a response is chaotic")
-    probe_start: int = Field(default=256, ge=0, le=1_000_000, description="earliest period a chaotic or quasi-periodic verdict may start at (it also waits for twice the longest transient of the block); transient_budget - n_record gives brute-force-grade verdicts at a higher cost")
+    probe_start: int = Field(default=256, ge=0, le=1_000_000, description="first period a chaotic or quasi-periodic record is taken at; such a verdict is provisional and stands only once the escapes of its block's cells from chaos have stopped, or at the budget (docs/model.md, transient chaos); escape rates count from here")
     verify_factor: float = Field(default=0.1, gt=0, lt=1, description="a cell's distance to its periodic orbit must fall by this factor before the orbit is its attractor")
     subspace: Literal["constraint", "symmetric"] = Field(
         default="constraint", description="where stability and Lyapunov exponents are judged: constraint, the whole "
