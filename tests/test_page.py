@@ -94,7 +94,10 @@ def test_page_submits_a_study_and_shows_basin_and_trajectory(browser, service):
     wait_for(lambda: browser.find_element(By.ID, "trajectory").get_attribute("data-loaded") == "1", 120,
              "trajectory image")
     assert browser.execute_script("return document.getElementById('trajectory').naturalWidth") > 300
-    for fig in ("bifurcation", "fractions", "rates", "branches"):
+    # the class shown is the class stored, with its evidence
+    evidence = wait_for(lambda: browser.find_element(By.ID, "traj-evidence").text, 30, "stored evidence")
+    assert evidence.startswith("stored: ")
+    for fig in ("bifurcation", "fractions", "rates", "branches", "survival", "lifetime"):
         wait_for(lambda: browser.find_element(By.ID, fig).get_attribute("data-loaded") == "1", 120, fig)
     browser.save_screenshot(str(service.data / "page-study.png"))
     browser.get(service.url + "/#")

@@ -95,17 +95,35 @@ def test_submit_complete_query_and_open_over_http(service):
     r = direct(SPEC, 1)
     np.testing.assert_array_equal(remote.poincare.values[1].reshape(24, 16, 2), r.poincare[:, :, [0, 3]])
     np.testing.assert_array_equal(remote.label.values[1], basin.values)
-    for path in ("dsr", "events", "attractors?value=4.4", "trajectory?scan=4.4&x=0&y=0&periods=2"):
-        assert httpx.get(f"{service.url}/studies/{sid}/{path}", timeout=60).status_code == 200
+    for path in ("dsr", "events", "attractors?value=4.4", "trajectory?scan=4.4&x=0&y=0&periods=2",
+                 "escape-rates", "lifetime?value=4.3", "trajectory?scan=4.3&x=0.6&y=1&periods=2&transient=true"):
+        assert httpx.get(f"{service.url}/studies/{sid}/{path}", timeout=60).status_code == 200, path
+    # the trajectory shows the stored cell: its class, its transient ending on its stored state
+    stored = remote.isel(omega=1).sel(x_s1=0.6, v_s1=1.0, method="nearest")
+    tr = client.trajectory(sid, 4.3, 0.6, 1.0, periods=2, transient=True)
+    assert tr.attrs["transient_periods"] == int(stored.transient_periods)
+    assert tr.sizes["period"] == int(stored.transient_periods)
+    if int(stored.motion) == 1:
+        assert tr.attrs["motion"] == f"period-{int(stored.period)}" and tr.attrs["replay_distance"] < 0.05
+    else:
+        assert tr.attrs["replay_distance"] == 0.0
+    rates = client.escape_rates(sid)
+    assert list(rates.omega) == [4.4, 4.3, 4.2] and (rates.escape_at_risk >= 0).all()
+    assert client.survival(sid).dims == ("omega", "survival_time")
+    life = client.lifetime(sid, 4.3)
+    np.testing.assert_array_equal(life.values, remote.transient_periods.values[1])
     assert httpx.get(f"{service.url}/studies/{sid}/basin", params={"value": 9.0}).status_code == 422
     assert httpx.get(f"{service.url}/studies/{sid}/trajectory", params={"scan": 4.4, "x": 50, "y": 0}).json()[
         "detail"][0]["loc"] == ["query", "x"]
     for path in ("basin?value=4.3&format=png", "bifurcation?format=png", "dsr?format=png", "fractions?format=png",
-                 "branches?format=png", "sections?format=png", "trajectory?scan=4.4&x=0&y=0&periods=4&format=png"):
+                 "branches?format=png", "sections?format=png", "trajectory?scan=4.4&x=0&y=0&periods=4&format=png",
+                 "escape-rates?format=png", "lifetime?value=4.3&format=png",
+                 "trajectory?scan=4.3&x=0.6&y=1&periods=4&transient=true&format=png"):
         r = httpx.get(f"{service.url}/studies/{sid}/{path}", timeout=60)
         assert r.status_code == 200, r.text
         assert r.headers["content-type"] == "image/png" and r.content[:4] == b"\x89PNG"
-        (service.data / path.split("?")[0]).with_suffix(".png").write_bytes(r.content)
+        (service.data / (path.split("?")[0] + ("-transient" if "transient" in path else ""))).with_suffix(
+            ".png").write_bytes(r.content)
     # the store is served read-only and confined to the study's directory
     assert httpx.get(f"{service.url}/studies/{sid}/zarr/zarr.json").status_code == 200
     assert httpx.get(f"{service.url}/studies/{sid}/zarr/%2e%2e/%2e%2e/registry.db").status_code == 404

@@ -216,6 +216,7 @@ async function drawBasin() {
     legend.appendChild(li);
   }
   for (const f of ["png", "svg", "pdf"]) $("basin-" + f).href = `/studies/${id}/basin?value=${b.scan}&format=${f}`;
+  if (!r.body.partial) loadImg($("lifetime"), `/studies/${id}/lifetime?value=${b.scan}&format=png`);
 }
 
 $("basin").addEventListener("click", async (ev) => {
@@ -227,13 +228,32 @@ $("basin").addEventListener("click", async (ev) => {
   const j = Math.min(b.y.length - 1, Math.floor((rect.bottom - ev.clientY) / rect.height * b.y.length));
   const x = b.x[i], y = b.y[j];
   $("traj-what").textContent = `${b.x_name} = ${x.toFixed(3)}, ${b.y_name} = ${y.toFixed(3)}, ${b.scan_name} = ${b.scan}`;
-  $("traj-status").textContent = "integrating…";
-  const ok = await loadImg($("trajectory"), `/studies/${state.study}/trajectory?scan=${b.scan}&x=${x}&y=${y}&periods=4&format=png`);
-  $("traj-status").textContent = ok ? `label ${b.labels[i][j]}` : $("trajectory").alt;
+  $("traj-status").textContent = "drawing the stored attractor…";
+  $("traj-evidence").textContent = "";
+  const query = `scan=${b.scan}&x=${x}&y=${y}&periods=4&transient=true`;
+  const stored = await api(`/studies/${state.study}/trajectory?${query}`);
+  if (stored.ok) $("traj-evidence").textContent = evidenceLine(stored.body);
+  const ok = await loadImg($("trajectory"), `/studies/${state.study}/trajectory?${query}&format=png`);
+  $("traj-status").textContent = ok ? `label ${b.labels[i][j]} (as stored; the right panel replays its transient)` : $("trajectory").alt;
 });
 
+function evidenceLine(t) {
+  // the class the study stored, with the evidence it rests on (never a fresh classification)
+  const fmt = (v, d) => (v === null || v === undefined ? "–" : Number(v).toPrecision(d));
+  if (t.motion.startsWith("period")) {
+    return `stored: ${t.motion}, spectral radius ${fmt(t.spectral_radius, 4)}, Newton residual ${fmt(t.residual, 2)}, ` +
+      `captured after ${t.transient_periods} periods (replay ends ${fmt(t.replay_distance, 2)} from the orbit)`;
+  }
+  if (t.motion === "chaotic" || t.motion === "quasiperiodic") {
+    return `stored: ${t.motion}, lambda T = ${fmt(t.lyapunov_T, 3)} ± ${fmt(t.lyapunov_T_err, 2)} over the ` +
+      `${t.record_periods} periods before period ${t.transient_periods}`;
+  }
+  return `stored: ${t.motion} (${t.reason}) after ${t.transient_periods} periods`;
+}
+
 async function loadFigures(id) {
-  const figs = { bifurcation: "bifurcation", fractions: "fractions", rates: "dsr", branches: "branches", sections: "sections" };
+  const figs = { bifurcation: "bifurcation", fractions: "fractions", rates: "dsr", branches: "branches", sections: "sections",
+                 survival: "escape-rates" };
   for (const [img, path] of Object.entries(figs)) loadImg($(img), `/studies/${id}/${path}?format=png`);
   const ev = await api(`/studies/${id}/events`);
   const tbody = $("events").querySelector("tbody");
