@@ -75,8 +75,9 @@ def compare(name: str, new: list[dict], brute: list[dict], t_new: float, t_brute
     print(f"brute-resolved cells left undetermined by the defaults: {left.sum()} {why}; of them brute force "
           f"called chaotic {(left & (mb == 3)).sum()}, periodic {(left & (mb == 1)).sum()}")
     periodic_b = mb == pgtcore.Motion.PERIODIC
-    print(f"brute force's periodic cells: same period here {same[periodic_b].mean():.2%}, undetermined here "
-          f"{(periodic_b & ~resolved).mean():.2%}, another class {(periodic_b & resolved & ~same).sum()} cells")
+    print(f"brute force's periodic cells ({periodic_b.sum()}): same period here {same[periodic_b].mean():.2%}, "
+          f"undetermined here {(~resolved)[periodic_b].mean():.2%}, another class "
+          f"{(periodic_b & resolved & ~same).sum()} cells")
     print(f"RK4 steps: defaults {steps:.3g} vs brute force {steps_b:.3g} -> {steps_b / steps:.2f}x fewer; "
           f"wall {t_new:.1f} s vs {t_brute:.1f} s -> {t_brute / t_new:.2f}x")
     values = stack(new, "value")

@@ -1062,6 +1062,11 @@ def integrate_cell(n, y0, icfg, fcfg, basis, g, model, model_lin, known_pts, kno
     x_try = np.empty(nd)
     mult_try = np.empty((d, 2))
     found_unstable = False
+    # checks at which the cell sat on a converged unstable orbit (within early_stop_tol):
+    # two, at least check_every periods apart, and the cell lives on an invariant set where
+    # the orbit's instability never acts (Sect. 4.2's planet-symmetric orbits, unstable only
+    # to asymmetric perturbations that stay exactly zero): more periods change nothing
+    on_unstable = 0
     resolved = False
     period = 0
     motion = M_UNDETERMINED
@@ -1089,6 +1094,7 @@ def integrate_cell(n, y0, icfg, fcfg, basis, g, model, model_lin, known_pts, kno
                         break
         if candidate > 0:
             span = candidate
+            sat_on_unstable = False
             q = 0
             while q < candidate and not resolved:
                 q += 1
@@ -1102,6 +1108,8 @@ def integrate_cell(n, y0, icfg, fcfg, basis, g, model, model_lin, known_pts, kno
                 rho = math.hypot(mult_try[0, 0], mult_try[0, 1])
                 if rho >= 1.0:
                     found_unstable = True
+                    if _distance(y, x_try) <= fcfg[F_ES_TOL] * _scale_of(x_try):
+                        sat_on_unstable = True
                     # a multiplier through -1: the attractor nearby may have twice the period
                     if (mult_try[0, 1] == 0.0 and mult_try[0, 0] < -1.0 and q == candidate
                             and 2 * candidate <= n_max):
@@ -1145,9 +1153,11 @@ def integrate_cell(n, y0, icfg, fcfg, basis, g, model, model_lin, known_pts, kno
                 info[O_CAPTURED] = 1.0 if captured else 0.0
                 period = q
                 resolved = True
+            if sat_on_unstable:
+                on_unstable += 1
             if not resolved:
                 loose = max(0.1 * loose, 1e-6)  # ask for a closer repeat before the next attempt
-        if resolved:
+        if resolved or on_unstable >= 2:
             break
         if candidate == 0 and k >= next_probe and k + n_record <= budget:
             next_probe = k + icfg[I_PROBE_EVERY]

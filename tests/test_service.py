@@ -110,6 +110,14 @@ def test_submit_complete_query_and_open_over_http(service):
     rates = client.escape_rates(sid)
     assert list(rates.omega) == [4.4, 4.3, 4.2] and (rates.escape_at_risk >= 0).all()
     assert client.survival(sid).dims == ("omega", "survival_time")
+    csv = httpx.get(f"{service.url}/studies/{sid}/export", params={"table": "escapes"}, timeout=60)
+    assert csv.status_code == 200 and csv.text.splitlines()[0].startswith("omega,escape_rate,")
+    nc = httpx.get(f"{service.url}/studies/{sid}/export", params={"table": "escapes", "format": "netcdf"}, timeout=60)
+    assert nc.status_code == 200
+    (service.data / "escapes.nc").write_bytes(nc.content)
+    with xr.open_dataset(service.data / "escapes.nc") as escapes:
+        assert escapes.survival.dims == ("omega", "survival_time")
+        np.testing.assert_allclose(escapes.escape_rate.values, rates.escape_rate.values)
     life = client.lifetime(sid, 4.3)
     np.testing.assert_array_equal(life.values, remote.transient_periods.values[1])
     assert httpx.get(f"{service.url}/studies/{sid}/basin", params={"value": 9.0}).status_code == 422

@@ -560,7 +560,10 @@ def write_netcdf(obj: xr.Dataset | xr.DataArray, path: str) -> None:
 
 
 def table_view(ds: xr.Dataset, table: str) -> xr.Dataset:
-    """The catalogue (`attractor` dim) or events (`event` dim) of a view as a Dataset."""
+    """The catalogue (`attractor` dim), events (`event` dim) or escape rates (per scan value,
+    with the survival curves) of a view as a Dataset."""
+    if table == "escapes":
+        return ds[[n for n in (*ESCAPE_COLUMNS, "survival") if n in ds]]
     dim = {"catalogue": "attractor", "events": "event"}[table]
     keep = [n for n, v in ds.data_vars.items() if v.dims[:1] == (dim,)]
     return ds[keep]  # with the coordinates of those variables' dims

@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import itertools
+import math
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -195,10 +196,15 @@ class Study:
 
     # -- cost -----------------------------------------------------------------------------
     def worst_case_periods(self) -> int:
-        """Periods one cell may integrate: the whole transient (its budget with shooting)
-        plus a recorded window with its tangent."""
+        """Periods one cell may integrate, tangents counted: the whole transient (its budget
+        with shooting) plus a recorded window with its tangent; with shooting, a provisional
+        chaos verdict adds a window at every doubling stage up to the budget (settle_batch)."""
         integ = self.spec.integration
-        return (integ.n_transient if integ.method == "fixed" else integ.transient_budget) + 2 * integ.n_record
+        if integ.method == "fixed":
+            return integ.n_transient + 2 * integ.n_record
+        first = max(integ.probe_start + integ.n_record, 1)
+        stages = max(0, math.ceil(math.log2(max(integ.transient_budget, first) / first))) + 1
+        return integ.transient_budget + 2 * integ.n_record * (stages + 1)
 
     def steps_per_period(self) -> np.ndarray:
         """RK4 steps per period at every scan value (the step follows the fastest natural

@@ -37,9 +37,10 @@ def zarr_file(study_id: str, path: str, registry: RegistryDep, settings: Setting
 def export(study_id: str, registry: RegistryDep, settings: SettingsDep,
            format: Annotated[str, Query(pattern="^(csv|netcdf)$", description="csv (a table) or netcdf "
                                         "(NetCDF-4, open with xarray.open_dataset)")] = "csv",
-           table: Annotated[str | None, Query(pattern="^(dataset|catalogue|events)$", description="dataset (the "
-                                              "whole study, netcdf only), catalogue or events; default: catalogue "
-                                              "for csv, dataset for netcdf")] = None,
+           table: Annotated[str | None, Query(pattern="^(dataset|catalogue|events|escapes)$", description="dataset "
+                                              "(the whole study, netcdf only), catalogue, events or escapes (escape "
+                                              "rates per scan value; netcdf adds the survival curves); default: "
+                                              "catalogue for csv, dataset for netcdf")] = None,
            variables: Annotated[str | None, Query(max_length=2000, description="netcdf: comma-separated "
                                                   "variables to include (with their coordinates), e.g. "
                                                   "label,motion,period; default all")] = None) -> Response:
@@ -49,7 +50,7 @@ def export(study_id: str, registry: RegistryDep, settings: SettingsDep,
     table = table or ("dataset" if format == "netcdf" else "catalogue")
     if format == "csv" and table == "dataset":
         raise unprocessable(["query", "table"], "the whole dataset is exported as format=netcdf; "
-                            "csv tables: catalogue or events")
+                            "csv tables: catalogue, events or escapes")
     if variables is not None and format != "netcdf":
         raise unprocessable(["query", "variables"], "variables selects from a netcdf export (format=netcdf)")
     store = store_of(registry, settings, study_id)
@@ -70,6 +71,8 @@ def export(study_id: str, registry: RegistryDep, settings: SettingsDep,
         ds = queries.open_study(store)
         if table == "events":
             return queries.events(ds, include_basin_changes=True)
+        if table == "escapes":
+            return queries.escape_rates(ds)
         return queries.catalogue_table(ds)
 
     buf = io.StringIO()
