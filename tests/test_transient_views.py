@@ -105,4 +105,17 @@ def test_a_persistent_attractor_is_chaotic_with_a_bound(stores):
     assert rates.escapes[0] == 0 and rates.escape_rate_bound[0] == pytest.approx(
         -np.log(0.05) / (6 * (1000 - 256)))
     cat = queries.catalogue_table(url)
-    assert (cat.motion == pgtcore.Motion.CHAOTIC).any()
+    assert ((cat.motion == pgtcore.Motion.CHAOTIC) & (cat.kind == "attractor")).any()
+    assert not (cat.kind == "transient chaotic set").any()  # nothing escaped: no saddle
+
+
+def test_the_catalogue_names_the_transient_chaotic_sets(stores):
+    """A scan value whose cells escaped from chaos lists a transient chaotic set with its
+    escape rate, apart from its attractors."""
+    url = stores["sect42"]
+    cat = queries.catalogue_table(url)
+    rates = queries.escape_rates(url)
+    saddles = cat[cat.kind == "transient chaotic set"]
+    assert list(saddles.omega) == list(rates.omega[rates.escapes > 0])
+    np.testing.assert_allclose(saddles.escape_rate.values, rates.escape_rate[rates.escapes > 0].values)
+    assert (cat[cat.kind == "attractor"].label >= 0).all()

@@ -470,18 +470,35 @@ def branch_nodes(store: str | xr.Dataset) -> list[dict]:
 
 
 def catalogue_table(store: str | xr.Dataset) -> pd.DataFrame:
-    """The whole attractor catalogue, one row per attractor and scan value (with the value)."""
+    """The whole attractor catalogue, one row per attractor and scan value (with the value),
+    `kind` "attractor"; then one row per scan value whose cells escaped from chaos after
+    probe_start, `kind` "transient chaotic set" (a chaotic saddle found on the way: no
+    attractor, no label), with its escape rate and the share of cells it still held at the
+    budget (`fraction`: the cells left TRANSIENT)."""
     ds = open_study(store)
     if "attractor_scan" not in ds:
         return pd.DataFrame()
     k = ds.attractor_scan.values
-    frame = pd.DataFrame({"scan_index": k, ds.attrs.get("spec", {}).get("scan", {}).get("name", "scan"):
-                          ds.scan.values[k]})
+    name = ds.attrs.get("spec", {}).get("scan", {}).get("name", "scan")
+    frame = pd.DataFrame({"scan_index": k, name: ds.scan.values[k]})
+    frame["kind"] = "attractor"
     for n in ("label", "branch", "response", "motion", "period", "fraction", "fraction_err", "dsr", "lyapunov",
               "spectral_radius", "grazing", "continues"):
         if f"attractor_{n}" in ds:
             frame[n] = ds[f"attractor_{n}"].values
-    return frame
+    if "escapes" not in ds:
+        return frame
+    import pgtcore
+
+    leaking = np.flatnonzero(ds.escapes.values > 0)
+    computed = np.maximum(ds.n_computed.values[leaking], 1)
+    saddles = pd.DataFrame({"scan_index": leaking, name: ds.scan.values[leaking], "kind": "transient chaotic set",
+                            "label": -3, "branch": -1, "response": -1, "motion": int(pgtcore.Motion.CHAOTIC),
+                            "period": 0, "fraction": ds.n_transient.values[leaking] / computed,
+                            "escape_rate": ds.escape_rate.values[leaking],
+                            "escape_rate_err": ds.escape_rate_err.values[leaking]})
+    return pd.concat([frame, saddles], ignore_index=True).sort_values(["scan_index", "kind"], kind="stable") \
+        .reset_index(drop=True)
 
 
 ESCAPE_COLUMNS = ("escape_rate", "escape_rate_err", "escape_rate_bound", "escapes", "escape_exposure",
