@@ -4,12 +4,12 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: run test test-slow bench reproduce clean
+.PHONY: run test test-slow lint bench reproduce clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e ".[test]"
+	$(PY) -m pip install -q -e ".[service,test,lint]"  # the core alone: pip install .
 	touch $(STAMP)
 
 run: $(STAMP)
@@ -21,8 +21,12 @@ test: $(STAMP)
 test-slow: $(STAMP)
 	$(PY) -m pytest -q -m slow
 
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/mypy
+
 reproduce: $(STAMP)
-	$(PY) -m service.cli reproduce --quick
+	$(PY) -m paper --quick
 
 bench: $(STAMP)
 	$(PY) bench/kernel.py

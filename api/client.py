@@ -22,6 +22,7 @@ service (connect errors) or were refused unprocessed (429).
 
 from __future__ import annotations
 
+import builtins  # `list` is also a method of Client: annotations name the builtin
 import io
 import os
 import sys
@@ -262,7 +263,7 @@ class Client:
         return data
 
     def export(self, study_id: str, format: str = "netcdf", table: str | None = None,
-               variables: list[str] | None = None, path: str | os.PathLike | None = None,
+               variables: builtins.list[str] | None = None, path: str | os.PathLike | None = None,
                as_text: bool = False) -> xr.Dataset | pd.DataFrame | str:
         """Data to take away. netcdf: the whole study (or table=catalogue / events, or some
         `variables`) as an xarray.Dataset loaded in memory; csv: the catalogue (default) or
@@ -316,7 +317,7 @@ class Client:
         / N)) and n; for a sampled study also why its sampling stopped (n, target, budget)."""
         return pd.DataFrame(self._call("GET", f"/studies/{study_id}/basin-stability")["rows"])
 
-    def samples(self, study_id: str, value: float, coords: list[str] | None = None, label: int | None = None,
+    def samples(self, study_id: str, value: float, coords: builtins.list[str] | None = None, label: int | None = None,
                 branch: int | None = None) -> pd.DataFrame:
         """The initial states at the scan value nearest `value` (all, or one attractor's
         `label` or one `branch`'s): columns sample, label, branch and the state coordinates

@@ -14,7 +14,8 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
-STATE_COORDS = ("x_s", "v_s", "x_r", "v_r")
+from .vocabulary import STATE_COORDS
+
 SCAN_ALIASES = {"eps": ("eps1", "eps2"), "F": ("F1", "F2"), "zeta": ("zeta_s", "zeta_r"),
                 "D": ("D1", "D2"), "mu": ("mu_s", "mu_r")}
 # A spec that does not say how big it may get stays small: ~10 min on 2 cores. The
@@ -72,9 +73,10 @@ class ScanSpec(_Strict):
                 _bounded(v, "scan value")
         elif any(v is None for v in linspace):
             raise ValueError("give start, stop and num (or values)")
-        elif not (np.isfinite(self.start) and np.isfinite(self.stop)):
-            raise ValueError("start and stop must be finite")
         else:
+            assert self.start is not None and self.stop is not None  # all given (above)
+            if not (np.isfinite(self.start) and np.isfinite(self.stop)):
+                raise ValueError("start and stop must be finite")
             _bounded(self.start, "start")
             _bounded(self.stop, "stop")
         return self
@@ -82,6 +84,7 @@ class ScanSpec(_Strict):
     def array(self) -> np.ndarray:
         if self.values is not None:
             return np.asarray(self.values, dtype=float)
+        assert self.start is not None and self.stop is not None and self.num is not None  # validated
         return np.linspace(self.start, self.stop, self.num)
 
     @property
@@ -427,6 +430,7 @@ class StudySpec(_Strict):
     def shape(self) -> tuple[int, int, int]:
         if self.samples is not None:  # samples along x (capacity: n or the budget), y of size 1
             return (len(self.scan.array()), self.samples.capacity, 1)
+        assert self.grid is not None  # a spec has grid or samples (validated)
         return (len(self.scan.array()), self.grid.x.num, self.grid.y.num)
 
     @property
@@ -437,6 +441,7 @@ class StudySpec(_Strict):
         """The values of the store's x and y coordinates: the grid's, or sample index and [0]."""
         if self.samples is not None:
             return np.arange(self.samples.capacity, dtype=float), np.zeros(1)
+        assert self.grid is not None  # a spec has grid or samples (validated)
         return self.grid.x.array(), self.grid.y.array()
 
     @property

@@ -23,9 +23,10 @@ from typing import Any
 import numpy as np
 import xarray as xr
 
+from .vocabulary import RESERVED_LABELS, STATE_COORDS
+
 STORE_AXES = ("scan", "x", "y")  # the store's dimension names of a cell
 VIEW_ATTR = "pgt_view"  # marks a dataset already renamed (named() is idempotent)
-RESERVED_LABELS = {-3: "undetermined", -2: "unbounded", -1: "not_computed"}
 
 
 def jsonable(value: Any) -> Any:
@@ -100,8 +101,8 @@ def named(ds: xr.Dataset) -> xr.Dataset:
         if dim in ds.dims and dim not in ds.coords:
             coords[dim] = (dim, np.arange(ds.sizes[dim]), {"long_name": long_name})
     if "state" in ds.dims and "state" not in ds.coords and ds.sizes["state"] % 4 == 0:
-        n = ds.sizes["state"] // 4  # pgtcore's layout: x_s1..x_sN, v_s1..v_sN, x_r1..x_rN, v_r1..v_rN
-        coords["state"] = ("state", [f"{c}{i + 1}" for c in ("x_s", "v_s", "x_r", "v_r") for i in range(n)],
+        n = ds.sizes["state"] // 4
+        coords["state"] = ("state", [f"{c}{i + 1}" for c in STATE_COORDS for i in range(n)],
                            {"long_name": "state coordinate"})
     ds = ds.assign_coords(coords)
     values = ds[scan].values if scan in ds.coords else None

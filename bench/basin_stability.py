@@ -25,8 +25,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import xarray as xr  # noqa: E402
+from pgtcore.vocabulary import LABEL_NAMES, attractor_name  # noqa: E402
 
-from service.campaign import connect, run_study  # noqa: E402
+from worker.campaign import connect, run_study  # noqa: E402
 from worker import queries  # noqa: E402
 from worker.postprocess import sample_counts  # noqa: E402
 from worker.store import StudyStore  # noqa: E402
@@ -42,11 +43,10 @@ BASE = {
 def describe(ds: xr.Dataset) -> list[str]:
     table = queries.basin_stability(ds)
     lines = []
-    for k, rows in table.groupby("scan_index"):
+    for _, rows in table.groupby("scan_index"):
         parts = []
         for r in rows.itertuples():
-            name = {-2: "unbounded", -3: "undetermined"}.get(r.label) or (
-                f"P{r.period}" if r.motion == 1 else {2: "QP", 3: "chaos"}.get(r.motion, "?"))
+            name = LABEL_NAMES.get(r.label) or attractor_name(r.motion, r.period)
             parts.append(f"{name} {r.fraction:.4f} +- {r.fraction_err:.4f}")
         worst = rows.fraction_err.max()
         stop = f", stop: {rows.stop.iloc[0]}" if "stop" in rows else ""

@@ -2,19 +2,34 @@
 
 from .evaluate import (MAX_SECTIONS, Evaluation, Integration, KnownOrbits, settle_batch, Trajectory, check_states, constraint_basis, effective_steps_per_period, state_basis, symmetric_basis,
                        evaluate, fastest_natural_frequency, initial_states, trajectory)
+from .errors import FieldError
 from .geometry import TrainGeometry, train_geometry
 from .mesh import MeshTables, geometry_of, mesh_tables, reference_load_effect, stiffness_summary
-from .motion import Motion, Reason
 from .orbits import Orbit, monodromy, period_map, shoot
 from .params import RING_MESH_STIFFNESS, RING_TOOTH_MODELS, STIFFNESS_MODELS, ParameterError, Params
 from .presets import DEFAULT_PRESET, PRESETS, Preset, preset_fields
+from .vocabulary import (LABEL_NAMES, MOTION_NAMES, NOT_COMPUTED_LABEL, STATE_COORDS, STATE_INDEX, UNBOUNDED_LABEL,
+                         UNDETERMINED_LABEL, Motion, Reason, attractor_name, constraint_violation, state_index,
+                         state_names)
 
 __all__ = [
+    "LABEL_NAMES",
+    "MOTION_NAMES",
+    "NOT_COMPUTED_LABEL",
+    "STATE_COORDS",
+    "STATE_INDEX",
+    "UNBOUNDED_LABEL",
+    "UNDETERMINED_LABEL",
+    "attractor_name",
+    "constraint_violation",
+    "state_index",
+    "state_names",
     "DEFAULT_PRESET",
     "MAX_SECTIONS",
     "PRESETS",
     "Preset",
     "Evaluation",
+    "FieldError",
     "Integration",
     "KnownOrbits",
     "MeshTables",

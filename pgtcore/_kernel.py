@@ -25,6 +25,8 @@ import math
 import numpy as np
 from numba import literally, njit, prange
 
+from .vocabulary import Motion, Reason
+
 # model scalar vector indices
 P_N, P_OS, P_OP, P_OC, P_F1, P_F2, P_A1, P_A2, P_D1, P_D2, P_ZS, P_ZR, P_T, P_MUS, P_MUR, P_BOUND = range(16)
 N_MODEL = 16
@@ -32,10 +34,14 @@ N_MODEL = 16
 # regime-time columns
 DRIVE, GAP, BACK = 0, 1, 2
 
-# motion codes (mirrored by pgtcore.motion.Motion)
-M_UNDETERMINED, M_PERIODIC, M_QUASIPERIODIC, M_CHAOTIC, M_UNBOUNDED = 0, 1, 2, 3, 4
-# why a cell is undetermined (mirrored by pgtcore.motion.Reason)
-R_NONE, R_CONTRACTING, R_INCONCLUSIVE, R_UNSTABLE_ONLY, R_EARLY, R_TRANSIENT = 0, 1, 2, 3, 5, 6
+# motion codes and why a cell is undetermined: plain ints (Numba freezes them as constants)
+# taken from the one vocabulary (pgtcore/vocabulary.py)
+M_UNDETERMINED, M_PERIODIC, M_QUASIPERIODIC, M_CHAOTIC, M_UNBOUNDED = (
+    int(Motion.UNDETERMINED), int(Motion.PERIODIC), int(Motion.QUASIPERIODIC), int(Motion.CHAOTIC),
+    int(Motion.UNBOUNDED))
+R_NONE, R_CONTRACTING, R_INCONCLUSIVE, R_UNSTABLE_ONLY, R_EARLY, R_TRANSIENT = (
+    int(Reason.NONE), int(Reason.CONTRACTING), int(Reason.INCONCLUSIVE), int(Reason.UNSTABLE_ONLY),
+    int(Reason.EARLY), int(Reason.TRANSIENT))
 
 MAX_EVENTS_PER_STEP = 64
 MAX_SECTIONS = 32  # Pi_s / Pi_b crossings kept per cell

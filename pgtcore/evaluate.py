@@ -12,7 +12,9 @@ import numpy as np
 
 from . import _kernel as K
 from .mesh import StepGrid, mesh_tables, step_grid
+from .errors import FieldError
 from .params import Params
+from .vocabulary import constraint_violation
 
 DEFAULT_BOUND = 1.0e3  # |state| beyond which a cell is labelled unbounded
 KNOWN_ORBITS = 16  # stable orbits a serial batch offers to its later cells
@@ -73,7 +75,7 @@ class Integration:
     def __post_init__(self) -> None:
         def need(name: str, ok: bool, what: str) -> None:
             if not ok:
-                raise ValueError(f"{name}: {what}, got {getattr(self, name)!r}")
+                raise FieldError(name, f"{what}, got {getattr(self, name)!r}")
 
         def integer(name: str) -> bool:
             v = getattr(self, name)
@@ -253,12 +255,12 @@ def state_basis(params: Params, cfg: Integration, y0: np.ndarray | None = None) 
         return constraint_basis(n)
     tables = mesh_tables(params)
     if np.ptp(tables.sun_phases) > 1e-12 or np.ptp(tables.ring_phases) > 1e-12:
-        raise ValueError("subspace: 'symmetric' needs the planets' meshes in phase (sun and ring mesh phases equal "
-                         "for every planet)")
+        raise FieldError("subspace", "'symmetric' needs the planets' meshes in phase (sun and ring mesh phases "
+                         "equal for every planet)")
     if y0 is not None:
         blocks = np.asarray(y0, dtype=float).reshape(len(y0), 4, n)
         if np.abs(blocks - blocks[:, :, :1]).max(initial=0.0) > 1e-12 * max(1.0, np.abs(blocks).max(initial=0.0)):
-            raise ValueError("subspace: 'symmetric' needs every planet alike in the initial states (planets: all)")
+            raise FieldError("subspace", "'symmetric' needs every planet alike in the initial states (planets: all)")
     return symmetric_basis(n)
 
 
@@ -318,17 +320,13 @@ def check_states(p: Params, y0: np.ndarray, *, atol: float = 1e-9) -> np.ndarray
     if y0.ndim == 1:
         y0 = y0[None, :]
     if y0.ndim != 2 or y0.shape[1] != 4 * n:
-        raise ValueError(f"y0: expected shape (cells, {4 * n}), got {y0.shape}")
+        raise FieldError("y0", f"expected shape (cells, {4 * n}), got {y0.shape}")
     if not np.isfinite(y0).all():
-        raise ValueError("y0: contains NaN or infinite values")
-    sums_x = y0[:, :n] + y0[:, 2 * n : 3 * n]
-    sums_v = y0[:, n : 2 * n] + y0[:, 3 * n :]
-    scale = 1.0 + np.abs(y0).max(axis=1)
-    spread = np.maximum(np.ptp(sums_x, axis=1), np.ptp(sums_v, axis=1))
-    bad = np.flatnonzero(spread > atol * scale)
+        raise FieldError("y0", "contains NaN or infinite values")
+    bad = constraint_violation(y0, n, atol)
     if bad.size:
-        raise ValueError(
-            f"y0: cell {bad[0]} violates the kinematic constraint x_s,i + x_r,i = x_s,j + x_r,j "
+        raise FieldError(
+            "y0", f"cell {bad[0]} violates the kinematic constraint x_s,i + x_r,i = x_s,j + x_r,j "
             "(and for velocities); such states never converge (docs/model.md). "
             "Build states with pgtcore.initial_states."
         )
@@ -372,7 +370,7 @@ def initial_states(
         y[:, 2 * n] = x_r + x_s_others - x_s.ravel()
         y[:, 3 * n] = v_r + v_s_others - v_s.ravel()
     else:
-        raise ValueError(f"planets: must be 'all' or 'first', got {planets!r}")
+        raise FieldError("planets", f"must be 'all' or 'first', got {planets!r}")
     return y
 
 
@@ -408,9 +406,9 @@ def evaluate(
     calling thread, which is what a Dask worker thread wants, and stable orbits found by
     earlier cells are offered to later ones (`share_orbits`).
 
-    `settle` applies the transient-chaos rule (see `settle`) to the batch; evaluating a
+    `settle` applies the transient-chaos rule (see `settle_batch`) to the batch; evaluating a
     block in slices, call each slice with `settle=False` and the same `known_orbits`, then
-    `settle` once on the concatenated result: the same as one call on the whole block.
+    `settle_batch` once on the concatenated result: the same as one call on the whole block.
     """
     cfg = Integration(**settings)  # type: ignore[arg-type]
     y0 = check_states(params, y0)

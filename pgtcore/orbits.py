@@ -9,6 +9,7 @@ import numpy as np
 
 from . import _kernel as K
 from .evaluate import Integration, _prepare, check_states, state_basis
+from .errors import FieldError
 from .params import Params
 
 
@@ -40,7 +41,7 @@ def shoot(params: Params, x0: np.ndarray, period: int, **settings: object) -> Or
     cfg = Integration(**settings)  # type: ignore[arg-type]
     x0 = check_states(params, x0)[0]
     if not (isinstance(period, (int, np.integer)) and period >= 1):
-        raise ValueError(f"period: must be an integer >= 1, got {period!r}")
+        raise FieldError("period", f"must be an integer >= 1, got {period!r}")
     prep = _prepare(params, cfg)
     n = params.n_planets
     basis = state_basis(params, cfg, x0[None, :])
@@ -78,7 +79,7 @@ def monodromy(params: Params, x0: np.ndarray, n_periods: int = 1, **settings: ob
     out = np.empty((4 * n, 4 * n))
     ok = K.monodromy_one(n, x0, int(n_periods), prep.g, prep.model, prep.model_lin, cfg.event_location, cfg.bound, out)
     if not ok:
-        raise ValueError("x0: the trajectory left the divergence bound")
+        raise FieldError("x0", "the trajectory left the divergence bound")
     return out.T.copy()
 
 

@@ -7,17 +7,18 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from .errors import FieldError
+
 STIFFNESS_MODELS = ("analytic", "rectangular", "harmonic")
 RING_TOOTH_MODELS = ("internal", "external-equivalent")  # the analytic tooth model (docs/model.md)
 RING_MESH_STIFFNESS = ("own", "sun")  # sun: the literal Eq. (26) reading K_r(t) = K_s(t)
 
 
-class ParameterError(ValueError):
-    """An invalid model parameter; `field` names the offending field."""
+class ParameterError(FieldError):
+    """An invalid model parameter; `field` names the offending field (a Params field name)."""
 
     def __init__(self, field_name: str, message: str) -> None:
-        super().__init__(f"{field_name}: {message}")
-        self.field = field_name
+        super().__init__(field_name, message)
 
 
 @dataclass(frozen=True)

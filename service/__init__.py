@@ -1,1 +1,3 @@
-"""The FastAPI service, job registry and campaign orchestration (arrives with the service issue)."""
+"""The FastAPI service (`app`, `routes/`), its job registry (SQLAlchemy), the orchestrator
+that runs queued studies through the campaign engine (`worker.campaign`), the figures
+(`plots`, `render`), settings, and the `pgt` command line (`cli/`)."""

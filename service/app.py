@@ -20,8 +20,7 @@ from fastapi.staticfiles import StaticFiles
 from sqlalchemy.exc import SQLAlchemyError
 from starlette.concurrency import run_in_threadpool
 
-from worker import queries
-from worker.study import SpecError, parameter_table
+from worker.study import FieldError, parameter_table
 
 from . import render
 from .deps import StoreUnreadable
@@ -127,20 +126,17 @@ def create_app(settings: Settings | None = None, *, start_orchestrator: bool = T
     app.state.renderer, app.state.kernels, app.state.start_orchestrator = renderer, kernels, start_orchestrator
     app.add_middleware(BodyLimit, limit=settings.max_body_bytes)
 
-    @app.exception_handler(SpecError)
-    async def spec_error(request: Request, err: SpecError):
-        detail = [{"loc": ["body", "spec", *field.replace("[", ".").replace("]", "").split(".")], "msg": msg,
+    @app.exception_handler(FieldError)
+    async def field_error(request: Request, err: FieldError):
+        """The one path from a FieldError (a spec, parameter, grid or integration error) to a
+        422: every (field, message) it carries at its place (`err.location`: body.spec, query)."""
+        detail = [{"loc": [*err.location, *field.replace("[", ".").replace("]", "").split(".")], "msg": msg,
                    "type": "value_error"} for field, msg in err.errors]
         return JSONResponse(status_code=422, content={"detail": detail})
 
     @app.exception_handler(RequestValidationError)
     async def validation_error(request: Request, err: RequestValidationError):
         return JSONResponse(status_code=422, content={"detail": _safe_errors(err.errors())})
-
-    @app.exception_handler(queries.OutOfGrid)
-    async def out_of_grid(request: Request, err: queries.OutOfGrid):
-        return JSONResponse(status_code=422, content={"detail": [{"loc": ["query", err.field], "msg": str(err),
-                                                                  "type": "value_error"}]})
 
     @app.exception_handler(SQLAlchemyError)
     async def registry_down(request: Request, err: SQLAlchemyError):

@@ -14,10 +14,10 @@ from typing import Annotated, Any, Callable
 import numpy as np
 from fastapi import Depends, Header, HTTPException, Query, Request
 from fastapi.responses import FileResponse
-from sqlalchemy.exc import SQLAlchemyError
 from starlette.background import BackgroundTask
 
 from worker import queries
+from worker.study import FieldError
 
 from . import render
 from .kernels import KernelWarmup
@@ -96,13 +96,20 @@ def store_of(registry: Registry, settings: Settings, study_id: str) -> str:
     return store.url
 
 
-def reading(fn, *args):
-    """Run a store read; a store that cannot be decoded is the study's problem (409)."""
+# What reading a damaged or vanished store raises: I/O errors (OSError: a missing or
+# unreadable file, an object store's failure) and the decoders' (blosc: RuntimeError; zarr's
+# metadata and chunk shapes: ValueError). Anything else is a bug and stays a 500.
+DECODING_ERRORS = (OSError, RuntimeError, ValueError, EOFError)
+
+
+def reading(fn: Callable[..., Any], *args: Any) -> Any:
+    """Run a store read; a store that cannot be decoded or read is the study's problem (409).
+    A FieldError (a ValueError) is the request's: it passes to its 422."""
     try:
         return fn(*args)
-    except (HTTPException, SQLAlchemyError, KeyError, LookupError):
+    except FieldError:
         raise
-    except Exception as err:
+    except DECODING_ERRORS as err:
         log.warning("store read failed: %s: %s", type(err).__name__, err)
         raise StoreUnreadable(f"{type(err).__name__}: {err}") from err
 

@@ -17,7 +17,7 @@ from typing import Callable
 
 log = logging.getLogger("pgt.kernels")
 
-# measured on the 2-core development machine (first run, cold cache): 193 s
+# the ETA's guess for the first compile (cold cache); what it measures is in the README ("make run")
 FIRST_COMPILE_SECONDS = 200.0
 
 

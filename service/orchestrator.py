@@ -29,7 +29,7 @@ from typing import Callable
 from distributed import Client
 from sqlalchemy.exc import SQLAlchemyError
 
-from .campaign import BlockFailed, Interrupted, Progress, connect, run_study
+from worker.campaign import BlockFailed, Interrupted, Progress, connect, run_study
 from .registry import CANCELLED, DONE, FAILED, Registry, now
 from .settings import Settings
 
@@ -250,8 +250,9 @@ class Orchestrator:
                 self._after_interrupt(study_id, reason)
                 return
             log.exception("study %s failed", study_id)
+            error = f"{type(err).__name__}: {err}"  # bound here: `err` is unbound once the except block ends
             self._persist("failure", lambda: self.registry.transition(
-                study_id, FAILED, owner=self.owner, finished_at=now(), error=f"{type(err).__name__}: {err}"))
+                study_id, FAILED, owner=self.owner, finished_at=now(), error=error))
             return
         self._persist("completion", lambda: (
             self.registry.renew(study_id, self.owner, settings.lease_seconds, blocks_done=progress.blocks_done,

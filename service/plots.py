@@ -21,12 +21,16 @@ from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 
+from worker.attractors import (LABEL_DISPLAY, MOTION_NAMES, NOT_COMPUTED_LABEL, UNBOUNDED_LABEL,  # noqa: E402
+                               UNDETERMINED_LABEL, Motion, attractor_name)
+
 PALETTE = ("#CC6677", "#332288", "#DDCC77", "#117733", "#88CCEE", "#882255", "#44AA99", "#999933", "#AA4499")
-RESERVED = {-1: ("not computed", "#EEEEEE"), -2: ("unbounded", "#000000"),
-            -3: ("not converged (undetermined)", "#8C8C8C")}
+RESERVED = {label: (LABEL_DISPLAY[label], color) for label, color in
+            ((NOT_COMPUTED_LABEL, "#EEEEEE"), (UNBOUNDED_LABEL, "#000000"), (UNDETERMINED_LABEL, "#8C8C8C"))}
 UNLABELLED = "#BBBBBB"  # computed, not yet matched to a branch (a running study)
-MOTION = {0: "undetermined", 1: "periodic", 2: "quasi-periodic", 3: "chaotic", 4: "unbounded"}
-MOTION_COLOR = {0: "#8C8C8C", 1: "#4477AA", 2: "#228833", 3: "#EE6677", 4: "#000000"}
+MOTION = {int(m): name for m, name in MOTION_NAMES.items()}
+MOTION_COLOR = {Motion.UNDETERMINED: "#8C8C8C", Motion.PERIODIC: "#4477AA", Motion.QUASIPERIODIC: "#228833",
+                Motion.CHAOTIC: "#EE6677", Motion.UNBOUNDED: "#000000"}
 FORMATS = {"png": "image/png", "svg": "image/svg+xml", "pdf": "application/pdf"}
 
 plt.rcParams.update({"font.size": 9, "axes.titlesize": 9.5, "axes.labelsize": 9, "legend.fontsize": 7.5,
@@ -40,9 +44,7 @@ def branch_color(branch: int) -> str:
 
 
 def response_name(a: dict) -> str:
-    if a.get("motion") == 1:
-        return f"P{a.get('period')}"
-    return MOTION.get(a.get("motion"), "?")
+    return attractor_name(a.get("motion", -1), a.get("period", 0))
 
 
 def _ticks(ax) -> None:

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from worker import queries
+from worker.study import FieldError
 
 from . import plots
 
@@ -162,6 +163,8 @@ class Renderer:
             raise Busy()
         try:
             result = await asyncio.wrap_future(self._pool.submit(fn, *args))
+        except FieldError:
+            raise  # the request's fault (a value off the grid): its 422, not the store's 409
         except Exception as err:
             raise RenderFailed(f"{type(err).__name__}: {err}") from err
         finally:

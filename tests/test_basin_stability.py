@@ -21,7 +21,7 @@ from pydantic import ValidationError
 
 import pgtcore
 from api.spec import load_spec
-from service.campaign import run_study
+from worker.campaign import run_study
 from worker import queries, sampling
 from worker.postprocess import sample_counts
 from worker.store import StudyStore

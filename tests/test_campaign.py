@@ -16,7 +16,7 @@ from distributed import Client, LocalCluster
 
 import pgtcore
 from api.spec import load_spec
-from service.campaign import pending_blocks, run_study
+from worker.campaign import pending_blocks, run_study
 from worker import queries
 from worker.store import StudyStore
 from worker.study import SpecError, Study

@@ -10,7 +10,6 @@ import os
 import subprocess
 import sys
 import threading
-from pathlib import Path
 
 import httpx
 import numpy as np
@@ -21,7 +20,7 @@ from api.client import Client, ServiceError
 from api.spec import SCAN_ALIASES, load_spec
 from service import cli
 
-from procs import ROOT, Service, free_port, spawn, wait_for
+from procs import ROOT, Service, free_port, spawn
 
 EXAMPLE = ROOT / "examples" / "basin_and_bifurcation.yaml"
 EXAMPLE_KEY = "example-basin-and-bifurcation"  # the notebook's key: it finds this study done

@@ -119,7 +119,7 @@ def test_shooting_gives_the_brute_force_orbit(omega, eps):
     transient periods converge to, at a fraction of the periods. On the external-equivalent
     tooth model, where both orbits are stable: under the default internal model the
     symmetric period-1 orbit at omega 1.2 that symmetric brute force reaches is unstable to
-    planet-asymmetric perturbations (tests/test_orbits.py), and shooting rightly rejects it."""
+    planet-asymmetric perturbations (tests/physics/test_orbits.py), and shooting rightly rejects it."""
     p = Params(omega=omega, eps1=eps, eps2=eps, ring_tooth="external-equivalent")
     y0 = pgtcore.initial_states(p, [1.05, 0.0, 2.0, 1.1], [0.0, 0.0, -1.0, 0.3])
     full = pgtcore.evaluate(p, y0, method="fixed", n_transient=2000)

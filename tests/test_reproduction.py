@@ -1,23 +1,22 @@
 """The paper reproduction: its linear-response argument against linear theory, and its
 smallest slice end to end (campaign engine on a real LocalCluster, stores, verdicts,
-report, figures), so that `pgt reproduce` cannot rot."""
+report, figures), so that `make reproduce` cannot rot."""
 
 from __future__ import annotations
 
 import re
 from pathlib import Path
 
-import numpy as np
 import pgtcore
 import pytest
 import yaml
 
 from linear import frequency_response, static_deflection
 from api.spec import load_spec
-from service.reproduction import EXPERIMENTS, reproduce
-from service.reproduction.claims import CLAIMS
-from service.reproduction.experiments import SPECS, VARIANTS
-from worker.reproduction import linear_contact
+from paper import EXPERIMENTS, reproduce
+from paper.claims import CLAIMS
+from paper.experiments import SPECS, VARIANTS
+from paper.model import linear_contact
 from worker.study import Study
 
 ROOT = Path(__file__).resolve().parents[1]

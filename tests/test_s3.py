@@ -6,11 +6,9 @@ local disk, through xarray, the queries and the /zarr route."""
 from __future__ import annotations
 
 import json
-import signal
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import httpx
 import numpy as np
@@ -21,7 +19,7 @@ pytest.importorskip("moto")
 s3fs = pytest.importorskip("s3fs")
 
 from api.client import Client  # noqa: E402
-from service.campaign import run_study  # noqa: E402
+from worker.campaign import run_study  # noqa: E402
 
 from procs import ROOT, Scheduler, Service, free_port, kill, spawn, wait_for  # noqa: E402
 

@@ -9,7 +9,6 @@ import threading
 import time
 
 import numpy as np
-import pytest
 
 import pgtcore
 from worker import blocks

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
-from service.campaign import run_study
+from worker.campaign import run_study
 from worker.store import StudyStore
 
 from helpers import direct

@@ -1,5 +1,9 @@
-"""Code that runs on Dask workers: evaluate blocks of grid cells with pgtcore.
+"""The study domain on top of pgtcore: `study` (a spec made a Study: parameters, initial
+values, blocks), `store` (the Zarr store), `sampling`, `attractors` (labelling, continuation,
+events), `postprocess` and `queries` (read by the API and render processes too) and
+`campaign` (the engine that runs a study's blocks on a Dask cluster, resumably).
 
-The campaign engine (block evaluation into Zarr) arrives with the campaign issue; for now
-`worker.demo` runs a small study end to end on this machine.
+What runs on the Dask workers themselves: `blocks` (evaluate and write one block),
+`plugins` and `warmup` (compile the kernels once per worker). `python -m worker.demo` runs a
+small study without the service.
 """

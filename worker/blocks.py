@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import socket
 import time
+from typing import Callable
 
 import numpy as np
 
@@ -16,7 +17,7 @@ from .store import CELL_VARIABLES, StudyStore
 # cost bounds how long a cancelled block keeps its worker busy (~1 s at ~5e6 RK4 steps/s
 # per core). The slices share one KnownOrbits and are settled together (the transient-chaos
 # rule looks at the whole block: pgtcore.settle_batch), so any slice size gives the result
-# of one call on the whole block (tests/test_slices.py).
+# of one call on the whole block (tests/study/test_slices.py).
 SLICE_STEPS = 5_000_000
 MIN_SLICE, MAX_SLICE = 16, 64
 
@@ -43,11 +44,12 @@ class Cancelled(Exception):
 
 
 def evaluate_sliced(params: pgtcore.Params, y0: np.ndarray, settings: dict, size: int,
-                    stop=None) -> pgtcore.Evaluation | dict[str, np.ndarray]:
+                    stop: Callable[[], bool] | None = None) -> pgtcore.Evaluation:
     """pgtcore.evaluate on all rows of `y0`, `size` cells per call, with one KnownOrbits
     shared by the calls: the same result as one call on all rows (later cells are offered
     the orbits earlier ones found, in the same order). `stop()` is asked before every slice;
-    True raises Cancelled. Returns the Evaluation's per-cell fields, concatenated."""
+    True raises Cancelled. Returns one Evaluation of all rows, the slices concatenated and
+    (with shooting) settled once by `pgtcore.settle_batch` over the whole of them."""
     cfg = pgtcore.Integration(**settings)
     known = pgtcore.KnownOrbits(params.n_planets, cfg.largest_period, KNOWN_ORBITS if cfg.share_orbits else 0)
     parts = []

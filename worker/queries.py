@@ -13,16 +13,15 @@ import pandas as pd
 import xarray as xr
 
 from api import views
+from pgtcore.errors import FieldError
 
 from .sampling import fraction_error
 
 
-class OutOfGrid(LookupError):
+class OutOfGrid(FieldError, LookupError):
     """A query value outside the study's grid (the service answers 422 naming `field`)."""
 
-    def __init__(self, field: str, message: str) -> None:
-        super().__init__(message)
-        self.field = field
+    location = ("query",)
 
 
 class NotComputed(LookupError):
@@ -327,11 +326,6 @@ def basin_stability(store: str | xr.Dataset) -> pd.DataFrame:
     return out
 
 
-def state_names(n_planets: int) -> list[str]:
-    """The 4N state coordinates in the order of the state vector: x_s1..x_sN, v_s1.., x_r1.., v_r1.."""
-    return [f"{c}{i + 1}" for c in ("x_s", "v_s", "x_r", "v_r") for i in range(n_planets)]
-
-
 def sampled_states(store: str | xr.Dataset, value: float, coords: list[str] | None = None,
                    label: int | None = None, branch: int | None = None) -> pd.DataFrame:
     """The initial states of the computed samples at the scan value nearest `value`, with each
@@ -348,6 +342,8 @@ def sampled_states(store: str | xr.Dataset, value: float, coords: list[str] | No
         study = Study.from_spec(ds.attrs["spec"])
         _, nx, ny = study.shape
         states = study.initial_states(slice(0, nx), slice(0, ny))
+    from pgtcore.vocabulary import state_names  # pgtcore (and Numba) only where a query needs it
+
     names = state_names(states.shape[1] // 4)
     coords = list(coords) if coords else names
     for c in coords:

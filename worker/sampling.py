@@ -23,9 +23,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from api.spec import STATE_COORDS, SampleSpec
+from api.spec import STATE_COORDS, SampleSpec  # api's copy of pgtcore.vocabulary's (tested equal)
 
-STATE_INDEX = {"x_s": 0, "v_s": 1, "x_r": 2, "v_r": 3}  # block of N in the 4N state
 DRAW_BLOCK = 1024  # uniform/gaussian: samples per generator key (any value works; fixed forever)
 
 
@@ -39,6 +38,10 @@ class Dimension:
 
 def coord_indices(name: str, n_planets: int) -> tuple[int, ...]:
     """State indices of a coordinate name: x_s -> every planet's, x_s2 -> planet 2's."""
+    # here, not at the top: the queries import this module for its statistics in the API and
+    # render processes, which need neither pgtcore nor Numba
+    from pgtcore.vocabulary import STATE_INDEX
+
     block = STATE_INDEX[name[:3]] * n_planets
     if name in STATE_COORDS:
         return tuple(range(block, block + n_planets))
@@ -164,15 +167,6 @@ def draw_states(spec: SampleSpec, n_planets: int, start: int, stop: int) -> np.n
     if spec.sampler == "table":
         return y
     return project(y, n_planets, sampled_indices(spec, n_planets))
-
-
-def constraint_violation(y: np.ndarray, n_planets: int, atol: float = 1e-9) -> np.ndarray:
-    """Rows that violate the constraint beyond pgtcore.check_states' tolerance."""
-    n = n_planets
-    sums_x = y[:, :n] + y[:, 2 * n : 3 * n]
-    sums_v = y[:, n : 2 * n] + y[:, 3 * n :]
-    scale = 1.0 + np.abs(y).max(axis=1)
-    return np.flatnonzero(np.maximum(np.ptp(sums_x, axis=1), np.ptp(sums_v, axis=1)) > atol * scale)
 
 
 # -- statistics of basin fractions -------------------------------------------------------------

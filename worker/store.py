@@ -22,6 +22,7 @@ import zarr
 from zarr.codecs import BloscCodec
 
 import pgtcore
+from pgtcore.vocabulary import stored_codes
 
 from api.spec import StudySpec
 
@@ -154,8 +155,8 @@ class StudyStore:
             "base_params": _jsonable(study.base.to_dict()),
             "model": "docs/model.md: Eq. (18) PGT, piecewise mesh forces, "
                      f"stiffness={study.base.stiffness}, temperature_effect={study.base.temperature_effect}",
-            "motion_codes": {str(int(m)): m.name.lower() for m in pgtcore.Motion},
-            "reason_codes": {str(int(r)): r.name.lower() for r in pgtcore.Reason},
+            "motion_codes": stored_codes(pgtcore.Motion),
+            "reason_codes": stored_codes(pgtcore.Reason),
             "scan_targets": list(spec.scan.targets),
             "block_grid": list(study.block_grid),
         })

@@ -12,12 +12,13 @@ from functools import cached_property
 import numpy as np
 
 import pgtcore
+from pgtcore.errors import FieldError
+from pgtcore.vocabulary import STATE_INDEX, constraint_violation, state_index
 from api.spec import MAX_MAGNITUDE, SCAN_ALIASES, StudySpec, load_spec
 
 from . import sampling
 
 _PERIOD_ONLY = {"omega", "eps1", "eps2", "F1", "F2", "D1", "D2"}  # leave the natural frequencies alone
-STATE_INDEX = {"x_s": 0, "v_s": 1, "x_r": 2, "v_r": 3}  # block of N in the 4N state
 
 
 def _kinds() -> dict[str, str]:
@@ -49,14 +50,11 @@ def _kind_ok(kind: str, value: object) -> bool:
     return {"int": int, "str": str}.get(kind) is not None and isinstance(value, {"int": int, "str": str}[kind])
 
 
-class SpecError(ValueError):
-    """A study spec that is structurally valid but wrong for the model; `field` is its path,
-    `errors` every (field, message) found (the first is `field`'s)."""
+class SpecError(FieldError):
+    """A study spec that is structurally valid but wrong for the model; `field` is its path
+    in the spec, `errors` every (field, message) found (the first is `field`'s)."""
 
-    def __init__(self, field: str, message: str, more: list[tuple[str, str]] | None = None) -> None:
-        super().__init__(f"{field}: {message}" + "".join(f"; {f}: {m}" for f, m in more or ()))
-        self.field = field
-        self.errors = [(field, message), *(more or [])]
+    location = ("body", "spec")
 
 
 def _suggest(name: str, known: list[str]) -> str:
@@ -103,7 +101,7 @@ class Study:
         try:
             preset = pgtcore.preset_fields(self.spec.model)
         except pgtcore.ParameterError as err:
-            errors.insert(0, ("model", str(err).split(": ", 1)[-1]))
+            errors.insert(0, ("model", err.message))
             preset = {}
         _raise_all(errors)
         try:
@@ -112,13 +110,13 @@ class Study:
             # Params stops at the first bad value: try each value alone against its own range
             # so that every bad one is reported (only when the whole set fails, so that a
             # value valid together with another one is never reported)
-            errors = [(f"params.{err.field}", str(err).split(": ", 1)[-1])]
+            errors = [(f"params.{err.field}", err.message)]
             for key, value in self.spec.params.items():
                 try:
                     pgtcore.Params(**{**preset, key: value})
                 except pgtcore.ParameterError as one:
                     if f"params.{one.field}" not in dict(errors):
-                        errors.append((f"params.{one.field}", str(one).split(": ", 1)[-1]))
+                        errors.append((f"params.{one.field}", one.message))
                 except (TypeError, ValueError, OverflowError, ZeroDivisionError):
                     pass
             _raise_all(errors)
@@ -160,15 +158,15 @@ class Study:
             smp = self.spec.samples
             if smp is None and self.spec.grid.planets != "all":
                 raise SpecError("integration.subspace", "'symmetric' needs grid.planets: all (every planet alike)")
-            if smp is not None and (smp.planets != "all" or any(c not in sampling.STATE_INDEX
+            if smp is not None and (smp.planets != "all" or any(c not in STATE_INDEX
                                                                 for c in [*smp.coords, *smp.fixed])):
                 # sampled states must stay in the symmetric subspace: every planet alike
                 raise SpecError("integration.subspace", "'symmetric' needs samples.planets: all and only coordinates "
                                 "of every planet (x_s, v_s, x_r, v_r) in samples.coords and samples.fixed")
             try:
                 pgtcore.state_basis(base, pgtcore.Integration(subspace="symmetric"))
-            except ValueError as err:
-                raise SpecError("integration.subspace", str(err).split(": ", 1)[-1]) from None
+            except FieldError as err:
+                raise SpecError(f"integration.{err.field}", err.message) from None
         if integ.n_record < 2:
             raise SpecError("integration.n_record", "must be >= 2")
         if self.spec.samples is not None:
@@ -187,7 +185,7 @@ class Study:
                     raise SpecError(what, str(err)) from None
         if smp.sampler == "table":
             rows = sampling.raw_states(smp, n, 0, smp.capacity)
-            bad = sampling.constraint_violation(rows, n)
+            bad = constraint_violation(rows, n)
             if bad.size:
                 raise SpecError(f"samples.rows[{int(bad[0])}]",
                                 "violates the kinematic constraint x_s,i + x_r,i = x_s,j + x_r,j (and for the "
@@ -234,7 +232,7 @@ class Study:
 
     def poincare_index(self) -> list[int]:
         n = self.base.n_planets
-        return [STATE_INDEX[name[:3]] * n + int(name[3:]) - 1 for name in self.spec.store.poincare_coords]
+        return [state_index(name, n) for name in self.spec.store.poincare_coords]
 
     # -- initial states ---------------------------------------------------------------------
     @property
@@ -305,7 +303,7 @@ def parameter_table() -> list[dict]:
                     pgtcore.Params(**{name: type(default)(probe) if kind == "int" else float(probe)})
                 except pgtcore.ParameterError as err:
                     if err.field == name:
-                        ranges.append(str(err).split(": ", 1)[-1].split(", got")[0])
+                        ranges.append(err.message.split(", got")[0])
                 except (TypeError, ValueError, OverflowError, ZeroDivisionError):
                     pass
         rows.append({"name": name, "kind": kind, "default": default,

@@ -35,10 +35,7 @@ def on_grid(spec: dict, **values: float | None) -> None:
     axes = {"value": s.scan.array(), "scan": s.scan.array(), "x": xv, "y": yv}
     for field, v in values.items():
         if v is not None:
-            try:
-                queries.nearest_index(axes[field], v, field)
-            except queries.OutOfGrid as err:
-                raise unprocessable(["query", field], str(err)) from None
+            queries.nearest_index(axes[field], v, field)  # OutOfGrid: a FieldError, 422 at ["query", field]
 
 
 async def _figure(renderer, registry, study_id: str, cache: tuple | None, fn, *args) -> Any:

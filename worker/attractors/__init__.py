@@ -12,18 +12,24 @@ Pure numpy and pgtcore (no I/O); `worker.postprocess` applies them to a store.
 """
 
 from .basins import basin_entropy
-from .catalogue import NOT_COMPUTED_LABEL, UNBOUNDED_LABEL, UNDETERMINED_LABEL, Attractor
+from .catalogue import (LABEL_DISPLAY, LABEL_NAMES, MOTION_NAMES, NOT_COMPUTED_LABEL, UNBOUNDED_LABEL,
+                        UNDETERMINED_LABEL, Attractor, Motion, attractor_name)
 from .continuation import Continuation, bifurcation_type, continue_orbit, match_continuations
 from .events import Event, link_scan
 from .matching import PERIODIC_TOL, label_cells, same_attractor
 
 __all__ = [
+    "LABEL_DISPLAY",
+    "LABEL_NAMES",
+    "MOTION_NAMES",
     "NOT_COMPUTED_LABEL",
     "PERIODIC_TOL",
     "UNBOUNDED_LABEL",
     "UNDETERMINED_LABEL",
     "Attractor",
     "Continuation",
+    "Motion",
+    "attractor_name",
     "Event",
     "basin_entropy",
     "bifurcation_type",

@@ -1,4 +1,5 @@
-"""What the catalogue stores about an attractor of one scan value."""
+"""What the catalogue stores about an attractor of one scan value; the reserved labels come
+from the one vocabulary (pgtcore/vocabulary.py) and are re-exported here for the labelling."""
 
 from __future__ import annotations
 
@@ -6,34 +7,41 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-NOT_COMPUTED_LABEL = -1  # cell not computed yet
-UNBOUNDED_LABEL = -2  # diverged
-UNDETERMINED_LABEL = -3  # not an attractor: the cell's motion was not resolved (see its reason)
+from pgtcore.vocabulary import (LABEL_DISPLAY, LABEL_NAMES, MOTION_NAMES, NOT_COMPUTED_LABEL, UNBOUNDED_LABEL,
+                                UNDETERMINED_LABEL, Motion, attractor_name)
 
-MOTION_UNDETERMINED, MOTION_PERIODIC, MOTION_QUASIPERIODIC, MOTION_CHAOTIC, MOTION_UNBOUNDED = 0, 1, 2, 3, 4
+# the service imports only api and worker: it takes the vocabulary from here
+__all__ = ["LABEL_DISPLAY", "LABEL_NAMES", "MOTION_NAMES", "NOT_COMPUTED_LABEL", "UNBOUNDED_LABEL",
+           "UNDETERMINED_LABEL", "Attractor", "Motion", "attractor_name"]
 
 
 @dataclass
 class Attractor:
+    """One attractor of one scan value, as the labelling finds it (points, cells, multipliers)
+    or as a reader of a finished store sees it (`fraction`, the mean `dir`/`bdir` of its cells
+    and the stored `radius`; paper/evidence.py)."""
+
     label: int
-    motion: int
+    motion: int  # a pgtcore.Motion code
     period: int
-    points: np.ndarray  # (n, C) canonical orbit points (periodic) or the cloud (R, C)
+    points: np.ndarray = field(default_factory=lambda: np.empty((0, 0)), repr=False)  # (n, C) canonical orbit points (periodic) or the cloud (R, C)
     cells: int = 0
     dsr: float = float("nan")
     branch: int = -1  # follows the response through complete bifurcations (the paper's branches)
     response: int = -1  # one response (same topology) continued along the scan
-    state: np.ndarray | None = None  # (4N,) full state on the attractor (a member cell's final state)
+    state: np.ndarray | None = field(default=None, repr=False)  # (4N,) full state on the attractor (a member cell's final state)
     multipliers: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=complex))
     grazing: bool = False
     lyapunov: float = float("nan")
+    fraction: float = float("nan")  # share of the scan value's initial values (a finished store's catalogue)
+    dir: float = float("nan")
+    bdir: float = float("nan")
+    radius: float = float("nan")  # the stored spectral radius, where the multipliers are not at hand
 
     @property
     def spectral_radius(self) -> float:
-        return float(np.abs(self.multipliers).max()) if self.multipliers.size else float("nan")
+        return float(np.abs(self.multipliers).max()) if self.multipliers.size else self.radius
 
     @property
     def name(self) -> str:
-        if self.motion == MOTION_PERIODIC:
-            return f"P{self.period}"
-        return {MOTION_QUASIPERIODIC: "QP", MOTION_CHAOTIC: "chaos"}.get(self.motion, "?")
+        return attractor_name(self.motion, self.period)

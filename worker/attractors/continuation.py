@@ -17,7 +17,7 @@ import numpy as np
 
 import pgtcore
 
-from .catalogue import MOTION_PERIODIC, Attractor
+from .catalogue import Attractor
 from .matching import canonical, chamfer, same_orbit
 
 BRANCH_TOL = 0.25  # clouds: chamfer distance / max(1, |P|)
@@ -35,7 +35,7 @@ class Continuation:
 
 def continue_orbit(att: Attractor, params_next: pgtcore.Params, settings: dict) -> pgtcore.Orbit | None:
     """Newton at the next scan value from the attractor's own state (None if it has none)."""
-    if att.motion != MOTION_PERIODIC or att.state is None or not np.isfinite(att.state).all():
+    if att.motion != pgtcore.Motion.PERIODIC or att.state is None or not np.isfinite(att.state).all():
         return None
     keys = ("steps_per_period", "steps_per_natural_period", "newton_tol", "event_location", "bound")
     return pgtcore.shoot(params_next, att.state[None, :], att.period,
@@ -72,14 +72,14 @@ def match_continuations(current: list[Attractor], following: list[Attractor],
     out: dict[int, Continuation] = {}
     claims: dict[int, tuple[float, int]] = {}
     for att in current:
-        if att.motion == MOTION_PERIODIC:
+        if att.motion == pgtcore.Motion.PERIODIC:
             orbit = orbits.get(att.label)
             if orbit is None or not orbit.converged:
                 kind, m = bifurcation_type(att.multipliers, None, att.grazing)
                 out[att.label] = Continuation(None, "newton", kind, "Newton from the orbit did not converge at the next value", m)
                 continue
             pts = canonical(orbit.cycle[:, poincare_index], att.period)
-            match = next((b for b in following if b.motion == MOTION_PERIODIC and b.period == att.period
+            match = next((b for b in following if b.motion == pgtcore.Motion.PERIODIC and b.period == att.period
                           and same_orbit(b.points, pts)), None)
             if match is not None:
                 out[att.label] = Continuation(match.label, "newton")

@@ -14,8 +14,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .catalogue import (MOTION_PERIODIC, MOTION_UNBOUNDED, MOTION_UNDETERMINED, UNBOUNDED_LABEL, UNDETERMINED_LABEL,
-                        Attractor)
+from pgtcore.vocabulary import Motion
+
+from .catalogue import UNBOUNDED_LABEL, UNDETERMINED_LABEL, Attractor
 
 PERIODIC_TOL = 1e-6
 CLOUD_TOL = 0.5
@@ -55,7 +56,7 @@ def same_orbit(a: np.ndarray, b: np.ndarray, tol: float = PERIODIC_TOL) -> bool:
 def same_attractor(a: Attractor, points: np.ndarray, motion: int, period: int) -> bool:
     if motion != a.motion or period != a.period:
         return False
-    if motion == MOTION_PERIODIC:
+    if motion == Motion.PERIODIC:
         return same_orbit(a.points, points)
     width = max(spread(a.points), spread(points), 1e-12)
     return chamfer(a.points, points) <= CLOUD_TOL * width
@@ -74,14 +75,14 @@ def label_cells(poincare: np.ndarray, period: np.ndarray, motion: np.ndarray, ds
     labels = np.full(cells, -1, dtype=np.int32)
     signatures: list[np.ndarray | None] = []
     for c in range(cells):
-        if motion[c] == MOTION_UNBOUNDED or not np.isfinite(poincare[c]).all():
-            labels[c] = UNBOUNDED_LABEL if motion[c] == MOTION_UNBOUNDED else UNDETERMINED_LABEL
+        if motion[c] == Motion.UNBOUNDED or not np.isfinite(poincare[c]).all():
+            labels[c] = UNBOUNDED_LABEL if motion[c] == Motion.UNBOUNDED else UNDETERMINED_LABEL
             signatures.append(None)
-        elif motion[c] == MOTION_UNDETERMINED or motion[c] < 0:
+        elif motion[c] == Motion.UNDETERMINED or motion[c] < 0:
             labels[c] = UNDETERMINED_LABEL
             signatures.append(None)
         else:
-            signatures.append(canonical(poincare[c], int(period[c]) if motion[c] == MOTION_PERIODIC else 0))
+            signatures.append(canonical(poincare[c], int(period[c]) if motion[c] == Motion.PERIODIC else 0))
     keyed = [c for c in range(cells) if signatures[c] is not None]
     keyed.sort(key=lambda c: (int(motion[c]), int(period[c]), tuple(np.round(signatures[c][0], 9)),
                               tuple(np.round(signatures[c].mean(axis=0), 9))))

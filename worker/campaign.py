@@ -19,12 +19,12 @@ from typing import Callable, Iterator
 from distributed import Client, LocalCluster
 
 from api.spec import StudySpec
-from worker.blocks import evaluate_block
-from worker.plugins import WarmKernels
-from worker.postprocess import label_store, sample_counts
-from worker.sampling import largest_error, stop_reason
-from worker.store import StudyStore
-from worker.study import Study
+from .blocks import evaluate_block
+from .plugins import WarmKernels
+from .postprocess import label_store, sample_counts
+from .sampling import largest_error, stop_reason
+from .store import StudyStore
+from .study import Study
 
 
 @dataclass

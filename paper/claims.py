@@ -102,7 +102,7 @@ def onsets(view: StudyView) -> dict[str, float | None]:
     first = lambda flags: next((float(eps[order[i]]) for i, f in enumerate(flags) if f), None)  # noqa: E731
     a = first(sep)
     b = next((float(eps[order[i]]) for i in range(1, len(order)) if "P2" in names[i] and "P1" in names[i - 1]), None)
-    d = first(["chaos" in n for n in names])
+    d = first(["chaotic" in n for n in names])
     c = None
     if b is not None:
         graze = [k for k in order if eps[k] > b and (d is None or eps[k] < d)
@@ -216,7 +216,7 @@ def _chaos_with_backside(ctx: Context) -> Verdict:
     view = ctx.view("fig12_F")
     order = np.argsort(-view.values)  # F decreasing, as the paper scans
     F = view.values
-    chaos = next((float(F[k]) for k in order if "chaos" in view.names[k]), None)
+    chaos = next((float(F[k]) for k in order if "chaotic" in view.names[k]), None)
     back = next((float(F[k]) for k in order if view.cells["backside"][k].any()), None)
     evidence = f"F decreasing: first chaos at F = {_fmt(chaos)}, first back-side contact at F = {_fmt(back)}"
     if chaos is None or back is None:
@@ -257,17 +257,17 @@ PANELS = (
     (4.4, "16a", ("P1", "P5"), "p1 and p5"),
     (4.14, "16b", ("P1", "P3", "P5"), "p1, p3 and p5"),
     (4.08, "16c", ("P1", "P3", "P5"), "p1, p3 and q5"),
-    (4.02, "16d", ("P1", "P3", "chaos"), "p1, p3 and chaos"),
+    (4.02, "16d", ("P1", "P3", "chaotic"), "p1, p3 and chaos"),
     (3.65, "16e", ("P2", "P3"), "p2 and p3"),
-    (3.5, "16f", ("P3", "chaos"), "p3 and chaos"),
+    (3.5, "16f", ("P3", "chaotic"), "p3 and chaos"),
     (3.2, "16g", ("P3", "P6"), "p3 and p6"),
-    (2.9, "16h", ("P3", "chaos"), "p3 and chaos"),
-    (2.74, "16i", ("P3", "P4", "chaos"), "p3, p4 and chaos"),
+    (2.9, "16h", ("P3", "chaotic"), "p3 and chaos"),
+    (2.74, "16i", ("P3", "P4", "chaotic"), "p3, p4 and chaos"),
     (2.64, "16j", ("P3", "P4", "P4"), "p3, p4 and q4"),
     (2.4, "16k", ("P4", "P3"), "p4 and q3"),
     (2.25, "16l", ("P4", "P6"), "p4 and q6"),
-    (2.05, "16m", ("P4", "chaos"), "p4 and chaos"),
-    (1.4, "16n", ("P2", "chaos"), "q2 and chaos"),
+    (2.05, "16m", ("P4", "chaotic"), "p4 and chaos"),
+    (1.4, "16n", ("P2", "chaotic"), "q2 and chaos"),
     (0.82, "16o", ("P1", "P2"), "q1 and r2"),
 )
 
@@ -422,12 +422,12 @@ def _claims() -> list[Claim]:
     add("10-c", "4.1.1, Fig. 11c", "eps = 0.035: period-2 (after the period doubling B and the grazing C)", E,
         _response(E, 0.035, "P2"))
     add("10-d", "4.1.1, Fig. 11d", "eps = 0.06: chaos, the trajectory mainly in the separation region, DSR low", E,
-        _response(E, 0.06, "chaos", lambda a: a.dir > a.dsr, "DIR > DSR"))
+        _response(E, 0.06, "chaotic", lambda a: a.dir > a.dsr, "DIR > DSR"))
     panels = ((0.16, "e", "P4", "period-4 with separation and back-side contact", _backside),
-              (0.24, "f", "chaos", "chaos again", None), (0.287, "g", "P2", "period-2", None),
-              (0.31, "h", "QP", "quasi-periodic (two closed curves on Pi_t, after the Hopf bifurcation H)", None),
+              (0.24, "f", "chaotic", "chaos again", None), (0.287, "g", "P2", "period-2", None),
+              (0.31, "h", "quasi-periodic", "quasi-periodic (two closed curves on Pi_t, after the Hopf bifurcation H)", None),
               (0.37, "i", "P2", "period-2 (after I)", None), (0.39, "j", "P4", "period-4 (after J)", None),
-              (0.414, "k", "chaos", "chaos (after a short period-doubling cascade)", None),
+              (0.414, "k", "chaotic", "chaos (after a short period-doubling cascade)", None),
               (0.42, "l", "P6", "period-6 (at K)", None), (0.435, "m", "P12", "period-12 (period doubling of P6)", None),
               (0.465, "n", "P8", "period-8", None), (0.495, "o", "P4", "period-4 (after M)", None))
     for eps, panel, name, text, extra in panels:
@@ -451,7 +451,7 @@ def _claims() -> list[Claim]:
     add("12-c", "4.1.2, Fig. 13c", "F = 0.22: still period-1 after the period jump B, with separation", F,
         _response(F, 0.22, "P1", _separation, "separation"))
     add("12-d", "4.1.2, Fig. 13d", "F = 0.16: chaos with back-side contact (between C and D)", F,
-        _response(F, 0.16, "chaos", _backside, "back-side contact"))
+        _response(F, 0.16, "chaotic", _backside, "back-side contact"))
     add("12-C", "4.1.2, Fig. 12", "as F decreases, chaos and back-side contact set in together (point C)", F,
         _chaos_with_backside)
     for value, panel in ((0.0465, "f"), (0.033, "g"), (0.03, "h"), (0.025, "e")):
@@ -475,7 +475,7 @@ def _claims() -> list[Claim]:
     add("16-amp-b", "4.2, Fig. 16b", "omega 4.14: p3 vibrates more strongly than p5", B,
         _compare(4.14, "P3", "P5", "amplitude", True))
     add("16-amp-d", "4.2, Fig. 16d", "omega 4.02: the chaos has a smaller amplitude than p3", B,
-        _compare(4.02, "chaos", "P3", "amplitude", False))
+        _compare(4.02, "chaotic", "P3", "amplitude", False))
     add("16-amp-o", "4.2, Fig. 16o", "omega 0.82: r2's amplitude is much larger than q1's", B,
         _compare(0.82, "P2", "P1", "amplitude", True))
     add("16-dsr-o", "4.2, Fig. 16o", "omega 0.82: r2's DSR is relatively small (below q1's)", B,
@@ -485,7 +485,7 @@ def _claims() -> list[Claim]:
     add("17-c", "4.2, Fig. 17c", "p3's basin grows from omega 4.14 to 4.02", B, _p3_expands)
     add("17-d", "4.2, Fig. 17d", "omega 3.65: p2's basin is larger than p3's", B, _fraction_order(3.65, "P2", "P3"))
     add("17-e", "4.2, Fig. 17e", "omega 3.5: the chaotic basin is larger than p3's", B,
-        _fraction_order(3.5, "chaos", "P3"))
+        _fraction_order(3.5, "chaotic", "P3"))
     add("17-f", "4.2, Fig. 17f", "omega 3.2: p6 holds most initial values, more than p3", B,
         _fraction_order(3.2, "P6", "P3", majority=True))
     add("17-k", "4.2, Fig. 17k", "omega 0.82: the basins of q1 and r2 are continuous", B,

@@ -4,39 +4,17 @@ periods and rates, in the terms the paper's statements use."""
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
 
 import numpy as np
 import xarray as xr
 
-MOTION_NAMES = {0: "undetermined", 1: "periodic", 2: "quasi-periodic", 3: "chaos", 4: "unbounded"}
+from worker.attractors import Attractor  # one Attractor: the catalogue's, read back from a store
+
 # An attractor reached from less than this share of the initial values is reported but not
 # counted as one of the "coexisting responses" a claim names (a 32 x 32 grid: 10 cells).
 MIN_SHARE = 0.01
-
-
-@dataclass
-class Attractor:
-    label: int
-    motion: int
-    period: int
-    fraction: float
-    dsr: float
-    dir: float
-    bdir: float
-    branch: int
-    response: int
-    grazing: bool
-    spectral_radius: float
-    state: np.ndarray = field(repr=False)
-
-    @property
-    def name(self) -> str:
-        if self.motion == 1:
-            return f"P{self.period}"
-        return {2: "QP", 3: "chaos"}.get(self.motion, MOTION_NAMES.get(self.motion, "?"))
 
 
 class StudyView:
@@ -89,11 +67,12 @@ class StudyView:
             members = labels == self.catalogue["label"][i]
             mean = lambda name: float(np.nanmean(self.cells[name][k][members])) if members.any() else float("nan")  # noqa: E731
             out.append(Attractor(int(self.catalogue["label"][i]), int(self.catalogue["motion"][i]),
-                                 int(self.catalogue["period"][i]), float(self.catalogue["fraction"][i]),
-                                 float(self.catalogue["dsr"][i]), mean("dir"), mean("bdir"),
-                                 int(self.catalogue["branch"][i]), int(self.catalogue["response"][i]),
-                                 bool(self.catalogue["grazing"][i]), float(self.catalogue["spectral_radius"][i]),
-                                 self._states[i] if self._states is not None else np.empty(0)))
+                                 int(self.catalogue["period"][i]), fraction=float(self.catalogue["fraction"][i]),
+                                 dsr=float(self.catalogue["dsr"][i]), dir=mean("dir"), bdir=mean("bdir"),
+                                 branch=int(self.catalogue["branch"][i]), response=int(self.catalogue["response"][i]),
+                                 grazing=bool(self.catalogue["grazing"][i]),
+                                 radius=float(self.catalogue["spectral_radius"][i]),
+                                 state=self._states[i] if self._states is not None else np.empty(0)))
         return sorted(out, key=lambda a: -a.fraction)
 
     def main(self, value: float) -> list[Attractor]:

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import yaml
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = Path(__file__).resolve().parents[1]  # the checkout: paper/ sits beside examples/
 SPECS = ROOT / "examples" / "paper"
 LEVELS = ("quick", "full", "smoke")  # smoke: the smallest slice, for the tests
 

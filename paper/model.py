@@ -9,7 +9,7 @@ import numpy as np
 
 import pgtcore
 
-from .study import Study
+from worker.study import Study
 
 
 def params_at(spec: dict, scan_value: float) -> pgtcore.Params:

@@ -8,10 +8,10 @@ from pathlib import Path
 
 import numpy as np
 
-from worker.reproduction import orbit_portrait
+from .model import orbit_portrait
 
-from .. import plots, render
-from ..plots import plt
+from service import plots, render
+from service.plots import plt
 from .evidence import StudyView
 
 DPI = 90

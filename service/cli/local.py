@@ -1,0 +1,113 @@
+"""`pgt run`, `pgt info`, `pgt verify`: studies in a store, on a local Dask cluster or a
+scheduler, without the service.
+
+The worker, Numba's kernels and Dask are imported when one of these commands runs: the
+commands that only talk to a service start in a fraction of the time without them."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from typing import TYPE_CHECKING, Any
+
+from pydantic import ValidationError
+
+from .common import FAILED, OK, CliError, bar, first_line, positive
+
+if TYPE_CHECKING:
+    from worker.store import StudyStore
+
+
+def open_store(url: str) -> StudyStore:
+    """A store that exists and holds a study, or a CliError saying which of the two not."""
+    from worker.store import StudyStore
+
+    store = StudyStore(url)
+    try:
+        store.group("r")
+        store.spec()
+    except (FileNotFoundError, KeyError) as err:
+        raise CliError(f"{url}: no study store there ({type(err).__name__})") from None
+    except (ValidationError, ValueError) as err:
+        raise CliError(f"{url}: the store's spec is not readable: {first_line(err)}") from None
+    return store
+
+
+def info(args: argparse.Namespace) -> int:
+    url = args.store
+    store = open_store(url)
+    study = store.study()
+    done = store.done_blocks()
+    n_done = len(done)
+    total = len(study.blocks())
+    spec = study.spec
+    print(f"store       {url}")
+    if spec.samples is not None:
+        smp = spec.samples
+        size = f"n {smp.n}" if smp.n is not None else f"target error {smp.target_error:g}, budget {smp.max_samples}"
+        initial = (f"samples {smp.sampler} in {', '.join(smp.coords)} ({smp.planets}), seed {smp.seed}, {size}; "
+                   f"drawn {store.sampling_state().get('drawn', 0)}")
+    else:
+        initial = (f"grid {spec.grid.x.coord} x {spec.grid.y.coord} {spec.grid.x.num} x {spec.grid.y.num} "
+                   f"({spec.grid.planets})")
+    print(f"mode        {spec.mode}; scan {spec.scan.name} x {len(study.scan_values)} values "
+          f"[{study.scan_values[0]:g} .. {study.scan_values[-1]:g}]; {initial}")
+    print(f"cells       {spec.n_cells}; blocks {n_done}/{total} done; chunks {study.chunks}")
+    print(f"integration {spec.integration.model_dump()}")
+    print(f"code        {store.group('r').attrs.get('code_version')}")
+    return OK
+
+
+def verify(args: argparse.Namespace) -> int:
+    store = open_store(args.store)
+    report = store.verify(deep=True, repair=args.repair)
+    print(f"{args.store}: {report.summary()}")
+    if report.clean:
+        return OK
+    if not args.repair:
+        print("pgt: the store is damaged; `pgt verify --repair` recomputes the damaged blocks", file=sys.stderr)
+        return FAILED
+    from worker.campaign import run_study
+
+    progress = run_study(args.store, resume=True, scheduler=args.scheduler, n_workers=args.workers, on_progress=bar)
+    print(f"\nrepaired: {progress.cells_done} cells in the store", file=sys.stderr)
+    return OK
+
+
+def run(args: argparse.Namespace) -> int:
+    if not args.resume and not args.study:
+        raise CliError("run: give a STUDY file, or --resume")
+    if args.resume:
+        open_store(args.store)
+    elif not os.path.exists(args.study):
+        raise CliError(f"{args.study}: no such file")
+    elif not os.path.isfile(args.study):
+        raise CliError(f"{args.study}: not a file")
+    from worker.campaign import run_study
+
+    started = time.perf_counter()
+    progress = run_study(args.store, args.study, resume=args.resume, scheduler=args.scheduler,
+                         n_workers=args.workers, on_progress=bar)
+    print(f"\n{progress.cells_done} cells in {time.perf_counter() - started:.1f} s -> {args.store}", file=sys.stderr)
+    return OK
+
+
+def add_commands(sub: Any) -> None:
+    p_run = sub.add_parser("run", help="run a study (or resume one)")
+    p_run.add_argument("study", nargs="?", help="study spec, YAML or JSON file")
+    p_run.add_argument("--store", required=True, help="store location: a path or an fsspec URL")
+    p_run.add_argument("--resume", action="store_true", help="continue the study already in --store")
+    p_run.set_defaults(handler=run)
+    p_info = sub.add_parser("info", help="describe a store")
+    p_info.add_argument("store")
+    p_info.set_defaults(handler=info)
+    p_verify = sub.add_parser("verify", help="check every finished block's data against its marker")
+    p_verify.add_argument("store")
+    p_verify.add_argument("--repair", action="store_true",
+                          help="recompute damaged blocks (local cluster or --scheduler)")
+    p_verify.set_defaults(handler=verify)
+    for p in (p_run, p_verify):
+        p.add_argument("--scheduler", help="Dask scheduler address (default: a local cluster)")
+        p.add_argument("--workers", type=positive, help="local cluster worker processes (default: all cores)")

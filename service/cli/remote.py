@@ -1,0 +1,175 @@
+"""`pgt submit|list|status|wait|cancel|resume|delete|fetch`: a running service through
+`api.client.Client` (`--url` or PGT_URL, else http://127.0.0.1:PGT_PORT; `--token` or
+PGT_API_TOKEN). These import neither the worker nor Dask: they start in a fraction of a second.
+
+A refusal of the service (ServiceError) and an unreachable service reach `pgt`'s exit-code
+table (service/cli/__init__.py) as they are raised."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from typing import Any, Callable
+
+from api.client import Client, default_url
+from api.spec import load_spec
+
+from .common import FAILED, OK, UNREACHABLE, CliError, count, format_seconds, positive
+
+FETCH_FORMATS = {".nc": "netcdf", ".csv": "csv", ".png": "png", ".svg": "svg", ".pdf": "pdf"}
+FETCHABLE = {  # what -> (endpoint, formats it comes in, default suffix)
+    "dataset": ("export", ("netcdf",), ".nc"),
+    "catalogue": ("export", ("csv", "netcdf"), ".csv"),
+    "events": ("export", ("csv", "netcdf"), ".csv"),
+    "basin": ("basin", ("netcdf", "png", "svg", "pdf"), ".png"),
+    "bifurcation": ("bifurcation", ("netcdf", "png", "svg", "pdf"), ".png"),
+    **{w: (w, ("png", "svg", "pdf"), ".png") for w in ("fractions", "dsr", "branches", "sections")},
+}
+
+Handler = Callable[[argparse.Namespace, Client], int]
+
+
+def _client(args: argparse.Namespace) -> Client:
+    return Client(args.url, token=args.token, timeout=args.timeout_http, retries=args.retries)
+
+
+def _with_client(fn: Handler) -> Callable[[argparse.Namespace], int]:
+    return lambda args: fn(args, _client(args))
+
+
+def status_line(st: dict) -> str:
+    p = st["progress"]
+    eta = p.get("eta_seconds")
+    phase = st.get("phase")
+    line = (f"{st['id']} {st['state']}{f' ({phase})' if phase and phase != st['state'] else ''} "
+            f"{p['fraction']:.1%} {p['cells_done']}/{p['cells_total']} cells ETA {format_seconds(eta)}")
+    return line + (f" ({st['error']})" if st.get("error") else "")
+
+
+def submit(args: argparse.Namespace, c: Client) -> int:
+    spec = load_spec(args.spec)  # validated here first: a typo is one line before any request
+    sid = c.submit(spec.model_dump(exclude_none=True), priority=args.priority, key=args.key)
+    print(sid)
+    return _wait(args, c, sid) if args.wait else OK
+
+
+def list_studies(args: argparse.Namespace, c: Client) -> int:
+    for st in c.list(state=args.state, limit=args.limit):
+        print(f"{status_line(st)}  {st.get('name') or ''}".rstrip())
+    return OK
+
+
+def status(args: argparse.Namespace, c: Client) -> int:
+    st = c.status(args.study_id)
+    print(json.dumps(st, indent=1) if args.json else status_line(st))
+    return OK
+
+
+def _wait(args: argparse.Namespace, c: Client, study_id: str) -> int:
+    try:
+        st = c.wait(study_id, timeout=args.timeout, progress=not args.quiet)
+    except TimeoutError as err:
+        raise CliError(str(err), UNREACHABLE) from None
+    if st["state"] != "done":
+        print(f"pgt: study {study_id} {st['state']}" + (f": {st['error']}" if st.get("error") else ""),
+              file=sys.stderr)
+        return FAILED
+    print(status_line(st), file=sys.stderr)
+    return OK
+
+
+def wait(args: argparse.Namespace, c: Client) -> int:
+    return _wait(args, c, args.study_id)
+
+
+def cancel(args: argparse.Namespace, c: Client) -> int:
+    st = c.cancel(args.study_id)
+    print(f"{st['id']} {st['state']}" + (" (cancel requested)" if st.get("cancel_requested") else ""))
+    return OK
+
+
+def resume(args: argparse.Namespace, c: Client) -> int:
+    st = c.resume(args.study_id)
+    print(f"{st['id']} {st['state']}")
+    return OK
+
+
+def delete(args: argparse.Namespace, c: Client) -> int:
+    c.delete(args.study_id)
+    print(f"{args.study_id} deleted")
+    return OK
+
+
+def fetch(args: argparse.Namespace, c: Client) -> int:
+    endpoint, formats, suffix = FETCHABLE[args.what]
+    if args.what == "basin" and args.value is None:
+        raise CliError("fetch --what basin: give the scan value with --value")
+    at = f"-{args.value:g}" if args.value is not None and args.what == "basin" else ""
+    out = args.out or f"{args.study_id}-{args.what}{at}{suffix}"
+    fmt = FETCH_FORMATS.get(os.path.splitext(out)[1].lower())
+    if fmt not in formats:
+        wanted = ", ".join(s for s, f in FETCH_FORMATS.items() if f in formats)
+        raise CliError(f"--out {out}: {args.what} comes as {wanted}")
+    query: dict = {"format": fmt}
+    if endpoint == "export":
+        query["table"] = args.what
+    elif fmt != "netcdf":
+        query["dpi"] = args.dpi
+    if endpoint == "basin":
+        query["value"] = args.value
+    if endpoint == "bifurcation":
+        query.update({"coord": args.coord, "x": args.x, "y": args.y})  # None: not sent
+    try:
+        c.download(args.study_id, endpoint, out, **query)
+    except ConnectionError:
+        raise
+    except OSError as err:  # the service answered; the file cannot be written here
+        raise CliError(f"--out {out}: cannot write it ({err.strerror or type(err).__name__})") from None
+    print(out)
+    return OK
+
+
+def _parser(sub: Any, name: str, help: str, handler: Handler, study_id: bool = True) -> argparse.ArgumentParser:
+    """A subcommand speaking to the service: the study id (unless not) and the service's options."""
+    p = sub.add_parser(name, help=help)
+    if study_id:
+        p.add_argument("study_id", help="the study's id (as `pgt submit` printed it)")
+    p.add_argument("--url", default=default_url(), help="the service (default: $PGT_URL, else "
+                   "http://127.0.0.1:$PGT_PORT; now %(default)s)")
+    p.add_argument("--token", default=os.environ.get("PGT_API_TOKEN") or None,
+                   help="bearer token (default: $PGT_API_TOKEN)")
+    p.add_argument("--retries", type=count, default=3, help="tries after the first on transient failures "
+                   "(connection refused, 502/503/504, 429); default %(default)s")
+    p.add_argument("--timeout-http", type=float, default=120.0, help=argparse.SUPPRESS)
+    p.set_defaults(handler=_with_client(handler))
+    return p
+
+
+def add_commands(sub: Any) -> None:
+    p_submit = _parser(sub, "submit", "submit a study to the service; prints its id", submit, study_id=False)
+    p_submit.add_argument("spec", help="study spec, YAML or JSON file")
+    p_submit.add_argument("--priority", type=int, default=0, help="higher runs first")
+    p_submit.add_argument("--key", help="idempotency key: the same key again gives the same study")
+    p_submit.add_argument("--wait", action="store_true", help="then wait for it (as `pgt wait`)")
+    p_list = _parser(sub, "list", "list the service's studies, newest first", list_studies, study_id=False)
+    p_list.add_argument("--state", choices=("queued", "running", "done", "failed", "cancelled"))
+    p_list.add_argument("--limit", type=positive, default=50)
+    p_status = _parser(sub, "status", "one line: state, phase, progress, ETA", status)
+    p_status.add_argument("--json", action="store_true", help="the whole status as JSON")
+    for p in (_parser(sub, "wait", "wait for a study (progress on stderr); exit 1 unless done", wait), p_submit):
+        p.add_argument("--timeout", type=float, help="give up after this many seconds (exit 3)")
+        p.add_argument("--quiet", action="store_true", help="no progress bar")
+    _parser(sub, "cancel", "cancel a queued or running study", cancel)
+    _parser(sub, "resume", "resume a failed or cancelled study of a running service", resume)
+    _parser(sub, "delete", "delete a study that is not running, with its store", delete)
+    p_fetch = _parser(sub, "fetch", "save results: the dataset (NetCDF), tables (CSV/NetCDF) or figures", fetch)
+    p_fetch.add_argument("--what", choices=sorted(FETCHABLE), default="dataset", help="default: dataset")
+    p_fetch.add_argument("--out", help="the file; its suffix picks the format (.nc, .csv, .png, .svg, .pdf); "
+                         "default ID-WHAT.nc for the dataset, .csv for tables, .png for figures")
+    p_fetch.add_argument("--value", type=float, help="basin: the scan value")
+    p_fetch.add_argument("--coord", help="bifurcation: the stored coordinate (default x_s1)")
+    p_fetch.add_argument("--x", type=float, help="bifurcation: one initial value's x")
+    p_fetch.add_argument("--y", type=float, help="bifurcation: one initial value's y")
+    p_fetch.add_argument("--dpi", type=int, default=150, help="figures: PNG resolution")
