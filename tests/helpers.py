@@ -1,4 +1,5 @@
-"""Helpers shared by the campaign and service tests."""
+"""Helpers shared by the tests of every layer: the small study the service and drill tests
+submit, and `direct` (the same cells without Dask or a store)."""
 
 from __future__ import annotations
 
@@ -8,6 +9,15 @@ import numpy as np
 
 import pgtcore
 from worker.study import Study
+
+# Fig. 17's case (eps 0.14, F 0.1) at three omegas on a 6 x 4 grid: 72 cells, 6 blocks, seconds
+SMALL_SPEC = {
+    "params": {"eps1": 0.14, "eps2": 0.14, "F1": 0.1, "F2": 0.1},
+    "scan": {"name": "omega", "values": [4.4, 4.3, 4.2]},
+    "grid": {"x": {"coord": "x_s", "num": 6}, "y": {"coord": "v_s", "num": 4}},
+    "integration": {"n_transient": 60, "n_record": 16, "steps_per_period": 128},
+    "store": {"chunk_scan": 1, "chunk_x": 3, "chunk_y": 4},
+}
 
 
 def direct(spec: dict, k: int) -> SimpleNamespace:

@@ -97,8 +97,8 @@ def connect(scheduler: str | None = None, n_workers: int | None = None, *, dashb
         raise ValueError(f"workers: must be >= 1, got {n_workers}")
     workers = n_workers or os.cpu_count() or 1
     # not dask's default scheduler: the service's queries (`.values` of a lazily opened store)
-    # would otherwise ship every chunk read through the study workers (a 384-cell NetCDF
-    # export: 6 s instead of 0.8 s); the campaign submits to this client explicitly
+    # would otherwise ship every chunk read through the study workers, several times slower
+    # (README, "Numbers"); the campaign submits to this client explicitly
     with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
                       dashboard_address=f"{dashboard_host}:0") as cluster, \
             Client(cluster, set_as_default=False) as client:

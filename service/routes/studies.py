@@ -14,6 +14,7 @@ from .. import limits
 from ..deps import Auth, KernelsDep, OrchestratorDep, RegistryDep, SettingsDep, record_or_404, unprocessable
 from ..kernels import KernelWarmup
 from ..registry import CANCELLED, DONE, FAILED, QUEUED, RUNNING, STATES, StudyRecord
+from ..schemas import StudyList, StudyPublic, StudyStatus
 
 router = APIRouter(prefix="/studies", tags=["studies"], dependencies=[Auth])
 
@@ -54,13 +55,15 @@ def _create(spec: StudySpec, priority: int, key: str | None, response: Response,
     return rec.as_dict()
 
 
-@router.post("", status_code=202, summary="Submit a study (JSON body {spec, priority})")
+@router.post("", status_code=202, summary="Submit a study (JSON body {spec, priority})", response_model=StudyPublic,
+             response_model_exclude_unset=True)
 def submit(body: Submission, response: Response, registry: RegistryDep, settings: SettingsDep,
            idempotency_key: Annotated[str | None, Header(max_length=200)] = None) -> dict:
     return _create(body.spec, body.priority, idempotency_key, response, registry, settings)
 
 
 @router.post("/text", status_code=202, summary="Submit a study given as YAML or JSON text (the page's form)",
+             response_model=StudyPublic, response_model_exclude_unset=True,
              openapi_extra={"requestBody": {"content": {"text/plain": {"schema": {"type": "string"}}}}})
 def submit_text(response: Response, registry: RegistryDep, settings: SettingsDep,
                 text: Annotated[str, Body(media_type="text/plain", max_length=1_000_000)],
@@ -77,7 +80,8 @@ def submit_text(response: Response, registry: RegistryDep, settings: SettingsDep
     return _create(spec, priority, idempotency_key, response, registry, settings)
 
 
-@router.get("", summary="List studies, newest first")
+@router.get("", summary="List studies, newest first", response_model=StudyList,
+            response_model_exclude_unset=True)
 def list_studies(registry: RegistryDep, kernels: KernelsDep,
                  state: Annotated[str | None, Query(pattern="^(" + "|".join(STATES) + ")$")] = None,
                  offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
@@ -86,7 +90,8 @@ def list_studies(registry: RegistryDep, kernels: KernelsDep,
     return {"total": total, "offset": offset, "limit": limit, "items": [described(r, kernels) for r in rows]}
 
 
-@router.get("/{study_id}", summary="State, progress, ETA and phase of a study")
+@router.get("/{study_id}", summary="State, progress, ETA and phase of a study", response_model=StudyStatus,
+            response_model_exclude_unset=True)
 def status(study_id: str, registry: RegistryDep, kernels: KernelsDep) -> dict:
     rec = record_or_404(registry, study_id)
     out = described(rec, kernels)
@@ -97,7 +102,7 @@ def status(study_id: str, registry: RegistryDep, kernels: KernelsDep) -> dict:
     return out
 
 
-@router.post("/{study_id}/cancel", status_code=202)
+@router.post("/{study_id}/cancel", status_code=202, response_model=StudyPublic, response_model_exclude_unset=True)
 def cancel(study_id: str, registry: RegistryDep) -> dict:
     rec = record_or_404(registry, study_id)
     if rec.state == QUEUED:
@@ -108,7 +113,7 @@ def cancel(study_id: str, registry: RegistryDep) -> dict:
     raise HTTPException(status_code=409, detail=f"a {rec.state} study cannot be cancelled")
 
 
-@router.post("/{study_id}/resume", status_code=202)
+@router.post("/{study_id}/resume", status_code=202, response_model=StudyPublic, response_model_exclude_unset=True)
 def resume(study_id: str, registry: RegistryDep, settings: SettingsDep) -> dict:
     """A failed or cancelled study goes back to the queue; it continues from its store
     (finished blocks verified and kept, damaged ones recomputed)."""

@@ -12,11 +12,12 @@ from starlette.concurrency import run_in_threadpool
 from worker.study import parameter_table
 
 from ..deps import KernelsDep, OrchestratorDep, RegistryDep, SettingsDep, clean, token_ok
+from ..schemas import Health, Parameters
 
 router = APIRouter(tags=["service"])
 
 
-@router.get("/health")
+@router.get("/health", response_model=Health)
 async def health() -> dict:
     return {"status": "ok"}
 
@@ -45,6 +46,7 @@ async def ready(request: Request, registry: RegistryDep, orchestrator: Orchestra
     return JSONResponse(status_code=200 if ok else 503, content=body)
 
 
-@router.get("/parameters", summary="Model parameters a spec's params can set: kind, default, range")
+@router.get("/parameters", summary="Model parameters a spec's params can set: kind, default, range",
+            response_model=Parameters)
 def parameters() -> dict:
     return clean({"parameters": parameter_table()})

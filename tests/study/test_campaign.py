@@ -23,7 +23,7 @@ from worker.study import SpecError, Study
 
 from helpers import direct
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 SMALL = {
     # the Sect. 4.2 regime on the tooth model these campaign tests were measured with: under

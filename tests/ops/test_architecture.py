@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 PACKAGES = {"pgtcore", "worker", "service", "api", "paper"}
 ALLOWED = {"pgtcore": set(), "api": set(), "worker": {"pgtcore", "api"}, "service": {"api", "worker"},
            "paper": {"pgtcore", "api", "worker", "service"}}

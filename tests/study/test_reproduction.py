@@ -19,7 +19,7 @@ from paper.experiments import SPECS, VARIANTS
 from paper.model import linear_contact
 from worker.study import Study
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_the_linear_contact_argument_agrees_with_linear_theory():

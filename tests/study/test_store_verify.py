@@ -18,7 +18,7 @@ from worker.store import StudyStore
 
 from helpers import direct
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 SPEC = {
     "params": {"eps1": 0.14, "eps2": 0.14, "F1": 0.1, "F2": 0.1},
     "scan": {"name": "omega", "values": [4.4, 4.3, 4.2]},

@@ -3,13 +3,7 @@ SQLite registry and data directory; the Python client; xarray over HTTP."""
 
 from __future__ import annotations
 
-import os
-import signal
-import socket
-import subprocess
-import sys
 import time
-from pathlib import Path
 
 import httpx
 import numpy as np
@@ -18,66 +12,11 @@ import xarray as xr
 
 from api.client import Client, ServiceError
 
-from helpers import direct
-
-ROOT = Path(__file__).resolve().parents[1]
-
-SPEC = {
-    "params": {"eps1": 0.14, "eps2": 0.14, "F1": 0.1, "F2": 0.1},
-    "scan": {"name": "omega", "values": [4.4, 4.3, 4.2]},
-    "grid": {"x": {"coord": "x_s", "num": 6}, "y": {"coord": "v_s", "num": 4}},
-    "integration": {"n_transient": 60, "n_record": 16, "steps_per_period": 128},
-    "store": {"chunk_scan": 1, "chunk_x": 3, "chunk_y": 4},
-}
+from helpers import SMALL_SPEC, direct
+from procs import Service
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-class Service:
-    def __init__(self, data: Path) -> None:
-        self.data = data
-        self.port = free_port()
-        self.url = f"http://127.0.0.1:{self.port}"
-        self.proc: subprocess.Popen | None = None
-
-    def start(self) -> "Service":
-        env = {**os.environ, "PGT_DATA_ROOT": str(self.data), "PGT_WORKERS": "2"}
-        self.proc = subprocess.Popen([sys.executable, "-m", "service", "--port", str(self.port)], cwd=ROOT, env=env,
-                                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-        deadline = time.time() + 120
-        while time.time() < deadline:
-            try:
-                if httpx.get(f"{self.url}/ready", timeout=2).status_code == 200:
-                    return self
-            except httpx.HTTPError:
-                pass
-            time.sleep(0.3)
-        raise RuntimeError("service did not become ready")
-
-    def kill(self) -> None:
-        os.killpg(self.proc.pid, signal.SIGKILL)
-        self.proc.wait()
-
-    def stop(self) -> None:
-        if self.proc and self.proc.poll() is None:
-            os.killpg(self.proc.pid, signal.SIGTERM)
-            try:
-                self.proc.wait(timeout=30)
-            except subprocess.TimeoutExpired:
-                self.kill()
-
-
-@pytest.fixture(scope="module")
-def service(tmp_path_factory):
-    svc = Service(tmp_path_factory.mktemp("svc")).start()
-    yield svc
-    svc.stop()
-
-
+SPEC = SMALL_SPEC
 
 
 def test_submit_complete_query_and_open_over_http(service):
@@ -229,9 +168,7 @@ def test_restart_mid_study_resumes_with_identical_results(tmp_path):
     at_kill = client.status(sid)
     svc.kill()  # the service, its cluster and workers: gone mid-study
     assert at_kill["state"] == "running" and at_kill["progress"]["blocks_done"] < at_kill["progress"]["blocks_total"]
-    svc2 = Service(tmp_path)
-    svc2.port, svc2.url = svc.port, svc.url
-    svc2.start()
+    svc2 = Service(tmp_path, port=svc.port).start()
     try:
         final = Client(svc2.url).wait(sid, timeout=300, progress=False)
         assert final["state"] == "done"

@@ -23,19 +23,13 @@ import xarray as xr
 from api.client import Client
 from service.registry import Registry
 
-from helpers import direct
+from helpers import SMALL_SPEC, direct
 from procs import ROOT, Postgres, Scheduler, Service, kill, wait_for
 
-DATA = Path(__file__).parent / "data" / "hostile"
+DATA = Path(__file__).resolve().parents[1] / "data" / "hostile"
 TOKEN = "drill-token"
 
-SMALL = {
-    "params": {"eps1": 0.14, "eps2": 0.14, "F1": 0.1, "F2": 0.1},
-    "scan": {"name": "omega", "values": [4.4, 4.3, 4.2]},
-    "grid": {"x": {"coord": "x_s", "num": 6}, "y": {"coord": "v_s", "num": 4}},
-    "integration": {"n_transient": 60, "n_record": 16, "steps_per_period": 128},
-    "store": {"chunk_scan": 1, "chunk_x": 3, "chunk_y": 4},
-}
+SMALL = SMALL_SPEC
 # ~1 s a block on one core, 12 blocks: long enough to interrupt in the middle
 MEDIUM = {**SMALL, "scan": {"name": "omega", "values": [float(v) for v in np.linspace(4.4, 3.3, 6)]},
           "integration": {"n_transient": 600, "n_record": 16, "steps_per_period": 256, "early_stop": False}}

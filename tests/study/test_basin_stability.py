@@ -27,7 +27,7 @@ from worker.postprocess import sample_counts
 from worker.store import StudyStore
 from worker.study import SpecError, Study
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 BOX = {"x_s": [-3.0, 3.0], "v_s": [-3.0, 3.0]}
 
 

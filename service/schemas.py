@@ -1,0 +1,83 @@
+"""What the routes answer, as pydantic models (the OpenAPI schema and the check that a route
+returns what it says). One family per resource, after full-stack-fastapi-template: a study's
+registry record (`StudyPublic`), with its phase and scan values when asked for one
+(`StudyStatus`), a page of them (`StudyList`); the service's health and the parameter table.
+
+The routes still build plain dicts; these models describe them. Fields a dict does not carry
+stay out of the answer (`response_model_exclude_unset`), so the JSON is what it was."""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from pydantic import BaseModel
+
+
+class Progress(BaseModel):
+    blocks_done: int
+    blocks_total: int
+    cells_done: int
+    cells_total: int
+    fraction: float
+    cells_per_second: float | None = None
+    eta_seconds: float | None = None
+
+
+class StudyPublic(BaseModel):
+    """A study's registry record: state, progress and ETA."""
+
+    id: str
+    state: Literal["queued", "running", "done", "failed", "cancelled"]
+    priority: int
+    created_at: str | None = None
+    started_at: str | None = None
+    finished_at: str | None = None
+    progress: Progress
+    error: str | None = None
+    cancel_requested: bool | None = False
+    owner: str | None = None
+    runs: int | None = 0
+
+
+class KernelsState(BaseModel):
+    state: Literal["pending", "compiling", "ready", "failed"]
+    step: int
+    steps: int
+    step_name: str
+    elapsed_seconds: float
+    typical_first_seconds: float
+    error: str | None = None
+
+
+class StudyStatus(StudyPublic):
+    """The record with what the page and `pgt status` show: name, tags, phase (what it waits
+    for: "compiling kernels", "queued", "computing", ...) and the scan values."""
+
+    name: str | None = None
+    tags: list[str] = []
+    scan_name: str | None = None
+    phase: str | None = None
+    kernels: KernelsState | None = None
+    scan_values: list[float] | None = None
+
+
+class StudyList(BaseModel):
+    total: int
+    offset: int
+    limit: int
+    items: list[StudyStatus]
+
+
+class Health(BaseModel):
+    status: Literal["ok"]
+
+
+class ParameterRow(BaseModel):
+    name: str
+    kind: str
+    default: Any
+    range: str | None = None
+
+
+class Parameters(BaseModel):
+    parameters: list[ParameterRow]
