@@ -33,6 +33,24 @@ def _bounded(v: float, what: str = "value") -> float:
     return v
 
 
+class _At(ValueError):
+    """Inside a model validator: `field` of the model is wrong, `message` says how. The
+    validator turns it into pydantic's error at that field (`field_error`). api imports
+    nothing of the project, so this is not pgtcore's FieldError; it never leaves api."""
+
+    def __init__(self, field: str, message: str) -> None:
+        super().__init__(f"{field}: {message}")
+        self.field, self.message = field, message
+
+
+def _bounded_at(field: str, v: float, what: str) -> float:
+    """`_bounded` for a value of `field` (`what` names it within the field)."""
+    try:
+        return _bounded(v, what)
+    except ValueError as err:
+        raise _At(field, str(err)) from None
+
+
 def field_error(title: str, loc: tuple, message: str, value: Any = None) -> ValidationError:
     """A validation error at `loc` inside the model being validated (a model validator's own
     errors are otherwise reported at the model, not at the field they are about)."""
@@ -196,72 +214,69 @@ class SampleSpec(_Strict):
     def _consistent(self) -> "SampleSpec":
         try:
             return self._check()
-        except ValueError as err:  # "field: message" -> the error at that field
-            head, _, rest = str(err).partition(": ")
-            if head in type(self).model_fields and rest:
-                raise field_error("SampleSpec", (head,), rest, getattr(self, head)) from None
-            raise
+        except _At as err:  # at its field, not at the model
+            raise field_error("SampleSpec", (err.field,), err.message, getattr(self, err.field)) from None
 
     def _check(self) -> "SampleSpec":
         if len(set(self.coords)) != len(self.coords):
-            raise ValueError("coords: coordinates must be distinct")
+            raise _At("coords", "coordinates must be distinct")
         for name in self.coords:
             if not is_sample_coord(name):
-                raise ValueError(f"coords: {name!r} is not a state coordinate like x_s, v_s1, x_r2")
+                raise _At("coords", f"{name!r} is not a state coordinate like x_s, v_s1, x_r2")
         for name in self.coords:  # x_s and x_s1 would set planet 1's x_s twice
             if name in STATE_COORDS and any(c != name and c[:3] == name for c in self.coords):
-                raise ValueError(f"coords: {name} (every planet) and a single planet's {name} both given")
+                raise _At("coords", f"{name} (every planet) and a single planet's {name} both given")
         for name, value in self.fixed.items():
             if not is_sample_coord(name):
-                raise ValueError(f"fixed: {name!r} is not a state coordinate")
+                raise _At("fixed", f"{name!r} is not a state coordinate")
             if name in self.coords:
-                raise ValueError(f"fixed: {name} is sampled")
-            _bounded(value, f"fixed: {name} =")
+                raise _At("fixed", f"{name} is sampled")
+            _bounded_at("fixed", value, f"{name} =")
         generated = self.sampler != "table"
         if self.sampler in ("uniform", "sobol", "lhs"):
             if self.bounds is None:
-                raise ValueError(f"bounds: required by the {self.sampler} sampler ([low, high] per coordinate)")
+                raise _At("bounds", f"required by the {self.sampler} sampler ([low, high] per coordinate)")
             _same_keys(self.bounds, self.coords, "bounds")
             for name, b in self.bounds.items():
                 if len(b) != 2 or not b[0] < b[1]:
-                    raise ValueError(f"bounds: {name} must be [low, high] with low < high")
-                _bounded(b[0], f"bounds: {name}")
-                _bounded(b[1], f"bounds: {name}")
+                    raise _At("bounds", f"{name} must be [low, high] with low < high")
+                _bounded_at("bounds", b[0], f"{name}")
+                _bounded_at("bounds", b[1], f"{name}")
         elif self.bounds is not None:
-            raise ValueError(f"bounds: not used by the {self.sampler} sampler")
+            raise _At("bounds", f"not used by the {self.sampler} sampler")
         if self.sampler == "gaussian":
             if self.mean is None or self.std is None:
-                raise ValueError("mean: the gaussian sampler needs mean and std per coordinate")
+                raise _At("mean", "the gaussian sampler needs mean and std per coordinate")
             _same_keys(self.mean, self.coords, "mean")
             _same_keys(self.std, self.coords, "std")
             for name in self.coords:
-                _bounded(self.mean[name], f"mean: {name}")
+                _bounded_at("mean", self.mean[name], f"{name}")
                 if not 0 < self.std[name] <= MAX_MAGNITUDE:
-                    raise ValueError(f"std: {name} must be > 0")
+                    raise _At("std", f"{name} must be > 0")
         elif self.mean is not None or self.std is not None:
-            raise ValueError(f"mean: not used by the {self.sampler} sampler")
+            raise _At("mean", f"not used by the {self.sampler} sampler")
         if self.sampler == "table":
             if not self.rows:
-                raise ValueError("rows: the table sampler needs at least one row")
+                raise _At("rows", "the table sampler needs at least one row")
             for i, row in enumerate(self.rows):
                 if len(row) != len(self.coords):
-                    raise ValueError(f"rows: row {i} has {len(row)} values, coords has {len(self.coords)}")
+                    raise _At("rows", f"row {i} has {len(row)} values, coords has {len(self.coords)}")
                 for v in row:
-                    _bounded(v, f"rows: row {i} value")
+                    _bounded_at("rows", v, f"row {i} value")
         elif self.rows is not None:
-            raise ValueError(f"rows: only the table sampler reads rows, not {self.sampler}")
+            raise _At("rows", f"only the table sampler reads rows, not {self.sampler}")
         if self.sampler == "sobol" and self.round_size & (self.round_size - 1):
-            raise ValueError("round_size: must be a power of 2 for sobol (Sobol' points are balanced in base-2 blocks)")
+            raise _At("round_size", "must be a power of 2 for sobol (Sobol' points are balanced in base-2 blocks)")
         if self.n is not None and self.target_error is not None:
-            raise ValueError("n: give either n (a sample count) or target_error (with max_samples), not both")
+            raise _At("n", "give either n (a sample count) or target_error (with max_samples), not both")
         if self.n is None and self.target_error is None and generated:  # a table defaults to all its rows
-            raise ValueError("n: give n (a sample count) or target_error (with max_samples)")
+            raise _At("n", "give n (a sample count) or target_error (with max_samples)")
         if self.target_error is not None and self.max_samples is None:
-            raise ValueError("max_samples: required with target_error (the budget per scan value)")
+            raise _At("max_samples", "required with target_error (the budget per scan value)")
         if self.target_error is None and self.max_samples is not None:
-            raise ValueError("max_samples: only with target_error (n is the sample count)")
+            raise _At("max_samples", "only with target_error (n is the sample count)")
         if not generated and self.capacity > len(self.rows or ()):
-            raise ValueError(f"n: the table has {len(self.rows or ())} rows, fewer than the {self.capacity} samples asked for")
+            raise _At("n", f"the table has {len(self.rows or ())} rows, fewer than the {self.capacity} samples asked for")
         return self
 
     @property
@@ -278,9 +293,9 @@ def _same_keys(given: dict, coords: list[str], what: str) -> None:
     missing = [c for c in coords if c not in given]
     extra = [k for k in given if k not in coords]
     if missing:
-        raise ValueError(f"{what}: no value for {', '.join(missing)}")
+        raise _At(what, f"no value for {', '.join(missing)}")
     if extra:
-        raise ValueError(f"{what}: {', '.join(extra)} is not in coords")
+        raise _At(what, f"{', '.join(extra)} is not in coords")
 
 
 class IntegrationSpec(_Strict):
