@@ -86,12 +86,14 @@ def parser() -> argparse.ArgumentParser:
     local.add_commands(sub)
     remote.add_commands(sub)
     moved = sub.add_parser("reproduce", help="moved: `make reproduce` / `python -m paper` in a checkout")
-    moved.add_argument("rest", nargs=argparse.REMAINDER, help=argparse.SUPPRESS)
     moved.set_defaults(handler=_reproduce_moved)
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    if argv[:1] == ["reproduce"]:  # whatever its options were: say where it went
+        argv = argv[:1]
     args = parser().parse_args(argv)
     try:
         return args.handler(args)
