@@ -10,6 +10,8 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
+from pgtcore import Reason
+
 from worker.attractors import Attractor  # one Attractor: the catalogue's, read back from a store
 
 # An attractor reached from less than this share of the initial values is reported but not
@@ -39,7 +41,7 @@ class StudyView:
         """Share of the initial values whose cell ended on (or near) periodic orbits that
         shooting found unstable only (pgtcore.Reason.UNSTABLE_ONLY = 3)."""
         k = self.index(value)
-        return float(((self.cells["motion"][k] == 0) & (self.cells["reason"][k] == 3)).mean())
+        return float(((self.cells["motion"][k] == 0) & (self.cells["reason"][k] == Reason.UNSTABLE_ONLY)).mean())
 
     @property
     def backlash(self) -> float:
@@ -83,11 +85,28 @@ class StudyView:
         """Share of the initial values without an attractor (undetermined or unbounded)."""
         return float((self.cells["label"][self.index(value)] < -1).mean())
 
+    def transient(self, value: float) -> float:
+        """Share of the initial values still chaotic at the budget while their set kept
+        escaping (pgtcore.Reason.TRANSIENT): chaotic transients, not attractors."""
+        k = self.index(value)
+        return float(((self.cells["motion"][k] == 0) & (self.cells["reason"][k] == Reason.TRANSIENT)).mean())
+
+    def escape_rate(self, value: float) -> tuple[float, float]:
+        """The stored escape rate from the chaotic set at the scan value, and its error."""
+        if "escape_rate" not in self.ds:
+            return float("nan"), float("nan")
+        k = self.index(value)
+        return float(self.ds.escape_rate.values[k]), float(self.ds.escape_rate_err.values[k])
+
     def describe(self, value: float) -> str:
         parts = [f"{a.name} {a.fraction:.0%} (DSR {a.dsr:.3f}, DIR {a.dir:.3f}, BDIR {a.bdir:.3f})"
                  for a in self.attractors(value)]
-        rest = self.unresolved(value)
-        if rest > 0:
+        transient = self.transient(value)
+        if transient > 0:
+            kappa, err = self.escape_rate(value)
+            parts.append(f"chaotic transient {transient:.0%} (escape rate {kappa:.2g} +- {err:.1g} per period)")
+        rest = self.unresolved(value) - transient
+        if rest > 1e-12:
             parts.append(f"not resolved {rest:.0%}")
         return "; ".join(parts) or "nothing"
 

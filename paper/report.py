@@ -115,7 +115,10 @@ def write(data: Path, level: str, out: Path) -> Path:
     w("")
     w("Classification as the product does it (docs/model.md): a periodic response is a converged, stable orbit "
       "(Newton residual <= 1e-10, Floquet multipliers inside the unit circle); chaos needs a positive Lyapunov "
-      "exponent over 3 standard errors; anything else is \"not resolved\". Responses are compared by their class "
+      "exponent over 3 standard errors and a verdict that holds: the escapes of its block's cells from chaos must "
+      "have stopped, or the 5,000-period budget be reached with none in its second half; a cell still chaotic "
+      "while its set still escapes is a \"chaotic transient\" (not an attractor); anything else is \"not "
+      "resolved\". Responses are compared by their class "
       "and period (P1, P2, ..., chaos, QP); the paper's p/q/r names of distinct orbits of one period are counted "
       "as separate entries. Attractors reached from < 1 % of the initial values are listed but not counted.")
     w("")
