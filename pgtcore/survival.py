@@ -159,27 +159,39 @@ def settle_verdicts(motion: np.ndarray, reason: np.ndarray, period: np.ndarray, 
     provisional cells are judged first, so every other cell of the set has been seen at
     least as far when they are."""
     confirmed = np.zeros(motion.shape, dtype=bool)
+    judged = np.zeros(motion.shape, dtype=bool)  # had a provisional verdict at some stage
 
     def verdict() -> np.ndarray:
         return (motion == K.M_CHAOTIC) | (motion == K.M_QUASIPERIODIC)
 
+    def stalled() -> np.ndarray:
+        # judged once, then a stage's record was neither chaotic nor periodic (e.g. contracting
+        # onto an orbit not yet captured): the cell still has budget, as it would in the kernel
+        return (judged & (motion == K.M_UNDETERMINED) & (reason != K.R_TRANSIENT)
+                & (reason != K.R_UNSTABLE_ONLY) & (times < budget))
+
     while True:
-        pending = np.flatnonzero(verdict() & ~confirmed)
+        judged |= verdict()
+        pending = np.flatnonzero((verdict() & ~confirmed) | stalled())
         if not pending.size:
             return
         now = int(times[pending].min())
         group = pending[times[pending] == now]
+        chaotic = group[verdict()[group]]
+        rows = group[~verdict()[group]]  # stalled: they only go on
         escaped = escaped_cells(motion)
-        if escapes_stopped(times, escaped, now, start):
-            confirmed[group] = True
-        elif now >= budget:
+        if chaotic.size and escapes_stopped(times, escaped, now, start):
+            confirmed[chaotic] = True
+        elif chaotic.size and now >= budget:
             half = max(start, 0.5 * now)
             if (escaped & (times > half) & (times <= now)).any():
-                motion[group] = K.M_UNDETERMINED
-                reason[group] = K.R_TRANSIENT
-                period[group] = 0
-            confirmed[group] = True
+                motion[chaotic] = K.M_UNDETERMINED
+                reason[chaotic] = K.R_TRANSIENT
+                period[chaotic] = 0
+            confirmed[chaotic] = True
         else:
-            advance(group, now, min(2 * now, budget))
-            if (verdict()[group] & (times[group] <= now)).any():
-                raise RuntimeError("advance: a provisional cell did not move past its stage")
+            rows = group
+        if rows.size:
+            advance(rows, now, min(2 * now, budget))
+            if (times[rows] <= now).any():
+                raise RuntimeError("advance: a cell did not move past its stage")

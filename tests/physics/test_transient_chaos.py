@@ -93,6 +93,8 @@ class SyntheticBlock:
         self.times = np.where(caught, np.ceil(self.lifetimes), first).astype(np.int64)
         self.integrated = self.times.astype(float).copy()
 
+    stall = False  # a stage's record may contract onto the orbit before the capture
+
     def advance(self, rows, now, target):
         for i in rows:
             if self.lifetimes[i] <= target:
@@ -100,6 +102,8 @@ class SyntheticBlock:
                 self.times[i] = int(math.ceil(self.lifetimes[i]))
             else:
                 self.times[i] = target
+                if self.stall and target >= self.lifetimes[i] - 1000:
+                    self.motion[i], self.reason[i] = K.M_UNDETERMINED, K.R_CONTRACTING
             self.integrated[i] = self.times[i]
 
     def settle(self, budget=5000):
@@ -111,6 +115,17 @@ def test_a_block_that_wanders_1500_periods_then_settles_stores_no_chaos():
     """Every cell wanders ~1500 periods (1400-1600), with no escape before: the old rule
     (and any verdict at 320-640 periods) stored all of it as chaos."""
     block = SyntheticBlock(np.random.default_rng(4).uniform(1400, 1600, 256)).settle()
+    assert (block.motion == K.M_PERIODIC).all()
+    assert np.array_equal(block.times, np.ceil(block.lifetimes).astype(int))
+
+
+def test_a_cell_whose_record_stalls_between_stages_goes_on_to_its_capture():
+    """A stage's record that is neither chaotic nor periodic (contracting onto an orbit that
+    the loose repeat has not caught yet) leaves the cell's budget to run: it is captured
+    later, never left undetermined at 640 periods."""
+    block = SyntheticBlock(np.random.default_rng(7).uniform(1200, 2400, 64))
+    block.stall = True
+    block.settle()
     assert (block.motion == K.M_PERIODIC).all()
     assert np.array_equal(block.times, np.ceil(block.lifetimes).astype(int))
 
