@@ -202,6 +202,7 @@ def test_cancel_stops_a_long_running_block_within_seconds_and_disturbs_nobody(tm
             client = Client(svc.url)
             sid = client.submit(LONG)
             wait_for(lambda: any(ks for ks in dask.processing().values()), 60, "the long block on a worker")
+            long_block = {k for ks in dask.processing().values() for k in ks}
             other = client.submit(MEDIUM)
             wait_for(lambda: blocks_done(client, other, 1), 120, "the other study's first block")
             t0 = time.monotonic()
@@ -211,8 +212,9 @@ def test_cancel_stops_a_long_running_block_within_seconds_and_disturbs_nobody(tm
             assert final["state"] == "cancelled" and took < 8, (final["state"], took)
             assert final["progress"]["blocks_done"] == 0
             assert not (tmp_path / "studies" / f"{sid}.zarr" / "progress" / "0.0.0").exists()  # not done
-            idle = wait_for(lambda: sum(len(ks) for ks in dask.processing().values()) <= 1 or None, 10,
-                            "only the other study's block running")
+            # the cancelled block has left its worker (the other study's blocks may now use both)
+            idle = wait_for(lambda: not (long_block & {k for ks in dask.processing().values() for k in ks}) or None,
+                            10, "only the other study's blocks running")
             assert idle and set(dask.scheduler_info()["workers"]) == before  # no worker was restarted
             done = client.wait(other, timeout=300, progress=False)
             assert done["state"] == "done" and done["runs"] == 1, done
