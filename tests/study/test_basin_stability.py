@@ -224,9 +224,7 @@ SAMPLED = {
     "params": {"eps1": 0.14, "eps2": 0.14, "F1": 0.1, "F2": 0.1},
     "scan": {"name": "omega", "values": [4.4, 4.14]},
     "samples": {"sampler": "uniform", "coords": ["x_s", "v_s"], "bounds": BOX, "seed": 1,
-                # 0.07: under the staged chaos verdict the first 16 samples at 4.4 no longer reach
-                # 0.05 (measured: 4.4 then also ran to 48), so each value would not stop by its own rule
-                "target_error": 0.07, "max_samples": 48, "round_size": 16},
+                "target_error": 0.05, "max_samples": 48, "round_size": 16},
     "integration": {"n_record": 16, "steps_per_period": 128},
     "store": {"chunk_scan": 1, "chunk_x": 8, "chunk_y": 1},
 }
