@@ -577,16 +577,24 @@ class Trajectory:
         return getattr(self, key)
 
 
+def _one_cell(params: Params, y: np.ndarray, field: str, n_periods: object, low: int, high: int) -> np.ndarray:
+    """One checked state (1, 4N) and a period count in [low, high], or a FieldError naming
+    what is wrong: the shared guard of the single-cell entry points."""
+    y = check_states(params, y)
+    if y.shape[0] != 1:
+        raise FieldError(field, f"one state, got {y.shape[0]}")
+    if not (isinstance(n_periods, (int, np.integer)) and not isinstance(n_periods, bool)
+            and low <= n_periods <= high):
+        raise FieldError("n_periods", f"must be an integer in [{low}, {high}], got {n_periods!r}")
+    return y
+
+
 def dense_series(params: Params, state: np.ndarray, n_periods: int, *, t0: float = 0.0,
                  **settings: object) -> tuple[np.ndarray, np.ndarray]:
     """Dense samples (t, y) over `n_periods` from `state` at time `t0` (step ends and located
     contact switches), without classifying anything: drawing a stored cell's attractor
     from its stored final state."""
-    state = check_states(params, state)
-    if state.shape[0] != 1:
-        raise ValueError(f"state: one state, got {state.shape[0]}")
-    if not (isinstance(n_periods, (int, np.integer)) and 1 <= n_periods <= 4096):
-        raise ValueError(f"n_periods: must be an integer in [1, 4096], got {n_periods!r}")
+    state = _one_cell(params, state, "state", n_periods, 1, 4096)
     cfg = Integration(**settings)  # type: ignore[arg-type]
     prep = _prepare(params, cfg)
     n = params.n_planets
@@ -603,11 +611,7 @@ def stroboscopic(params: Params, y0: np.ndarray, n_periods: int, **settings: obj
     depends on the tangents, records or Newton solves beside it). Replaying a shooting cell's
     `transient_periods` from its initial state ends on its `final_state` (non-periodic cells)
     or next to its orbit (periodic cells). Rows after a divergence are NaN."""
-    y0 = check_states(params, y0)
-    if y0.shape[0] != 1:
-        raise ValueError(f"y0: one state, got {y0.shape[0]}")
-    if not (isinstance(n_periods, (int, np.integer)) and 0 <= n_periods <= 1_000_000):
-        raise ValueError(f"n_periods: must be an integer in [0, 1000000], got {n_periods!r}")
+    y0 = _one_cell(params, y0, "y0", n_periods, 0, 1_000_000)
     cfg = Integration(**settings)  # type: ignore[arg-type]
     prep = _prepare(params, cfg)
     out = np.full((int(n_periods), y0.shape[1]), np.nan)
@@ -620,11 +624,7 @@ def stroboscopic(params: Params, y0: np.ndarray, n_periods: int, **settings: obj
 def trajectory(params: Params, y0: np.ndarray, *, n_periods: int = 16, **settings: object) -> Trajectory:
     """Dense time series of one cell over `n_periods` on its attractor (after the cell was
     classified like `evaluate` does): phase portraits and time histories."""
-    y0 = check_states(params, y0)
-    if y0.shape[0] != 1:
-        raise ValueError(f"y0: trajectory takes one state, got {y0.shape[0]}")
-    if not (isinstance(n_periods, int) and 1 <= n_periods <= 4096):
-        raise ValueError(f"n_periods: must be an integer in [1, 4096], got {n_periods!r}")
+    y0 = _one_cell(params, y0, "y0", n_periods, 1, 4096)
     ev = evaluate(params, y0, parallel=False, **settings)
     n = params.n_planets
     start = ev.final_state[0]
