@@ -1,7 +1,7 @@
 """The words every layer uses for a cell: its motion class, why it is undetermined, the
 reserved attractor labels, their display names, and the layout of the 4N state with its
 kinematic constraint. Defined once here (numpy only, nothing of the project) and imported
-everywhere; the Numba kernel (`_kernel.py`) keeps plain int constants derived from these, and
+everywhere; the Numba kernel (`_kernel/layout.py`) keeps plain int constants derived from these, and
 `api/` (which imports nothing of the project) keeps copies that a test holds equal
 (tests/physics/test_vocabulary.py): the store writes the code tables into its attrs
 (`motion_codes`, `reason_codes`) and `api.views` reads them from there.

@@ -1,0 +1,24 @@
+"""Numba kernels, cut by stage: RK4 on a switching-aligned grid with event location at
+x = +-D, the variational equations with saltation matrices, periodic orbits by shooting, and
+the evidence-based classification of one cell.
+
+  layout    named indices of every array the kernels share (model, settings, results,
+            statistics, coefficients, workspace)
+  cache     `kernel`: njit with a cache keyed on all the kernel's sources
+  rhs       mesh coefficients, equations of motion in a regime, RK4 (state and tangents)
+  events    regimes, located crossings of x = +-D, saltation of the tangents
+  record    statistics over a recorded window
+  linalg    norms, projections, Gaussian elimination
+  step      one step / one period / runs of periods, dense and stroboscopic output
+  newton    shooting, monodromy, minimal period
+  classify  period of a record, Lyapunov record, invariant curves, the window's verdict
+  cell      one cell's transient, orbit and verdict; batches of cells
+
+Only the names below are used outside the package."""
+
+from .cell import integrate_batch, integrate_batch_serial, integrate_cell
+from .classify import invariant_curve
+from .layout import *  # every index of the layout is part of the interface
+from .newton import monodromy, monodromy_one, shoot, shoot_one
+from .rhs import coefficient_table, coefficients_at
+from .step import dense_periods, poincare_periods
