@@ -29,7 +29,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 import pgtcore  # noqa: E402
 from pgtcore import Params  # noqa: E402
 from pgtcore import _kernel as K  # noqa: E402
-from pgtcore.evaluate import Integration, _prepare  # noqa: E402
+from pgtcore.integration import Integration, prepare  # noqa: E402
 from test_reference import _rectangular  # noqa: E402  (the independent scipy model)
 
 
@@ -49,7 +49,7 @@ def kernel_vs_scipy(quick: bool) -> None:
     truth = np.array([ref.poincare(y, periods, rtol=1e-12, atol=1e-14)[-1] for y in y0])
 
     spp = 256
-    grid_steps = len(_prepare(p, Integration(steps_per_period=spp)).grid.tau0)
+    grid_steps = len(prepare(p, Integration(steps_per_period=spp)).grid.tau0)
     pgtcore.evaluate(p, y0[:1], method="fixed", n_transient=1, n_record=2)  # compile / load cache
     r = pgtcore.evaluate(p, y0, method="fixed", n_transient=periods - 2, n_record=2, steps_per_period=spp)
     kernel_err = np.abs(r.poincare[:, -1] - truth).max()
@@ -102,7 +102,7 @@ def per_step_vs_c() -> None:
     print("\n== 2. per-step cost: Numba kernel vs the same RK4 step in C ==")
     cc = shutil.which("gcc") or shutil.which("cc")
     p = Params(eps1=0.005, eps2=0.005)  # drive-side contact throughout: no events, pure stepping
-    prep = _prepare(p, Integration())
+    prep = prepare(p, Integration())
     n_steps = len(prep.grid.tau0)
     y0 = pgtcore.initial_states(p, [1.05], [0.0])
     periods = 2000

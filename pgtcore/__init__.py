@@ -1,7 +1,9 @@
 """pgtcore: the multi-state planetary gear train model and its analyses (no I/O)."""
 
-from .evaluate import (MAX_SECTIONS, Evaluation, Integration, KnownOrbits, settle_batch, Trajectory, check_states, constraint_basis, dense_series, stroboscopic, effective_steps_per_period, state_basis, symmetric_basis,
-                       evaluate, fastest_natural_frequency, initial_states, trajectory)
+from .evaluate import MAX_SECTIONS, Evaluation, KnownOrbits, evaluate, settle_batch
+from .integration import Integration, Prepared, effective_steps_per_period, fastest_natural_frequency, prepare
+from .series import Trajectory, dense_series, stroboscopic, trajectory
+from .states import check_states, constraint_basis, initial_states, state_basis, symmetric_basis
 from .errors import FieldError
 from .geometry import TrainGeometry, train_geometry
 from .mesh import MeshTables, geometry_of, mesh_tables, reference_load_effect, stiffness_summary
@@ -28,6 +30,7 @@ __all__ = [
     "DEFAULT_PRESET",
     "MAX_SECTIONS",
     "PRESETS",
+    "Prepared",
     "Preset",
     "EscapeRate",
     "Evaluation",
@@ -59,6 +62,7 @@ __all__ = [
     "monodromy",
     "reference_load_effect",
     "period_map",
+    "prepare",
     "preset_fields",
     "settle_batch",
     "shoot",

@@ -8,7 +8,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import _kernel as K
-from .evaluate import Integration, _prepare, check_states, state_basis
+from .integration import Integration, prepare
+from .states import check_states, state_basis
 from .errors import FieldError
 from .params import Params
 
@@ -42,7 +43,7 @@ def shoot(params: Params, x0: np.ndarray, period: int, **settings: object) -> Or
     x0 = check_states(params, x0)[0]
     if not (isinstance(period, (int, np.integer)) and period >= 1):
         raise FieldError("period", f"must be an integer >= 1, got {period!r}")
-    prep = _prepare(params, cfg)
+    prep = prepare(params, cfg)
     n = params.n_planets
     basis = state_basis(params, cfg, x0[None, :])
     x = np.empty(4 * n)
@@ -74,7 +75,7 @@ def monodromy(params: Params, x0: np.ndarray, n_periods: int = 1, **settings: ob
     state-triggered switch (time-triggered stiffness jumps need none)."""
     cfg = Integration(**settings)  # type: ignore[arg-type]
     x0 = check_states(params, x0)[0]
-    prep = _prepare(params, cfg)
+    prep = prepare(params, cfg)
     n = params.n_planets
     out = np.empty((4 * n, 4 * n))
     ok = K.monodromy_one(n, x0, int(n_periods), prep.g, prep.model, prep.model_lin, cfg.event_location, cfg.bound, out)
@@ -87,7 +88,7 @@ def period_map(params: Params, x0: np.ndarray, n_periods: int = 1, **settings: o
     """P^n_periods(x0): the state after n_periods excitation periods."""
     cfg = Integration(**settings)  # type: ignore[arg-type]
     x0 = check_states(params, x0)[0]
-    prep = _prepare(params, cfg)
+    prep = prepare(params, cfg)
     n = params.n_planets
     buf = np.empty((int(n_periods) * (len(prep.grid.tau0) + 4 * K.MAX_EVENTS_PER_STEP) + 2, 4 * n + 1))
     count = K.dense_periods(n, x0, int(n_periods), prep.g, prep.model, prep.model_lin, cfg.event_location, cfg.bound,

@@ -83,10 +83,10 @@ def test_analytic_stiffness_with_friction_matches_scipy():
 @pytest.mark.parametrize("ring", [{}, {"ring_tooth": "external-equivalent"}, {"ring_mesh_stiffness": "sun"}])
 def test_zero_friction_reduces_exactly_to_the_frictionless_equations(ring):
     from pgtcore import _kernel as K
-    from pgtcore.evaluate import Integration, _prepare
+    from pgtcore.integration import Integration, prepare
 
     p = Params(mu_s=0.0, mu_r=0.0, **ring)
-    prep = _prepare(p, Integration())
+    prep = prepare(p, Integration())
     n = p.n_planets
     _, _, _, _, table, breaks, coeffs, offsets = prep.g
     assert np.all(table[:, :, 2 * n : 7 * n] == 1.0)

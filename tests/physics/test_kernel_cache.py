@@ -1,0 +1,76 @@
+"""The kernels' on-disk cache is keyed on every source of the kernel package (numba issue
+1833: Numba's own stamp is the file of the function only, so an edited callee in another
+file would leave its caller's stale machine code in place)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+from numba.core.registry import CPUDispatcher
+
+from pgtcore import _kernel
+from pgtcore._kernel import cache
+
+ROOT = next(p for p in Path(__file__).resolve().parents if (p / "pyproject.toml").exists())
+
+
+def _dispatchers():
+    for module in (_kernel.cell, _kernel.classify, _kernel.events, _kernel.layout, _kernel.linalg, _kernel.newton,
+                   _kernel.record, _kernel.rhs, _kernel.step):
+        for name, obj in vars(module).items():
+            if isinstance(obj, CPUDispatcher) and obj.__module__ == module.__name__:
+                yield name, obj
+
+
+def test_every_kernel_is_cached_under_the_package_stamp():
+    kernels = dict(_dispatchers())
+    assert len(kernels) > 40  # the whole kernel, not a sample
+    stamp = cache.sources_hash(Path(_kernel.__file__).parent)
+    for name, dispatcher in kernels.items():
+        assert isinstance(dispatcher._cache, cache.PackageCache), name
+        assert dispatcher._cache._impl.locator.get_source_stamp() == stamp, name
+
+
+_CALLER = """
+    from pgtcore._kernel.cache import kernel
+    from .callee import constant
+
+    @kernel
+    def caller(x):
+        return x + constant()
+"""
+_CALLEE = """
+    from pgtcore._kernel.cache import kernel
+
+    @kernel(inline="always")
+    def constant():
+        return {value}
+"""
+_RUN = """
+import json, sys
+sys.path.insert(0, {root!r})
+sys.path.insert(0, {tmp!r})
+from kernels.caller import caller
+print(json.dumps([caller(1.0), sum(caller.stats.cache_hits.values()), sum(caller.stats.cache_misses.values())]))
+"""
+
+
+def test_an_edit_in_another_kernel_file_recompiles(tmp_path):
+    package = tmp_path / "kernels"
+    package.mkdir()
+    (package / "__init__.py").write_text("")
+    (package / "caller.py").write_text(textwrap.dedent(_CALLER))
+
+    def run(value: float) -> list[float]:
+        (package / "callee.py").write_text(textwrap.dedent(_CALLEE).format(value=value))
+        script = _RUN.format(root=str(ROOT), tmp=str(tmp_path))
+        out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, check=True, timeout=300)
+        return json.loads(out.stdout.strip().splitlines()[-1])
+
+    assert run(2.0) == [3.0, 0, 1]  # compiled and saved
+    assert run(2.0) == [3.0, 1, 0]  # loaded from the cache
+    assert run(5.0) == [6.0, 0, 1]  # the callee's file changed: recompiled, not the stale 3.0
