@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
@@ -158,6 +158,15 @@ class GridSpec(_Strict):
     def values_of(self, coord: str) -> float:
         return float(self.fixed.get(coord, 0.0))
 
+    has_map: ClassVar[bool] = True  # its cells form a map over (x, y): basin images
+
+    def layout(self) -> tuple[int, int]:
+        """The store's (x, y) sizes: the grid's two axes."""
+        return (self.x.num, self.y.num)
+
+    def axes(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.x.array(), self.y.array()
+
 
 SAMPLERS = ("uniform", "gaussian", "sobol", "lhs", "table")
 MAX_SAMPLES = 10_000_000  # a budget beyond this is a typo, not a study
@@ -287,6 +296,15 @@ class SampleSpec(_Strict):
         if self.max_samples is not None:
             return int(self.max_samples)
         return len(self.rows or ())
+
+    has_map: ClassVar[bool] = False
+
+    def layout(self) -> tuple[int, int]:
+        """The store's (x, y) sizes: samples along x (room for the capacity), y of size 1."""
+        return (self.capacity, 1)
+
+    def axes(self) -> tuple[np.ndarray, np.ndarray]:
+        return np.arange(self.capacity, dtype=float), np.zeros(1)
 
 
 def _same_keys(given: dict, coords: list[str], what: str) -> None:
@@ -442,22 +460,19 @@ class StudySpec(_Strict):
         return self
 
     @property
-    def shape(self) -> tuple[int, int, int]:
-        if self.samples is not None:  # samples along x (capacity: n or the budget), y of size 1
-            return (len(self.scan.array()), self.samples.capacity, 1)
-        assert self.grid is not None  # a spec has grid or samples (validated)
-        return (len(self.scan.array()), self.grid.x.num, self.grid.y.num)
+    def initial_values(self) -> "GridSpec | SampleSpec":
+        """The one initial-values field the spec sets (validated: exactly one)."""
+        values = getattr(self, initial_values_kind(self))
+        assert values is not None
+        return values
 
     @property
-    def sampled(self) -> bool:
-        return self.samples is not None
+    def shape(self) -> tuple[int, int, int]:
+        return (len(self.scan.array()), *self.initial_values.layout())
 
     def initial_axes(self) -> tuple[np.ndarray, np.ndarray]:
-        """The values of the store's x and y coordinates: the grid's, or sample index and [0]."""
-        if self.samples is not None:
-            return np.arange(self.samples.capacity, dtype=float), np.zeros(1)
-        assert self.grid is not None  # a spec has grid or samples (validated)
-        return self.grid.x.array(), self.grid.y.array()
+        """The values of the store's x and y coordinates."""
+        return self.initial_values.axes()
 
     @property
     def n_cells(self) -> int:
@@ -520,3 +535,21 @@ def _safe_yaml(text: str) -> Any:
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
         problem = getattr(err, "problem", None) or str(err).splitlines()[0]
         raise SpecFileError(f"not valid YAML{where}: {problem}") from None
+
+
+# the spec fields that define a study's initial values, one kind each (worker/initial_values.py
+# holds the strategy of each kind)
+INITIAL_VALUES: dict[str, type[GridSpec] | type[SampleSpec]] = {"grid": GridSpec, "samples": SampleSpec}
+
+
+def initial_values_kind(spec: StudySpec | dict) -> str:
+    """The initial-values field a (validated) spec or spec dict sets."""
+    given = spec.get if isinstance(spec, dict) else lambda kind: getattr(spec, kind)
+    return next(kind for kind in INITIAL_VALUES if given(kind) is not None)
+
+
+def has_map(spec: StudySpec | dict) -> bool:
+    """Whether the study's cells form a map over (x, y) (basin images), e.g. a grid; not samples."""
+    if isinstance(spec, StudySpec):
+        return spec.initial_values.has_map
+    return INITIAL_VALUES[initial_values_kind(spec)].has_map

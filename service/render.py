@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from api.spec import has_map
 from worker import queries
 from worker.study import FieldError
 
@@ -84,7 +85,7 @@ def fractions_plot(store: str, spec: dict, fmt: str, dpi: int) -> bytes:
     reserved = {r: v for r, v in f["reserved"].items() if v.any()}
     return plots.fractions(f["scan"], f["branches"], reserved, spec["scan"]["name"],
                            _heading(spec, "basin fractions along the scan"
-                                    + (" (basin stability, sampled)" if spec.get("samples") else "")), fmt, dpi,
+                                    + ("" if has_map(spec) else " (basin stability, sampled)")), fmt, dpi,
                            errors=f["branches_err"], reserved_errors=f["reserved_err"])
 
 

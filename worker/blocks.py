@@ -101,12 +101,7 @@ def evaluate_block(store_url: str, block: tuple[int, int, int], storage_options:
         for bs in scan_blocks:
             ss, xs, ys = study.block_slices((bs, bx, by))
             nx, ny = xs.stop - xs.start, ys.stop - ys.start
-            if study.sampled:  # the stored samples: a block never draws (resume adds, never redraws)
-                start_states = root["initial_state"][xs]
-                if not np.isfinite(start_states).all():
-                    raise RuntimeError(f"samples {xs.start}..{xs.stop - 1} are not in the store yet")
-            else:
-                start_states = study.initial_states(xs, ys)
+            start_states = study.initial_values.block_states(root, xs, ys)
             if (bs, bx, by) in done:  # resumed column: seed from the stored final states
                 final = root["final_state"][ss.stop - 1, xs, ys].reshape(nx * ny, -1)
                 bad = ~np.isfinite(final).all(axis=1)

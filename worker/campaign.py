@@ -11,7 +11,6 @@ from __future__ import annotations
 import os
 import time
 
-import numpy as np
 from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Callable, Iterator
@@ -21,8 +20,7 @@ from distributed import Client, LocalCluster
 from api.spec import StudySpec
 from .blocks import evaluate_block
 from .plugins import WarmKernels
-from .postprocess import label_store, sample_counts
-from .sampling import largest_error, stop_reason
+from .postprocess import label_store
 from .store import StudyStore
 from .study import Study
 
@@ -70,17 +68,7 @@ def pending_blocks(study: Study, store: StudyStore) -> list[tuple[int, int, int]
         todo = [c for c in columns if any((bs, c[1], c[2]) not in done for bs in range(n_scan))]
     else:
         todo = [b for b in study.blocks() if b not in done]
-    if study.sampled:  # only the rounds assigned so far; later ones are decided by the stopping rule
-        assigned = store.sampling_state().get("assigned", {})
-        cx = study.chunks[1]
-        todo = [b for b in todo if b[1] * cx < int(assigned.get(str(_group(study, b[0])), 0))]
-    return todo
-
-
-def _group(study: Study, scan_block: int) -> int:
-    """The stopping rule's unit: a scan chunk (its blocks add samples together), or the whole
-    scan in continuation mode (a block is a column through every scan value)."""
-    return 0 if study.spec.mode == "continuation" else scan_block
+    return study.initial_values.pending(store, todo)
 
 
 @contextmanager
@@ -153,8 +141,8 @@ def _run(study: Study, store: StudyStore, client: Client, on_progress, should_st
     progress = Progress(done_before, total_blocks, cells_before, cells_total, 0.0)
     wave = _Wave(study, store, client, progress, on_progress, should_stop, cancel_timeout)
     wave.run(todo)  # a resumed sampled study first finishes the round it was in
-    if study.sampled:
-        _sample_rounds(study, store, client, wave)
+    study.initial_values.further_rounds(study, store, client, lambda: wave.run(pending_blocks(study, store)),
+                                        wave.check_stop)
     label_store(store.url, client=client, storage_options=store.storage_options)
     return progress
 
@@ -223,63 +211,6 @@ class _Wave:
             if inflight:
                 inflight.clear()
             raise Interrupted(reason)
-
-
-def _sample_rounds(study: Study, store: StudyStore, client: Client, wave: _Wave) -> None:
-    """Add rounds of samples until every scan group has stopped.
-
-    Between rounds the fractions of every scan value still running are recomputed over its
-    computed samples (a labelling task per value on the cluster); a group stops when every
-    fraction of every one of its values has a standard error below the target, or when its
-    next round would exceed the budget. Every decision and every drawn sample is persisted
-    in the store before the blocks that use it are submitted, so a killed client resumes
-    where it was: finishing the round in flight, never redrawing."""
-    smp = study.spec.samples
-    cap = study.shape[1]
-    cs, cx, _ = study.chunks
-    per_round = cap if smp.target_error is None else smp.round_size  # n: one round of everything
-    groups: dict[int, list[int]] = {}
-    for bs in range(study.block_grid[0]):
-        groups.setdefault(_group(study, bs), []).extend(range(bs * cs, min((bs + 1) * cs, study.shape[0])))
-    state = store.sampling_state() or {"drawn": 0, "assigned": {}, "stopped": {}, "errors": {}}
-    state["group_of"] = [_group(study, k // cs) for k in range(study.shape[0])]
-    state.setdefault("errors", {})
-    while True:
-        wave.check_stop()
-        active = [g for g in groups if str(g) not in state["stopped"]]
-        assigned = {g: int(state["assigned"].get(str(g), 0)) for g in groups}
-        looked = [g for g in active if assigned[g] > 0 and smp.target_error is not None]
-        if looked:  # the stopping rule over what is computed
-            ks = [k for g in looked for k in groups[g]]
-            results = client.gather(client.map(sample_counts, [store.url] * len(ks), ks,
-                                               [assigned[_group(study, k // cs)] for k in ks],
-                                               [store.storage_options] * len(ks), pure=False))
-            errors = {k: largest_error(np.array(c), n) for k, (c, n) in zip(ks, results)}
-            state["errors"].update({str(k): e for k, e in errors.items()})
-            for g in looked:
-                reason = stop_reason(max(errors[k] for k in groups[g]), assigned[g], smp.target_error, cap)
-                if reason is not None:
-                    state["stopped"][str(g)] = reason
-        elif smp.target_error is None:
-            for g in active:
-                if assigned[g] >= cap:
-                    state["stopped"][str(g)] = "n"
-        active = [g for g in groups if str(g) not in state["stopped"]]
-        if not active:
-            store.save_sampling_state(state)
-            return
-        new = {g: min(cap, assigned[g] + per_round) for g in active}
-        need = max(new.values())
-        drawn = int(state.get("drawn", 0))
-        for start in range(drawn, need, max(per_round, cx)):  # draw and store before any block reads them
-            stop = min(need, start + max(per_round, cx))
-            store.write_samples(start, study.sample_states(start, stop))
-            state["drawn"] = stop
-            store.save_sampling_state(state)
-        for g in active:
-            state["assigned"][str(g)] = new[g]
-        store.save_sampling_state(state)
-        wave.run(pending_blocks(study, store))
 
 
 def _submit(client: Client, store: StudyStore, block: tuple[int, int, int]):

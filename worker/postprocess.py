@@ -187,9 +187,8 @@ def _write_tables(root: zarr.Group, study, catalogues, labels, events, continuat
         "event_basin_share": (np.array([e.basin_share for e in events], dtype=np.float64), ("event",)),
     }
     arrays.update(escape_tables(root, study))
-    if study.sampled:
-        stop = _sample_stops(study, sampling or {}, computed)
-        arrays["sample_stop"] = (strings(stop), ("scan",))
+    for name, (texts, dims) in study.initial_values.stop_tables(study, sampling).items():
+        arrays[name] = (strings(texts), dims)
     for name, (values_, dims) in arrays.items():
         shape = values_.shape
         chunks = tuple(max(1, n) for n in shape)
@@ -255,16 +254,3 @@ def escape_tables(root: zarr.Group, study) -> dict[str, tuple[np.ndarray, tuple[
         "survival": (survival, ("scan", "survival_time")),
         "survival_time": (times_grid, ("survival_time",)),
     }
-
-
-def _sample_stops(study, sampling: dict, computed: np.ndarray) -> list[str]:
-    """Why each scan value of a sampled study has the samples it has: `n` (the count the
-    spec asked for), `target` (every fraction's standard error below the target), `budget`
-    (max_samples spent first) or `incomplete` (the campaign did not finish its rounds)."""
-    stopped = sampling.get("stopped", {})
-    group_of = sampling.get("group_of", [])
-    out = []
-    for k in range(study.shape[0]):
-        g = str(group_of[k]) if k < len(group_of) else None
-        out.append(stopped.get(g, "incomplete") if g is not None else "incomplete")
-    return out

@@ -242,8 +242,7 @@ def cell_trajectory(store: str | xr.Dataset, scan: float, x: float, y: float, pe
             back = series[idx[period - 1]]
             out["closure"] = float(np.abs(back - state).max() / max(1.0, np.abs(state).max()))
     if transient:
-        y0 = study.initial_states(slice(i, i + 1), slice(j, j + 1)) if not study.sampled else \
-            np.asarray(ds.initial_state.isel(x=i).values, dtype=float)[None, :]
+        y0 = study.initial_values.cell_state(ds, i, j)
         replay = pgtcore.stroboscopic(params, y0, at, **settings)
         ok = np.isfinite(replay).all(axis=1)
         end = replay[-1] if at and ok.all() else np.full(4 * n, np.nan)
@@ -327,13 +326,12 @@ def fractions(store: str | xr.Dataset) -> dict:
     s = ds.sizes["scan"]
     table = branch_of_labels(ds)
     labels = ds.label.values.reshape(s, -1)
-    sampled = _sampled(ds)
     # a grid's fractions are over all its cells (a running study shows its "not computed"
     # share); a sampled study's over the N samples each scan value computed, not the capacity
-    cells = (labels != -1).sum(axis=1) if sampled else np.full(s, labels.shape[1])
+    cells, counted = _study_of(ds).initial_values.counted(labels)
     per = np.maximum(cells, 1)
     branches: dict[int, np.ndarray] = {}
-    reserved = {r: (labels == r).sum(axis=1) / per for r in ((-2, -3) if sampled else (-2, -3, -1))}
+    reserved = {r: (labels == r).sum(axis=1) / per for r in counted}
     for k in range(s):
         counts = np.bincount(labels[k][labels[k] >= 0])
         for lab in np.nonzero(counts)[0]:
@@ -351,8 +349,10 @@ def fractions(store: str | xr.Dataset) -> dict:
             "reserved_err": {r: err(f) for r, f in reserved.items()}}
 
 
-def _sampled(ds: xr.Dataset) -> bool:
-    return "initial_state" in ds or bool((ds.attrs.get("spec") or {}).get("samples"))
+def _study_of(ds: xr.Dataset):
+    from .study import Study
+
+    return Study.from_spec(ds.attrs["spec"])
 
 
 def basin_stability(store: str | xr.Dataset) -> pd.DataFrame:

@@ -119,19 +119,8 @@ class StudyStore:
             arr.attrs["description"] = doc
         spec = study.spec
         xv, yv = spec.initial_axes()
-        if spec.samples is not None:
-            # a sampled study: x is the sample index (the states are in `initial_state`), y has size 1
-            names = (("sample", "index of the sampled initial value (its state: initial_state)"),
-                     ("y", "a single column: sampled initial values have no second axis"))
-            # capacity = n or the budget: zarr writes no chunk that is never written, so the
-            # unused part of a budget costs nothing
-            arr = root.create_array("initial_state", shape=(x, 4 * n), chunks=(cx, 4 * n), dtype="f8",
-                                    fill_value=np.nan, compressors=compressor, dimension_names=("x", "state"))
-            arr.attrs["description"] = ("sampled initial state (x_s1..x_sN, v_s1..v_sN, x_r1..x_rN, v_r1..v_rN), "
-                                        "on the kinematic constraint; NaN: not drawn (yet)")
-        else:
-            names = ((spec.grid.x.coord + "1", "dimensionless (units of D0)"),
-                     (spec.grid.y.coord + "1", "dimensionless (units of D0)"))
+        names = study.initial_values.axis_names()
+        study.initial_values.create(root, compressor)
         coords = {
             "scan": (study.scan_values, spec.scan.name, "dimensionless"),
             "x": (xv, *names[0]),

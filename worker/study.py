@@ -14,10 +14,10 @@ import numpy as np
 
 import pgtcore
 from pgtcore.errors import FieldError
-from pgtcore.vocabulary import STATE_INDEX, constraint_violation, state_index
+from pgtcore.vocabulary import state_index
 from api.spec import MAX_MAGNITUDE, SCAN_ALIASES, StudySpec, load_spec
 
-from . import sampling
+from .initial_values import InitialValues, initial_values
 
 _PERIOD_ONLY = {"omega", "eps1", "eps2", "F1", "F2", "D1", "D2"}  # leave the natural frequencies alone
 
@@ -155,42 +155,14 @@ class Study:
             if int(name[3:]) > base.n_planets:
                 raise SpecError("store.poincare_coords", f"{name}: there are {base.n_planets} planets")
         integ = self.spec.integration
+        self.initial_values.validate(self)
         if integ.subspace == "symmetric":
-            smp = self.spec.samples
-            if smp is None and self.spec.grid.planets != "all":
-                raise SpecError("integration.subspace", "'symmetric' needs grid.planets: all (every planet alike)")
-            if smp is not None and (smp.planets != "all" or any(c not in STATE_INDEX
-                                                                for c in [*smp.coords, *smp.fixed])):
-                # sampled states must stay in the symmetric subspace: every planet alike
-                raise SpecError("integration.subspace", "'symmetric' needs samples.planets: all and only coordinates "
-                                "of every planet (x_s, v_s, x_r, v_r) in samples.coords and samples.fixed")
             try:
                 pgtcore.state_basis(base, pgtcore.Integration(subspace="symmetric"))
             except FieldError as err:
                 raise SpecError(f"integration.{err.field}", err.message) from None
         if integ.n_record < 2:
             raise SpecError("integration.n_record", "must be >= 2")
-        if self.spec.samples is not None:
-            self._validate_samples()
-
-    def _validate_samples(self) -> None:
-        """Planet numbers against the model's N; table rows on the kinematic constraint (a
-        row is never changed: a state the user gave is computed as given or refused)."""
-        smp = self.spec.samples
-        n = self.base.n_planets
-        for what, names in (("samples.coords", smp.coords), ("samples.fixed", list(smp.fixed))):
-            for name in names:
-                try:
-                    sampling.coord_indices(name, n)
-                except ValueError as err:
-                    raise SpecError(what, str(err)) from None
-        if smp.sampler == "table":
-            rows = sampling.raw_states(smp, n, 0, smp.capacity)
-            bad = constraint_violation(rows, n)
-            if bad.size:
-                raise SpecError(f"samples.rows[{int(bad[0])}]",
-                                "violates the kinematic constraint x_s,i + x_r,i = x_s,j + x_r,j (and for the "
-                                "velocities) with the fixed values; such a state never converges (docs/model.md)")
 
     # -- cost -----------------------------------------------------------------------------
     def worst_case_periods(self) -> int:
@@ -241,55 +213,15 @@ class Study:
         return [state_index(name, n) for name in self.spec.store.poincare_coords]
 
     # -- initial states ---------------------------------------------------------------------
-    @property
-    def sampled(self) -> bool:
-        return self.spec.samples is not None
-
-    def sample_states(self, start: int, stop: int) -> np.ndarray:
-        """Samples start .. stop - 1 (rows, 4N), drawn deterministically from (seed, index) and
-        projected onto the kinematic constraint (worker.sampling)."""
-        return sampling.draw_states(self.spec.samples, self.base.n_planets, start, min(stop, self.shape[1]))
+    @cached_property
+    def initial_values(self) -> InitialValues:
+        """The strategy of the study's kind of initial values (grid or samples)."""
+        return initial_values(self.spec, self.base.n_planets)
 
     def initial_states(self, xs: slice, ys: slice) -> np.ndarray:
-        """States (len(xs) * len(ys), 4N) of a tile, x-major (a sampled study: samples xs).
-
-        'all': every planet takes the grid and fixed values. 'first': planet 1 takes the grid
-        values, the others the fixed ones, and the kinematic constraint x_s1 + x_r1 = x_sj + x_rj
-        (same for velocities) is met by planet 1's partner coordinate (a physical rotation of
-        planet 1), or by the other planets' ring coordinate when both are on the grid."""
-        if self.sampled:
-            return self.sample_states(xs.start or 0, xs.stop)
-        g = self.spec.grid
-        xv, yv = np.meshgrid(g.x.array()[xs], g.y.array()[ys], indexing="ij")
-        on_grid = {g.x.coord: xv.ravel(), g.y.coord: yv.ravel()}
-        cells = xv.size
-        n = self.base.n_planets
-        y = np.empty((cells, 4 * n))
-
-        def put(coord: str, first: np.ndarray | float, others: np.ndarray | float) -> None:
-            i = STATE_INDEX[coord] * n
-            y[:, i] = first
-            y[:, i + 1 : i + n] = np.broadcast_to(np.asarray(others, dtype=float).reshape(-1, 1) if np.ndim(others) else others, (cells, n - 1))
-
-        for sun, ring in (("x_s", "x_r"), ("v_s", "v_r")):
-            fs, fr = g.values_of(sun), g.values_of(ring)
-            a, b = on_grid.get(sun), on_grid.get(ring)
-            if g.planets == "all":
-                put(sun, a if a is not None else fs, a if a is not None else fs)
-                put(ring, b if b is not None else fr, b if b is not None else fr)
-            elif a is None and b is None:
-                put(sun, fs, fs)
-                put(ring, fr, fr)
-            elif b is None:
-                put(sun, a, fs)
-                put(ring, fs + fr - a, fr)
-            elif a is None:
-                put(ring, b, fr)
-                put(sun, fs + fr - b, fs)
-            else:
-                put(sun, a, fs)
-                put(ring, b, a + b - fs)
-        return y
+        """States (len(xs) * len(ys), 4N) of a tile, x-major, as the spec defines them (a
+        sampled study: samples xs, drawn deterministically from (seed, index))."""
+        return self.initial_values.states(xs, ys)
 
 
 def parameter_table() -> list[dict]:

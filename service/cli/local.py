@@ -44,14 +44,7 @@ def info(args: argparse.Namespace) -> int:
     total = len(study.blocks())
     spec = study.spec
     print(f"store       {url}")
-    if spec.samples is not None:
-        smp = spec.samples
-        size = f"n {smp.n}" if smp.n is not None else f"target error {smp.target_error:g}, budget {smp.max_samples}"
-        initial = (f"samples {smp.sampler} in {', '.join(smp.coords)} ({smp.planets}), seed {smp.seed}, {size}; "
-                   f"drawn {store.sampling_state().get('drawn', 0)}")
-    else:
-        initial = (f"grid {spec.grid.x.coord} x {spec.grid.y.coord} {spec.grid.x.num} x {spec.grid.y.num} "
-                   f"({spec.grid.planets})")
+    initial = study.initial_values.describe(store)
     print(f"mode        {spec.mode}; scan {spec.scan.name} x {len(study.scan_values)} values "
           f"[{study.scan_values[0]:g} .. {study.scan_values[-1]:g}]; {initial}")
     print(f"cells       {spec.n_cells}; blocks {n_done}/{total} done; chunks {study.chunks}")

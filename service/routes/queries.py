@@ -12,7 +12,7 @@ import numpy as np
 from fastapi import APIRouter, HTTPException, Query, Response
 from starlette.concurrency import run_in_threadpool
 
-from api.spec import StudySpec
+from api.spec import StudySpec, has_map
 from worker import queries
 
 from .. import limits, plots, render
@@ -65,7 +65,7 @@ async def basin(study_id: str, value: Finite, registry: RegistryDep, settings: S
                 format: DataFormat = "json", dpi: Dpi = 150):
     store, spec = await run_in_threadpool(_context, registry, settings, study_id)
     on_grid(spec, value=value)
-    if spec.get("samples"):
+    if not has_map(spec):
         raise HTTPException(status_code=409, detail="a sampled study has no basin map over a grid: GET "
                             f"/studies/{study_id}/samples?value={value:g} gives its sampled states by attractor")
     try:
@@ -143,7 +143,7 @@ async def fractions(study_id: str, registry: RegistryDep, settings: SettingsDep,
 def basin_stability(study_id: str, registry: RegistryDep, settings: SettingsDep) -> dict:
     store, spec = _context(registry, settings, study_id)
     frame = reading(queries.basin_stability, store)
-    return clean({"scan_name": spec["scan"]["name"], "sampled": bool(spec.get("samples")),
+    return clean({"scan_name": spec["scan"]["name"], "sampled": not has_map(spec),
                   "error": "binomial standard error sqrt(S (1 - S) / N)", "rows": frame.to_dict("records")})
 
 
@@ -287,7 +287,7 @@ async def lifetime(study_id: str, value: Finite, registry: RegistryDep, settings
                    renderer: RendererDep, format: DataFormat = "json", dpi: Dpi = 150):
     store, spec = await run_in_threadpool(_context, registry, settings, study_id)
     on_grid(spec, value=value)
-    if spec.get("samples"):
+    if not has_map(spec):
         raise HTTPException(status_code=409, detail="a sampled study has no map over a grid")
     try:
         times = await run_in_threadpool(reading, queries.lifetime_map, store, value)

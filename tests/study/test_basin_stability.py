@@ -53,14 +53,14 @@ def test_sample_i_depends_on_seed_and_i_only_and_every_state_is_on_the_constrain
         spec = {**spec, "bounds": None, "mean": {"x_s2": 0.5, "x_s3": 0.5, "v_s": 0.5, "x_r1": 0.0},
                 "std": {"x_s2": 1.0, "x_s3": 1.0, "v_s": 1.0, "x_r1": 0.3}}
     s = study(spec)
-    whole = s.sample_states(0, 300)
+    whole = s.initial_states(slice(0, 300), slice(0, 1))
     # any split, any order, any block alone: the same states (a resume or another worker
     # regenerates exactly the samples it needs)
-    parts = np.concatenate([s.sample_states(a, b) for a, b in ((0, 64), (64, 100), (100, 257), (257, 300))])
+    parts = np.concatenate([s.initial_states(slice(a, b), slice(0, 1)) for a, b in ((0, 64), (64, 100), (100, 257), (257, 300))])
     np.testing.assert_array_equal(parts, whole)
-    np.testing.assert_array_equal(s.sample_states(137, 250), whole[137:250])
+    np.testing.assert_array_equal(s.initial_states(slice(137, 250), slice(0, 1)), whole[137:250])
     pgtcore.check_states(s.base, whole)  # raises on a violated constraint
-    other = study({**spec, "seed": 8}).sample_states(0, 300)
+    other = study({**spec, "seed": 8}).initial_states(slice(0, 300), slice(0, 1))
     assert not np.allclose(other, whole)
     # independent planets: three different v_s values per state; the sampled coordinates kept
     # as drawn (their partners, x_s1 and the ring deflections of planets 2 and 3, move)
@@ -78,14 +78,14 @@ def test_sample_i_depends_on_seed_and_i_only_and_every_state_is_on_the_constrain
 
 def test_planets_alike_need_no_projection_and_a_table_is_taken_as_given():
     s = study(smp())
-    y = s.sample_states(0, 50)
+    y = s.initial_states(slice(0, 50), slice(0, 1))
     raw = sampling.raw_states(s.spec.samples, 3, 0, 50)
     np.testing.assert_array_equal(y, raw)  # already on the constraint: bit for bit
     assert (y[:, 0:3] == y[:, [0]]).all() and (y[:, 6:] == 0).all()
     rows = [[0.5, -1.0], [2.0, 0.25]]
     t = study({"sampler": "table", "coords": ["x_s", "v_s"], "rows": rows})
     assert t.shape == (1, 2, 1)
-    np.testing.assert_array_equal(t.sample_states(0, 2)[:, [0, 3]], rows)
+    np.testing.assert_array_equal(t.initial_states(slice(0, 2), slice(0, 1))[:, [0, 3]], rows)
 
 
 def test_the_projection_moves_only_the_partner_coordinates_by_the_least_change():
@@ -170,7 +170,7 @@ def test_the_standard_error_covers_the_true_fraction_at_its_nominal_rate(sampler
     inside = {1: [], 2: []}
     for seed in range(seeds):
         s = study(smp(sampler=sampler, seed=seed, n=n, round_size=512))
-        counts = np.bincount(synthetic_labels(s.sample_states(0, n)), minlength=3)
+        counts = np.bincount(synthetic_labels(s.initial_states(slice(0, n), slice(0, 1))), minlength=3)
         frac, err = counts / n, sampling.fraction_error(counts, n)
         for z in inside:
             inside[z].append(np.abs(frac - truth) <= z * err)
@@ -197,7 +197,7 @@ def test_the_target_error_rule_stops_below_the_target_and_keeps_coverage():
         s = study(smp(seed=seed, n=None, target_error=target, max_samples=budget, round_size=rounds))
         labels = np.zeros(0, int)
         while True:
-            labels = np.concatenate([labels, synthetic_labels(s.sample_states(len(labels), len(labels) + rounds))])
+            labels = np.concatenate([labels, synthetic_labels(s.initial_states(slice(len(labels), len(labels) + rounds), slice(0, 1)))])
             counts = np.bincount(labels, minlength=3)
             reason = sampling.stop_reason(sampling.largest_error(counts, len(labels)), len(labels), target, budget)
             if reason:
@@ -262,7 +262,7 @@ def test_each_scan_value_stops_by_its_own_rule_and_fractions_are_over_its_sample
     labels = ds.label.values[:, :, 0]
     assert (labels[0, 16:] == -1).all() and (labels[0, :16] != -1).all() and (labels[1] != -1).all()
     # the stored states are the deterministic draws; the fractions are over N, not the capacity
-    np.testing.assert_array_equal(ds.initial_state.values, s.sample_states(0, 48))
+    np.testing.assert_array_equal(ds.initial_state.values, s.initial_states(slice(0, 48), slice(0, 1)))
     table = queries.basin_stability(ds)
     for k in range(2):
         rows = table[table.scan_index == k]
