@@ -14,11 +14,19 @@ the evidence-based classification of one cell.
   classify  period of a record, Lyapunov record, invariant curves, the window's verdict
   cell      one cell's transient, orbit and verdict; batches of cells
 
-Only the names below are used outside the package."""
+Only the names below are used outside the package; the entry points called from Python
+are `LiteralEntry`s (no dispatch on every call, see cache.py)."""
 
-from .cell import integrate_batch, integrate_batch_serial, integrate_cell
+from . import cell, newton, rhs, step
+from .cache import LiteralEntry
 from .classify import invariant_curve
 from .layout import *  # every index of the layout is part of the interface
-from .newton import monodromy, monodromy_one, shoot, shoot_one
-from .rhs import coefficient_table, coefficients_at
-from .step import dense_periods, poincare_periods
+from .rhs import coefficients_at
+
+integrate_batch = LiteralEntry(cell.integrate_batch)
+integrate_batch_serial = LiteralEntry(cell.integrate_batch_serial)
+shoot_one = LiteralEntry(newton.shoot_one)
+monodromy_one = LiteralEntry(newton.monodromy_one)
+dense_periods = LiteralEntry(step.dense_periods)
+poincare_periods = LiteralEntry(step.poincare_periods)
+coefficient_table = LiteralEntry(rhs.coefficient_table)

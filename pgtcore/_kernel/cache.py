@@ -15,7 +15,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from numba import njit
+from numba import njit, typeof, types
 from numba.core.caching import (CompileResultCacheImpl, FunctionCache, InTreeCacheLocator, UserProvidedCacheLocator,
                                 UserWideCacheLocator)
 
@@ -80,3 +80,29 @@ def kernel(func: Callable[..., Any] | None = None, *, inline: str = "never", par
         return dispatcher
 
     return wrap(func) if func is not None else wrap
+
+
+class LiteralEntry:
+    """A kernel entry point called from Python without Numba's dispatch on every call.
+
+    The kernels force their first argument, the planet count, to a compile-time literal
+    (`literally(n)`: loops over meshes unroll), and Numba's dispatcher then retries type
+    inference on every call from Python before it finds the literal overload (tens of
+    milliseconds, a hundred times one period's work). The compiled overload is looked up
+    once per (n, argument types) and called directly after that."""
+
+    def __init__(self, dispatcher: Any) -> None:
+        self.dispatcher = dispatcher
+        self.__doc__ = dispatcher.__doc__
+        self._compiled: dict[tuple, Any] = {}
+
+    def __call__(self, n: int, *args: Any) -> Any:
+        key = (int(n), *(typeof(a) for a in args))
+        compiled = self._compiled.get(key)
+        if compiled is not None:
+            return compiled(n, *args)
+        result = self.dispatcher(n, *args)
+        overload = self.dispatcher.overloads.get((types.literal(int(n)), *key[1:]))
+        if overload is not None:
+            self._compiled[key] = overload.entry_point
+        return result

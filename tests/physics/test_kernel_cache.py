@@ -74,3 +74,24 @@ def test_an_edit_in_another_kernel_file_recompiles(tmp_path):
     assert run(2.0) == [3.0, 0, 1]  # compiled and saved
     assert run(2.0) == [3.0, 1, 0]  # loaded from the cache
     assert run(5.0) == [6.0, 0, 1]  # the callee's file changed: recompiled, not the stale 3.0
+
+
+def test_entry_points_skip_dispatch_per_planet_count():
+    """`LiteralEntry` calls the compiled overload of each planet count: a later call with
+    another count must not reuse the first one's machine code (n is a compile-time constant)."""
+    import numpy as np
+
+    import pgtcore
+    from pgtcore import _kernel as K
+
+    for n in (3, 2, 3):
+        p = pgtcore.Params(n_planets=n)
+        prep = pgtcore.prepare(p, pgtcore.Integration())
+        grid, tables = prep.grid, pgtcore.mesh_tables(p)
+        offsets = np.concatenate([tables.sun_phases, tables.ring_phases])
+        args = (grid.tau0, grid.dtau, grid.piece, grid.wrap, tables.breaks, tables.coeffs, offsets, prep.model,
+                7 * n + 1)
+        direct = K.rhs.coefficient_table(n, *args)  # through Numba's dispatcher
+        np.testing.assert_array_equal(K.coefficient_table(n, *args), direct)
+        assert direct.shape == (len(grid.tau0), 3, 7 * n + 1)
+    assert {key[0] for key in K.coefficient_table._compiled} >= {2, 3}
