@@ -14,6 +14,34 @@ import pytest
 from helpers import SMALL_SPEC
 from procs import Service
 
+# Fault drills and restarts with real processes that each take 30 s to 3 min (measured,
+# --durations, 2-core machine): they run in `make test-slow` (CI runs both targets), so that
+# `make test` on a fresh clone stays within 8 minutes (README). Tests marked
+# @pytest.mark.slow where they are defined join them.
+SLOW = {
+    "tests/service/test_service.py::test_restart_mid_study_resumes_with_identical_results",
+    "tests/service/test_service.py::test_two_studies_run_at_once_and_both_complete",
+    "tests/study/test_store_verify.py::test_resume_recomputes_missing_chunks_and_survives_a_deleted_progress_directory",
+    "tests/study/test_store_verify.py::test_damage_is_found_by_verify_and_repaired",
+    "tests/study/test_campaign.py::test_resume_after_killing_the_client_process",
+    "tests/study/test_campaign.py::test_a_killed_worker_loses_nothing",
+    "tests/ops/test_drills.py::test_two_services_share_one_registry_and_take_over_only_expired_leases",
+    "tests/ops/test_drills.py::test_sigterm_drains_requeues_and_the_next_start_resumes",
+    "tests/ops/test_drills.py::test_cancel_stops_a_long_running_block_within_seconds_and_disturbs_nobody",
+    "tests/ops/test_drills.py::test_scheduler_outage_interrupts_reconnects_and_resumes[3]",
+    "tests/ops/test_drills.py::test_database_outage_gives_503_and_the_study_continues",
+    "tests/ops/test_drills.py::test_failed_study_resumes_through_the_api_and_a_damaged_store_is_409_then_repaired",
+    "tests/ops/test_drills.py::test_pgt_prints_one_line_and_exits_nonzero_on_every_bad_input",
+    "tests/ops/test_s3.py::test_service_on_s3_survives_a_killed_worker_and_serves_the_local_results",
+}
+
+
+@pytest.hookimpl(tryfirst=True)  # before `-m 'not slow'` deselects by marker
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    for item in items:
+        if item.nodeid in SLOW:
+            item.add_marker(pytest.mark.slow)
+
 
 @pytest.fixture
 def small_spec() -> dict:

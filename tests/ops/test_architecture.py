@@ -47,3 +47,14 @@ def test_the_readme_layout_table_names_every_package():
         assert package in rows, f"README's layout table has no row for {package}/"
         said = {word.strip(" ,") for word in rows[package].split()} & PACKAGES
         assert said == ALLOWED[package], f"README says {package}/ imports {said}, the rule {ALLOWED[package]}"
+
+
+def test_every_test_moved_to_test_slow_exists():
+    """tests/conftest.py names the drills that `make test` leaves to `make test-slow`: a
+    misspelt name would quietly keep a 3-minute drill in the fast loop."""
+    import conftest
+
+    for node in conftest.SLOW:
+        path, name = node.split("::")
+        source = (ROOT / path).read_text()
+        assert f"def {name.split('[')[0]}(" in source, node
