@@ -1,0 +1,736 @@
+"""Continuation of periodic orbits of the period map in one parameter, bifurcations located
+and typed along a branch, branch switching at a period doubling, and two-parameter curves of
+folds, period doublings and grazings (docs/model.md, "Continuation").
+
+A period-p orbit is a zero of G(z, lam) = B P^p(B^T z; lam) - z, z in the kinematic-constraint
+subspace (rows of B, `state_basis`), lam the continued parameter (one Params field, or several
+set alike: eps sets eps1 and eps2). The branch is followed by Keller's pseudo-arclength
+method: a tangent predictor and a Newton corrector on (G = 0, t . (u - u_k) = ds), so folds
+are passed. G_z = B M B^T - I comes from the monodromy M of the variational equations with
+saltation (pgtcore._kernel); G_lam by central differences at a fixed step grid, checked
+against the branch itself in tests/physics/test_continuation.py.
+
+Events between two accepted points are found by sign changes and located by the corrector
+itself (the arclength from the left point is the unknown of a bracketing search), so a
+located point is an orbit to the Newton tolerance:
+
+- a multiplier leaving or entering the unit circle: `fold` (real, through +1, where the
+  parameter turns), `branch-point` (real, through +1 without a turn: pitchfork, transcritical
+  or symmetry breaking), `period-doubling` (real, through -1), `neimark-sacker` (a complex
+  pair); the test function is |mu_k| - 1 of the k-th multiplier by modulus;
+- `grazing`: the number of crossings of x = +-D of a mesh per cycle changes, the new
+  crossings born where an extremum of the mesh coordinate touches the level with zero
+  velocity (the evidence: the extremum's distance from the level at the located point);
+  `contact-sequence`: the crossings per cycle keep their numbers but change their order.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Any, Callable, Sequence
+
+import numba
+import numpy as np
+
+from . import _kernel as K
+from .errors import FieldError
+from .evaluate import Integration, _model_vector, _prepare, check_states, effective_steps_per_period, state_basis
+from .params import _DYNAMIC_FIELDS, Params
+
+CONTINUABLE = tuple(sorted(_DYNAMIC_FIELDS))  # fields that leave the mesh tables alone
+ALIASES = {"eps": ("eps1", "eps2"), "F": ("F1", "F2"), "zeta": ("zeta_s", "zeta_r"), "D": ("D1", "D2"),
+           "mu": ("mu_s", "mu_r")}
+KINDS = ("fold", "branch-point", "period-doubling", "neimark-sacker", "grazing", "contact-sequence")
+STABILITY_KINDS = KINDS[:4]
+LEVEL_EPS = 1e-10  # a dense sample this close to x = +-D sits on a located switch, not on a side
+COMPLEX_TOL = 1e-6  # |Im mu| / |mu| below this: a real multiplier (eigvals of a real 8 x 8 matrix)
+
+
+def targets_of(parameter: str | Sequence[str]) -> tuple[str, ...]:
+    """The Params fields a continuation parameter sets (an alias sets its pair alike)."""
+    names = ALIASES.get(parameter, (parameter,)) if isinstance(parameter, str) else tuple(parameter)
+    for name in names:
+        if name not in CONTINUABLE:
+            raise FieldError("parameter", f"{name!r} cannot be continued; one of {', '.join(CONTINUABLE)} or an "
+                             f"alias ({', '.join(ALIASES)})")
+    if not names:
+        raise FieldError("parameter", "no parameter given")
+    return tuple(names)
+
+
+class _Entry:
+    """A kernel entry point called without Numba's dispatcher: the kernels force their
+    first argument (the planet count) to a literal, and the dispatcher then retries type
+    inference on every call from Python (5-25 ms, 100 times the work of one period)."""
+
+    def __init__(self, dispatcher: Any) -> None:
+        self.dispatcher = dispatcher
+        self.compiled: Any = None
+
+    def __call__(self, n: int, *args: Any) -> Any:
+        if self.compiled is not None:
+            return self.compiled(n, *args)
+        result = self.dispatcher(n, *args)
+        sig = (numba.types.literal(n), *(numba.typeof(a) for a in args))
+        overload = getattr(self.dispatcher, "overloads", {}).get(sig)
+        if overload is not None:
+            self.compiled = overload.entry_point
+        return result
+
+
+class _PeriodMap:
+    """P^p over the constraint subspace as a function of (z, lam): the images, the
+    monodromy, the parameter derivative, and the dense orbit for contacts and extremes."""
+
+    def __init__(self, params: Params, targets: tuple[str, ...], period: int, cfg: Integration) -> None:
+        self.base = params
+        self.targets = targets
+        self.period = int(period)
+        self.cfg = cfg
+        self.n = params.n_planets
+        self.nd = 4 * self.n
+        self.basis = np.ascontiguousarray(state_basis(params, cfg))
+        self.d = self.basis.shape[0]
+        self._grids: dict[tuple, tuple] = {}
+        self._monodromy = _Entry(K.monodromy_one)
+        self._images = _Entry(K.poincare_periods)
+        self._dense = _Entry(K.dense_periods)
+        self.evaluations = 0
+
+    def params_at(self, lam: float) -> Params:
+        return self.base.replace(**{t: float(lam) for t in self.targets})
+
+    def _setup(self, lam: float, spp: int | None = None) -> tuple[tuple, np.ndarray, np.ndarray, int]:
+        p = self.params_at(lam)
+        if spp is None:
+            spp = effective_steps_per_period(p, self.cfg)
+        key = (spp, p.mu_s, p.mu_r)
+        g = self._grids.get(key)
+        if g is None:
+            # the coefficient table depends on the grid and the friction coefficients only
+            # (evaluate._prepare); at least steps_per_period = spp with a looser natural bound
+            # gives exactly spp steps
+            fixed = replace(self.cfg, steps_per_period=spp, steps_per_natural_period=8)
+            prep = _prepare(p, fixed)
+            g = (prep.g, prep.steps_per_period)
+            self._grids[key] = g
+        return g[0], _model_vector(p, self.cfg.bound), _model_vector(p, self.cfg.bound, linear=True), spp
+
+    def image(self, x: np.ndarray, lam: float, spp: int | None = None, periods: int | None = None) -> np.ndarray:
+        g, model, model_lin, _ = self._setup(lam, spp)
+        count = self.period if periods is None else periods
+        out = np.full((count, self.nd), np.nan)
+        self._images(self.n, x, count, g, model, model_lin, self.cfg.event_location, self.cfg.bound, out)
+        self.evaluations += 1
+        return out
+
+    def linearised(self, z: np.ndarray, lam: float, h_rel: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]:
+        """(x, P^p(x), J = B M B^T, G_lam) at x = B^T z; False if the orbit left the bound."""
+        x = self.basis.T @ z
+        g, model, model_lin, spp = self._setup(lam)
+        mono = np.empty((self.nd, self.nd))
+        ok = self._monodromy(self.n, x, self.period, g, model, model_lin, self.cfg.event_location, self.cfg.bound,
+                             mono)
+        y = self.image(x, lam, spp)[-1]
+        h = h_rel * max(1.0, abs(lam))
+        # the same step grid on both sides: the map, not the grid, is differentiated
+        up, down = self.image(x, lam + h, spp)[-1], self.image(x, lam - h, spp)[-1]
+        g_lam = self.basis @ (up - down) / (2.0 * h)
+        jac = self.basis @ mono.T @ self.basis.T  # rows of `mono` are M e_j
+        finite = bool(ok) and bool(np.isfinite(y).all() and np.isfinite(jac).all() and np.isfinite(g_lam).all())
+        return x, y, jac, g_lam, finite
+
+    def dense(self, x: np.ndarray, lam: float) -> tuple[np.ndarray, np.ndarray]:
+        g, model, model_lin, spp = self._setup(lam)
+        steps = len(g[0])
+        buf = np.empty((self.period * (steps + 4 * K.MAX_EVENTS_PER_STEP) + 2, self.nd + 1))
+        count = self._dense(self.n, x, self.period, g, model, model_lin, self.cfg.event_location, self.cfg.bound,
+                            buf, 0.0)
+        return buf[:count, 0].copy(), buf[:count, 1:].copy()
+
+
+@dataclass(frozen=True)
+class Contacts:
+    """The contact pattern of one orbit: per mesh m (0..N-1 sun meshes, N..2N-1 ring meshes)
+    the extremes of its coordinate over the cycle, the crossings of x = +D and x = -D per
+    cycle, their order (a cyclic word of (mesh, level) events from t = 0), and the interior
+    extremum closest to either level (grazing distance)."""
+
+    x_min: np.ndarray  # (2N,)
+    x_max: np.ndarray  # (2N,)
+    crossings: np.ndarray  # (2N, 2) int: crossings of +D, of -D per cycle
+    sequence: tuple[tuple[int, int], ...]  # (mesh, +1 | -1) in time order
+    graze: np.ndarray  # (2N, 2): |interior extremum - level| closest to +D, to -D
+
+    def word(self) -> tuple[tuple[int, int], ...]:
+        """The sequence as a cyclic word (its least rotation): the choice of t = 0 drops out."""
+        s = self.sequence
+        if not s:
+            return s
+        return min(tuple(s[i:] + s[:i]) for i in range(len(s)))
+
+
+def contacts_of(t: np.ndarray, y: np.ndarray, n: int, d1: float, d2: float) -> Contacts:
+    """The contact pattern of a dense orbit (step ends and located switches)."""
+    meshes = 2 * n
+    xm = np.concatenate([y[:, :n], y[:, 2 * n:3 * n]], axis=1)
+    vm = np.concatenate([y[:, n:2 * n], y[:, 3 * n:]], axis=1)
+    levels = np.array([d1] * n + [d2] * n)
+    crossings = np.zeros((meshes, 2), dtype=np.int64)
+    events: list[tuple[float, int, int]] = []
+    graze = np.full((meshes, 2), np.inf)
+    # interior extrema from the cubic Hermite interpolant of (x, v) on each step
+    dt = np.diff(t)
+    x0, x1, v0, v1 = xm[:-1], xm[1:], vm[:-1], vm[1:]
+    turn = (np.sign(v0) * np.sign(v1) < 0) & (dt[:, None] > 0)
+    ext_k, ext_m = np.nonzero(turn)
+    ext = _hermite_extremum(x0[ext_k, ext_m], v0[ext_k, ext_m], x1[ext_k, ext_m], v1[ext_k, ext_m], dt[ext_k])
+    for j, level_sign in enumerate((1.0, -1.0)):
+        for m in range(meshes):
+            level = level_sign * levels[m]
+            s = xm[:, m] - level
+            keep = np.abs(s) > LEVEL_EPS
+            idx = np.nonzero(keep)[0]
+            sg = np.sign(s[idx])
+            change = np.nonzero(sg[1:] != sg[:-1])[0]
+            crossings[m, j] = len(change)
+            for c in change:
+                events.append((float(t[idx[c + 1]]), m, int(level_sign)))
+            sel = ext_m == m
+            if sel.any():
+                graze[m, j] = float(np.abs(ext[sel] - level).min())
+    events.sort()
+    return Contacts(xm.min(axis=0), xm.max(axis=0), crossings, tuple((m, s) for _, m, s in events), graze)
+
+
+def _hermite_extremum(x0: np.ndarray, v0: np.ndarray, x1: np.ndarray, v1: np.ndarray, h: np.ndarray) -> np.ndarray:
+    """x at the zero of the derivative of the cubic Hermite interpolant on [0, h] (v changes sign)."""
+    # derivative of the Hermite cubic in th = s / h: a th^2 + b th + c (times 1/h)
+    a = 3.0 * (2.0 * (x0 - x1) + h * (v0 + v1))
+    b = 2.0 * (3.0 * (x1 - x0) - h * (2.0 * v0 + v1))
+    c = h * v0
+    with np.errstate(invalid="ignore", divide="ignore"):
+        disc = np.sqrt(np.maximum(b * b - 4 * a * c, 0.0))
+        r1 = np.where(np.abs(a) > 1e-300, (-b + disc) / (2 * a), -c / b)
+        r2 = np.where(np.abs(a) > 1e-300, (-b - disc) / (2 * a), -c / b)
+    th = np.where((r1 >= 0) & (r1 <= 1), r1, r2)
+    th = np.clip(np.nan_to_num(th, nan=0.5), 0.0, 1.0)
+    h00 = 2 * th**3 - 3 * th**2 + 1
+    h10 = th**3 - 2 * th**2 + th
+    h01 = -2 * th**3 + 3 * th**2
+    h11 = th**3 - th**2
+    return h00 * x0 + h10 * h * v0 + h01 * x1 + h11 * h * v1
+
+
+@dataclass(frozen=True)
+class Bifurcation:
+    """A located event on a branch. `value` is the parameter, `state` the orbit's point at
+    t = 0 there, `tolerance` the bracket left in arclength (which bounds the error in the
+    parameter), `between` the indices of the branch points it lies between. `evidence`
+    holds what makes the type true: the critical multiplier, the test function on both
+    sides, the parameter's turn (folds); the mesh, the level and the extremum's distance
+    from it (grazing)."""
+
+    kind: str
+    value: float
+    state: np.ndarray
+    period: int
+    multipliers: np.ndarray
+    tolerance: float
+    between: tuple[int, int]
+    evidence: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Branch:
+    """A continued branch of period-`period` orbits, point by point along the arclength."""
+
+    parameter: tuple[str, ...]
+    period: int
+    values: np.ndarray  # (m,) the parameter
+    states: np.ndarray  # (m, 4N) the orbit's point at t = 0
+    multipliers: np.ndarray  # (m, d) complex, by decreasing modulus
+    residual: np.ndarray  # (m,) |P^p(x) - x|_inf / max(1, |x|_inf)
+    arclength: np.ndarray  # (m,)
+    iterations: np.ndarray  # (m,) corrector iterations
+    x_min: np.ndarray  # (m, 2N) each mesh coordinate's minimum over the cycle
+    x_max: np.ndarray  # (m, 2N)
+    crossings: np.ndarray  # (m, 2N, 2) crossings of +D, -D per cycle
+    bifurcations: tuple[Bifurcation, ...]
+    stop: str  # why the branch ends
+    evaluations: int  # period-map integrations used (monodromies and images)
+
+    @property
+    def spectral_radius(self) -> np.ndarray:
+        return np.abs(self.multipliers).max(axis=1) if len(self.values) else np.empty(0)
+
+    @property
+    def stable(self) -> np.ndarray:
+        return self.spectral_radius < 1.0
+
+    def __len__(self) -> int:
+        return len(self.values)
+
+
+@dataclass
+class _Point:
+    z: np.ndarray
+    lam: float
+    x: np.ndarray
+    tangent: np.ndarray  # unit (dz, dlam)
+    multipliers: np.ndarray
+    residual: float
+    iterations: int
+    contacts: Contacts | None
+    jac: np.ndarray
+
+    @property
+    def u(self) -> np.ndarray:
+        return np.append(self.z, self.lam)
+
+    @property
+    def n_unstable(self) -> int:
+        return int((np.abs(self.multipliers) > 1.0).sum())
+
+
+@dataclass(frozen=True)
+class Settings:
+    """How a branch is followed (every default is justified in docs/model.md, "Continuation").
+
+    ds/ds_min/ds_max: the arclength step in (z, lam) (z the state's coordinates on the
+    constraint subspace), adapted to the corrector's iterations (grow by `grow` below
+    `fast_iters`, shrink by half on a failure or a turn of the tangent beyond `max_turn`
+    radians). `newton_tol` the corrector's relative residual, `max_iters` its iterations.
+    `fd_step` the relative step of the central difference in the parameter. `locate_tol`
+    the bracket in arclength left around a located event (bounding its parameter error).
+    """
+
+    ds: float = 0.01
+    ds_min: float = 1e-6
+    ds_max: float = 0.05
+    grow: float = 1.5
+    fast_iters: int = 3
+    max_turn: float = 0.3
+    max_points: int = 500
+    newton_tol: float = 1e-10
+    max_iters: int = 8
+    fd_step: float = 1e-6
+    locate_tol: float = 1e-7
+    locate: bool = True
+    contacts: bool = True
+
+    def __post_init__(self) -> None:
+        for name in ("ds", "ds_min", "ds_max", "grow", "max_turn", "newton_tol", "fd_step", "locate_tol"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise FieldError(name, f"must be a finite number > 0, got {v!r}")
+        if not self.ds_min <= self.ds <= self.ds_max:
+            raise FieldError("ds", f"must lie in [ds_min, ds_max] = [{self.ds_min}, {self.ds_max}], got {self.ds}")
+        for name, low in (("max_points", 1), ("max_iters", 1), ("fast_iters", 1)):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, np.integer)) and not isinstance(v, bool) and v >= low):
+                raise FieldError(name, f"must be an integer >= {low}, got {v!r}")
+
+
+class _Tracer:
+    """One branch's corrector, events and step control."""
+
+    def __init__(self, pmap: _PeriodMap, st: Settings, bounds: tuple[float, float]) -> None:
+        self.pmap = pmap
+        self.st = st
+        self.lo, self.hi = min(bounds), max(bounds)
+
+    # -- one orbit ---------------------------------------------------------------------
+    def correct(self, u_pred: np.ndarray, row: np.ndarray, target: float,
+                extra: Callable[[np.ndarray], tuple[float, np.ndarray]] | None = None) -> _Point | None:
+        """Newton on G(z, lam) = 0 with the linear condition row . u = target; None if it fails."""
+        pm, st = self.pm_st()
+        u = u_pred.copy()
+        history: list[float] = []
+        for it in range(st.max_iters + 1):
+            z, lam = u[:-1], float(u[-1])
+            try:
+                x, y, jac, g_lam, finite = pm.linearised(z, lam, st.fd_step)
+            except FieldError:  # the parameter left the model's range (omega <= 0, ...)
+                return None
+            if not finite:
+                return None
+            res = float(np.abs(y - x).max() / max(1.0, np.abs(x).max()))
+            cond = float(row @ u - target)
+            a = np.zeros((pm.d + 1, pm.d + 1))
+            a[:pm.d, :pm.d] = jac - np.eye(pm.d)
+            a[:pm.d, pm.d] = g_lam
+            a[pm.d] = row
+            if res <= st.newton_tol and abs(cond) <= 1e-9 * max(1.0, abs(target)):
+                return self._point(z, lam, x, a, jac, res, it)
+            if it == st.max_iters:
+                return None
+            history.append(res)
+            if len(history) >= 4 and res > 0.5 * history[-3]:
+                return None
+            rhs = np.append(-(pm.basis @ (y - x)), -cond)
+            try:
+                du = np.linalg.solve(a, rhs)
+            except np.linalg.LinAlgError:
+                return None
+            u = u + du
+            if not np.isfinite(u).all() or np.abs(pm.basis.T @ u[:-1]).max() > pm.cfg.bound:
+                return None
+        return None
+
+    def pm_st(self) -> tuple[_PeriodMap, Settings]:
+        return self.pmap, self.st
+
+    def _point(self, z: np.ndarray, lam: float, x: np.ndarray, a: np.ndarray, jac: np.ndarray, res: float,
+               it: int) -> _Point:
+        # the tangent: the null vector of [G_z, G_lam], from the bordered system with the row
+        b = np.zeros(len(z) + 1)
+        b[-1] = 1.0
+        try:
+            t = np.linalg.solve(a, b)
+        except np.linalg.LinAlgError:
+            t = np.linalg.svd(a[:-1])[2][-1]
+        t /= np.linalg.norm(t)
+        lam_ = np.linalg.eigvals(jac)
+        mult = lam_[np.argsort(-np.abs(lam_), kind="stable")]
+        contacts = None
+        if self.st.contacts:
+            tt, yy = self.pmap.dense(x, lam)
+            p = self.pmap.params_at(lam)
+            contacts = contacts_of(tt, yy, self.pmap.n, p.D1, p.D2)
+        return _Point(z.copy(), lam, x.copy(), t, mult, res, it, contacts, jac)
+
+    def orient(self, point: _Point, reference: np.ndarray) -> _Point:
+        if point.tangent @ reference < 0:
+            point.tangent = -point.tangent
+        return point
+
+    def step(self, point: _Point, ds: float) -> _Point | None:
+        u0 = point.u
+        new = self.correct(u0 + ds * point.tangent, point.tangent, float(point.tangent @ u0) + ds)
+        if new is None:
+            return None
+        return self.orient(new, point.tangent)
+
+    # -- the branch --------------------------------------------------------------------
+    def run(self, first: _Point, direction: int, parameter: tuple[str, ...], period: int) -> Branch:
+        st = self.st
+        if first.tangent[-1] * direction < 0 or (first.tangent[-1] == 0 and direction < 0):
+            first.tangent = -first.tangent
+        points = [first]
+        events: list[Bifurcation] = []
+        ds = st.ds
+        stop = "max_points"
+        arclength = [0.0]
+        while len(points) < st.max_points:
+            last = points[-1]
+            new = self.step(last, ds)
+            turned = new is not None and float(new.tangent @ last.tangent) < math.cos(st.max_turn)
+            if new is None or (turned and ds > st.ds_min):
+                ds *= 0.5
+                if ds < st.ds_min:
+                    stop = "step_too_small"
+                    break
+                continue
+            if not self.lo <= new.lam <= self.hi:
+                stop = "bounds"
+                edge = self.lo if new.lam < self.lo else self.hi
+                clipped = self._at_parameter(last, new, edge)
+                if clipped is not None:
+                    if st.locate:
+                        events.extend(self.events(last, clipped, len(points) - 1))
+                    points.append(clipped)
+                    arclength.append(arclength[-1] + float(np.linalg.norm(clipped.u - last.u)))
+                break
+            if st.locate:
+                events.extend(self.events(last, new, len(points) - 1))
+            points.append(new)
+            arclength.append(arclength[-1] + float(np.linalg.norm(new.u - last.u)))
+            if len(points) > 3 and np.linalg.norm(new.u - first.u) < 0.5 * ds and arclength[-1] > 4 * ds:
+                stop = "closed"  # back at the start: an isola or a closed loop
+                break
+            if new.iterations < st.fast_iters:
+                ds = min(st.ds_max, ds * st.grow)
+            elif new.iterations > st.fast_iters + 2:
+                ds = max(st.ds_min, 0.5 * ds)
+        return _assemble(points, events, arclength, parameter, period, stop, self.pmap.evaluations)
+
+    def _at_parameter(self, a: _Point, b: _Point, value: float) -> _Point | None:
+        """The orbit at exactly lam = value between a and b (the branch's end at a bound)."""
+        w = (value - a.lam) / (b.lam - a.lam)
+        guess = (1 - w) * a.u + w * b.u
+        row = np.zeros(len(guess))
+        row[-1] = 1.0
+        point = self.correct(guess, row, value)
+        return None if point is None else self.orient(point, a.tangent)
+
+    def _along(self, a: _Point, sigma: float, guess: np.ndarray | None = None) -> _Point | None:
+        u0 = a.u
+        start = u0 + sigma * a.tangent if guess is None else guess
+        point = self.correct(start, a.tangent, float(a.tangent @ u0) + sigma)
+        return None if point is None else self.orient(point, a.tangent)
+
+    # -- events ------------------------------------------------------------------------
+    def events(self, a: _Point, b: _Point, index: int) -> list[Bifurcation]:
+        found: list[Bifurcation] = []
+        sigma_b = float(a.tangent @ (b.u - a.u))
+        if a.n_unstable != b.n_unstable:
+            found.extend(self._stability_events(a, b, sigma_b, index))
+        elif a.tangent[-1] * b.tangent[-1] < 0:
+            fold = self._locate_fold(a, b, sigma_b, index, through_one=False)
+            if fold is not None:
+                found.append(fold)
+        if a.contacts is not None and b.contacts is not None:
+            found.extend(self._contact_events(a, b, sigma_b, index))
+        return found
+
+    def _bracket(self, a: _Point, b: _Point, sigma_b: float, f: Callable[[_Point], float]
+                 ) -> tuple[_Point, _Point, float, float] | None:
+        """Illinois regula falsi on f along the arclength from a; (left, right, f_l, f_r) with
+        the bracket in arclength below locate_tol, or None if a corrector fails."""
+        lo, hi = 0.0, sigma_b
+        f_lo, f_hi = f(a), f(b)
+        p_lo, p_hi = a, b
+        side = 0
+        for _ in range(60):
+            if abs(hi - lo) <= self.st.locate_tol:
+                break
+            s = hi - f_hi * (hi - lo) / (f_hi - f_lo) if f_hi != f_lo else 0.5 * (lo + hi)
+            # keep the trial strictly inside, and bisect when regula falsi stalls
+            margin = 0.05 * abs(hi - lo)
+            if not (min(lo, hi) + margin < s < max(lo, hi) - margin):
+                s = 0.5 * (lo + hi)
+            w = (s - lo) / (hi - lo)
+            point = self._along(a, s, (1 - w) * p_lo.u + w * p_hi.u)
+            if point is None:
+                return None
+            fs = f(point)
+            if fs == 0.0:
+                return point, point, fs, fs
+            if (fs > 0) == (f_lo > 0):
+                lo, f_lo, p_lo = s, fs, point
+                if side == -1:
+                    f_hi *= 0.5
+                side = -1
+            else:
+                hi, f_hi, p_hi = s, fs, point
+                if side == 1:
+                    f_lo *= 0.5
+                side = 1
+        return p_lo, p_hi, f_lo, f_hi
+
+    def _stability_events(self, a: _Point, b: _Point, sigma_b: float, index: int) -> list[Bifurcation]:
+        ka, kb = a.n_unstable, b.n_unstable
+        k = min(ka, kb)  # the (k+1)-th multiplier by modulus is the one that crosses
+
+        def f(p: _Point) -> float:
+            return float(abs(p.multipliers[k]) - 1.0)
+
+        fa, fb = f(a), f(b)
+        if not fa * fb < 0:
+            return []
+        got = self._bracket(a, b, sigma_b, f)
+        if got is None:
+            return []
+        left, right, _, _ = got
+        at = left if abs(f(left)) <= abs(f(right)) else right
+        mu = complex(at.multipliers[k])
+        others = at.multipliers[np.arange(len(at.multipliers)) != k]
+        pair = bool(len(others)) and abs(mu.imag) > COMPLEX_TOL * abs(mu)
+        width = float(abs(self._arc(a, right) - self._arc(a, left)))
+        evidence: dict[str, Any] = {"multiplier": [mu.real, mu.imag], "test_left": fa, "test_right": fb,
+                                    "unstable_left": ka, "unstable_right": kb}
+        turn = a.tangent[-1] * b.tangent[-1] < 0
+        if pair:
+            kind = "neimark-sacker"
+            evidence["angle"] = abs(math.atan2(mu.imag, mu.real))
+        elif mu.real < 0:
+            kind = "period-doubling"
+        elif turn:
+            fold = self._locate_fold(a, b, sigma_b, index, through_one=True)
+            if fold is not None:
+                fold.evidence.update(evidence)
+                return [fold]
+            kind = "fold"
+        else:
+            kind = "branch-point"
+            multiplicity = int((np.abs(at.multipliers - mu) < 1e-3).sum())
+            evidence["multiplicity"] = multiplicity
+        out = [self._bif(kind, at, width, index, evidence)]
+        if abs(ka - kb) >= 2 and not (pair and abs(ka - kb) == 2) and kind != "branch-point":
+            # a second crossing in the same step: look again beyond the located point
+            beyond = right if right is not at else self._along(a, self._arc(a, at) + self.st.locate_tol)
+            if beyond is not None and beyond.n_unstable != kb:
+                out.extend(self._stability_events(beyond, b, float(beyond.tangent @ (b.u - beyond.u)), index))
+        return out
+
+    def _locate_fold(self, a: _Point, b: _Point, sigma_b: float, index: int, through_one: bool) -> Bifurcation | None:
+        def f(p: _Point) -> float:
+            return float(p.tangent[-1])
+
+        got = self._bracket(a, b, sigma_b, f)
+        if got is None:
+            return None
+        left, right, _, _ = got
+        at = left if abs(f(left)) <= abs(f(right)) else right
+        width = float(abs(self._arc(a, right) - self._arc(a, left)))
+        near_one = at.multipliers[np.argmin(np.abs(at.multipliers - 1.0))]
+        evidence = {"multiplier": [float(near_one.real), float(near_one.imag)], "dlam_left": float(a.tangent[-1]),
+                    "dlam_right": float(b.tangent[-1]), "stability_changes": through_one}
+        return self._bif("fold", at, width, index, evidence)
+
+    def _contact_events(self, a: _Point, b: _Point, sigma_b: float, index: int) -> list[Bifurcation]:
+        ca, cb = a.contacts, b.contacts
+        assert ca is not None and cb is not None
+        if np.array_equal(ca.crossings, cb.crossings):
+            if ca.word() == cb.word():
+                return []
+            kind = "contact-sequence"
+
+            def same(p: _Point) -> float:
+                return -1.0 if p.contacts is not None and p.contacts.word() == ca.word() else 1.0
+        else:
+            kind = "grazing"
+
+            def same(p: _Point) -> float:
+                return -1.0 if p.contacts is not None and np.array_equal(p.contacts.crossings, ca.crossings) else 1.0
+        lo, hi = 0.0, sigma_b
+        p_lo, p_hi = a, b
+        while abs(hi - lo) > self.st.locate_tol:
+            s = 0.5 * (lo + hi)
+            point = self._along(a, s, 0.5 * (p_lo.u + p_hi.u))
+            if point is None:
+                return []
+            if same(point) < 0:
+                lo, p_lo = s, point
+            else:
+                hi, p_hi = s, point
+        width = abs(hi - lo)
+        evidence: dict[str, Any] = {}
+        assert p_lo.contacts is not None and p_hi.contacts is not None
+        if kind == "grazing":
+            changed = np.argwhere(p_lo.contacts.crossings != p_hi.contacts.crossings)
+            m, j = (int(changed[0, 0]), int(changed[0, 1])) if len(changed) else (0, 0)
+            # the extremum that touches the level, on the side where it does not cross yet
+            near = p_lo if p_lo.contacts.crossings[m, j] < p_hi.contacts.crossings[m, j] else p_hi
+            assert near.contacts is not None
+            evidence = {"mesh": m, "level": 1 if j == 0 else -1,
+                        "crossings_left": int(p_lo.contacts.crossings[m, j]),
+                        "crossings_right": int(p_hi.contacts.crossings[m, j]),
+                        "extremum_distance": float(near.contacts.graze[m, j])}
+            at = near
+        else:
+            at = p_hi
+            evidence = {"sequence_left": [list(e) for e in p_lo.contacts.word()],
+                        "sequence_right": [list(e) for e in p_hi.contacts.word()]}
+        return [self._bif(kind, at, width, index, evidence)]
+
+    def _arc(self, a: _Point, p: _Point) -> float:
+        return float(a.tangent @ (p.u - a.u))
+
+    def _bif(self, kind: str, at: _Point, width: float, index: int, evidence: dict[str, Any]) -> Bifurcation:
+        evidence = dict(evidence, residual=at.residual)
+        return Bifurcation(kind, at.lam, at.x.copy(), self.pmap.period, at.multipliers.copy(), width,
+                           (index, index + 1), evidence)
+
+
+def _assemble(points: list[_Point], events: list[Bifurcation], arclength: list[float], parameter: tuple[str, ...],
+              period: int, stop: str, evaluations: int) -> Branch:
+    meshes = len(points[0].x) // 2
+    empty = np.full(meshes, np.nan)
+    return Branch(
+        parameter=parameter,
+        period=period,
+        values=np.array([p.lam for p in points]),
+        states=np.array([p.x for p in points]),
+        multipliers=np.array([p.multipliers for p in points]),
+        residual=np.array([p.residual for p in points]),
+        arclength=np.array(arclength),
+        iterations=np.array([p.iterations for p in points]),
+        x_min=np.array([p.contacts.x_min if p.contacts else empty for p in points]),
+        x_max=np.array([p.contacts.x_max if p.contacts else empty for p in points]),
+        crossings=np.array([p.contacts.crossings if p.contacts else np.zeros((meshes, 2), int) for p in points]),
+        bifurcations=tuple(events),
+        stop=stop,
+        evaluations=evaluations,
+    )
+
+
+def _settings_and_cfg(settings: dict[str, object]) -> tuple[Settings, Integration]:
+    names = set(Settings.__dataclass_fields__)
+    st = Settings(**{k: v for k, v in settings.items() if k in names})  # type: ignore[arg-type]
+    cfg = Integration(**{k: v for k, v in settings.items() if k not in names})  # type: ignore[arg-type]
+    return st, cfg
+
+
+def _first_point(tracer: _Tracer, x0: np.ndarray, lam0: float) -> _Point:
+    pm = tracer.pmap
+    z0 = pm.basis @ x0
+    row = np.zeros(pm.d + 1)
+    row[-1] = 1.0
+    point = tracer.correct(np.append(z0, lam0), row, lam0)
+    if point is None:
+        raise FieldError("x0", f"no period-{pm.period} orbit found by Newton from this state at "
+                         f"{'/'.join(pm.targets)} = {lam0:g}")
+    return point
+
+
+def continue_orbit(params: Params, x0: np.ndarray, period: int, parameter: str | Sequence[str],
+                   bounds: tuple[float, float], *, direction: int = 1, **settings: object) -> Branch:
+    """Continue the period-`period` orbit through (or near) x0 at `params` in `parameter`
+    (a Params field or an alias: eps, F, zeta, D, mu) within `bounds`, starting towards
+    increasing (direction +1) or decreasing (-1) parameter. Settings: the fields of
+    `Settings` and of `Integration` (the step grid, event location, the divergence bound)."""
+    targets = targets_of(parameter)
+    st, cfg = _settings_and_cfg(dict(settings))
+    x0 = check_states(params, x0)[0]
+    if not (isinstance(period, (int, np.integer)) and not isinstance(period, bool) and period >= 1):
+        raise FieldError("period", f"must be an integer >= 1, got {period!r}")
+    if direction not in (1, -1):
+        raise FieldError("direction", f"must be 1 or -1, got {direction!r}")
+    lam0 = float(getattr(params, targets[0]))
+    if any(getattr(params, t) != lam0 for t in targets):
+        raise FieldError("parameter", f"{', '.join(targets)} must be equal at the start to be continued together")
+    lo, hi = float(min(bounds)), float(max(bounds))
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo <= lam0 <= hi):
+        raise FieldError("bounds", f"must be finite and contain the start value {lam0:g}, got {tuple(bounds)}")
+    tracer = _Tracer(_PeriodMap(params, targets, int(period), cfg), st, (lo, hi))
+    first = _first_point(tracer, x0, lam0)
+    return tracer.run(first, direction, targets, int(period))
+
+
+def switch_period_doubling(params: Params, bif: Bifurcation, parameter: str | Sequence[str],
+                           bounds: tuple[float, float], *, amplitude: float = 1e-2,
+                           **settings: object) -> Branch:
+    """The branch of doubled orbits (period 2p) born at a located period doubling: the
+    predictor leaves the bifurcation along the eigenvector of the multiplier -1, the
+    corrector fixes that component (amplitude) and frees the parameter, and the branch is
+    continued away from the bifurcation. A corrected point that is not a genuinely doubled
+    orbit (P^p(x) = x to 1e3 times the Newton tolerance) is refused."""
+    if bif.kind != "period-doubling":
+        raise FieldError("bifurcation", f"branch switching needs a period-doubling point, got {bif.kind}")
+    targets = targets_of(parameter)
+    st, cfg = _settings_and_cfg(dict(settings))
+    at = params.replace(**{t: bif.value for t in targets})
+    single = _PeriodMap(at, targets, bif.period, cfg)
+    x, _, jac, _, _ = single.linearised(single.basis @ bif.state, bif.value, st.fd_step)
+    w, v = np.linalg.eig(jac)
+    k = int(np.argmin(np.abs(w + 1.0)))
+    vec = np.real(v[:, k])
+    vec /= np.linalg.norm(vec)
+    tracer = _Tracer(_PeriodMap(at, targets, 2 * bif.period, cfg), st, bounds)
+    z_star = single.basis @ bif.state
+    row = np.append(vec, 0.0)
+    for sign in (1.0, -1.0):
+        guess = np.append(z_star + sign * amplitude * vec, bif.value)
+        point = tracer.correct(guess, row, float(row @ np.append(z_star, 0.0)) + sign * amplitude)
+        if point is None:
+            continue
+        half = single.image(point.x, point.lam)[-1]
+        if np.abs(half - point.x).max() / max(1.0, np.abs(point.x).max()) < 1e3 * st.newton_tol:
+            continue  # the period-p orbit itself, not the doubled one
+        point = tracer.orient(point, sign * row)
+        direction = 1 if point.tangent[-1] >= 0 else -1
+        return tracer.run(point, direction, targets, 2 * bif.period)
+    raise FieldError("bifurcation", f"no doubled orbit found near {'/'.join(targets)} = {bif.value:g}")
