@@ -254,6 +254,7 @@ class Branch:
     residual: np.ndarray  # (m,) |P^p(x) - x|_inf / max(1, |x|_inf)
     arclength: np.ndarray  # (m,)
     iterations: np.ndarray  # (m,) corrector iterations
+    tangents: np.ndarray  # (m, d + 1) unit tangent (dz, dlam) in the constraint coordinates z = B x
     x_min: np.ndarray  # (m, 2N) each mesh coordinate's minimum over the cycle
     x_max: np.ndarray  # (m, 2N)
     crossings: np.ndarray  # (m, 2N, 2) crossings of +D, -D per cycle
@@ -648,6 +649,7 @@ def _assemble(points: list[_Point], events: list[Bifurcation], arclength: list[f
         residual=np.array([p.residual for p in points]),
         arclength=np.array(arclength),
         iterations=np.array([p.iterations for p in points]),
+        tangents=np.array([p.tangent for p in points]),
         x_min=np.array([p.contacts.x_min if p.contacts else empty for p in points]),
         x_max=np.array([p.contacts.x_max if p.contacts else empty for p in points]),
         crossings=np.array([p.contacts.crossings if p.contacts else np.zeros((meshes, 2), int) for p in points]),
