@@ -218,3 +218,24 @@ def test_bad_input_names_the_field():
         with pytest.raises(FieldError) as err:
             continue_orbit(HARMONIC, x, args.pop("period"), args.pop("parameter"), args.pop("bounds"), **args)
         assert err.value.field == field
+
+
+def test_fold_curve_passes_through_the_folds_at_another_eps(backlash_branch):
+    """The fold curve in (omega, eps) from the upper fold at eps 0.02: on it a multiplier is
+    +1 (to 1e-6), and at eps 0.026 (a point of the curve) a one-parameter branch in omega at
+    that fixed eps, continued independently, locates a fold at the curve's omega (to 1e-6)."""
+    from pgtcore.continuation import continue_curve
+
+    fold = max((b for b in backlash_branch.bifurcations if b.kind == "fold"), key=lambda b: b.value)
+    curve = continue_curve(BACKLASH, fold, "omega", "eps", (0.8, 1.6), (0.015, 0.026), ds=0.005, max_points=12)
+    assert len(curve) >= 6 and (curve.residual <= 1e-10).all()
+    assert (np.abs(curve.multipliers - 1).min(axis=1) < 1e-6).all()
+    end = int(np.argmax(curve.values[:, 1]))
+    omega_c, eps_c = curve.values[end]
+    p = BACKLASH.replace(eps1=float(eps_c), eps2=float(eps_c), omega=float(omega_c) - 0.02)
+    orbit = pgtcore.shoot(p, curve.states[end][None], 1)
+    assert orbit.converged
+    branch = continue_orbit(p, orbit.fixed_point, 1, "omega", (omega_c - 0.05, omega_c + 0.05), ds=0.005,
+                            ds_max=0.01, contacts=False, max_points=60)
+    folds = [b.value for b in branch.bifurcations if b.kind == "fold"]
+    assert folds and min(abs(f - omega_c) for f in folds) < 1e-6
