@@ -21,7 +21,8 @@ located point is an orbit to the Newton tolerance:
 - `grazing`: the number of crossings of x = +-D of a mesh per cycle changes, the new
   crossings born where an extremum of the mesh coordinate touches the level with zero
   velocity (the evidence: the extremum's distance from the level at the located point);
-  `contact-sequence`: the crossings per cycle keep their numbers but change their order.
+  `contact-sequence`: a mesh's crossings per cycle keep their numbers but change their
+  cyclic order (+D, -D, ...).
 """
 
 from __future__ import annotations
@@ -163,12 +164,16 @@ class Contacts:
     sequence: tuple[tuple[int, int], ...]  # (mesh, +1 | -1) in time order
     graze: np.ndarray  # (2N, 2): |interior extremum - level| closest to +D, to -D
 
-    def word(self) -> tuple[tuple[int, int], ...]:
-        """The sequence as a cyclic word (its least rotation): the choice of t = 0 drops out."""
-        s = self.sequence
-        if not s:
-            return s
-        return min(tuple(s[i:] + s[:i]) for i in range(len(s)))
+    def word(self) -> tuple[tuple[int, ...], ...]:
+        """Per mesh, the cyclic word of the levels it crosses (+1 for +D, -1 for -D) as its least
+        rotation: the choice of t = 0 and the interleaving of different meshes (no
+        bifurcation: crossings of different meshes pass each other smoothly) drop out."""
+        meshes = len(self.x_min)
+        out = []
+        for m in range(meshes):
+            s = tuple(level for mesh, level in self.sequence if mesh == m)
+            out.append(min((s[i:] + s[:i] for i in range(len(s))), default=()))
+        return tuple(out)
 
 
 def contacts_of(t: np.ndarray, y: np.ndarray, n: int, d1: float, d2: float) -> Contacts:
@@ -624,7 +629,9 @@ class _Tracer:
         else:
             at = p_hi
             evidence = {"sequence_left": [list(e) for e in p_lo.contacts.word()],
-                        "sequence_right": [list(e) for e in p_hi.contacts.word()]}
+                        "sequence_right": [list(e) for e in p_hi.contacts.word()],
+                        "mesh": next((m for m, (u, v) in enumerate(zip(p_lo.contacts.word(), p_hi.contacts.word()))
+                                      if u != v), -1)}
         return [self._bif(kind, at, width, index, evidence)]
 
     def _arc(self, a: _Point, p: _Point) -> float:
