@@ -21,6 +21,7 @@ from distributed import Client, LocalCluster
 from api.spec import StudySpec
 from .blocks import evaluate_block
 from .plugins import WarmKernels
+from . import orbit_continuation
 from .postprocess import label_store, sample_counts
 from .sampling import largest_error, stop_reason
 from .store import StudyStore
@@ -156,6 +157,9 @@ def _run(study: Study, store: StudyStore, client: Client, on_progress, should_st
     if study.sampled:
         _sample_rounds(study, store, client, wave)
     label_store(store.url, client=client, storage_options=store.storage_options)
+    if study.spec.orbit_continuation is not None and not orbit_continuation.done(store):
+        # one task on a worker: a branch is sequential along its arclength
+        client.submit(orbit_continuation.run, store.url, store.storage_options, pure=False).result()
     return progress
 
 

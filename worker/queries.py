@@ -580,3 +580,18 @@ def table_view(ds: xr.Dataset, table: str) -> xr.Dataset:
     dim = {"catalogue": "attractor", "events": "event"}[table]
     keep = [n for n, v in ds.data_vars.items() if v.dims[:1] == (dim,)]
     return ds[keep]  # with the coordinates of those variables' dims
+
+
+def orbit_continuation(store: str) -> xr.Dataset:
+    """The study's continued branches, bifurcations and two-parameter curves (the group
+    `orbit_continuation`); bifurcation kinds as names, evidence per bifurcation (JSON)."""
+    try:
+        ds = xr.open_zarr(store, group="orbit_continuation", consolidated=False)
+    except (KeyError, FileNotFoundError, OSError, ValueError):
+        raise FieldError("orbit_continuation", "this study has no orbit continuation (yet)") from None
+    kinds = list(ds.attrs.get("kinds", []))
+    ds = ds.load()
+    ds["bifurcation_type"] = ("bifurcation", np.array([kinds[k] for k in ds["bifurcation_kind"].values], dtype=object))
+    curve_kinds = list(ds.attrs.get("curve_kinds", []))
+    ds["curve_type"] = ("curve", np.array([curve_kinds[k] for k in ds["curve_kind"].values], dtype=object))
+    return ds

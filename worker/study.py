@@ -172,6 +172,10 @@ class Study:
             raise SpecError("integration.n_record", "must be >= 2")
         if self.spec.samples is not None:
             self._validate_samples()
+        if self.spec.orbit_continuation is not None:
+            from .orbit_continuation import validate
+
+            validate(self)
 
     def _validate_samples(self) -> None:
         """Planet numbers against the model's N; table rows on the kinematic constraint (a

@@ -1,0 +1,231 @@
+"""The orbit-continuation part of a study (spec `orbit_continuation:`): branches of periodic
+orbits continued in the scan parameter over the scan's range, their located bifurcations,
+the doubled branches switched onto at period doublings and two-parameter curves, stored in
+the study's store as the group `orbit_continuation` (xarray.open_zarr(url,
+group="orbit_continuation")). Written once, whole, after the grid; a recomputation replaces it."""
+
+from __future__ import annotations
+
+import json
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+import zarr
+
+import pgtcore
+from pgtcore.continuation import (CURVE_KINDS, KINDS, Bifurcation, Branch, Curve, continue_curve, continue_orbit,
+                                  switch_period_doubling, targets_of)
+from pgtcore.errors import FieldError
+from pgtcore.vocabulary import Motion
+
+from .store import StudyStore
+from .study import SpecError, Study
+
+GROUP = "orbit_continuation"
+
+
+@dataclass
+class Result:
+    branches: list[Branch] = field(default_factory=list)
+    parents: list[int] = field(default_factory=list)  # the bifurcation a branch was switched from, -1: a start
+    starts: list[int] = field(default_factory=list)  # the spec's start index
+    curves: list[Curve] = field(default_factory=list)
+    failures: list[dict] = field(default_factory=list)  # starts or switches that found no orbit, and why
+
+
+def validate(study: Study) -> None:
+    """What only pgtcore knows: the second parameter of each curve (SpecError at its field)."""
+    oc = study.spec.orbit_continuation
+    if oc is None:
+        return
+    try:
+        targets_of(study.spec.scan.targets)
+    except FieldError as err:
+        raise SpecError("scan.name", f"cannot be continued: {err.message}") from None
+    for i, curve in enumerate(oc.curves):
+        try:
+            targets = targets_of(curve.second)
+        except FieldError as err:
+            raise SpecError(f"orbit_continuation.curves[{i}].second", err.message) from None
+        for v in (curve.start, curve.stop):
+            try:
+                study.base.replace(**{t: float(v) for t in targets})
+            except pgtcore.ParameterError as err:
+                raise SpecError(f"orbit_continuation.curves[{i}].start", err.message) from None
+
+
+def _start_state(study: Study, store: StudyStore, index: int) -> tuple[pgtcore.Params, np.ndarray]:
+    start = study.spec.orbit_continuation.starts[index]  # type: ignore[union-attr]
+    p = study.base.replace(**{t: float(start.at) for t in study.spec.scan.targets})
+    if start.state is not None:
+        s = start.state
+        x = pgtcore.initial_states(p, [s.get("x_s", 0.0)], [s.get("v_s", 0.0)], s.get("x_r", 0.0), s.get("v_r", 0.0))
+        return p, x[0]
+    root = store.group("r")
+    k = int(np.argmin(np.abs(study.scan_values - start.at)))
+    period = root["period"][k].ravel()
+    motion = root["motion"][k].ravel()
+    hits = np.nonzero((period == start.period) & (motion == int(Motion.PERIODIC)))[0]
+    if not len(hits):
+        raise FieldError(f"orbit_continuation.starts[{index}]", f"no stored period-{start.period} cell at "
+                         f"{study.spec.scan.name} = {study.scan_values[k]:g}; give a state")
+    state = root["final_state"][k].reshape(-1, root["final_state"].shape[-1])[hits[0]]
+    # the stored cell is at the stored scan value: the branch starts there
+    return study.params_at(k), np.asarray(state, dtype=float)
+
+
+def compute(study: Study, store: StudyStore) -> Result:
+    oc = study.spec.orbit_continuation
+    assert oc is not None
+    settings = dict(study.spec.integration.kernel_settings())
+    for name in ("method", "n_transient", "transient_budget", "n_record", "shoot_tol", "capture_radius", "max_period",
+                 "chaos_tol", "probe_start", "verify_factor", "early_stop"):
+        settings.pop(name, None)  # cell classification only; Integration's defaults stand
+    steps = dict(ds=oc.ds, ds_max=oc.ds_max, max_points=oc.max_points, newton_tol=settings.pop("newton_tol", 1e-10))
+    scan = study.scan_values
+    bounds = (float(scan.min()), float(scan.max()))
+    name = study.spec.scan.targets
+    out = Result()
+    queue: list[tuple[pgtcore.Params, np.ndarray, int, int, int, int]] = []  # params, x, period, dir, start, parent
+    for i, start in enumerate(oc.starts):
+        try:
+            p, x = _start_state(study, store, i)
+        except FieldError as err:
+            out.failures.append({"start": i, "field": err.field, "message": err.message})
+            continue
+        for direction in ((1, -1) if start.direction == "both" else ((1,) if start.direction == "up" else (-1,))):
+            queue.append((p, x, start.period, direction, i, -1))
+    bifs: list[tuple[int, Bifurcation]] = []
+    for p, x, period, direction, start_index, parent in queue:
+        if len(out.branches) >= oc.max_branches:
+            break
+        try:
+            br = continue_orbit(p, x, period, name, bounds, direction=direction, **steps, **settings)
+        except FieldError as err:
+            out.failures.append({"start": start_index, "field": err.field, "message": err.message})
+            continue
+        _add(out, br, parent, start_index, bifs)
+    # doubled branches (breadth first: each located period doubling once, within max_branches)
+    done = 0
+    while oc.switch and done < len(bifs) and len(out.branches) < oc.max_branches:
+        b_index, bif = bifs[done][0], bifs[done][1]
+        done += 1
+        if bif.kind != "period-doubling" or bif.period * 2 > 64:
+            continue
+        p = study.base.replace(**{t: bif.value for t in name})
+        try:
+            br = switch_period_doubling(p, bif, name, bounds, **steps, **settings)
+        except FieldError as err:
+            out.failures.append({"bifurcation": done - 1, "field": err.field, "message": err.message})
+            continue
+        _add(out, br, done - 1, out.starts[b_index], bifs)
+    for i, curve in enumerate(oc.curves):
+        chosen = [b for _, b in bifs if b.kind == curve.kind][: curve.max_curves]
+        for bif in chosen:
+            p = study.base.replace(**{t: bif.value for t in name})
+            try:
+                out.curves.append(continue_curve(p, bif, name, curve.second, bounds, (curve.start, curve.stop),
+                                                 max_points=curve.max_points, ds=oc.ds, ds_max=oc.ds_max,
+                                                 **settings))
+            except FieldError as err:
+                out.failures.append({"curve": i, "field": err.field, "message": err.message})
+    return out
+
+
+def _add(out: Result, br: Branch, parent: int, start: int, bifs: list[tuple[int, Bifurcation]]) -> None:
+    out.branches.append(br)
+    out.parents.append(parent)
+    out.starts.append(start)
+    bifs.extend((len(out.branches) - 1, b) for b in br.bifurcations)
+
+
+def write(store: StudyStore, result: Result) -> None:
+    """The group `orbit_continuation`: points of all branches along `point` (with their
+    branch), bifurcations along `bifurcation`, two-parameter curve points along `curve_point`."""
+    root = store.group("r+")
+    group = root.require_group(GROUP)
+    brs = result.branches
+    nd = brs[0].states.shape[1] if brs else 0
+    nm = max((b.multipliers.shape[1] for b in brs), default=0)
+    cat = (lambda f, empty: np.concatenate([f(b) for b in brs]) if brs else empty)  # noqa: E731
+    mult = cat(lambda b: b.multipliers, np.zeros((0, nm), complex))
+    bif_rows = [(i, b) for i, br in enumerate(brs) for b in br.bifurcations]
+    bif_mult = np.array([b.multipliers for _, b in bif_rows]) if bif_rows else np.zeros((0, nm), complex)
+    curves = result.curves
+    arrays = {
+        "point_branch": (np.concatenate([np.full(len(b), i) for i, b in enumerate(brs)]).astype(np.int32)
+                         if brs else np.zeros(0, np.int32), ("point",)),
+        "value": (cat(lambda b: b.values, np.zeros(0)), ("point",)),
+        "state": (cat(lambda b: b.states, np.zeros((0, nd))), ("point", "state")),
+        "multiplier_re": (mult.real.copy(), ("point", "multiplier")),
+        "multiplier_im": (mult.imag.copy(), ("point", "multiplier")),
+        "spectral_radius": (cat(lambda b: b.spectral_radius, np.zeros(0)), ("point",)),
+        "stable": (cat(lambda b: b.stable, np.zeros(0, bool)), ("point",)),
+        "residual": (cat(lambda b: b.residual, np.zeros(0)), ("point",)),
+        "arclength": (cat(lambda b: b.arclength, np.zeros(0)), ("point",)),
+        "x_s1_min": (cat(lambda b: b.x_min[:, 0], np.zeros(0)), ("point",)),
+        "x_s1_max": (cat(lambda b: b.x_max[:, 0], np.zeros(0)), ("point",)),
+        "branch_period": (np.array([b.period for b in brs], dtype=np.int32), ("branch",)),
+        "branch_parent": (np.array(result.parents, dtype=np.int32), ("branch",)),
+        "branch_start": (np.array(result.starts, dtype=np.int32), ("branch",)),
+        "bifurcation_branch": (np.array([i for i, _ in bif_rows], dtype=np.int32), ("bifurcation",)),
+        "bifurcation_kind": (np.array([KINDS.index(b.kind) for _, b in bif_rows], dtype=np.int8), ("bifurcation",)),
+        "bifurcation_value": (np.array([b.value for _, b in bif_rows], dtype=float), ("bifurcation",)),
+        "bifurcation_state": (np.array([b.state for _, b in bif_rows]).reshape(-1, nd), ("bifurcation", "state")),
+        "bifurcation_tolerance": (np.array([b.tolerance for _, b in bif_rows], dtype=float), ("bifurcation",)),
+        "bifurcation_multiplier_re": (bif_mult.real.copy(), ("bifurcation", "multiplier")),
+        "bifurcation_multiplier_im": (bif_mult.imag.copy(), ("bifurcation", "multiplier")),
+        "curve_point_curve": (np.concatenate([np.full(len(c), i) for i, c in enumerate(curves)]).astype(np.int32)
+                              if curves else np.zeros(0, np.int32), ("curve_point",)),
+        "curve_value": (np.concatenate([c.values[:, 0] for c in curves]) if curves else np.zeros(0), ("curve_point",)),
+        "curve_value2": (np.concatenate([c.values[:, 1] for c in curves]) if curves else np.zeros(0),
+                         ("curve_point",)),
+        "curve_kind": (np.array([CURVE_KINDS.index(c.kind) for c in curves], dtype=np.int8), ("curve",)),
+    }
+    for key, (values, dims) in arrays.items():
+        shape = values.shape
+        arr = group.create_array(key, shape=shape, chunks=tuple(max(1, n) for n in shape), dtype=values.dtype,
+                                 dimension_names=dims, overwrite=True)
+        if values.size:
+            arr[...] = values
+    group.attrs.update({
+        "parameter": list(brs[0].parameter) if brs else [],
+        "kinds": list(KINDS), "curve_kinds": list(CURVE_KINDS),
+        "curve_parameters": [list(c.parameters[1]) for c in curves],
+        "branch_stop": [b.stop for b in brs],
+        "bifurcation_evidence": json.dumps([_jsonable(b.evidence) for _, b in bif_rows]),
+        "curve_stop": [list(c.stop) for c in curves],
+        "failures": json.dumps(result.failures),
+        "complete": True,
+    })
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", category=UserWarning)
+        zarr.consolidate_metadata(store._mapper())
+
+
+def _jsonable(d: dict) -> dict:
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, (np.floating, np.integer)):
+            v = v.item()
+        out[k] = v
+    return out
+
+
+def run(store_url: str, storage_options: dict | None = None) -> dict:
+    """Compute and store the study's orbit continuation (a Dask task); a summary back."""
+    store = StudyStore(store_url, storage_options)
+    study = store.study()
+    result = compute(study, store)
+    write(store, result)
+    return {"branches": len(result.branches), "points": int(sum(len(b) for b in result.branches)),
+            "bifurcations": int(sum(len(b.bifurcations) for b in result.branches)), "curves": len(result.curves),
+            "failures": len(result.failures)}
+
+
+def done(store: StudyStore) -> bool:
+    try:
+        return bool(store.group("r")[GROUP].attrs.get("complete", False))
+    except KeyError:
+        return False
