@@ -234,6 +234,12 @@ class Client:
         r = self._call("GET", f"/studies/{study_id}/events", params={"basin_changes": str(basin_changes).lower()})
         return pd.DataFrame(r["events"])
 
+    def orbit_continuation(self, study_id: str) -> xr.Dataset:
+        """The study's continued branches (along `point`, with `point_branch`), bifurcations
+        (along `bifurcation`; `bifurcation_kind` indexes attrs["kinds"]) and two-parameter curve
+        points (along `curve_point`), as stored (spec orbit_continuation)."""
+        return self._netcdf(f"/studies/{study_id}/orbit-continuation", {"format": "netcdf"})
+
     def trajectory(self, study_id: str, scan: float, x: float, y: float, periods: int = 8,
                    transient: bool = False) -> xr.Dataset:
         """One stored cell: x_s1, v_s1 over time on its stored attractor (drawn from its stored

@@ -98,6 +98,7 @@ class _PeriodMap:
         self._images = _Entry(K.poincare_periods)
         self._dense = _Entry(K.dense_periods)
         self.evaluations = 0
+        self.last_cycle = np.empty((0, self.nd))  # x, P(x), ..., P^(p-1)(x) of the last linearisation
 
     def params_at(self, lam: float) -> Params:
         return self.base.replace(**{t: float(lam) for t in self.targets})
@@ -133,7 +134,9 @@ class _PeriodMap:
         mono = np.empty((self.nd, self.nd))
         ok = self._monodromy(self.n, x, self.period, g, model, model_lin, self.cfg.event_location, self.cfg.bound,
                              mono)
-        y = self.image(x, lam, spp)[-1]
+        images = self.image(x, lam, spp)
+        y = images[-1]
+        self.last_cycle = np.vstack([x[None], images[:-1]])
         h = h_rel * max(1.0, abs(lam))
         # the same step grid on both sides: the map, not the grid, is differentiated
         up, down = self.image(x, lam + h, spp)[-1], self.image(x, lam - h, spp)[-1]
@@ -255,6 +258,7 @@ class Branch:
     period: int
     values: np.ndarray  # (m,) the parameter
     states: np.ndarray  # (m, 4N) the orbit's point at t = 0
+    cycles: np.ndarray  # (m, p, 4N) its Poincare points x, P(x), ..., P^(p-1)(x)
     multipliers: np.ndarray  # (m, d) complex, by decreasing modulus
     residual: np.ndarray  # (m,) |P^p(x) - x|_inf / max(1, |x|_inf)
     arclength: np.ndarray  # (m,)
@@ -290,6 +294,7 @@ class _Point:
     iterations: int
     contacts: Contacts | None
     jac: np.ndarray
+    cycle: np.ndarray  # (p, 4N)
 
     @property
     def u(self) -> np.ndarray:
@@ -405,7 +410,7 @@ class _Tracer:
             tt, yy = self.pmap.dense(x, lam)
             p = self.pmap.params_at(lam)
             contacts = contacts_of(tt, yy, self.pmap.n, p.D1, p.D2)
-        return _Point(z.copy(), lam, x.copy(), t, mult, res, it, contacts, jac)
+        return _Point(z.copy(), lam, x.copy(), t, mult, res, it, contacts, jac, self.pmap.last_cycle.copy())
 
     def orient(self, point: _Point, reference: np.ndarray) -> _Point:
         if point.tangent @ reference < 0:
@@ -652,6 +657,7 @@ def _assemble(points: list[_Point], events: list[Bifurcation], arclength: list[f
         period=period,
         values=np.array([p.lam for p in points]),
         states=np.array([p.x for p in points]),
+        cycles=np.array([p.cycle for p in points]),
         multipliers=np.array([p.multipliers for p in points]),
         residual=np.array([p.residual for p in points]),
         arclength=np.array(arclength),

@@ -212,3 +212,20 @@ class Renderer:
 
     def close(self) -> None:
         self._pool.shutdown(wait=False, cancel_futures=True)
+
+
+def _continuation_arrays(store: str) -> dict:
+    ds = queries.orbit_continuation(store)
+    out = {name: ds[name].values for name in ds.data_vars}
+    out["curve_parameters"] = list(ds.attrs.get("curve_parameters", []))
+    return out
+
+
+def continuation_plot(store: str, spec: dict, view: str, fmt: str, dpi: int) -> bytes:
+    scan, _, _, _ = _names(spec)
+    oc = _continuation_arrays(store)
+    if view == "curves":
+        return plots.continued_curves(oc, scan, _heading(spec, "two-parameter curves"), fmt, dpi)
+    data = queries.coloured_bifurcation(store, "x_s1")
+    return plots.continued_branches(data["scan"], data["value"], oc, scan,
+                                    _heading(spec, "continued branches on the bifurcation diagram"), fmt, dpi)

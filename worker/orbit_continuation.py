@@ -153,17 +153,21 @@ def write(store: StudyStore, result: Result) -> None:
     bif_rows = [(i, b) for i, br in enumerate(brs) for b in br.bifurcations]
     bif_mult = np.array([b.multipliers for _, b in bif_rows]) if bif_rows else np.zeros((0, nm), complex)
     curves = result.curves
+    pmax = max((b.period for b in brs), default=1)
     arrays = {
         "point_branch": (np.concatenate([np.full(len(b), i) for i, b in enumerate(brs)]).astype(np.int32)
                          if brs else np.zeros(0, np.int32), ("point",)),
         "value": (cat(lambda b: b.values, np.zeros(0)), ("point",)),
-        "state": (cat(lambda b: b.states, np.zeros((0, nd))), ("point", "state")),
+        "orbit_state": (cat(lambda b: b.states, np.zeros((0, nd))), ("point", "state")),
         "multiplier_re": (mult.real.copy(), ("point", "multiplier")),
         "multiplier_im": (mult.imag.copy(), ("point", "multiplier")),
         "spectral_radius": (cat(lambda b: b.spectral_radius, np.zeros(0)), ("point",)),
         "stable": (cat(lambda b: b.stable, np.zeros(0, bool)), ("point",)),
         "residual": (cat(lambda b: b.residual, np.zeros(0)), ("point",)),
         "arclength": (cat(lambda b: b.arclength, np.zeros(0)), ("point",)),
+        "cycle_x_s1": (np.concatenate([np.pad(b.cycles[:, :, 0], ((0, 0), (0, pmax - b.period)),
+                                              constant_values=np.nan) for b in brs]) if brs else np.zeros((0, 1)),
+                       ("point", "cycle")),
         "x_s1_min": (cat(lambda b: b.x_min[:, 0], np.zeros(0)), ("point",)),
         "x_s1_max": (cat(lambda b: b.x_max[:, 0], np.zeros(0)), ("point",)),
         "branch_period": (np.array([b.period for b in brs], dtype=np.int32), ("branch",)),
@@ -192,12 +196,12 @@ def write(store: StudyStore, result: Result) -> None:
     group.attrs.update({
         "parameter": list(brs[0].parameter) if brs else [],
         "kinds": list(KINDS), "curve_kinds": list(CURVE_KINDS),
-        "curve_parameters": [list(c.parameters[1]) for c in curves],
+        "curve_parameters": ["/".join(c.parameters[1]) for c in curves],
         "branch_stop": [b.stop for b in brs],
         "bifurcation_evidence": json.dumps([_jsonable(b.evidence) for _, b in bif_rows]),
-        "curve_stop": [list(c.stop) for c in curves],
+        "curve_stop": [",".join(c.stop) for c in curves],
         "failures": json.dumps(result.failures),
-        "complete": True,
+        "complete": 1,
     })
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", category=UserWarning)

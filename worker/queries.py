@@ -588,7 +588,7 @@ def orbit_continuation(store: str) -> xr.Dataset:
     try:
         ds = xr.open_zarr(store, group="orbit_continuation", consolidated=False)
     except (KeyError, FileNotFoundError, OSError, ValueError):
-        raise FieldError("orbit_continuation", "this study has no orbit continuation (yet)") from None
+        raise NotComputed("this study has no orbit continuation (yet)") from None
     kinds = list(ds.attrs.get("kinds", []))
     ds = ds.load()
     ds["bifurcation_type"] = ("bifurcation", np.array([kinds[k] for k in ds["bifurcation_kind"].values], dtype=object))

@@ -302,3 +302,46 @@ async def lifetime(study_id: str, value: Finite, registry: RegistryDep, settings
     return clean({"scan_name": spec["scan"]["name"], "scan": float(times[spec["scan"]["name"]]),
                   "x_name": xd, "y_name": yd, "x": times[xd].values, "y": times[yd].values,
                   "transient_periods": times.values, "captured": json.loads(times.attrs["captured_json"])})
+
+
+@router.get("/orbit-continuation", summary="Continued periodic-orbit branches (stable and unstable), their located "
+            "bifurcations and two-parameter curves (spec orbit_continuation)")
+async def orbit_continuation(study_id: str, registry: RegistryDep, settings: SettingsDep, renderer: RendererDep,
+                             view: Annotated[str, Query(pattern="^(branches|curves)$", description="a figure's view: "
+                                             "branches (on the grid's bifurcation diagram, with multipliers) or "
+                                             "curves (two-parameter)")] = "branches",
+                             format: DataFormat = "json", dpi: Dpi = 150):
+    store, spec = await run_in_threadpool(_context, registry, settings, study_id)
+    if not spec.get("orbit_continuation"):
+        raise unprocessable(["path", "study_id"], "this study has no orbit_continuation in its spec")
+    if format == "netcdf":
+        return await run_in_threadpool(netcdf_file, settings, lambda: queries.orbit_continuation(store)
+                                       .drop_vars(["bifurcation_type", "curve_type"]),
+                                       f"{study_id}-orbit-continuation.nc")
+    if format != "json":
+        data = await _figure(renderer, registry, study_id, ("orbit-continuation", view, format, dpi),
+                             render.continuation_plot, store, spec, view, format, dpi)
+        return _as(format, data, f"orbit-continuation-{view}")
+
+    def read() -> dict:
+        ds = queries.orbit_continuation(store)
+        evidence = json.loads(ds.attrs.get("bifurcation_evidence", "[]"))
+        return {"parameter": list(ds.attrs.get("parameter", [])),
+                "branches": [{"branch": b, "period": int(ds["branch_period"][b]), "parent": int(ds["branch_parent"][b]),
+                              "stop": ds.attrs["branch_stop"][b],
+                              "value": ds["value"].values[ds["point_branch"].values == b],
+                              "stable": ds["stable"].values[ds["point_branch"].values == b],
+                              "spectral_radius": ds["spectral_radius"].values[ds["point_branch"].values == b],
+                              "x_s1": ds["cycle_x_s1"].values[ds["point_branch"].values == b]}
+                             for b in range(ds.sizes.get("branch", 0))],
+                "bifurcations": [{"type": str(ds["bifurcation_type"].values[i]), "branch": int(ds["bifurcation_branch"][i]),
+                                  "value": float(ds["bifurcation_value"][i]), "tolerance": float(ds["bifurcation_tolerance"][i]),
+                                  "state": ds["bifurcation_state"].values[i], "evidence": evidence[i]}
+                                 for i in range(ds.sizes.get("bifurcation", 0))],
+                "curves": [{"type": str(ds["curve_type"].values[c]), "second": ds.attrs["curve_parameters"][c],
+                            "value": ds["curve_value"].values[ds["curve_point_curve"].values == c],
+                            "value2": ds["curve_value2"].values[ds["curve_point_curve"].values == c]}
+                           for c in range(ds.sizes.get("curve", 0))],
+                "failures": json.loads(ds.attrs.get("failures", "[]"))}
+
+    return clean(await run_in_threadpool(reading, read))

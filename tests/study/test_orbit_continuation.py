@@ -58,7 +58,7 @@ def test_study_stores_the_branches_pgtcore_computes(tmp_path):
     assert "period-doubling" in kinds
     # the stored up-branch equals pgtcore's continuation from the stored cell
     study = Study.from_spec(load_spec(SPEC))
-    root_state = ds["state"].values[ds["point_branch"].values == 0][0]
+    root_state = ds["orbit_state"].values[ds["point_branch"].values == 0][0]
     p = study.params_at(0)
     direct = continue_orbit(p, root_state, 1, ("eps1", "eps2"), (0.02, 0.035), ds=0.002, ds_max=0.01, max_points=40)
     stored = ds["value"].values[ds["point_branch"].values == 0]
