@@ -100,7 +100,7 @@ class Integration:
         return min(self.max_period, self.n_record // 2)
 
 
-def _model_vector(p: Params, bound: float, linear: bool = False) -> np.ndarray:
+def model_vector(p: Params, bound: float, linear: bool = False) -> np.ndarray:
     """The kernel's scalar parameters; `linear` zeroes loads, excitation and backlash
     offsets, which turns the right-hand side into its tangent map A(t, regime) v."""
     m = np.zeros(K.N_MODEL)
@@ -174,13 +174,13 @@ def prepare(p: Params, cfg: Integration) -> Prepared:
     tables = mesh_tables(p)
     spp = effective_steps_per_period(p, cfg)
     grid = step_grid(tables, spp)
-    model = _model_vector(p, cfg.bound)
+    model = model_vector(p, cfg.bound)
     offsets = np.concatenate([tables.sun_phases, tables.ring_phases])
     table = K.coefficient_table(
         p.n_planets, grid.tau0, grid.dtau, grid.piece, grid.wrap, tables.breaks, tables.coeffs, offsets, model,
         K.n_coefficients(p.n_planets))
     g = (grid.tau0, grid.dtau, grid.piece, grid.wrap, table, tables.breaks, tables.coeffs, offsets)
-    return Prepared(model, _model_vector(p, cfg.bound, linear=True), grid, g, spp)
+    return Prepared(model, model_vector(p, cfg.bound, linear=True), grid, g, spp)
 
 
 def kernel_settings(cfg: Integration) -> tuple[np.ndarray, np.ndarray]:

@@ -20,6 +20,7 @@ from distributed import Client, LocalCluster
 from api.spec import StudySpec
 from .blocks import evaluate_block
 from .plugins import WarmKernels
+from . import orbit_continuation
 from .postprocess import label_store
 from .store import StudyStore
 from .study import Study
@@ -144,6 +145,9 @@ def _run(study: Study, store: StudyStore, client: Client, on_progress, should_st
     study.initial_values.further_rounds(study, store, client, lambda: wave.run(pending_blocks(study, store)),
                                         wave.check_stop)
     label_store(store.url, client=client, storage_options=store.storage_options)
+    if study.spec.orbit_continuation is not None and not orbit_continuation.done(store):
+        # one task on a worker: a branch is sequential along its arclength
+        client.submit(orbit_continuation.run, store.url, store.storage_options, pure=False).result()
     return progress
 
 

@@ -163,6 +163,10 @@ class Study:
                 raise SpecError(f"integration.{err.field}", err.message) from None
         if integ.n_record < 2:
             raise SpecError("integration.n_record", "must be >= 2")
+        if self.spec.orbit_continuation is not None:
+            from .orbit_continuation import validate
+
+            validate(self)
 
     # -- cost -----------------------------------------------------------------------------
     def worst_case_periods(self) -> int:
