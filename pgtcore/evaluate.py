@@ -102,8 +102,9 @@ def evaluate(
     Keyword settings are fields of `Integration` (method, n_transient, transient_budget,
     n_record, steps_per_period, tolerances, ...). `parallel`: cells run on Numba's threads
     (`threads` of them, GIL released); with `parallel=False` they run serially on the
-    calling thread, which is what a Dask worker thread wants, and stable orbits found by
-    earlier cells are offered to later ones (`share_orbits`).
+    calling thread, which is what a Dask worker thread wants, and (scalar kernel) stable
+    orbits found by earlier cells are offered to later ones (`share_orbits`). The default
+    kernel is the SIMD lockstep one (`kernel`, `lanes`; its cells are independent).
 
     `settle` applies the staged chaos verdict (see `settle_batch`) to the batch; evaluating a
     block in slices, call each slice with `settle=False` and the same `known_orbits`, then
@@ -135,7 +136,13 @@ def evaluate(
 
     def run(rows: np.ndarray, start: np.ndarray, icfg_run: np.ndarray) -> None:
         out = [a[rows] for a in (poincare, stats, sec, mult, final, info)]
-        if parallel:
+        if cfg.lockstep and parallel:
+            groups = min(numba.get_num_threads(), max(1, len(start) // cfg.lanes))
+            K.integrate_lockstep_parallel(n, start, cfg.lanes, groups, icfg_run, fcfg, basis, prep.g, prep.model,
+                                          prep.model_lin, *out)
+        elif cfg.lockstep:
+            K.integrate_lockstep(n, start, cfg.lanes, icfg_run, fcfg, basis, prep.g, prep.model, prep.model_lin, *out)
+        elif parallel:
             K.integrate_batch(n, start, icfg_run, fcfg, basis, prep.g, prep.model, prep.model_lin, *out)
         else:
             K.integrate_batch_serial(n, start, icfg_run, fcfg, basis, prep.g, prep.model, prep.model_lin, known_pts,

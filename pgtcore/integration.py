@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import functools
 import math
+import os
 from dataclasses import dataclass
 from typing import Literal
 
@@ -16,6 +17,11 @@ from .mesh import StepGrid, mesh_tables, step_grid
 from .params import Params
 
 DEFAULT_BOUND = 1.0e3  # |state| beyond which a cell is labelled unbounded
+KERNELS = ("lockstep", "scalar")
+# the process-wide default kernel; PGT_KERNEL=scalar forces the scalar reference everywhere
+# (campaign workers inherit it), the `kernel` setting per call or per study spec
+DEFAULT_KERNEL = os.environ.get("PGT_KERNEL", "lockstep")
+DEFAULT_LANES = 16  # lockstep cells per group: bench/kernel.py measures 8, 16, 32
 
 
 @dataclass(frozen=True)
@@ -38,6 +44,12 @@ class Integration:
 
     The step is at most T / `steps_per_period` and at most the fastest natural period
     divided by `steps_per_natural_period`, whatever omega is.
+
+    kernel "lockstep" (default): `lanes` cells advanced together in SIMD lockstep
+    (pgtcore/_kernel/lockstep.py; docs/kernel.md), bit for bit the scalar kernel's results
+    with `share_orbits` off, which it implies (its cells are independent); "scalar": one
+    cell at a time, the reference, the only one that shares orbits between cells. Without
+    event location the scalar kernel runs.
     """
 
     method: Literal["shooting", "fixed"] = "shooting"
@@ -68,6 +80,8 @@ class Integration:
     # kinematic-constraint subspace); "symmetric": only within the invariant subspace of
     # planets moving alike (what a simulation that never breaks the planets' symmetry sees)
     subspace: Literal["constraint", "symmetric"] = "constraint"
+    kernel: Literal["lockstep", "scalar"] = DEFAULT_KERNEL  # type: ignore[assignment]
+    lanes: int = DEFAULT_LANES
 
     def __post_init__(self) -> None:
         def need(name: str, ok: bool, what: str) -> None:
@@ -94,10 +108,17 @@ class Integration:
         need("chaos_tol", math.isfinite(self.chaos_tol) and self.chaos_tol >= 0, "must be >= 0")
         need("verify_factor", self.verify_factor < 1, "must be < 1")
         need("subspace", self.subspace in ("constraint", "symmetric"), "must be 'constraint' or 'symmetric'")
+        need("kernel", self.kernel in KERNELS, "must be 'lockstep' or 'scalar'")
+        need("lanes", integer("lanes") and 1 <= self.lanes <= 256, "must be an integer in [1, 256]")
 
     @property
     def largest_period(self) -> int:
         return min(self.max_period, self.n_record // 2)
+
+    @property
+    def lockstep(self) -> bool:
+        """Whether cells run in SIMD lockstep (it needs located events)."""
+        return self.kernel == "lockstep" and self.event_location
 
 
 def _model_vector(p: Params, bound: float, linear: bool = False) -> np.ndarray:

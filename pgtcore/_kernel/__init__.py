@@ -12,12 +12,17 @@ the evidence-based classification of one cell.
   step      one step / one period / runs of periods, dense and stroboscopic output
   newton    shooting, monodromy, minimal period
   classify  period of a record, Lyapunov record, invariant curves, the window's verdict
-  cell      one cell's transient, orbit and verdict; batches of cells
+  cell      one cell's transient, orbit and verdict (stages cell_begin / cell_after between
+            transient periods); batches of cells
+  lockstep  cells in SIMD lockstep: lanes of one block advanced together in structure-of-
+            arrays layout, a lane that crosses a contact boundary redone alone, finished
+            lanes refilled with the block's next cells
 
 Only the names below are used outside the package."""
 
 from .cell import integrate_batch, integrate_batch_serial, integrate_cell
 from .classify import invariant_curve
+from .lockstep import integrate_lockstep, integrate_lockstep_parallel, lockstep_period, rk4_lanes
 from .layout import *  # every index of the layout is part of the interface
 from .newton import monodromy, monodromy_one, shoot, shoot_one
 from .rhs import coefficient_table, coefficients_at

@@ -17,7 +17,8 @@ from numba import literally, prange
 from .cache import kernel
 from .classify import _classify_window, _lyapunov_of, _period_of, _recent_period, _window
 from .events import _regimes_from_state
-from .layout import (F_CAPTURE, F_CHAOS_TOL, F_ES_TOL, F_NEWTON_TOL, F_PERIOD_TOL, F_SHOOT_TOL, F_VERIFY_FACTOR,
+from .layout import (L_END, L_FOUND_UNSTABLE, L_K, L_LOOSE, L_NEXT_CHECK, L_NEXT_PROBE, L_ON_UNSTABLE, L_WORK,
+                     N_LANE_FLOAT, N_LANE_INT, F_CAPTURE, F_CHAOS_TOL, F_ES_TOL, F_NEWTON_TOL, F_PERIOD_TOL, F_SHOOT_TOL, F_VERIFY_FACTOR,
                      I_BUDGET, I_CHECK_EVERY, I_EARLY_STOP, I_ES_MIN, I_LOCATE, I_METHOD, I_N_MAX, I_N_MIN,
                      I_N_RECORD, I_NEWTON_ITERS, I_PROBE_EVERY, I_PROBE_START, M_CHAOTIC, M_PERIODIC,
                      M_QUASIPERIODIC, M_UNBOUNDED, M_UNDETERMINED, METHOD_FIXED, N_WS, O_CAPTURED, O_DISTANCE,
@@ -106,35 +107,38 @@ def _finish_record(n, y, motion, k, n_record, work, final, info):
 
 
 @kernel
-def _brute_force_cell(n, y, regime, icfg, fcfg, basis, g, model, model_lin, ws, cw, hist, poincare, stats, sec,
-                      final, info):
-    """A fixed transient (optionally ended early by a strict repeat), then one record whose
-    repetition or evidence classifies the cell."""
+def _brute_force_after(ok, n, y, regime, icfg, fcfg, basis, g, model, model_lin, ws, cw, hist, poincare, stats, sec,
+                       final, info, st, fst, tmp):
+    """After transient period st[L_K] (ok: within the bound): the early stop, and once the
+    transient is over one record whose repetition or evidence classifies the cell.
+    Returns True when the cell is done."""
+    k = st[L_K]
+    work = fst[L_WORK]
+    if not ok:
+        _mark_unbounded(poincare, final, info, k, work)
+        return True
+    n_tr = icfg[I_N_MIN]
+    if icfg[I_EARLY_STOP] != 0 and st[L_END] == n_tr and k >= icfg[I_ES_MIN]:
+        per = _recent_period(hist, k, icfg[I_N_MAX], fcfg[F_ES_TOL])
+        if per > 0:
+            st[L_END] = k + ((n_tr - k) % per)
+    if k < st[L_END]:
+        return False
+    _brute_force_finish(n, y, regime, icfg, fcfg, basis, g, model, model_lin, ws, cw, poincare, stats, sec, final,
+                        info, k, work, tmp)
+    return True
+
+
+@kernel
+def _brute_force_finish(n, y, regime, icfg, fcfg, basis, g, model, model_lin, ws, cw, poincare, stats, sec, final,
+                        info, k, work, tmp):
+    """The record after a fixed transient (optionally ended early by a strict repeat)."""
     T = model[P_T]
-    bound = model[P_BOUND]
-    locate = icfg[I_LOCATE] != 0
     n_record = icfg[I_N_RECORD]
     n_max = icfg[I_N_MAX]
-    nd = 4 * n
-    tan1 = np.empty((1, nd))
-    tan1_new = np.empty((1, nd))
-    logs = np.empty(n_record)
-    work = 0.0
-    k = 0
-    n_tr = icfg[I_N_MIN]
-    transient_end = n_tr
-    while k < transient_end:
-        k += 1
-        work += 1.0
-        if not _transient_period(n, y, regime, g, model, model_lin, locate, ws, cw, hist, k, bound):
-            _mark_unbounded(poincare, final, info, k, work)
-            return
-        if icfg[I_EARLY_STOP] != 0 and transient_end == n_tr and k >= icfg[I_ES_MIN]:
-            per = _recent_period(hist, k, n_max, fcfg[F_ES_TOL])
-            if per > 0:
-                transient_end = k + ((n_tr - k) % per)
-    if not _window(n, y, regime, n_record, g, model, model_lin, locate, ws, cw, tan1, tan1_new, stats, sec,
-                   poincare, logs, 0, bound, basis):
+    tan1, tan1_new, logs = tmp[0], tmp[1], tmp[2]
+    if not _window(n, y, regime, n_record, g, model, model_lin, icfg[I_LOCATE] != 0, ws, cw, tan1, tan1_new, stats,
+                   sec, poincare, logs, 0, model[P_BOUND], basis):
         _mark_unbounded(poincare, final, info, k, work + 2.0 * n_record)
         return
     work += 2.0 * n_record
@@ -304,78 +308,77 @@ def _minimal_orbit(n, x_star, period, icfg, fcfg, basis, g, model, model_lin, ws
 
 
 @kernel
-def _shooting_cell(n, y, regime, icfg, fcfg, basis, g, model, model_lin, known_pts, known_p, known_n, ws, cw, hist,
-                   poincare, stats, sec, mult, final, info):
-    """The adaptive transient with its checks (every check_every periods from n_min) and
-    probes (every probe_every periods from probe_start), then the cell's orbit record or its
-    last window."""
-    nd = 4 * n
-    d = basis.shape[0]
+def _shooting_after(ok, n, y, regime, icfg, fcfg, basis, g, model, model_lin, known_pts, known_p, known_n, ws, cw,
+                    hist, poincare, stats, sec, mult, final, info, st, fst, tmp):
+    """After transient period st[L_K] (ok: within the bound) of the adaptive transient: the
+    check (every check_every periods from n_min) with Newton on a candidate period, the
+    probe (every probe_every periods from probe_start), and at the end the cell's orbit
+    record or its last window. Returns True when the cell is done."""
+    n_record = icfg[I_N_RECORD]
+    budget = icfg[I_BUDGET]
+    k = st[L_K]
+    work = fst[L_WORK]
+    if not ok:
+        _mark_unbounded(poincare, final, info, k, work)
+        return True
+    x_star, x_try, mult_try = tmp[3], tmp[4], tmp[5]
+    candidate = 0
+    period = 0
+    if k >= st[L_NEXT_CHECK]:
+        st[L_NEXT_CHECK] = k + max(1, icfg[I_CHECK_EVERY])
+        candidate, captured = _candidate_period(y, hist, k, icfg[I_N_MAX], fst[L_LOOSE], fcfg[F_CAPTURE], known_pts,
+                                                known_p, known_n)
+        if candidate > 0:
+            period, spent, cost, unstable, sat = _confirm_orbit(
+                n, y, regime, candidate, captured, k, icfg, fcfg, basis, g, model, model_lin, ws, cw, x_star,
+                mult, x_try, mult_try, info)
+            k += spent
+            work += cost
+            if period == UNBOUNDED_STAGE:
+                _mark_unbounded(poincare, final, info, k, work)
+                return True
+            if unstable:
+                st[L_FOUND_UNSTABLE] = 1
+            if sat:
+                st[L_ON_UNSTABLE] += 1
+            if period == 0:
+                fst[L_LOOSE] = max(0.1 * fst[L_LOOSE], 1e-6)  # ask for a closer repeat before the next attempt
+    if period > 0 or st[L_ON_UNSTABLE] >= 2:
+        _shooting_finish(n, y, regime, period, k, work, st[L_FOUND_UNSTABLE] != 0, icfg, fcfg, basis, g, model,
+                         model_lin, ws, cw, poincare, stats, sec, mult, final, info, tmp)
+        return True
+    if candidate == 0 and k >= st[L_NEXT_PROBE] and k + n_record <= budget:
+        st[L_NEXT_PROBE] = k + icfg[I_PROBE_EVERY]
+        k += n_record
+        work += 2.0 * n_record
+        m = _probe(n, y, regime, k, icfg, fcfg, basis, g, model, model_lin, ws, cw, hist, poincare, stats, sec,
+                   tmp[2], info)
+        if m == UNBOUNDED_STAGE:
+            _mark_unbounded(poincare, final, info, k, work)
+            return True
+        if m != M_UNDETERMINED:
+            _finish_record(n, y, m, k, n_record, work, final, info)
+            return True
+    st[L_K] = k
+    fst[L_WORK] = work
+    if k >= budget:
+        _shooting_finish(n, y, regime, 0, k, work, st[L_FOUND_UNSTABLE] != 0, icfg, fcfg, basis, g, model,
+                         model_lin, ws, cw, poincare, stats, sec, mult, final, info, tmp)
+        return True
+    return False
+
+
+@kernel
+def _shooting_finish(n, y, regime, period, k, work, found_unstable, icfg, fcfg, basis, g, model, model_lin, ws, cw,
+                     poincare, stats, sec, mult, final, info, tmp):
+    """The cell's orbit record (period > 0, x_star = tmp[3]) or, with the budget spent or
+    the cell sitting on an unstable orbit, a last window judged by its evidence."""
     T = model[P_T]
     bound = model[P_BOUND]
     locate = icfg[I_LOCATE] != 0
     n_record = icfg[I_N_RECORD]
     n_max = icfg[I_N_MAX]
-    budget = icfg[I_BUDGET]
-    check_every = max(1, icfg[I_CHECK_EVERY])
-    tan1 = np.empty((1, nd))
-    tan1_new = np.empty((1, nd))
-    logs = np.empty(n_record)
-    x_star = np.empty(nd)
-    x_try = np.empty(nd)
-    mult_try = np.empty((d, 2))
-    work = 0.0
-    k = 0
-    next_check = icfg[I_N_MIN]
-    next_probe = icfg[I_PROBE_START]
-    loose = fcfg[F_SHOOT_TOL]
-    found_unstable = False
-    # checks at which the cell sat on a converged unstable orbit (within early_stop_tol):
-    # two, at least check_every periods apart, and the cell lives on an invariant set where
-    # the orbit's instability never acts (Sect. 4.2's planet-symmetric orbits, unstable only
-    # to asymmetric perturbations that stay exactly zero): more periods change nothing
-    on_unstable = 0
-    period = 0
-    motion = M_UNDETERMINED
-    while k < budget:
-        k += 1
-        work += 1.0
-        if not _transient_period(n, y, regime, g, model, model_lin, locate, ws, cw, hist, k, bound):
-            _mark_unbounded(poincare, final, info, k, work)
-            return
-        candidate = 0
-        if k >= next_check:
-            next_check = k + check_every
-            candidate, captured = _candidate_period(y, hist, k, n_max, loose, fcfg[F_CAPTURE], known_pts, known_p,
-                                                    known_n)
-            if candidate > 0:
-                period, spent, cost, unstable, sat = _confirm_orbit(
-                    n, y, regime, candidate, captured, k, icfg, fcfg, basis, g, model, model_lin, ws, cw, x_star,
-                    mult, x_try, mult_try, info)
-                k += spent
-                work += cost
-                if period == UNBOUNDED_STAGE:
-                    _mark_unbounded(poincare, final, info, k, work)
-                    return
-                found_unstable = found_unstable or unstable
-                if sat:
-                    on_unstable += 1
-                if period == 0:
-                    loose = max(0.1 * loose, 1e-6)  # ask for a closer repeat before the next attempt
-        if period > 0 or on_unstable >= 2:
-            break
-        if candidate == 0 and k >= next_probe and k + n_record <= budget:
-            next_probe = k + icfg[I_PROBE_EVERY]
-            k += n_record
-            work += 2.0 * n_record
-            m = _probe(n, y, regime, k, icfg, fcfg, basis, g, model, model_lin, ws, cw, hist, poincare, stats, sec,
-                       logs, info)
-            if m == UNBOUNDED_STAGE:
-                _mark_unbounded(poincare, final, info, k, work)
-                return
-            if m != M_UNDETERMINED:
-                _finish_record(n, y, m, k, n_record, work, final, info)
-                return
+    tan1, tan1_new, logs, x_star, x_try, mult_try = tmp
     if period > 1:
         period, cost = _minimal_orbit(n, x_star, period, icfg, fcfg, basis, g, model, model_lin, ws, cw, mult, x_try,
                                       mult_try, info)
@@ -393,7 +396,6 @@ def _shooting_cell(n, y, regime, icfg, fcfg, basis, g, model, model_lin, known_p
         info[O_RECORD] = period
         info[O_WORK] = work
         return
-    # budget spent (or the cell sits on an unstable orbit): a last window, judged by its evidence
     ok = _window(n, y, regime, n_record, g, model, model_lin, locate, ws, cw, tan1, tan1_new, stats, sec, poincare,
                  logs, 0, bound, basis)
     work += 2.0 * n_record
@@ -418,6 +420,53 @@ def _shooting_cell(n, y, regime, icfg, fcfg, basis, g, model, model_lin, known_p
 
 
 @kernel
+def cell_scratch(n, icfg, d):
+    """Per-call scratch of the cell stages: (tan1, tan1_new, logs, x_star, x_try, mult_try)."""
+    nd = 4 * n
+    return (np.empty((1, nd)), np.empty((1, nd)), np.empty(icfg[I_N_RECORD]), np.empty(nd), np.empty(nd),
+            np.empty((d, 2)))
+
+
+@kernel
+def cell_begin(n, y0, y, regime, icfg, fcfg, basis, g, model, model_lin, ws, cw, poincare, stats, sec, mult, final,
+               info, st, fst, tmp):
+    """Load a cell: its state and regimes, cleared results and the stage counters (layout
+    L_*). Returns True if the cell is already done (a fixed method without transient)."""
+    _clear_results(info, mult)
+    for q in range(4 * n):
+        y[q] = y0[q]
+    _regimes_from_state(n, y, model, regime)
+    for i in range(st.shape[0]):
+        st[i] = 0
+    fst[L_WORK] = 0.0
+    fst[L_LOOSE] = fcfg[F_SHOOT_TOL]
+    st[L_NEXT_CHECK] = icfg[I_N_MIN]
+    st[L_NEXT_PROBE] = icfg[I_PROBE_START]
+    st[L_END] = icfg[I_N_MIN]
+    if icfg[I_METHOD] == METHOD_FIXED:
+        if st[L_END] <= 0:
+            _brute_force_finish(n, y, regime, icfg, fcfg, basis, g, model, model_lin, ws, cw, poincare, stats, sec,
+                                final, info, 0, 0.0, tmp)
+            return True
+    elif icfg[I_BUDGET] <= 0:
+        _shooting_finish(n, y, regime, 0, 0, 0.0, False, icfg, fcfg, basis, g, model, model_lin, ws, cw, poincare,
+                         stats, sec, mult, final, info, tmp)
+        return True
+    return False
+
+
+@kernel
+def cell_after(ok, n, y, regime, icfg, fcfg, basis, g, model, model_lin, known_pts, known_p, known_n, ws, cw, hist,
+               poincare, stats, sec, mult, final, info, st, fst, tmp):
+    """What follows transient period st[L_K] of a cell, by method; True when it is done."""
+    if icfg[I_METHOD] == METHOD_FIXED:
+        return _brute_force_after(ok, n, y, regime, icfg, fcfg, basis, g, model, model_lin, ws, cw, hist, poincare,
+                                  stats, sec, final, info, st, fst, tmp)
+    return _shooting_after(ok, n, y, regime, icfg, fcfg, basis, g, model, model_lin, known_pts, known_p, known_n, ws,
+                           cw, hist, poincare, stats, sec, mult, final, info, st, fst, tmp)
+
+
+@kernel
 def integrate_cell(n, y0, icfg, fcfg, basis, g, model, model_lin, known_pts, known_p, known_n,
                    poincare, stats, sec, mult, final, info):
     """One cell: adaptive transient, periodic orbit by shooting when the Poincare sequence
@@ -431,17 +480,22 @@ def integrate_cell(n, y0, icfg, fcfg, basis, g, model, model_lin, known_pts, kno
     nd = 4 * n
     ws = np.empty((N_WS, nd))
     cw = np.empty((3, n_coefficients(n)))
-    _clear_results(info, mult)
-    y = y0.copy()
+    y = np.empty(nd)
     regime = np.empty(2 * n, dtype=np.int64)
-    _regimes_from_state(n, y, model, regime)
     hist = np.empty((2 * icfg[I_N_MAX] + 2, nd))
-    if icfg[I_METHOD] == METHOD_FIXED:
-        _brute_force_cell(n, y, regime, icfg, fcfg, basis, g, model, model_lin, ws, cw, hist, poincare, stats, sec,
-                          final, info)
-    else:
-        _shooting_cell(n, y, regime, icfg, fcfg, basis, g, model, model_lin, known_pts, known_p, known_n, ws, cw,
-                       hist, poincare, stats, sec, mult, final, info)
+    st = np.zeros(N_LANE_INT, dtype=np.int64)
+    fst = np.zeros(N_LANE_FLOAT)
+    tmp = cell_scratch(n, icfg, basis.shape[0])
+    locate = icfg[I_LOCATE] != 0
+    bound = model[P_BOUND]
+    done = cell_begin(n, y0, y, regime, icfg, fcfg, basis, g, model, model_lin, ws, cw, poincare, stats, sec, mult,
+                      final, info, st, fst, tmp)
+    while not done:
+        st[L_K] += 1
+        fst[L_WORK] += 1.0
+        ok = _transient_period(n, y, regime, g, model, model_lin, locate, ws, cw, hist, st[L_K], bound)
+        done = cell_after(ok, n, y, regime, icfg, fcfg, basis, g, model, model_lin, known_pts, known_p, known_n, ws,
+                          cw, hist, poincare, stats, sec, mult, final, info, st, fst, tmp)
 
 
 @kernel(parallel=True)

@@ -71,3 +71,12 @@ W_K1, W_K2, W_K3, W_K4, W_TMP, W_YNEW, W_FS, W_FR, W_CROSS, W_FA, W_FB = range(1
 N_WS = 11
 # Coefficient workspace cw (3 rows of 7N + 1): c at the start, middle and end of a substep
 CW_START, CW_MID, CW_END = range(3)
+
+# A cell's stage counters between transient periods (cell.py: cell_begin / cell_after), one
+# row per cell in flight: integers (periods done, next check, next probe, checks sat on an
+# unstable orbit, 1 if an unstable orbit converged, end of a fixed transient) and floats
+# (work in period-equivalents, the loose repeat tolerance)
+L_K, L_NEXT_CHECK, L_NEXT_PROBE, L_ON_UNSTABLE, L_FOUND_UNSTABLE, L_END = range(6)
+N_LANE_INT = 6
+L_WORK, L_LOOSE = range(2)
+N_LANE_FLOAT = 2

@@ -1,0 +1,291 @@
+"""Cells in SIMD lockstep: a group of `lanes` cells of one block advanced together, one
+grid step at a time, in structure-of-arrays layout (state row q of every lane side by side,
+Y[q, lane]), so that the lane loop is innermost and LLVM turns it into vector instructions.
+
+All cells of a block share one parameter set, hence one step grid and one coefficient
+table: only states and contact regimes differ between lanes. The regime logic of `_rhs` is
+a select per lane (both contact branches computed, one kept), so a lane's arithmetic is
+exactly the scalar kernel's, operation for operation (no fastmath, no FMA contraction): a
+lane's state after a step is bit-identical to the scalar step's.
+
+A lane whose step leaves its regime (a mesh crosses x = +-D) is redone on its own from the
+step's start by the scalar `_advance_step` (events located, regimes switched), as the scalar
+`_advance_period` does; the other lanes keep their vector step. Between periods each lane's
+cell runs its own scalar stages (checks, Newton, probes, records: cell.cell_after); a lane
+whose cell is done takes the next cell of the block, and once none is left the group
+narrows (the last lane moves into the freed one), so no lane integrates a finished cell.
+
+Cells are independent here: no stable orbit found by one cell is offered to another (the
+serial scalar path's `share_orbits`), which is what lets lanes finish in any order. With
+orbit sharing off the scalar kernel gives bit for bit the same results."""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import literally, prange
+
+from .cache import kernel
+from .cell import cell_after, cell_begin, cell_scratch
+from .layout import (C_COS, C_H2S, C_HPR, C_HPS, C_HR, C_HS, C_KR, C_KS, I_N_MAX, L_K, L_WORK, N_LANE_FLOAT,
+                     N_LANE_INT, N_WS, P_A1, P_A2, P_BOUND, P_D1, P_D2, P_F1, P_F2, P_OC, P_OP, P_OS, P_T, P_ZR, P_ZS,
+                     n_coefficients)
+from .linalg import _bounded
+from .step import _advance_step
+
+# lockstep workspace rows (each (4N, lanes)): RK4 stages, a stage argument, the step's end
+LW_K1, LW_K2, LW_K3, LW_K4, LW_TMP, LW_YNEW = range(6)
+N_LW = 6
+
+
+@kernel(inline="always")
+def _rhs_lanes(n, w, y, c, regime, model, fs, fr, sums, out):
+    """`_rhs` for lanes 0..w-1 of y (4N, lanes): the same operations per lane, the regime
+    branches as selects."""
+    d1 = model[P_D1]
+    d2 = model[P_D2]
+    zs = model[P_ZS]
+    zr = model[P_ZR]
+    for i in range(n):
+        ks = c[C_KS * n + i]
+        kr = c[C_KR * n + i]
+        for lane in range(w):
+            r = regime[i, lane]
+            x = y[i, lane]
+            v = y[n + i, lane]
+            drive = ks * (x - d1) + zs * v
+            back = ks * (x + d1) + zs * v
+            fs[i, lane] = drive if r == 1 else (back if r == -1 else 0.0)
+            r = regime[n + i, lane]
+            x = y[2 * n + i, lane]
+            v = y[3 * n + i, lane]
+            drive = kr * (x - d2) + zr * v
+            back = kr * (x + d2) + zr * v
+            fr[i, lane] = drive if r == 1 else (back if r == -1 else 0.0)
+    s1 = sums[0]
+    s2 = sums[1]
+    s3 = sums[2]
+    for lane in range(w):
+        s1[lane] = 0.0
+        s2[lane] = 0.0
+        s3[lane] = 0.0
+    for i in range(n):
+        hs = c[C_HS * n + i]
+        h2s = c[C_H2S * n + i]
+        hr = c[C_HR * n + i]
+        for lane in range(w):
+            s1[lane] += hs * fs[i, lane]
+            s3[lane] += h2s * fs[i, lane]
+            s2[lane] += hr * fr[i, lane]
+    cw = c[C_COS * n]
+    load_s = model[P_F1] - model[P_A1] * cw
+    load_r = model[P_F2] - model[P_A2] * cw
+    o_s = model[P_OS]
+    o_c = model[P_OC]
+    o_p = model[P_OP]
+    for lane in range(w):
+        base_s = load_s - (o_s * s1[lane] + o_c * s2[lane])
+        base_r = load_r - (o_c * s3[lane] + o_c * s2[lane])
+        s1[lane] = base_s
+        s3[lane] = base_r
+    for i in range(n):
+        hps = c[C_HPS * n + i]
+        hpr = c[C_HPR * n + i]
+        for lane in range(w):
+            planet = o_p * (hps * fs[i, lane] - hpr * fr[i, lane])
+            out[i, lane] = y[n + i, lane]
+            out[n + i, lane] = s1[lane] - planet
+            out[2 * n + i, lane] = y[3 * n + i, lane]
+            out[3 * n + i, lane] = s3[lane] + planet
+
+
+@kernel
+def rk4_lanes(n, w, y, h, c0, cm, c1, regime, model, lw, fs, fr, sums):
+    """One RK4 step of lanes 0..w-1 (the scalar `_rk4`'s operations per lane); the end
+    state goes to lw[LW_YNEW]."""
+    nd = 4 * n
+    k1, k2, k3, k4, tmp, out = lw[LW_K1], lw[LW_K2], lw[LW_K3], lw[LW_K4], lw[LW_TMP], lw[LW_YNEW]
+    _rhs_lanes(n, w, y, c0, regime, model, fs, fr, sums, k1)
+    for q in range(nd):
+        for lane in range(w):
+            tmp[q, lane] = y[q, lane] + 0.5 * h * k1[q, lane]
+    _rhs_lanes(n, w, tmp, cm, regime, model, fs, fr, sums, k2)
+    for q in range(nd):
+        for lane in range(w):
+            tmp[q, lane] = y[q, lane] + 0.5 * h * k2[q, lane]
+    _rhs_lanes(n, w, tmp, cm, regime, model, fs, fr, sums, k3)
+    for q in range(nd):
+        for lane in range(w):
+            tmp[q, lane] = y[q, lane] + h * k3[q, lane]
+    _rhs_lanes(n, w, tmp, c1, regime, model, fs, fr, sums, k4)
+    for q in range(nd):
+        for lane in range(w):
+            out[q, lane] = y[q, lane] + h / 6.0 * (k1[q, lane] + 2.0 * k2[q, lane] + 2.0 * k3[q, lane] + k4[q, lane])
+
+
+@kernel
+def lockstep_period(n, w, Y, R, g, model, model_lin, lw, fs, fr, sums, crossed, y1, r1, ws, cw):
+    """One excitation period of lanes 0..w-1 (event location on): every grid step in lockstep,
+    a lane whose step leaves its regime redone alone by the scalar `_advance_step`."""
+    grid_tau0, grid_dtau, grid_piece, grid_wrap, table, breaks, coeffs, offsets = g
+    nd = 4 * n
+    T = model[P_T]
+    d1 = model[P_D1]
+    d2 = model[P_D2]
+    ynew = lw[LW_YNEW]
+    no_tan = np.empty((0, nd))
+    no_stats = np.empty(0)
+    no_sec = np.empty((0, 4))
+    no_dense = np.empty((0, nd + 1))
+    for s in range(grid_tau0.shape[0]):
+        h = grid_dtau[s] * T
+        rk4_lanes(n, w, Y, h, table[s, 0], table[s, 1], table[s, 2], R, model, lw, fs, fr, sums)
+        for lane in range(w):
+            crossed[lane] = 0
+        for i in range(n):
+            for lane in range(w):
+                # `_violation` as a mask: the regime a mesh's new position no longer belongs to
+                x = ynew[i, lane]
+                r = R[i, lane]
+                out_s = (r == 1 and x < d1) or (r == -1 and x > -d1) or (r == 0 and (x > d1 or x < -d1))
+                x = ynew[2 * n + i, lane]
+                r = R[n + i, lane]
+                out_r = (r == 1 and x < d2) or (r == -1 and x > -d2) or (r == 0 and (x > d2 or x < -d2))
+                if out_s or out_r:
+                    crossed[lane] = 1
+        any_crossed = False
+        for lane in range(w):
+            if crossed[lane] != 0:
+                any_crossed = True
+        if not any_crossed:
+            for q in range(nd):
+                for lane in range(w):
+                    Y[q, lane] = ynew[q, lane]
+            continue
+        for q in range(nd):
+            for lane in range(w):
+                Y[q, lane] = Y[q, lane] if crossed[lane] != 0 else ynew[q, lane]
+        for lane in range(w):
+            if crossed[lane] == 0:
+                continue
+            for q in range(nd):
+                y1[q] = Y[q, lane]
+            for m in range(2 * n):
+                r1[m] = R[m, lane]
+            _advance_step(n, y1, r1, s, g, model, model_lin, T, True, ws, cw, no_tan, no_tan, False, no_stats,
+                          no_sec, 0, no_dense, 0, 0.0)
+            for q in range(nd):
+                Y[q, lane] = y1[q]
+            for m in range(2 * n):
+                R[m, lane] = r1[m]
+
+
+@kernel
+def _move_lane(n, src, dst, Y, R, hists, lane_int, lane_float, cell_of):
+    for q in range(4 * n):
+        Y[q, dst] = Y[q, src]
+    for m in range(2 * n):
+        R[m, dst] = R[m, src]
+    hists[dst] = hists[src]
+    lane_int[dst] = lane_int[src]
+    lane_float[dst] = lane_float[src]
+    cell_of[dst] = cell_of[src]
+
+
+@kernel
+def _lockstep_cells(n, y0, first, cells, lanes, icfg, fcfg, basis, g, model, model_lin, poincare, stats, sec, mult,
+                    final, info):
+    """Cells first..cells-1 of y0 (rows), `lanes` at a time in lockstep (event location on)."""
+    nd = 4 * n
+    width = max(1, min(lanes, cells - first))
+    bound = model[P_BOUND]
+    Y = np.zeros((nd, width))
+    R = np.zeros((2 * n, width), dtype=np.int64)
+    lw = np.empty((N_LW, nd, width))
+    fs = np.empty((n, width))
+    fr = np.empty((n, width))
+    sums = np.empty((3, width))
+    crossed = np.zeros(width, dtype=np.int64)
+    hists = np.empty((width, 2 * icfg[I_N_MAX] + 2, nd))
+    lane_int = np.zeros((width, N_LANE_INT), dtype=np.int64)
+    lane_float = np.zeros((width, N_LANE_FLOAT))
+    cell_of = np.full(width, -1, dtype=np.int64)
+    y1 = np.empty(nd)
+    r1 = np.empty(2 * n, dtype=np.int64)
+    ws = np.empty((N_WS, nd))
+    cw = np.empty((3, n_coefficients(n)))
+    tmp = cell_scratch(n, icfg, basis.shape[0])
+    known_pts = np.empty((0, 1, nd))
+    known_p = np.zeros(0, dtype=np.int64)
+    known_n = np.zeros(1, dtype=np.int64)
+    w = 0
+    next_cell = first
+    # fill the lanes; a cell done at once (fixed method without transient) takes none
+    while w < width and next_cell < cells:
+        c = next_cell
+        next_cell += 1
+        if not cell_begin(n, y0[c], y1, r1, icfg, fcfg, basis, g, model, model_lin, ws, cw, poincare[c], stats[c],
+                          sec[c], mult[c], final[c], info[c], lane_int[w], lane_float[w], tmp):
+            for q in range(nd):
+                Y[q, w] = y1[q]
+            for m in range(2 * n):
+                R[m, w] = r1[m]
+            cell_of[w] = c
+            w += 1
+    while w > 0:
+        for lane in range(w):
+            lane_int[lane, L_K] += 1
+            lane_float[lane, L_WORK] += 1.0
+        lockstep_period(n, w, Y, R, g, model, model_lin, lw, fs, fr, sums, crossed, y1, r1, ws, cw)
+        # each lane's own stages; downwards, so that a lane moved into a freed slot is done
+        for lane in range(w - 1, -1, -1):
+            for q in range(nd):
+                y1[q] = Y[q, lane]
+            for m in range(2 * n):
+                r1[m] = R[m, lane]
+            k = lane_int[lane, L_K]
+            hist = hists[lane]
+            ok = _bounded(y1, bound)
+            if ok:
+                hist[k % hist.shape[0]] = y1
+            c = cell_of[lane]
+            done = cell_after(ok, n, y1, r1, icfg, fcfg, basis, g, model, model_lin, known_pts, known_p, known_n, ws,
+                              cw, hist, poincare[c], stats[c], sec[c], mult[c], final[c], info[c], lane_int[lane],
+                              lane_float[lane], tmp)
+            while done and next_cell < cells:
+                c = next_cell
+                next_cell += 1
+                done = cell_begin(n, y0[c], y1, r1, icfg, fcfg, basis, g, model, model_lin, ws, cw, poincare[c],
+                                  stats[c], sec[c], mult[c], final[c], info[c], lane_int[lane], lane_float[lane], tmp)
+                cell_of[lane] = c
+            if done:  # no cell left: the last lane takes this slot
+                w -= 1
+                if lane != w:
+                    _move_lane(n, w, lane, Y, R, hists, lane_int, lane_float, cell_of)
+                continue
+            for q in range(nd):
+                Y[q, lane] = y1[q]
+            for m in range(2 * n):
+                R[m, lane] = r1[m]
+
+
+@kernel
+def integrate_lockstep(n, y0, lanes, icfg, fcfg, basis, g, model, model_lin, poincare, stats, sec, mult, final, info):
+    """The cells of y0 on the calling thread, `lanes` at a time in SIMD lockstep (see the
+    module's docstring); results as `integrate_batch_serial` without orbit sharing."""
+    literally(n)
+    _lockstep_cells(n, y0, 0, y0.shape[0], lanes, icfg, fcfg, basis, g, model, model_lin, poincare, stats, sec, mult, final, info)
+
+
+@kernel(parallel=True)
+def integrate_lockstep_parallel(n, y0, lanes, groups, icfg, fcfg, basis, g, model, model_lin, poincare, stats, sec,
+                                mult, final, info):
+    """The cells of y0 in `groups` contiguous parts on Numba's threads, each part in lockstep
+    (cells are independent: the parts change nothing in the results)."""
+    literally(n)
+    cells = y0.shape[0]
+    for part in prange(groups):
+        a = part * cells // groups
+        b = (part + 1) * cells // groups
+        if b > a:
+            _lockstep_cells(n, y0, a, b, lanes, icfg, fcfg, basis, g, model, model_lin, poincare, stats, sec, mult,
+                            final, info)
