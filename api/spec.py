@@ -329,6 +329,11 @@ class IntegrationSpec(_Strict):
         "planets' meshes are in phase and grid.planets is all): what a simulation that never breaks the planets' "
         "symmetry sees. An orbit stable there but not in the whole space is an attractor only of the symmetric model")
 
+    kernel: Literal["lockstep", "scalar"] | None = Field(
+        default=None, description="scalar: one cell at a time, the reference, stable orbits of earlier cells offered "
+        "to later ones (the default when unset, unless the workers run with PGT_KERNEL=lockstep); lockstep: cells in "
+        "SIMD lockstep, independent of each other, bit-identical to scalar without orbit sharing")
+
     @model_validator(mode="after")
     def _budget(self) -> "IntegrationSpec":
         if self.method == "shooting" and self.transient_budget < self.n_transient:
@@ -336,8 +341,9 @@ class IntegrationSpec(_Strict):
         return self
 
     def kernel_settings(self) -> dict[str, Any]:
-        """The keyword settings of pgtcore.evaluate (same names)."""
-        return self.model_dump()
+        """The keyword settings of pgtcore.evaluate (same names; an unset kernel is left to
+        pgtcore's default)."""
+        return self.model_dump(exclude_none=True)
 
 
 class StorageSpec(_Strict):

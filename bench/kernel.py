@@ -4,6 +4,8 @@
    frictionless rectangular-stiffness model, at equal accuracy, on the same cells.
 2. Per-step cost of the Numba RK4 step against the same step written in C (-O2).
 3. Early-stop speed-up on Table 1 grids of initial values.
+4. The SIMD lockstep kernel against the scalar one, steps/s per core on three workloads, the
+   achieved GFLOP/s against the core's FP64 peak measured by bench/peak.c in the same run.
 
 Run: make bench   (or .venv/bin/python bench/kernel.py [--quick])
 """
@@ -25,6 +27,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
+sys.path.insert(0, str(ROOT / "tests" / "physics"))
 
 import pgtcore  # noqa: E402
 from pgtcore import Params  # noqa: E402
@@ -146,13 +149,111 @@ def fixed_early_stop(quick: bool) -> None:
               f"same period {same:.1%}")
 
 
+# useful flops of one RK4 step of N planets with every mesh in contact (the scalar kernel's
+# operations): _rhs = 2N meshes x 4 (force) + N x 6 (three sums) + 12 (loads, bases) + N x 6
+# (planet terms, accelerations) = 20 N + 12; RK4 = 4 rhs + 3 x 4N x 2 (stage arguments)
+# + 4N x 7 (the update). N = 3: 444. The lockstep kernel executes both contact branches
+# (4 more flops per mesh and rhs): 540, not counted.
+def flops_per_step(n: int) -> int:
+    return 4 * (20 * n + 12) + 3 * 4 * n * 2 + 4 * n * 7
+
+
+def measured_peak() -> dict[str, float]:
+    cc = shutil.which("gcc") or shutil.which("cc")
+    if cc is None:
+        return {}
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        lib_path = Path(tmp) / "peak.so"
+        subprocess.run([cc, "-O2", "-mavx512f", "-mfma", "-shared", "-fPIC", "-o", str(lib_path),
+                        str(ROOT / "bench" / "peak.c")], check=True)
+        lib = ctypes.CDLL(str(lib_path))
+        sink = ctypes.c_double()
+        for name in ("peak_zmm_fma", "peak_zmm_muladd", "peak_ymm_fma"):
+            fn = getattr(lib, name)
+            fn.restype = ctypes.c_double
+            fn.argtypes = [ctypes.c_long, ctypes.POINTER(ctypes.c_double)]
+            out[name] = max(fn(20_000_000, ctypes.byref(sink)) for _ in range(3))
+    return out
+
+
+def nominal_clock_ghz() -> float:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("cpu MHz"):
+                return float(line.split(":")[1]) / 1000.0
+    except OSError:
+        pass
+    return float("nan")
+
+
+def lockstep_vs_scalar(quick: bool) -> None:
+    print("\n== 4. SIMD lockstep kernel vs the scalar kernel, one thread (steps/s per core) ==")
+    grid = 4 if quick else 8
+    xs, vs = np.meshgrid(np.linspace(-3, 3, grid), np.linspace(-3, 3, grid), indexing="ij")
+    table1 = Params(omega=2.7, eps1=0.02, eps2=0.02)
+    sect42 = Params(omega=4.4, eps1=0.14, eps2=0.14, F1=0.1, F2=0.1)
+    periods = 60 if quick else 200
+    workloads = {
+        "Table 1, omega 2.7, eps 0.02 (contact loss), transient": (table1, dict(method="fixed", n_transient=periods,
+                                                                               n_record=2)),
+        "Sect. 4.2, omega 4.4, eps 0.14, F 0.1, transient": (sect42, dict(method="fixed", n_transient=periods,
+                                                                         n_record=2)),
+        "Sect. 4.2, omega 4.4, shooting (tangents: Newton, probes)": (sect42, dict(transient_budget=4 * periods)),
+    }
+    kernels = [("scalar", {}), ("lockstep 8", dict(lanes=8)), ("lockstep 16", dict(lanes=16)),
+               ("lockstep 32", dict(lanes=32))]
+    n = table1.n_planets
+    fps = flops_per_step(n)
+    peak = measured_peak()
+    clock = nominal_clock_ghz()
+    print(f"flops per RK4 step (N = {n}, useful): {fps}; nominal peak 2 FMA units x 8 doubles x 2 flops x "
+          f"{clock:.2f} GHz (cpuinfo) = {2 * 8 * 2 * clock:.1f} GFLOP/s, without FMA (mul + add ports) "
+          f"{2 * 8 * clock:.1f}")
+    if peak:
+        print("measured now (bench/peak.c, 12 independent chains): " + ", ".join(
+            f"{k[5:]} {v / 1e9:.1f}" for k, v in peak.items()) + " GFLOP/s")
+    for name, (p, kw) in workloads.items():
+        y0 = pgtcore.initial_states(p, xs.ravel(), vs.ravel())
+        for label, extra in kernels:  # compile / load caches
+            kern = "scalar" if label == "scalar" else "lockstep"
+            pgtcore.evaluate(p, y0[:2], parallel=False, kernel=kern, **dict(kw, n_transient=2,
+                             transient_budget=4), **extra)
+        best: dict[str, float] = {}
+        steps: dict[str, int] = {}
+        results = {}
+        for _ in range(3 if quick else 2):  # interleaved: the machine's load hits every kernel alike
+            for label, extra in kernels:
+                kern = "scalar" if label == "scalar" else "lockstep"
+                share = {} if kern == "lockstep" else dict(share_orbits=False)
+                r, t = timed(pgtcore.evaluate, p, y0, parallel=False, kernel=kern, **kw, **extra, **share)
+                steps[label] = int(r.steps.sum())
+                best[label] = max(best.get(label, 0.0), steps[label] / t)
+                results[label] = r
+        same = all(np.array_equal(results["scalar"].poincare, r.poincare, equal_nan=True)
+                   and np.array_equal(results["scalar"].period, r.period) for r in results.values())
+        print(f"-- {name}: {len(y0)} cells, {steps['scalar']:.3g} RK4 steps (tangents counted); results "
+              f"bit-identical: {same}")
+        for label, _ in kernels:
+            rate = best[label]
+            gflops = rate * fps / 1e9
+            frac = f", {gflops / (peak['peak_zmm_fma'] / 1e9):5.1%} of the measured FMA peak" if peak else ""
+            print(f"   {label:12s}: {rate:10.3e} steps/s  {best[label] / best['scalar']:5.2f}x  {gflops:5.2f} GFLOP/s "
+                  f"({gflops / (2 * 8 * 2 * clock):5.1%} of nominal{frac})")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--quick", action="store_true")
+    parser.add_argument("--lockstep-only", action="store_true", help="only section 4")
     args = parser.parse_args()
+    if args.lockstep_only:
+        lockstep_vs_scalar(args.quick)
+        return
     kernel_vs_scipy(args.quick)
     per_step_vs_c()
     fixed_early_stop(args.quick)
+    lockstep_vs_scalar(args.quick)
 
 
 if __name__ == "__main__":

@@ -103,8 +103,8 @@ def evaluate(
     n_record, steps_per_period, tolerances, ...). `parallel`: cells run on Numba's threads
     (`threads` of them, GIL released); with `parallel=False` they run serially on the
     calling thread, which is what a Dask worker thread wants, and (scalar kernel) stable
-    orbits found by earlier cells are offered to later ones (`share_orbits`). The default
-    kernel is the SIMD lockstep one (`kernel`, `lanes`; its cells are independent).
+    orbits found by earlier cells are offered to later ones (`share_orbits`). `kernel="lockstep"`
+    runs `lanes` cells at a time in SIMD lockstep (its cells are independent).
 
     `settle` applies the staged chaos verdict (see `settle_batch`) to the batch; evaluating a
     block in slices, call each slice with `settle=False` and the same `known_orbits`, then

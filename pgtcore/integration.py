@@ -18,9 +18,10 @@ from .params import Params
 
 DEFAULT_BOUND = 1.0e3  # |state| beyond which a cell is labelled unbounded
 KERNELS = ("lockstep", "scalar")
-# the process-wide default kernel; PGT_KERNEL=scalar forces the scalar reference everywhere
-# (campaign workers inherit it), the `kernel` setting per call or per study spec
-DEFAULT_KERNEL = os.environ.get("PGT_KERNEL", "lockstep")
+# the process-wide default kernel: scalar, as fast as lockstep on the measured workloads
+# (bench/kernel.py section 4, README) and the only one sharing orbits; PGT_KERNEL=lockstep
+# switches every call (campaign workers inherit it), the `kernel` setting one call or spec
+DEFAULT_KERNEL = os.environ.get("PGT_KERNEL", "scalar")
 DEFAULT_LANES = 16  # lockstep cells per group: bench/kernel.py measures 8, 16, 32
 
 
@@ -45,11 +46,11 @@ class Integration:
     The step is at most T / `steps_per_period` and at most the fastest natural period
     divided by `steps_per_natural_period`, whatever omega is.
 
-    kernel "lockstep" (default): `lanes` cells advanced together in SIMD lockstep
-    (pgtcore/_kernel/lockstep.py; docs/kernel.md), bit for bit the scalar kernel's results
-    with `share_orbits` off, which it implies (its cells are independent); "scalar": one
-    cell at a time, the reference, the only one that shares orbits between cells. Without
-    event location the scalar kernel runs.
+    kernel "scalar" (default, PGT_KERNEL changes it): one cell at a time, the reference, the
+    only one that shares orbits between cells; "lockstep": `lanes` cells advanced together
+    in SIMD lockstep (pgtcore/_kernel/lockstep.py; docs/kernel.md), bit for bit the scalar
+    kernel's results with `share_orbits` off, which it implies (its cells are independent).
+    Without event location the scalar kernel runs.
     """
 
     method: Literal["shooting", "fixed"] = "shooting"

@@ -20,7 +20,8 @@ SPEC = {  # omega 3.8: periodic, captured and non-periodic cells side by side (S
     "params": {"eps1": 0.14, "eps2": 0.14, "F1": 0.1, "F2": 0.1},
     "scan": {"name": "omega", "values": [3.8, 4.4]},
     "grid": {"x": {"coord": "x_s", "num": 6}, "y": {"coord": "v_s", "num": 6}},
-    "integration": {"n_record": 16, "steps_per_period": 64, "transient_budget": 600},  # 3 slices of <= 16
+    # the scalar kernel: the one that offers orbits between cells, what makes slicing delicate
+    "integration": {"n_record": 16, "steps_per_period": 64, "transient_budget": 600, "kernel": "scalar"},  # 3 slices of <= 16
     "store": {"chunk_scan": 2, "chunk_x": 6, "chunk_y": 6},
 }
 FIELDS = ("poincare", "period", "motion", "reason", "dsr", "lyapunov", "final_state", "transient_periods", "captured",
@@ -52,6 +53,13 @@ def test_fixed_method_in_one_cell_slices_is_bit_identical_to_one_evaluate_call(t
     monkeypatch.setattr(blocks, "SLICE_STEPS", 1)  # one cell per call: the hardest case
     spec = {**SPEC, "integration": {"method": "fixed", "n_transient": 200, "n_record": 16, "steps_per_period": 64}}
     assert len(_compare(tmp_path, spec)) >= 2  # more than one kind of cell
+
+
+def test_lockstep_shooting_block_in_one_cell_slices_is_bit_identical_too(tmp_path, monkeypatch):
+    monkeypatch.setattr(blocks, "MIN_SLICE", 1)
+    monkeypatch.setattr(blocks, "SLICE_STEPS", 1)
+    spec = {**SPEC, "integration": {**SPEC["integration"], "kernel": "lockstep"}}
+    assert len(_compare(tmp_path, spec)) >= 3
 
 
 def test_shooting_block_in_slices_is_bit_identical_to_one_evaluate_call(tmp_path, monkeypatch):

@@ -1,0 +1,99 @@
+"""The SIMD lockstep kernel against the scalar reference: a lane's step is the scalar step
+bit for bit (the same operations per lane, the regimes as selects), a period with located
+events too (crossing lanes redone by the scalar step), whole cells too (every result of
+evaluate, whatever the lanes, serial or on threads), and the lane loop is vector code."""
+
+from __future__ import annotations
+
+import re
+
+import numba
+import numpy as np
+import pytest
+
+import pgtcore
+from pgtcore import _kernel as K
+from pgtcore.errors import FieldError
+from pgtcore.integration import Integration, prepare
+
+CONTACT_LOSS = pgtcore.Params(omega=2.7, eps1=0.02, eps2=0.02)
+SECT42 = pgtcore.Params(omega=4.4, eps1=0.14, eps2=0.14, F1=0.1, F2=0.1)
+
+
+def _lanes_workspace(n: int, w: int) -> tuple:
+    nd = 4 * n
+    return (np.empty((6, nd, w)), np.empty((n, w)), np.empty((n, w)), np.empty((3, w)), np.zeros(w, dtype=np.int64),
+            np.empty(nd), np.empty(2 * n, dtype=np.int64), np.empty((K.N_WS, nd)),
+            np.empty((3, K.n_coefficients(n))))
+
+
+def _regimes(prep, y: np.ndarray, n: int) -> np.ndarray:
+    d = np.array([prep.model[K.P_D1]] * n + [prep.model[K.P_D2]] * n)[:, None]
+    x = np.concatenate([y[:n], y[2 * n:3 * n]])
+    return np.where(x >= d, 1, np.where(x <= -d, -1, 0)).astype(np.int64)
+
+
+@pytest.mark.parametrize("p", [CONTACT_LOSS, SECT42])
+def test_a_lockstep_period_with_crossings_is_the_scalar_period_bit_for_bit(p):
+    prep = prepare(p, Integration())
+    n = p.n_planets
+    rng = np.random.default_rng(7)
+    w = 11  # not a multiple of the vector width: the remainder loop too
+    y0 = pgtcore.initial_states(p, rng.uniform(-3, 3, w), rng.uniform(-3, 3, w))
+    Y = np.ascontiguousarray(y0.T)
+    R = _regimes(prep, Y, n)
+    lw, fs, fr, sums, crossed, y1, r1, ws, cw = _lanes_workspace(n, w)
+    periods = 3
+    for _ in range(periods):
+        K.lockstep_period(n, w, Y, R, prep.g, prep.model, prep.model_lin, lw, fs, fr, sums, crossed, y1, r1, ws, cw)
+    for lane in range(w):
+        out = np.empty((periods, 4 * n))
+        K.poincare_periods(n, y0[lane], periods, prep.g, prep.model, prep.model_lin, True, 1e3, out)
+        np.testing.assert_array_equal(Y[:, lane], out[-1])
+    assert np.ptp(R, axis=1).max() > 0  # the lanes sit in different regimes: the selects matter
+
+
+SETTINGS = [dict(method="fixed", n_transient=120, n_record=32), dict(transient_budget=400, n_record=32),
+            dict(method="fixed", n_transient=0, n_record=8)]
+
+
+@pytest.mark.parametrize("p", [CONTACT_LOSS, pytest.param(SECT42, marks=pytest.mark.slow)])
+@pytest.mark.parametrize("settings", SETTINGS)
+def test_lockstep_cells_equal_the_scalar_cells(p, settings):
+    xs, vs = np.meshgrid(np.linspace(-3, 3, 4), np.linspace(-3, 3, 3), indexing="ij")
+    y0 = pgtcore.initial_states(p, xs.ravel(), vs.ravel())
+    ref = pgtcore.evaluate(p, y0, parallel=False, kernel="scalar", share_orbits=False, **settings)
+    kinds = set(ref.motion.tolist())
+    for parallel, lanes in ((False, 5), (False, 16), (True, 4)):
+        got = pgtcore.evaluate(p, y0, parallel=parallel, kernel="lockstep", lanes=lanes, **settings)
+        for name in ref.keys():
+            if isinstance(ref[name], np.ndarray):
+                np.testing.assert_array_equal(got[name], ref[name], err_msg=f"{name}, lanes {lanes}")
+    if settings.get("n_transient", 1) > 0 and p is SECT42:
+        assert len(kinds) >= 2, kinds  # more than one kind of cell
+
+
+def test_the_lane_loop_is_vector_code():
+    """The lane loops of the RK4 step compile to packed double instructions (ymm or zmm)."""
+    p = CONTACT_LOSS
+    prep = prepare(p, Integration())
+    n, w = p.n_planets, 16
+    lw, fs, fr, sums, *_ = _lanes_workspace(n, w)
+    Y = np.zeros((4 * n, w))
+    R = np.ones((2 * n, w), dtype=np.int64)
+    table = prep.g[4]
+    # the same function compiled afresh: Numba gives no assembly of code loaded from its cache
+    fresh = numba.njit(nogil=True, fastmath=False, error_model="numpy")(K.rk4_lanes.py_func)
+    fresh(n, w, Y, 0.01, table[0, 0], table[0, 1], table[0, 2], R, prep.model, lw, fs, fr, sums)
+    asm = fresh.inspect_asm(fresh.signatures[0])
+    packed = re.findall(r"\bv(?:mul|add|sub)pd\s+[^\n]*%[yz]mm", asm)
+    scalar = re.findall(r"\bv(?:mul|add|sub)sd\b", asm)
+    assert len(packed) >= 50, (len(packed), len(scalar))
+
+
+def test_kernel_and_lanes_are_checked():
+    with pytest.raises(FieldError, match="kernel"):
+        Integration(kernel="gpu")  # type: ignore[arg-type]
+    with pytest.raises(FieldError, match="lanes"):
+        Integration(lanes=0)
+    assert not Integration(event_location=False).lockstep  # the scalar kernel then
