@@ -21,10 +21,10 @@ the evidence-based classification of one cell.
 Only the names below are used outside the package; the entry points called from Python
 are `LiteralEntry`s (no dispatch on every call, see cache.py)."""
 
-from . import cell, newton, rhs, step
+from . import cell, lockstep, newton, rhs, step
 from .cache import LiteralEntry
 from .classify import invariant_curve
-from .lockstep import integrate_lockstep, integrate_lockstep_parallel, lockstep_period, rk4_lanes
+from .lockstep import lockstep_period, rk4_lanes
 from .layout import *  # every index of the layout is part of the interface
 from .rhs import coefficients_at
 
@@ -35,3 +35,5 @@ monodromy_one = LiteralEntry(newton.monodromy_one)
 dense_periods = LiteralEntry(step.dense_periods)
 poincare_periods = LiteralEntry(step.poincare_periods)
 coefficient_table = LiteralEntry(rhs.coefficient_table)
+integrate_lockstep = LiteralEntry(lockstep.integrate_lockstep)
+integrate_lockstep_parallel = LiteralEntry(lockstep.integrate_lockstep_parallel)
