@@ -62,9 +62,25 @@ def safe_attrs(attrs: dict) -> dict:
     return out
 
 
+def decoded_attrs(attrs: dict) -> dict:
+    """The inverse of `safe_attrs` for JSON text: `<name>_json` read back as `<name>` (the
+    spec, code tables); other attributes as they are."""
+    out = dict(attrs)
+    for key, value in attrs.items():
+        if key.endswith("_json") and isinstance(value, str):
+            try:
+                out[key[: -len("_json")]] = json.loads(value)
+            except ValueError:
+                pass
+    return out
+
+
 def axis_names(obj: xr.Dataset | xr.DataArray) -> dict[str, str]:
-    """Store axis -> the name it goes by: the axis coordinate's `long_name`, which the store
-    writes from the spec (scan.name; grid coord + planet 1: x_s1)."""
+    """Store axis -> the name it goes by: from `dimensions_json` where the dataset says
+    (a view, a store of format 4), else the axis coordinate's `long_name`, which older
+    stores write from the spec (scan.name; grid coord + planet 1: x_s1)."""
+    if isinstance(obj.attrs.get("dimensions_json"), str):
+        return {str(k): str(v) for k, v in json.loads(obj.attrs["dimensions_json"]).items()}
     names = {}
     for axis in STORE_AXES:
         if axis in obj.coords and obj.coords[axis].attrs.get("long_name"):
@@ -84,13 +100,12 @@ def named_array(da: xr.DataArray, names: dict[str, str] | None = None) -> xr.Dat
 
 
 def named(ds: xr.Dataset) -> xr.Dataset:
-    """The user-facing view of a study store opened with xarray (lazy stays lazy)."""
-    if ds.attrs.get(VIEW_ATTR):
-        return ds
+    """The user-facing view of a study store opened with xarray (lazy stays lazy). A store
+    of format 4 is written in these names already: this adds only the derived coordinates."""
     ds = ds.copy()  # attrs are edited below; the caller's dataset stays as it was
     names = axis_names(ds)
     scan = names.get("scan", "scan")
-    ds = ds.rename({k: v for k, v in names.items() if k in ds.dims or k in ds.coords})
+    ds = ds.rename({k: v for k, v in names.items() if k != v and (k in ds.dims or k in ds.coords)})
     coords: dict[str, Any] = {}
     index = {"record": "recorded forcing period after the transient (t = k T)",
              "point": "point of the attractor's cycle or cloud",
@@ -117,11 +132,12 @@ def named(ds: xr.Dataset) -> xr.Dataset:
             ds[at].attrs.setdefault("long_name", f"index of the {table}'s {scan} value")
     if "attractor_label" in ds:
         ds = ds.set_coords("attractor_label")
+    plain = decoded_attrs(ds.attrs)
     for table, variables in (("motion_codes", ("motion", "attractor_motion")), ("reason_codes", ("reason",))):
-        codes = ds.attrs.get(table)
+        codes = plain.get(table)
         for var in variables:
             if isinstance(codes, dict) and var in ds:
-                ds[var].attrs.update(flags({**codes, -1: "not computed"}))
+                ds[var].attrs.update(flags({**{int(k): v for k, v in codes.items()}, -1: "not computed"}))
     if "label" in ds:
         ds["label"].attrs.update(flags(RESERVED_LABELS))
     for v in ds.variables.values():
@@ -144,9 +160,6 @@ def unnamed(ds: xr.Dataset) -> xr.Dataset:
     if not ds.attrs.get(VIEW_ATTR):
         return ds
     names = json.loads(ds.attrs.get("dimensions_json", "{}"))
-    ds = ds.rename({v: k for k, v in names.items() if v in ds.dims or v in ds.coords})
-    attrs = {k: v for k, v in ds.attrs.items() if k != VIEW_ATTR}
-    if "spec_json" in attrs:
-        attrs["spec"] = json.loads(attrs["spec_json"])
-    ds.attrs = attrs
+    ds = ds.rename({v: k for k, v in names.items() if k != v and (v in ds.dims or v in ds.coords)})
+    ds.attrs = decoded_attrs({k: v for k, v in ds.attrs.items() if k != VIEW_ATTR})
     return ds

@@ -8,10 +8,10 @@ from functools import cached_property
 from pathlib import Path
 
 import numpy as np
-import xarray as xr
 
 from pgtcore import Reason
 
+from worker import queries
 from worker.attractors import Attractor  # one Attractor: the catalogue's, read back from a store
 
 # An attractor reached from less than this share of the initial values is reported but not
@@ -22,7 +22,7 @@ MIN_SHARE = 0.01
 class StudyView:
     def __init__(self, path: Path) -> None:
         self.path = Path(path)
-        self.ds = xr.open_zarr(str(path))
+        self.ds = queries.open_study(str(path))  # any store format, the generic axes
         self.spec: dict = self.ds.attrs["spec"] if isinstance(self.ds.attrs["spec"], dict) else json.loads(
             self.ds.attrs["spec"])
         self.values = self.ds.scan.values.astype(float)

@@ -54,7 +54,7 @@ def portraits(view: StudyView, values: list[float], heading: str, path: Path, la
     for ax in axes.ravel()[n:]:
         ax.axis("off")
     fig.suptitle(heading + "  (x: Poincare points; dashed: x_s1 = +-D1)", fontsize=9)
-    path.write_bytes(plots._save(fig, "png", DPI))
+    path.write_bytes(plots._save(fig, plots.Output("png", DPI)))
     return drawn
 
 
@@ -62,11 +62,12 @@ def study_figures(view: StudyView, out: Path, stem: str, which: tuple[str, ...])
     """The service's plots of one study, as PNG files `stem-<kind>.png` under `out`."""
     store, spec = str(view.path), view.spec
     made = {}
-    draw = {"bifurcation": lambda: render.bifurcation_plot(store, spec, "x_s1", None, None, "png", DPI),
-            "sections": lambda: render.sections_plot(store, spec, "png", DPI),
-            "rates": lambda: render.rates_plot(store, spec, "png", DPI),
-            "fractions": lambda: render.fractions_plot(store, spec, "png", DPI),
-            "branches": lambda: render.branches_plot(store, spec, "png", DPI)}
+    out_png = plots.Output("png", DPI)
+    draw = {"bifurcation": lambda: render.bifurcation_plot(store, spec, "x_s1", None, None, out_png),
+            "sections": lambda: render.sections_plot(store, spec, out_png),
+            "rates": lambda: render.rates_plot(store, spec, out_png),
+            "fractions": lambda: render.fractions_plot(store, spec, out_png),
+            "branches": lambda: render.branches_plot(store, spec, out_png)}
     for kind in which:
         path = out / f"{stem}-{kind}.png"
         path.write_bytes(draw[kind]())
@@ -78,6 +79,6 @@ def basin_figures(view: StudyView, out: Path, stem: str) -> list[tuple[float, st
     made = []
     for value in view.values:
         path = out / f"{stem}-basin-{value:g}.png"
-        path.write_bytes(render.basin_plot(str(view.path), view.spec, float(value), "png", DPI))
+        path.write_bytes(render.basin_plot(str(view.path), view.spec, float(value), plots.Output("png", DPI)))
         made.append((float(value), path.name))
     return made

@@ -10,8 +10,10 @@ not converged (undetermined) and not computed have reserved colours outside it.
 from __future__ import annotations
 
 import io
+from dataclasses import dataclass
 
 import matplotlib
+import matplotlib.text
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
@@ -21,6 +23,7 @@ from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Patch  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 
+from worker.study import FieldError  # noqa: E402
 from worker.attractors import (LABEL_DISPLAY, MOTION_NAMES, NOT_COMPUTED_LABEL, UNBOUNDED_LABEL,  # noqa: E402
                                UNDETERMINED_LABEL, Motion, attractor_name)
 
@@ -34,7 +37,89 @@ MOTION_COLOR = {Motion.UNDETERMINED: "#8C8C8C", Motion.PERIODIC: "#4477AA", Moti
 FORMATS = {"png": "image/png", "svg": "image/svg+xml", "pdf": "application/pdf"}
 
 plt.rcParams.update({"font.size": 9, "axes.titlesize": 9.5, "axes.labelsize": 9, "legend.fontsize": 7.5,
-                     "figure.constrained_layout.use": True})
+                     "figure.constrained_layout.use": True, "svg.fonttype": "none", "pdf.fonttype": 42})
+# svg.fonttype none / pdf.fonttype 42: text stays text (editable, searchable) in vector output
+
+
+@dataclass(frozen=True)
+class Output:
+    """How a figure is written: format, PNG resolution, and for publication its size in
+    inches (None: the figure's own), font size in points (None: 9), title on or off, and
+    one panel of a multi-panel figure by name (None: all). With a size given, the figure is
+    exactly that size (no tight bounding box, which would change it)."""
+
+    fmt: str = "png"
+    dpi: int = 150
+    width: float | None = None
+    height: float | None = None
+    font_size: float | None = None
+    title: bool = True
+    panel: str | None = None
+    physical: bool = True  # physical units where the spec gives the scales (False: dimensionless)
+
+
+@dataclass(frozen=True)
+class Axis:
+    """An axis of a figure: its label (symbol and unit) and the factor from the stored
+    (dimensionless) values to the values drawn (1: dimensionless; D0 in um for um, ...)."""
+
+    label: str
+    factor: float = 1.0
+
+    def __call__(self, values):
+        return np.asarray(values, dtype=float) * self.factor
+
+
+def _axis(a: "Axis | str") -> Axis:
+    return a if isinstance(a, Axis) else Axis(a)
+
+
+def _fonts(out: Output) -> dict:
+    if out.font_size is None:
+        return {}
+    f = float(out.font_size)
+    return {"font.size": f, "axes.titlesize": f + 0.5, "axes.labelsize": f, "legend.fontsize": max(f - 1.5, 4),
+            "xtick.labelsize": max(f - 1, 4), "ytick.labelsize": max(f - 1, 4), "legend.title_fontsize": f}
+
+
+def figure(out: Output, size: tuple[float, float], *args, **kw):
+    """plt.subplots at the figure's own size or the one asked for, fonts as asked for."""
+    w, h = size
+    if out.width is not None and out.height is None:
+        h *= out.width / w
+    if out.height is not None and out.width is None:
+        w *= out.height / h
+    with plt.rc_context(_fonts(out)):
+        fig, axes = plt.subplots(*args, figsize=(out.width or w, out.height or h), **kw)
+    fig._pgt_fonts = _fonts(out)  # type: ignore[attr-defined]  # applied again to text added later
+    return fig, axes
+
+
+def set_heading(target, text: str, out: Output, suptitle: bool = False) -> None:
+    if not out.title or not text:
+        return
+    if suptitle:
+        target.suptitle(text, fontsize=(out.font_size or 9) + 0.5)
+    else:
+        target.set_title(text)
+
+
+def panels(names: tuple[str, ...], out: Output) -> tuple[str, ...]:
+    """The panels to draw: all, or the one `out.panel` names (PanelError otherwise)."""
+    if out.panel is None:
+        return names
+    if out.panel not in names:
+        raise PanelError(out.panel, names)
+    return (out.panel,)
+
+
+class PanelError(FieldError):
+    """A panel this figure does not have (the service answers 422 at `panel`)."""
+
+    location = ("query",)
+
+    def __init__(self, panel: str, names: tuple[str, ...]) -> None:
+        super().__init__("panel", f"{panel!r} is not a panel of this figure; its panels: {', '.join(names)}")
 
 
 def branch_color(branch: int) -> str:
@@ -47,15 +132,50 @@ def response_name(a: dict) -> str:
     return attractor_name(a.get("motion", -1), a.get("period", 0))
 
 
+def share(fraction: float) -> str:
+    """A basin share as a reader should see it: never "0 %" for an attractor that has cells."""
+    if fraction is None or not np.isfinite(fraction):
+        return "?"
+    pct = 100 * fraction
+    if pct == 0:
+        return "0 %"
+    if pct < 0.1:
+        return "< 0.1 %"
+    if pct < 10:
+        return f"{pct:.1f} %"
+    return f"{pct:.0f} %"
+
+
 def _ticks(ax) -> None:
     # at most ~6 labels an axis, so that they never collide even on narrow figures
     ax.xaxis.set_major_locator(MaxNLocator(6))
     ax.yaxis.set_major_locator(MaxNLocator(6))
 
 
-def _save(fig, fmt: str = "png", dpi: int = 150) -> bytes:
+def margins(ax, values, axis: str = "x") -> None:
+    """Limits that keep the first and last values off the spines: half a step (or 3 % of
+    the range) beyond each end."""
+    v = np.unique(np.asarray(values, dtype=float)[np.isfinite(values)])
+    if not len(v):
+        return
+    span = float(v[-1] - v[0])
+    pad = max(0.5 * float(np.min(np.diff(v))) if len(v) > 1 else 0.0, 0.03 * span) if span > 0 else \
+        0.05 * max(abs(float(v[0])), 1.0)
+    (ax.set_xlim if axis == "x" else ax.set_ylim)(v[0] - pad, v[-1] + pad)
+
+
+def _save(fig, out: "Output | str" = "png", dpi: int = 150) -> bytes:
+    out = out if isinstance(out, Output) else Output(out, dpi)
+    fonts = getattr(fig, "_pgt_fonts", {})
+    if fonts:  # legends and labels made after plt.subplots: the size asked for
+        size = fonts["font.size"]
+        for text in fig.findobj(matplotlib.text.Text):
+            if text.get_text():
+                text.set_fontsize(size if text.get_fontsize() >= size - 2 else max(size - 1.5, 4))
     buf = io.BytesIO()
-    fig.savefig(buf, format=fmt, dpi=dpi, bbox_inches="tight", metadata=None if fmt != "png" else {"Software": None})
+    exact = out.width is not None or out.height is not None
+    fig.savefig(buf, format=out.fmt, dpi=out.dpi, bbox_inches=None if exact else "tight",
+                metadata=None if out.fmt != "png" else {"Software": None})
     plt.close(fig)
     return buf.getvalue()
 
@@ -68,154 +188,216 @@ def title(what: str, scan_name: str, value: float | None = None, others: dict | 
 
 
 def basin(labels: np.ndarray, x: np.ndarray, y: np.ndarray, catalogue: list[dict], points: dict[int, np.ndarray],
-          x_name: str, y_name: str, heading: str, fmt: str = "png", dpi: int = 150) -> bytes:
-    """Basin map: cells coloured by the branch of their attractor, the attractors' Poincare
-    points marked (x, y in grid coordinates where the grid axes are stored coordinates)."""
+          x_axis: "Axis | str", y_axis: "Axis | str", heading: str, out: Output = Output()) -> bytes:
+    """Basin map: cells coloured by the branch of their attractor, each attractor's Poincare
+    points marked in its branch's colour (periodic orbits large, clouds small) so that a
+    small basin's orbit is seen next to a large chaotic set; the legend names branch,
+    response and basin share, the same words as every other figure."""
+    xa, ya = _axis(x_axis), _axis(y_axis)
     by_label = {int(a["label"]): a for a in catalogue}
     present = sorted(set(np.unique(labels).tolist()))
-    colors = []
-    for v in present:
-        colors.append(branch_color(by_label[v]["branch"]) if v in by_label and by_label[v].get("branch", -1) >= 0
-                      else branch_color(v) if v < 0 else UNLABELLED)
+    colors = [color_of_label(v, by_label) for v in present]
     index = np.searchsorted(present, labels)
-    fig, ax = plt.subplots(figsize=(5.8, 4.2))
-    ax.pcolormesh(x, y, index.T, cmap=ListedColormap(colors), vmin=-0.5, vmax=len(present) - 0.5, shading="nearest")
-    handles = []
-    for v, c in zip(present, colors):
-        a = by_label.get(v)
-        if v < 0:
-            name = RESERVED.get(v, ("?",))[0]
-        else:
-            name = f"branch {a['branch']}: {response_name(a)}" if a and a.get("branch", -1) >= 0 else f"label {v}"
-            if a:
-                name += f" ({a['fraction']:.0%}, DSR {a['dsr']:.2f})" if a.get("dsr") is not None else ""
-        handles.append(Patch(facecolor=c, edgecolor="0.4", label=name))
-    for v, pts in points.items():
+    fig, ax = figure(out, (5.8, 4.2))
+    ax.pcolormesh(xa(x), ya(y), index.T, cmap=ListedColormap(colors), vmin=-0.5, vmax=len(present) - 0.5,
+                  shading="nearest", rasterized=True)  # one image in svg/pdf, not a path per cell
+    handles = [Patch(facecolor=c, edgecolor="0.4", label=legend_name(v, by_label.get(v))) for v, c in zip(present, colors)]
+    order = sorted(points, key=lambda v: by_label.get(v, {}).get("motion", 0) == Motion.PERIODIC)  # orbits on top
+    for v in order:
+        pts = points[v]
         pts = pts[np.isfinite(pts).all(axis=1)]
-        if len(pts):
-            ax.plot(pts[:, 0], pts[:, 1], "o", ms=6, mfc="white", mec="black", mew=1.2, zorder=3)
+        if not len(pts):
+            continue
+        a = by_label.get(v, {})
+        c = color_of_label(v, by_label)
+        if a.get("motion") == Motion.PERIODIC:
+            ax.plot(xa(pts[:, 0]), ya(pts[:, 1]), "o", ms=7, mfc=c, mec="black", mew=1.3, zorder=4)
+        else:
+            ax.plot(xa(pts[:, 0]), ya(pts[:, 1]), ".", ms=3, color=c, mec="black", mew=0.3, zorder=3)
     if points:
-        handles.append(Line2D([], [], ls="", marker="o", mfc="white", mec="black", label="attractor (Poincare points)"))
-    ax.set_xlim(x.min() - 0.5 * _step(x), x.max() + 0.5 * _step(x))
-    ax.set_ylim(y.min() - 0.5 * _step(y), y.max() + 0.5 * _step(y))
+        handles += marker_keys()
+    ax.set_xlim(xa.factor * (x.min() - 0.5 * _step(x)), xa.factor * (x.max() + 0.5 * _step(x)))
+    ax.set_ylim(ya.factor * (y.min() - 0.5 * _step(y)), ya.factor * (y.max() + 0.5 * _step(y)))
     ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1), frameon=False)
-    ax.set_xlabel(x_name)
-    ax.set_ylabel(y_name)
-    ax.set_title(heading)
+    ax.set_xlabel(xa.label)
+    ax.set_ylabel(ya.label)
+    set_heading(ax, heading, out)
     _ticks(ax)
-    return _save(fig, fmt, dpi)
+    return _save(fig, out)
+
+
+def color_of_label(label: int, by_label: dict[int, dict]) -> str:
+    a = by_label.get(label)
+    if label < 0:
+        return branch_color(label)
+    return branch_color(int(a["branch"])) if a and a.get("branch", -1) >= 0 else UNLABELLED
+
+
+def legend_name(label: int, a: dict | None) -> str:
+    """One legend entry of a basin: `branch 0: P1 (12 %)`, the reserved classes by name."""
+    if label < 0:
+        return RESERVED.get(label, ("?",))[0]
+    if not a:
+        return f"label {label}"
+    who = f"branch {a['branch']}" if a.get("branch", -1) >= 0 else f"label {label} (not yet matched along the scan)"
+    return f"{who}: {response_name(a)} ({share(a.get('fraction'))})"
+
+
+def marker_keys() -> list:
+    """The marker half of the one legend: what a large and a small point mean."""
+    return [Line2D([], [], ls="", marker="o", ms=6, mfc="white", mec="black", mew=1.2,
+                   label="periodic orbit (its Poincare points)"),
+            Line2D([], [], ls="", marker=".", ms=5, color="0.3", label="chaotic / quasi-periodic set")]
 
 
 def _step(v: np.ndarray) -> float:
     return float(np.min(np.diff(v))) if len(v) > 1 else 1.0
 
 
-def bifurcation(scan: np.ndarray, xs: np.ndarray, ys: np.ndarray, branch: np.ndarray, motion: np.ndarray,
-                scan_name: str, coord: str, heading: str, fmt: str = "png", dpi: int = 150) -> bytes:
-    """Poincare points along the scan, top coloured by branch, bottom by motion class."""
-    fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 5.6), sharex=True)
-    ms = 4.0 if len(np.unique(xs)) < 40 else 1.6  # few scan values: points a reader can see
-    for b in np.unique(branch):
-        sel = branch == b
-        top.plot(xs[sel], ys[sel], ".", ms=ms, color=branch_color(int(b)), rasterized=True)
-    for m in np.unique(motion):
-        sel = motion == m
-        bottom.plot(xs[sel], ys[sel], ".", ms=ms, color=MOTION_COLOR.get(int(m), "#BBBBBB"), rasterized=True)
-    bs = [int(b) for b in np.unique(branch)]
-    top.legend(handles=[Line2D([], [], ls="", marker="o", color=branch_color(b),
-                               label=f"branch {b}" if b >= 0 else RESERVED.get(b, ("unlabelled",))[0])
-                        for b in bs[:16]], loc="upper left", bbox_to_anchor=(1.01, 1), frameon=False,
-               title="by branch" + (f" ({len(bs)}, 16 shown)" if len(bs) > 16 else ""))
-    bottom.legend(handles=[Line2D([], [], ls="", marker="o", color=MOTION_COLOR[m], label=MOTION[m])
-                           for m in sorted({int(m) for m in np.unique(motion)} & set(MOTION))],
-                  loc="upper left", bbox_to_anchor=(1.01, 1), frameon=False, title="by motion")
-    for ax in (top, bottom):
-        ax.set_ylabel(coord)
-        ax.ticklabel_format(axis="y", useOffset=False)  # "+1.097" offsets hide the values
-        if len(ys) and np.ptp(ys) < 1e-3:  # one fixed point: a readable window around it
-            ax.set_ylim(float(np.mean(ys)) - 0.05, float(np.mean(ys)) + 0.05)
-        _ticks(ax)
-    bottom.set_xlabel(scan_name)
-    if len(scan):
-        bottom.set_xlim(min(scan), max(scan))
-    top.set_title(heading)
-    return _save(fig, fmt, dpi)
+def bifurcation(scan: np.ndarray, attractors: list[dict], scan_axis: "Axis | str", coord_axis: "Axis | str",
+                heading: str, out: Output = Output(), cells: dict | None = None) -> bytes:
+    """Bifurcation diagram drawn from the attractor catalogue: every attractor once at each
+    scan value (its Poincare points), whatever its basin share, in the colour of its branch
+    (as in the basin maps and fractions). Periodic orbits are large markers drawn on top,
+    chaotic and quasi-periodic sets small dots below, so a period-1 orbit with 1 % of the
+    basin stays visible beside a chaotic set with 99 %. `cells`: one initial value's own
+    points instead (scan, value, motion), coloured by motion."""
+    sa, ca = _axis(scan_axis), _axis(coord_axis)
+    fig, ax = figure(out, (7, 4.2))
+    handles: list = []
+    if cells is not None:
+        for m in np.unique(cells["motion"]):
+            sel = cells["motion"] == m
+            ax.plot(sa(cells["scan"][sel]), ca(cells["value"][sel]), ".", ms=3, color=MOTION_COLOR.get(int(m), "#BBBBBB"),
+                    rasterized=True)
+            handles.append(Line2D([], [], ls="", marker="o", color=MOTION_COLOR.get(int(m), "#BBBBBB"),
+                                  label=MOTION.get(int(m), "?")))
+        values = cells["value"]
+    else:
+        periodic = [a for a in attractors if a["motion"] == Motion.PERIODIC]
+        clouds = [a for a in attractors if a["motion"] != Motion.PERIODIC]
+        many = len(np.unique([a["scan"] for a in attractors])) > 60
+        for a in clouds:
+            p = a["points"][np.isfinite(a["points"])]
+            ax.plot(sa(np.full(len(p), a["scan"])), ca(p), ".", ms=1.2 if many else 2.2,
+                    color=branch_color(a["branch"]), alpha=0.7, rasterized=True, zorder=2)
+        for a in periodic:
+            p = a["points"][np.isfinite(a["points"])]
+            ax.plot(sa(np.full(len(p), a["scan"])), ca(p), "o", ms=3.2 if many else 4.5, mfc=branch_color(a["branch"]),
+                    mec="black", mew=0.5 if many else 0.7, zorder=3)
+        first: dict[int, dict] = {}
+        for a in sorted(attractors, key=lambda a: a["scan"]):
+            first.setdefault(int(a["branch"]), a)
+        shown = sorted(first)[:16]
+        handles = [Patch(facecolor=branch_color(b), edgecolor="0.4",
+                         label=(f"branch {b}: {response_name(first[b])}" if b >= 0 else "unlabelled")
+                         + ("" if b < 0 else f" (from {first[b]['scan']:g})")) for b in shown]
+        if len(first) > len(shown):
+            handles.append(Patch(facecolor="white", edgecolor="white", label=f"... {len(first) - len(shown)} more"))
+        handles += marker_keys()
+        values = np.concatenate([a["points"][np.isfinite(a["points"])] for a in attractors]) if attractors else \
+            np.zeros(0)
+    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1), frameon=False,
+              title="colour: branch" if cells is None else "colour: motion")
+    ax.set_ylabel(ca.label)
+    ax.ticklabel_format(axis="y", useOffset=False)  # "+1.097" offsets hide the values
+    if len(values) and np.ptp(values) < 1e-3:  # one fixed point: a readable window around it
+        ax.set_ylim(ca.factor * (float(np.mean(values)) - 0.05), ca.factor * (float(np.mean(values)) + 0.05))
+    ax.set_xlabel(sa.label)
+    margins(ax, sa(scan))
+    set_heading(ax, heading, out)
+    _ticks(ax)
+    return _save(fig, out)
 
 
-def fractions(scan: np.ndarray, table: dict[int, np.ndarray], reserved: dict[int, np.ndarray], scan_name: str,
-              heading: str, fmt: str = "png", dpi: int = 150, errors: dict[int, np.ndarray] | None = None,
-              reserved_errors: dict[int, np.ndarray] | None = None) -> bytes:
+def fractions(scan: np.ndarray, table: dict[int, np.ndarray], reserved: dict[int, np.ndarray],
+              scan_axis: "Axis | str", heading: str, out: Output = Output(), errors: dict[int, np.ndarray] | None = None,
+              reserved_errors: dict[int, np.ndarray] | None = None,
+              names: dict[int, str] | None = None) -> bytes:
     """Basin fractions along the scan. With standard errors (the default of the service): one
     curve a branch and reserved state with a +-1 s.e. band and +-2 s.e. error bars (the
     fractions are estimates from N initial values); without: stacked bands."""
+    sa = _axis(scan_axis)
     order = np.argsort(scan)
-    fig, ax = plt.subplots(figsize=(7, 3.6))
-    names = [f"branch {b}" for b in table] + [RESERVED[r][0] for r in reserved]
+    fig, ax = figure(out, (7, 3.6))
+    labels = [f"branch {b}" + (f": {names[b]}" if names and b in names else "") for b in table] + \
+        [RESERVED[r][0] for r in reserved]
     stack = [table[b][order] for b in table] + [reserved[r][order] for r in reserved]
     colors = [branch_color(b) for b in table] + [RESERVED[r][1] for r in reserved]
+    x = sa(scan[order])
     if errors is not None:
         errs = [errors.get(b, np.zeros_like(table[b]))[order] for b in table]
         errs += [(reserved_errors or {}).get(r, np.zeros_like(reserved[r]))[order] for r in reserved]
-        x = scan[order]
-        for f, e, c, name in zip(stack, errs, colors, names):
+        for f, e, c, name in zip(stack, errs, colors, labels):
             e = np.nan_to_num(e)
             ax.fill_between(x, np.clip(f - e, 0, 1), np.clip(f + e, 0, 1), color=c, alpha=0.25, lw=0, step=None)
-            ax.errorbar(x, f, yerr=2 * e, fmt="o-", ms=3, lw=1.1, capsize=2.5, elinewidth=0.8, color=c, label=name)
-        ax.set_ylim(-0.02, 1.02)
+            ax.errorbar(x, f, yerr=2 * e, fmt="o-", ms=3, lw=1.1, capsize=2.5, elinewidth=0.8, color=c, label=name,
+                        mec="black" if c == "#000000" else c)
+        ax.set_ylim(-0.03, 1.03)
     elif stack:
-        ax.stackplot(scan[order], *stack, colors=colors, labels=names, edgecolor="white", linewidth=0.3, step=None)
+        ax.stackplot(x, *stack, colors=colors, labels=labels, edgecolor="white", linewidth=0.3, step=None)
         ax.set_ylim(0, 1)
-    ax.set_xlim(scan.min(), scan.max()) if len(scan) > 1 else None
-    ax.set_xlabel(scan_name)
+    margins(ax, x)
+    ax.set_xlabel(sa.label)
     ax.set_ylabel("basin fraction" + (" (band: +-1 s.e., bars: +-2 s.e.)" if errors is not None else ""))
-    ax.set_title(heading)
-    handles = [Patch(facecolor=c, edgecolor="0.4", label=n) for c, n in zip(colors, names)][:20]
-    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1), frameon=False)
+    set_heading(ax, heading, out)
+    handles = [Patch(facecolor=c, edgecolor="0.4", label=n) for c, n in zip(colors, labels)][:20]
+    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1), frameon=False, title="colour: branch")
     _ticks(ax)
-    return _save(fig, fmt, dpi)
+    return _save(fig, out)
 
 
-def samples(points: np.ndarray, branch: np.ndarray, x_name: str, y_name: str, heading: str, fmt: str = "png",
-            dpi: int = 150) -> bytes:
+def samples(points: np.ndarray, branch: np.ndarray, x_axis: "Axis | str", y_axis: "Axis | str", heading: str,
+            out: Output = Output()) -> bytes:
     """Sampled initial values projected onto two state coordinates, coloured by the branch
     of the attractor each one reaches: where in state space each basin lies."""
-    fig, ax = plt.subplots(figsize=(5.8, 4.2))
+    xa, ya = _axis(x_axis), _axis(y_axis)
+    fig, ax = figure(out, (5.8, 4.2))
     handles = []
     for b in np.unique(branch):
         sel = branch == b
         c = branch_color(int(b))
-        ax.plot(points[sel, 0], points[sel, 1], "o", ms=3 if len(points) < 2000 else 1.5, color=c, alpha=0.8,
+        ax.plot(xa(points[sel, 0]), ya(points[sel, 1]), "o", ms=3 if len(points) < 2000 else 1.5, color=c, alpha=0.8,
                 mec="none", rasterized=True)
         name = RESERVED[int(b)][0] if int(b) in RESERVED else (f"branch {int(b)}" if b >= 0 else "unlabelled")
         handles.append(Line2D([], [], ls="", marker="o", color=c, label=f"{name} ({sel.sum()})"))
     ax.legend(handles=handles[:20], loc="upper left", bbox_to_anchor=(1.02, 1), frameon=False)
-    ax.set_xlabel(x_name)
-    ax.set_ylabel(y_name)
-    ax.set_title(heading)
+    ax.set_xlabel(xa.label)
+    ax.set_ylabel(ya.label)
+    set_heading(ax, heading, out)
     _ticks(ax)
-    return _save(fig, fmt, dpi)
+    return _save(fig, out)
 
 
-def rates(scan: np.ndarray, curves: dict[str, dict[int, np.ndarray]], means: dict[str, np.ndarray], scan_name: str,
-          heading: str, fmt: str = "png", dpi: int = 150) -> bytes:
-    """DSR, DIR and BDIR of every branch along the scan, with the mean over initial values."""
-    fig, axes = plt.subplots(3, 1, figsize=(7, 6.4), sharex=True)
+RATE_PANELS = ("dsr", "dir", "bdir")
+
+
+def rates(scan: np.ndarray, curves: dict[str, dict[int, np.ndarray]], means: dict[str, np.ndarray],
+          scan_axis: "Axis | str", heading: str, out: Output = Output()) -> bytes:
+    """DSR, DIR and BDIR of every branch along the scan, with the mean over initial values
+    (`out.panel`: one of dsr, dir, bdir)."""
+    sa = _axis(scan_axis)
+    names = panels(RATE_PANELS, out)
+    fig, axes = figure(out, (7, 2.1 * len(names) + 0.1), len(names), 1, sharex=True, squeeze=False)
+    axes = axes[:, 0]
     order = np.argsort(scan)
-    for ax, name in zip(axes, ("dsr", "dir", "bdir")):
+    x = sa(scan[order])
+    for ax, name in zip(axes, names):
         for b, c in curves.get(name, {}).items():
-            ax.plot(scan[order], c[order], "o-", ms=2.5, lw=0.8, color=branch_color(b))
-        ax.plot(scan[order], means[name][order], "-", color="black", lw=1.2)
+            ax.plot(x, c[order], "o-", ms=2.5, lw=0.8, color=branch_color(b))
+        ax.plot(x, means[name][order], "-", color="black", lw=1.2)
         ax.set_ylabel(name.upper())
         ax.set_ylim(-0.03, 1.03)
         _ticks(ax)
+    margins(axes[-1], x)
     bs = list(curves.get("dsr", {}))
     handles = [Line2D([], [], color="black", label="mean over initial values")]
     handles += [Line2D([], [], marker="o", color=branch_color(b), label=f"branch {b}") for b in bs[:24]]
     axes[0].legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1), frameon=False,
-                   title=f"{len(bs)} branches" + (", 24 shown" if len(bs) > 24 else ""))
-    axes[-1].set_xlabel(scan_name)
-    axes[0].set_title(heading)
-    return _save(fig, fmt, dpi)
+                   title=f"colour: branch ({len(bs)}" + (", 24 shown)" if len(bs) > 24 else ")"))
+    axes[-1].set_xlabel(sa.label)
+    set_heading(axes[0], heading, out)
+    return _save(fig, out)
 
 
 EVENT_STYLE = {"complete": dict(marker="*", ms=11, mfc="black", ls="-"),
@@ -223,26 +405,26 @@ EVENT_STYLE = {"complete": dict(marker="*", ms=11, mfc="black", ls="-"),
                "new": dict(marker="^", ms=7, mfc="white", ls=":")}
 
 
-def branches(scan: np.ndarray, nodes: list[dict], events: list[dict], scan_name: str, heading: str,
-             fmt: str = "png", dpi: int = 150) -> bytes:
+def branches(scan: np.ndarray, nodes: list[dict], events: list[dict], scan_axis: "Axis | str", heading: str,
+             out: Output = Output()) -> bytes:
     """Fig. 15-style branch diagram: every response a node at its scan value on its branch's
     lane, labelled by its motion, and the bifurcation events between lanes (complete
     bifurcations filled, incomplete hollow and dashed, new responses as triangles)."""
+    sa = _axis(scan_axis)
     lanes = sorted({int(n["branch"]) for n in nodes if n["branch"] >= 0})
     row = {b: i for i, b in enumerate(lanes)}
-    fig, ax = plt.subplots(figsize=(7.5, max(2.4, 0.45 * len(lanes) + 1.4)))
+    fig, ax = figure(out, (7.5, max(2.4, 0.45 * len(lanes) + 1.4)))
     for b in lanes:
         mine = sorted((n for n in nodes if n["branch"] == b), key=lambda n: n["scan"])
-        xs = [n["scan"] for n in mine]
+        xs = sa([n["scan"] for n in mine])
         ax.plot(xs, [row[b]] * len(xs), "-", color=branch_color(b), lw=2, alpha=0.6, zorder=1)
         ax.scatter(xs, [row[b]] * len(xs), s=28, color=branch_color(b), edgecolor="black", lw=0.5, zorder=2)
         # the response's name where it changes along the lane (P1 -> P2 at a period doubling)
         last = None
-        for n in mine:
+        for n, xv in zip(mine, xs):
             name = response_name(n)
             if name != last:
-                ax.annotate(name, (n["scan"], row[b]), textcoords="offset points", xytext=(0, 6), ha="center",
-                            fontsize=7)
+                ax.annotate(name, (xv, row[b]), textcoords="offset points", xytext=(0, 6), ha="center", fontsize=7)
                 last = name
     seen = set()
     for e in events:
@@ -255,7 +437,7 @@ def branches(scan: np.ndarray, nodes: list[dict], events: list[dict], scan_name:
         y0 = row.get(b0, y1)
         if y1 is None:
             continue
-        x0, x1 = e.get("scan_before", e["scan"]), e.get("scan_after", e["scan"])
+        x0, x1 = sa.factor * e.get("scan_before", e["scan"]), sa.factor * e.get("scan_after", e["scan"])
         ax.plot([x0, x1], [y0, y1], color="black", lw=1, ls=style["ls"], zorder=3)
         ax.plot([x1], [y1], marker=style["marker"], ms=style["ms"], mfc=style["mfc"], mec="black", ls="", zorder=4)
         ax.annotate(str(e.get("type", "")), (x1, y1), textcoords="offset points", xytext=(0, -12), ha="center",
@@ -263,143 +445,184 @@ def branches(scan: np.ndarray, nodes: list[dict], events: list[dict], scan_name:
         seen.add(kind)
     ax.set_yticks(range(len(lanes)), [f"branch {b}" for b in lanes])
     ax.set_ylim(-0.7, max(len(lanes) - 0.3, 0.7))
-    ax.set_xlabel(scan_name)
-    if len(scan) > 1:
-        pad = 0.03 * (scan.max() - scan.min())
-        ax.set_xlim(scan.min() - pad, scan.max() + pad)
+    ax.set_xlabel(sa.label)
+    margins(ax, sa(scan))
     ax.xaxis.set_major_locator(MaxNLocator(7))
     handles = [Line2D([], [], marker=EVENT_STYLE[k]["marker"], mfc=EVENT_STYLE[k]["mfc"], mec="black", color="black",
                       ls=EVENT_STYLE[k]["ls"], label=f"{k} bifurcation" if k != "new" else "new response")
                for k in ("complete", "incomplete", "new") if k in seen]
     if handles:
         ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1), frameon=False)
-    ax.set_title(heading)
-    return _save(fig, fmt, dpi)
+    set_heading(ax, heading, out)
+    return _save(fig, out)
 
 
-def trajectory(t: np.ndarray, x: np.ndarray, v: np.ndarray, px: np.ndarray, pv: np.ndarray, backlash: float,
-               heading: str, fmt: str = "png", dpi: int = 150, evidence: str = "",
-               transient: dict | None = None, capture: int | None = None) -> bytes:
-    """Phase portrait with the Poincare points and the time history of x_s1 on the stored
-    attractor; with `transient`, a third panel: x_s1 at t = k T from t = 0, the capture
-    point marked."""
-    panels = 3 if transient is not None else 2
-    fig, axes = plt.subplots(1, panels, figsize=(8.4 + 3.6 * (panels - 2), 3.8),
-                             gridspec_kw={"width_ratios": [1, 1.4] + [1.4] * (panels - 2)})
-    left, right = axes[0], axes[1]
-    if len(x):
-        left.plot(x, v, "-", lw=0.7, color="#4477AA")
-        left.plot(px, pv, "o", ms=6, mfc="white", mec="#CC3311", mew=1.5, label="Poincare points", zorder=3)
-        right.plot(t, x, "-", lw=0.7, color="#4477AA")
-        # a sliver (small amplitude around the backlash) still gets a readable aspect: pad the
-        # narrow axis to a share of the wide one
-        span_x, span_v = np.ptp(x) or 1.0, np.ptp(v) or 1.0
-        left.set_xlim(x.min() - 0.08 * span_x, x.max() + 0.08 * span_x)
-        left.set_ylim(v.min() - 0.08 * span_v, v.max() + 0.08 * span_v)
-        left.legend(frameon=False, loc="best")
-    for d in (-backlash, backlash):
-        left.axvline(d, color="gray", lw=0.8, ls="--")
-        right.axhline(d, color="gray", lw=0.8, ls="--")
-    left.set_xlabel("x_s1")
-    left.set_ylabel("v_s1 = dx_s1/dt")
-    right.set_xlabel("t (dimensionless time)")
-    right.set_ylabel("x_s1")
-    if transient is not None:
-        ax = axes[2]
+TRAJECTORY_PANELS = ("phase", "time", "spectrum", "transient")
+
+
+def trajectory(series: dict, backlash: float, heading: str, out: Output = Output(), evidence: str = "",
+               transient: dict | None = None, capture: int | None = None, spectrum: dict | None = None,
+               axes_of: dict | None = None) -> bytes:
+    """The stored attractor of one cell: its phase portrait with the Poincare points, the
+    time history of x_s1, with `spectrum` the amplitude spectrum of a coordinate with the
+    mesh-frequency harmonics marked, with `transient` x_s1 at t = k T from t = 0 (the
+    capture marked). `series`: t, x_s1, v_s1 and the Poincare points px, pv. `axes_of`:
+    quantity -> Axis (x_s1, v_s1, t, f), dimensionless where absent."""
+    ax_of = {k: _axis(v) for k, v in (axes_of or {}).items()}
+    xa = ax_of.get("x_s1", Axis("x_s1 / D0"))
+    va = ax_of.get("v_s1", Axis("v_s1 / (D0 w_n)"))
+    ta = ax_of.get("t", Axis("t = w_n tau"))
+    available = ("phase", "time") + (("spectrum",) if spectrum is not None else ()) + \
+        (("transient",) if transient is not None else ())
+    names = panels(available, out) if out.panel is None or out.panel in TRAJECTORY_PANELS else panels(available, out)
+    ratios = {"phase": 1, "time": 1.4, "spectrum": 1.3, "transient": 1.4}
+    fig, axes = figure(out, (sum(3.0 * ratios[n] for n in names) + 0.6, 3.8), 1, len(names), squeeze=False,
+                       gridspec_kw={"width_ratios": [ratios[n] for n in names]})
+    panel = dict(zip(names, axes[0]))
+    t, x, v = series["t"], series["x_s1"], series["v_s1"]
+    if "phase" in panel:
+        ax = panel["phase"]
+        if len(x):
+            ax.plot(xa(x), va(v), "-", lw=0.7, color="#4477AA")
+            ax.plot(xa(series["px"]), va(series["pv"]), "o", ms=6, mfc="white", mec="#CC3311", mew=1.5,
+                    label="Poincare points", zorder=3)
+            # a sliver (small amplitude around the backlash) still gets a readable aspect
+            span_x, span_v = np.ptp(xa(x)) or 1.0, np.ptp(va(v)) or 1.0
+            ax.set_xlim(xa(x).min() - 0.08 * span_x, xa(x).max() + 0.08 * span_x)
+            ax.set_ylim(va(v).min() - 0.08 * span_v, va(v).max() + 0.08 * span_v)
+            ax.legend(frameon=False, loc="best")
+        for d in (-backlash, backlash):
+            ax.axvline(xa.factor * d, color="gray", lw=0.8, ls="--")
+        ax.set_xlabel(xa.label)
+        ax.set_ylabel(va.label)
+    if "time" in panel:
+        ax = panel["time"]
+        if len(x):
+            ax.plot(ta(t), xa(x), "-", lw=0.7, color="#4477AA")
+        for d in (-backlash, backlash):
+            ax.axhline(xa.factor * d, color="gray", lw=0.8, ls="--")
+        ax.set_xlabel(ta.label)
+        ax.set_ylabel(xa.label)
+    if "spectrum" in panel and spectrum is not None:
+        ax = panel["spectrum"]
+        fa = ax_of.get("f", Axis("f / f_mesh"))
+        f, amp = np.asarray(spectrum["frequency"]), np.asarray(spectrum["amplitude"])
+        ax.semilogy(fa(f[1:]), np.maximum(amp[1:], 1e-12), "-", lw=0.8, color="#4477AA")
+        top = f.max() if len(f) else 1.0
+        for h in range(1, int(min(top, 8)) + 1):
+            ax.axvline(fa.factor * h, color="#CC3311", lw=0.7, ls=":", zorder=0)
+        ax.set_xlim(0, fa.factor * min(top, 8.5))
+        ax.set_xlabel(fa.label + " (dotted: mesh harmonics)")
+        ax.set_ylabel(f"|FFT| of {spectrum.get('coord', 'x_s1')}")
+    if "transient" in panel and transient is not None:
+        ax = panel["transient"]
         k = np.concatenate([[0], np.asarray(transient["period"])])
         xs = np.concatenate([[transient["x_s1_0"]], np.asarray(transient["x_s1"])])
-        ax.plot(k, xs, ".", ms=1.5, color="#4477AA", label="x_s1 at t = k T (replayed)")
+        ax.plot(k, xa(xs), ".", ms=1.5, color="#4477AA", label="x_s1 at t = k T (replayed)")
         if capture is not None:
             ax.axvline(capture, color="#CC3311", lw=1.2, label=f"captured at period {capture}")
         for d in (-backlash, backlash):
-            ax.axhline(d, color="gray", lw=0.8, ls="--")
+            ax.axhline(xa.factor * d, color="gray", lw=0.8, ls="--")
         ax.set_xlabel("period k")
-        ax.set_ylabel("x_s1 (Poincare points)")
+        ax.set_ylabel(xa.label + " (Poincare points)")
         ax.legend(frameon=False, loc="best", fontsize=8)
-    for ax in axes:
-        _ticks(ax)
-    fig.suptitle(heading + (f"\n{evidence}" if evidence else ""), fontsize=9.5)
-    return _save(fig, fmt, dpi)
+    for ax in panel.values():
+        if ax is not panel.get("spectrum"):
+            _ticks(ax)
+    set_heading(fig, heading + (f"\n{evidence}" if evidence else ""), out, suptitle=True)
+    return _save(fig, out)
 
 
-def sections(scan: np.ndarray, crossings: dict[str, tuple[np.ndarray, np.ndarray]], scan_name: str,
-             heading: str, fmt: str = "png", dpi: int = 150) -> bytes:
+def sections(scan: np.ndarray, crossings: dict[str, tuple[np.ndarray, np.ndarray]], scan_axis: "Axis | str",
+             heading: str, out: Output = Output(), v_axis: "Axis | str" = "v_s1 / (D0 w_n) at the crossing") -> bytes:
     """Multi-section bifurcation diagram (Figs. 10b/12b): v_s1 at every crossing of Pi_s
     (x_s1 = D1) and Pi_b (x_s1 = -D1) along the scan."""
-    fig, ax = plt.subplots(figsize=(7, 4))
+    sa, va = _axis(scan_axis), _axis(v_axis)
+    fig, ax = figure(out, (7, 4))
     for (name, (where, v)), color in zip(crossings.items(), ("#117733", "#CC6677")):
-        ax.plot(where, v, ".", ms=1.6, color=color, alpha=0.8, rasterized=True)
+        ax.plot(sa(where), va(v), ".", ms=1.6, color=color, alpha=0.8, rasterized=True)
         ax.plot([], [], "s", color=color, label=name)
-    ax.set_xlabel(scan_name)
-    ax.set_ylabel("v_s1 at the crossing")
-    ax.set_title(heading)
+    ax.set_xlabel(sa.label)
+    ax.set_ylabel(va.label)
+    set_heading(ax, heading, out)
     ax.legend(frameon=False)
-    if len(scan) > 1:
-        ax.set_xlim(min(scan), max(scan))
+    margins(ax, sa(scan))
     _ticks(ax)
-    return _save(fig, fmt, dpi)
+    return _save(fig, out)
 
 
 def hex_rgb(color: str) -> tuple[float, float, float]:
     return to_rgb(color)
 
 
+SURVIVAL_PANELS = ("curves", "rates")
+
+
 def survival(times: np.ndarray, curves: np.ndarray, scan: np.ndarray, kappa: np.ndarray, start: float,
-             scan_name: str, heading: str, fmt: str = "png", dpi: int = 150, most: int = 6) -> bytes:
+             scan_axis: "Axis | str", heading: str, out: Output = Output(), most: int = 6) -> bytes:
     """Survival curves S(t) (share of cells not yet captured) on a log axis, one per scan
     value (at most `most`, evenly chosen among those with cells left after `start`), each
     with its fit S(start) exp(-kappa (t - start)) dashed; the scan values' kappa on the right."""
-    fig, (left, right) = plt.subplots(1, 2, figsize=(8.6, 3.8), gridspec_kw={"width_ratios": [1.5, 1]})
+    sa = _axis(scan_axis)
+    names = panels(SURVIVAL_PANELS, out)
+    fig, axes = figure(out, (8.6 if len(names) == 2 else 5, 3.8), 1, len(names), squeeze=False,
+                       gridspec_kw={"width_ratios": [1.5, 1][: len(names)] if len(names) == 2 else [1]})
+    panel = dict(zip(names, axes[0]))
     i0 = int(np.searchsorted(times, start))
-    alive = np.flatnonzero(np.isfinite(curves[:, min(i0, curves.shape[1] - 1)])
-                           & (np.nan_to_num(curves[:, min(i0, curves.shape[1] - 1)]) > 0))
-    shown = alive[np.unique(np.linspace(0, len(alive) - 1, min(most, len(alive))).round().astype(int))] \
-        if len(alive) else alive
-    for n, k in enumerate(shown):
-        color = PALETTE[n % len(PALETTE)]
-        ok = np.isfinite(curves[k]) & (curves[k] > 0)
-        left.step(times[ok], curves[k][ok], where="post", color=color, lw=1.2, label=f"{scan_name} = {scan[k]:g}")
-        if np.isfinite(kappa[k]) and kappa[k] > 0 and i0 < len(times):
-            t = times[i0:]
-            fit = curves[k][i0] * np.exp(-kappa[k] * (t - times[i0]))
-            left.plot(t, fit, "--", color=color, lw=0.9)
-    left.set_yscale("log")
-    left.axvline(start, color="gray", lw=0.8, ls=":")
-    left.set_xlabel("t (periods)")
-    left.set_ylabel("share of cells not yet captured, S(t)")
-    if len(shown):
-        left.legend(frameon=False, loc="lower left", fontsize=7)
-    ok = np.isfinite(kappa) & (kappa > 0)
-    right.semilogy(scan[ok], kappa[ok], "o", ms=3.5, color="#332288")
-    right.set_xlabel(scan_name)
-    right.set_ylabel("escape rate kappa (1/period)")
-    margin = 0.04 * (np.ptp(scan) or 1.0)
-    right.set_xlim(scan.min() - margin, scan.max() + margin)
-    _ticks(left)
-    right.xaxis.set_major_locator(MaxNLocator(5))
-    fig.suptitle(heading, fontsize=9.5)
-    return _save(fig, fmt, dpi)
+    if "curves" in panel:
+        left = panel["curves"]
+        at = min(i0, curves.shape[1] - 1)
+        alive = np.flatnonzero(np.isfinite(curves[:, at]) & (np.nan_to_num(curves[:, at]) > 0))
+        shown = alive[np.unique(np.linspace(0, len(alive) - 1, min(most, len(alive))).round().astype(int))] \
+            if len(alive) else alive
+        for n, k in enumerate(shown):
+            color = PALETTE[n % len(PALETTE)]
+            ok = np.isfinite(curves[k]) & (curves[k] > 0)
+            left.step(times[ok], curves[k][ok], where="post", color=color, lw=1.2,
+                      label=f"{sa.label.split(' ')[0]} = {sa.factor * scan[k]:.4g}")
+            if np.isfinite(kappa[k]) and kappa[k] > 0 and i0 < len(times):
+                t = times[i0:]
+                left.plot(t, curves[k][i0] * np.exp(-kappa[k] * (t - times[i0])), "--", color=color, lw=0.9)
+        left.set_yscale("log")
+        left.axvline(start, color="gray", lw=0.8, ls=":")
+        left.set_xlabel("t (periods)")
+        left.set_ylabel("share of cells not yet captured, S(t)")
+        if len(shown):
+            left.legend(frameon=False, loc="lower left", fontsize=7)
+        _ticks(left)
+    if "rates" in panel:
+        right = panel["rates"]
+        ok = np.isfinite(kappa) & (kappa > 0)
+        right.semilogy(sa(scan[ok]), kappa[ok], "o", ms=3.5, color="#332288")
+        right.set_xlabel(sa.label)
+        right.set_ylabel("escape rate kappa (1/period)")
+        margins(right, sa(scan))
+        right.xaxis.set_major_locator(MaxNLocator(5))
+    set_heading(fig, heading, out, suptitle=True)
+    return _save(fig, out)
 
 
-def lifetime(times: np.ndarray, captured: np.ndarray, x: np.ndarray, y: np.ndarray, x_name: str, y_name: str,
-             heading: str, fmt: str = "png", dpi: int = 150) -> bytes:
+def lifetime(times: np.ndarray, captured: np.ndarray, x: np.ndarray, y: np.ndarray, x_axis: "Axis | str",
+             y_axis: "Axis | str", heading: str, out: Output = Output()) -> bytes:
     """Transient-lifetime map: periods before capture in log colour; cells never captured
     within their time are hatched grey (their time is a lower bound)."""
     from matplotlib.colors import LogNorm
 
-    fig, ax = plt.subplots(figsize=(5.6, 4.4))
+    xa, ya = _axis(x_axis), _axis(y_axis)
+    fig, ax = figure(out, (5.6, 4.4))
     shown = np.where(captured, times, np.nan).astype(float)
     finite = shown[np.isfinite(shown) & (shown > 0)]
     norm = LogNorm(vmin=max(1.0, finite.min()), vmax=max(2.0, finite.max())) if finite.size else None
-    mesh = ax.pcolormesh(x, y, shown.T, cmap="viridis", norm=norm, shading="nearest")
+    mesh = ax.pcolormesh(xa(x), ya(y), shown.T, cmap="viridis", norm=norm, shading="nearest", rasterized=True)
     left = np.where(captured, np.nan, 1.0)
     if np.isfinite(left).any():
-        ax.pcolormesh(x, y, left.T, cmap=ListedColormap(["#BBBBBB"]), shading="nearest", hatch="//")
+        ax.pcolormesh(xa(x), ya(y), left.T, cmap=ListedColormap(["#BBBBBB"]), shading="nearest", hatch="//",
+                      rasterized=True)
     fig.colorbar(mesh, ax=ax, label="periods before capture")
-    ax.set_xlabel(x_name)
-    ax.set_ylabel(y_name)
+    ax.set_xlabel(xa.label)
+    ax.set_ylabel(ya.label)
     ax.legend(handles=[Patch(facecolor="#BBBBBB", hatch="//", label="not captured within its time")],
               loc="upper left", bbox_to_anchor=(0, -0.14), frameon=False)
     _ticks(ax)
-    ax.set_title(heading)
-    return _save(fig, fmt, dpi)
+    set_heading(ax, heading, out)
+    return _save(fig, out)

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from worker import queries
+from worker import queries, units
 from worker.study import FieldError
 
 from . import plots
@@ -44,11 +44,17 @@ def _names(spec: dict) -> tuple[str, str, str, dict]:
 
 def _heading(spec: dict, what: str, value: float | None = None) -> str:
     scan, _, _, others = _names(spec)
-    what = f"{spec['name']}: {what}" if spec.get("name") else what
     return plots.title(what, scan, value, others)
 
 
-def basin_plot(store: str, spec: dict, value: float, fmt: str, dpi: int) -> bytes:
+def axis(spec: dict, quantity: str, out: plots.Output, omega: float | None = None) -> plots.Axis:
+    """The figure axis of a quantity: symbol and unit (physical where the spec says how and
+    the request did not ask for dimensionless units), and the factor to it."""
+    label, factor = units.axis(spec, quantity, physical=out.physical, omega=omega)
+    return plots.Axis(label, factor)
+
+
+def basin_plot(store: str, spec: dict, value: float, out: plots.Output) -> bytes:
     labels = queries.basin(store, value)
     scan, xn, yn, _ = _names(spec)
     xd, yd = labels.dims
@@ -57,89 +63,96 @@ def basin_plot(store: str, spec: dict, value: float, fmt: str, dpi: int) -> byte
     k = int(np.abs(ds.scan.values - at).argmin())
     points = queries.attractor_points(ds, k, xn, yn)
     return plots.basin(labels.values, labels[xd].values, labels[yd].values, queries.basin_catalogue(labels), points,
-                       xn, yn, _heading(spec, "basins of attraction" + (" (running: partial)" if labels.attrs.get(
-                           "partial") else ""), at), fmt, dpi)
+                       axis(spec, xn, out), axis(spec, yn, out),
+                       _heading(spec, "basins of attraction" + (" (running: partial)" if labels.attrs.get(
+                           "partial") else ""), at), out)
 
 
-def bifurcation_plot(store: str, spec: dict, coord: str, x: float | None, y: float | None, fmt: str, dpi: int) -> bytes:
+def bifurcation_plot(store: str, spec: dict, coord: str, x: float | None, y: float | None, out: plots.Output) -> bytes:
     scan, _, _, _ = _names(spec)
-    data = queries.coloured_bifurcation(store, coord)
+    ds = queries.open_study(store)
+    cells = None
+    attractors: list = []
     if x is not None or y is not None:  # one initial value: its points only
-        ds = queries.open_study(store)
         pts = queries.bifurcation(ds, coord, x, y).load()
         flat = pts.values.reshape(pts.sizes[scan], -1)
         xs = np.repeat(pts[scan].values, flat.shape[1])
         ok = np.isfinite(flat.ravel())
-        data = {"scan": xs[ok], "value": flat.ravel()[ok], "branch": np.full(ok.sum(), -4),
-                "motion": np.repeat(ds.motion.sel(x=x if x is not None else ds.x.values[0], y=y if y is not None
-                                                  else ds.y.values[0], method="nearest").values,
-                                    flat.shape[1])[ok]}
-    ds_scan = queries.open_study(store).scan.values
-    return plots.bifurcation(ds_scan, data["scan"], data["value"], data["branch"], data["motion"], scan, coord,
-                             _heading(spec, "bifurcation diagram (Poincare points)"), fmt, dpi)
+        motion = ds.motion.sel(x=x if x is not None else ds.x.values[0], y=y if y is not None else ds.y.values[0],
+                               method="nearest").values
+        cells = {"scan": xs[ok], "value": flat.ravel()[ok], "motion": np.repeat(motion, flat.shape[1])[ok]}
+    else:
+        attractors = queries.attractor_diagram(ds, coord)
+    what = "bifurcation diagram (Poincare points" + (", every attractor once)" if cells is None else
+                                                    f" of one initial value: {x}, {y})")
+    return plots.bifurcation(ds.scan.values, attractors, axis(spec, scan, out), axis(spec, coord, out),
+                             _heading(spec, what), out, cells=cells)
 
 
-def fractions_plot(store: str, spec: dict, fmt: str, dpi: int) -> bytes:
+def fractions_plot(store: str, spec: dict, out: plots.Output) -> bytes:
     f = queries.fractions(store)
     reserved = {r: v for r, v in f["reserved"].items() if v.any()}
-    return plots.fractions(f["scan"], f["branches"], reserved, spec["scan"]["name"],
+    names = {int(n["branch"]): plots.response_name(n) for n in sorted(queries.branch_nodes(store),
+                                                                       key=lambda n: -n["scan"]) if n["branch"] >= 0}
+    return plots.fractions(f["scan"], f["branches"], reserved, axis(spec, spec["scan"]["name"], out),
                            _heading(spec, "basin fractions along the scan"
-                                    + (" (basin stability, sampled)" if spec.get("samples") else "")), fmt, dpi,
-                           errors=f["branches_err"], reserved_errors=f["reserved_err"])
+                                    + (" (basin stability, sampled)" if spec.get("samples") else "")), out,
+                           errors=f["branches_err"], reserved_errors=f["reserved_err"], names=names)
 
 
 def samples_plot(store: str, spec: dict, value: float, coords: list[str], label: int | None, branch: int | None,
-                 fmt: str, dpi: int) -> bytes:
+                 out: plots.Output) -> bytes:
     frame = queries.sampled_states(store, value, coords, label, branch)
     what = "initial values by the attractor they reach"
     if label is not None or branch is not None:
         what += f" ({'label ' + str(label) if label is not None else 'branch ' + str(branch)})"
-    return plots.samples(frame[coords].to_numpy(), frame.branch.to_numpy(), coords[0], coords[1],
-                         _heading(spec, what, frame.attrs["scan"]), fmt, dpi)
+    return plots.samples(frame[coords].to_numpy(), frame.branch.to_numpy(), axis(spec, coords[0], out),
+                         axis(spec, coords[1], out), _heading(spec, what, frame.attrs["scan"]), out)
 
 
-def rates_plot(store: str, spec: dict, fmt: str, dpi: int) -> bytes:
+def rates_plot(store: str, spec: dict, out: plots.Output) -> bytes:
     r = queries.rate_curves(store)
-    return plots.rates(r["scan"], r["branches"], r["mean"], spec["scan"]["name"],
-                       _heading(spec, "dynamic stability (DSR), instability (DIR) and back-side (BDIR) rates"),
-                       fmt, dpi)
+    return plots.rates(r["scan"], r["branches"], r["mean"], axis(spec, spec["scan"]["name"], out),
+                       _heading(spec, "dynamic stability (DSR), instability (DIR) and back-side (BDIR) rates"), out)
 
 
-def branches_plot(store: str, spec: dict, fmt: str, dpi: int) -> bytes:
+def branches_plot(store: str, spec: dict, out: plots.Output) -> bytes:
     nodes = queries.branch_nodes(store)
     ev = queries.events(store).to_dict("records")
     scan = queries.open_study(store).scan.values
-    return plots.branches(scan, nodes, ev, spec["scan"]["name"], _heading(spec, "branches and bifurcations"),
-                          fmt, dpi)
+    return plots.branches(scan, nodes, ev, axis(spec, spec["scan"]["name"], out),
+                          _heading(spec, "branches and bifurcations"), out)
 
 
-def sections_plot(store: str, spec: dict, fmt: str, dpi: int) -> bytes:
+def sections_plot(store: str, spec: dict, out: plots.Output) -> bytes:
     frame = queries.sections(store)
     scan = queries.open_study(store).scan.values
     crossings = {name: (frame.scan.values[frame.section == s], frame.v_s1.values[frame.section == s])
                  for name, s in (("Pi_s (x_s1 = D1)", 1), ("Pi_b (x_s1 = -D1)", -1))}
-    return plots.sections(scan, crossings, spec["scan"]["name"], _heading(spec, "crossings of the sections"),
-                          fmt, dpi)
+    v = axis(spec, "v_s1", out)
+    return plots.sections(scan, crossings, axis(spec, spec["scan"]["name"], out),
+                          _heading(spec, "crossings of the sections"), out,
+                          v_axis=plots.Axis(v.label + " at the crossing", v.factor))
 
 
-def survival_plot(store: str, spec: dict, fmt: str, dpi: int) -> bytes:
+def survival_plot(store: str, spec: dict, out: plots.Output) -> bytes:
     curves = queries.survival(store)
     rates = queries.escape_rates(store)
     scan = spec["scan"]["name"]
     return plots.survival(curves["survival_time"].values, curves.values, rates[scan].to_numpy(),
-                          rates.escape_rate.to_numpy(), float(curves.attrs["start"]), scan,
-                          _heading(spec, "survival of the chaotic transients and escape rates"), fmt, dpi)
+                          rates.escape_rate.to_numpy(), float(curves.attrs["start"]), axis(spec, scan, out),
+                          _heading(spec, "survival of the chaotic transients and escape rates"), out)
 
 
-def lifetime_plot(store: str, spec: dict, value: float, fmt: str, dpi: int) -> bytes:
+def lifetime_plot(store: str, spec: dict, value: float, out: plots.Output) -> bytes:
     import json
 
     times = queries.lifetime_map(store, value)
     scan, xn, yn, _ = _names(spec)
     xd, yd = times.dims
     captured = np.array(json.loads(times.attrs["captured_json"]), dtype=bool)
-    return plots.lifetime(times.values, captured, times[xd].values, times[yd].values, xn, yn,
-                          _heading(spec, "transient lifetimes", float(times[scan])), fmt, dpi)
+    return plots.lifetime(times.values, captured, times[xd].values, times[yd].values, axis(spec, xn, out),
+                          axis(spec, yn, out), _heading(spec, "transient lifetimes", float(times[scan])), out)
 
 
 def evidence_line(tr: dict) -> str:
@@ -154,14 +167,18 @@ def evidence_line(tr: dict) -> str:
 
 
 def trajectory(store: str, spec: dict, scan: float, x: float, y: float, periods: int, transient: bool,
-               fmt: str | None, dpi: int = 150) -> Any:
-    tr = queries.cell_trajectory(store, scan, x, y, periods, transient=transient)
-    if fmt:
-        _, xn, yn, _ = _names(spec)
+               out: plots.Output | None, coord: str = "x_s1") -> Any:
+    tr = queries.cell_trajectory(store, scan, x, y, periods, transient=transient, spectrum_of=coord)
+    if out is not None:
+        scan_name, xn, yn, _ = _names(spec)
         what = f"cell {xn} = {tr['x']:g}, {yn} = {tr['y']:g}: {tr['motion']}"
-        return plots.trajectory(tr["t"], tr["x_s1"], tr["v_s1"], tr["poincare"]["x_s1"], tr["poincare"]["v_s1"],
-                                tr["backlash"], _heading(spec, what, tr["scan"]), fmt, dpi,
-                                evidence=evidence_line(tr), transient=tr.get("transient"), capture=tr.get("capture"))
+        omega = tr["omega"]
+        series = {"t": tr["t"], "x_s1": tr["states"]["x_s1"], "v_s1": tr["states"]["v_s1"],
+                  "px": tr["poincare"]["x_s1"], "pv": tr["poincare"]["v_s1"]}
+        return plots.trajectory(series, tr["backlash"], _heading(spec, what, tr["scan"]), out,
+                                evidence=evidence_line(tr), transient=tr.get("transient"), capture=tr.get("capture"),
+                                spectrum=tr.get("spectrum"),
+                                axes_of={q: axis(spec, q, out, omega=omega) for q in ("x_s1", "v_s1", "t", "f")})
     return {k: v for k, v in tr.items() if k not in ("backlash", "scan_name")}
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
-from pydantic import BaseModel
+from pydantic import BaseModel, Field
 
 
 class Progress(BaseModel):
@@ -76,8 +76,21 @@ class ParameterRow(BaseModel):
     name: str
     kind: str
     default: Any
+    unit: str | None = Field(default=None, description="unit: a scale of the dimensionless model (D0, w_n, "
+                             "k_sp D0; 1: a pure number) or a physical one (mm, K); none for a choice")
+    description: str = Field(default="", description="what the parameter is, one line")
     range: str | None = None
+
+
+class PhysicalRow(BaseModel):
+    name: str
+    unit: str
+    description: str
+    derives: list[str] = Field(default_factory=list, description="the model parameters it sets")
 
 
 class Parameters(BaseModel):
     parameters: list[ParameterRow]
+    physical: list[PhysicalRow] = Field(default_factory=list, description="the fields of a spec's optional "
+                                        "`physical:` section, from which parameters are derived and figures and "
+                                        "exports get physical units")

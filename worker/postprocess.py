@@ -17,7 +17,7 @@ from pgtcore.survival import cells_escape_rate, escaped_cells, survival_curve
 from .attractors import (NOT_COMPUTED_LABEL, UNBOUNDED_LABEL, UNDETERMINED_LABEL, Attractor, Continuation,
                          basin_entropy, continue_orbit, label_cells, link_scan, match_continuations)
 from .sampling import fraction_error
-from .store import StudyStore
+from .store import INDEX_COORDS, StudyStore, zarr_attrs, variable_attrs
 
 ChunkResult = tuple[list[list[Attractor]], list[dict[int, object]]]  # catalogues, continued orbits
 
@@ -190,16 +190,23 @@ def _write_tables(root: zarr.Group, study, catalogues, labels, events, continuat
     if study.sampled:
         stop = _sample_stops(study, sampling or {}, computed)
         arrays["sample_stop"] = (strings(stop), ("scan",))
+    for dim, size in (("attractor", len(rows)), ("event", len(events)), ("point", n_points)):
+        arrays[dim] = (np.arange(size, dtype=np.int32), (dim,))
+    names = study.spec.dimension_names()  # the store's names of its axes (format 4)
     for name, (values_, dims) in arrays.items():
         shape = values_.shape
         chunks = tuple(max(1, n) for n in shape)
         arr = root.create_array(name, shape=shape, chunks=chunks,
                                 dtype=values_.dtype if values_.dtype.kind != "U" else str,
-                                dimension_names=dims, overwrite=True)
+                                dimension_names=tuple(names.get(d, d) for d in dims), overwrite=True)
         if values_.size:
             arr[...] = values_
         if name in ESCAPE_DOCS:
             arr.attrs.update(ESCAPE_DOCS[name])
+        if name in INDEX_COORDS:
+            arr.attrs["long_name"] = INDEX_COORDS[name]
+        if name == "attractor_motion":
+            arr.attrs.update(zarr_attrs(variable_attrs("motion", "motion class of the attractor")))
 
 
 ESCAPE_DOCS = {

@@ -1,8 +1,8 @@
 """Read-side queries on a study store (used by the service; usable from Python).
 
 What they return as xarray objects is in the view of `api.views` (dimensions named after
-what they hold: `omega`, `x_s1`, `v_s1`, ...; NetCDF-safe attrs); `open_study` is the raw
-store for the readers inside this package and the service (dims `scan`, `x`, `y`)."""
+what they hold: `omega`, `x_s1`, `v_s1`, ...; NetCDF-safe attrs); `open_study` gives the
+readers inside this package and the service the generic axes (dims `scan`, `x`, `y`)."""
 
 from __future__ import annotations
 
@@ -29,9 +29,10 @@ class NotComputed(LookupError):
 
 
 def open_study(store: str | xr.Dataset) -> xr.Dataset:
-    """The store as written (dims scan, x, y), for code that works on any study; a view
-    (`dataset`) is taken back to those names."""
-    return views.unnamed(store) if isinstance(store, xr.Dataset) else xr.open_zarr(store)
+    """The store with its generic axes (dims scan, x, y; the spec decoded in attrs["spec"]),
+    for code that works on any study: a store of format 4 or a view is taken back to those
+    names, an older store is opened as it was written."""
+    return views.unnamed(store if isinstance(store, xr.Dataset) else xr.open_zarr(store))
 
 
 def dataset(store: str | xr.Dataset) -> xr.Dataset:
@@ -188,8 +189,25 @@ def motion_name(motion: int, period: int) -> str:
     return f"period-{period}" if motion == pgtcore.Motion.PERIODIC else pgtcore.Motion(motion).name.lower()
 
 
+def spectrum(t: np.ndarray, values: np.ndarray, period: float, per_period: int = 64) -> dict:
+    """Amplitude spectrum of a series on its attractor: resampled uniformly (`per_period`
+    samples a forcing period T) over whole periods, Hann window, one-sided amplitude;
+    frequency in units of the mesh frequency (harmonics at 1, 2, ...; subharmonics of a
+    period-n response at k / n)."""
+    n_periods = int(np.floor((t[-1] - t[0]) / period + 1e-9)) if len(t) > 1 else 0
+    if n_periods < 1:
+        return {"frequency": np.zeros(0), "amplitude": np.zeros(0)}
+    m = n_periods * per_period
+    grid = t[0] + np.arange(m) * (period / per_period)
+    u = np.interp(grid, t, values)
+    window = np.hanning(m)
+    amp = np.abs(np.fft.rfft((u - u.mean()) * window)) * 2 / window.sum()
+    freq = np.fft.rfftfreq(m, d=1.0 / per_period)  # cycles per period T: f / f_mesh
+    return {"frequency": freq, "amplitude": amp}
+
+
 def cell_trajectory(store: str | xr.Dataset, scan: float, x: float, y: float, periods: int = 8,
-                    transient: bool = False) -> dict:
+                    transient: bool = False, spectrum_of: str | None = "x_s1") -> dict:
     """One stored cell (nearest grid point and scan value) as the study stored it: its class
     and the evidence for it, and a dense series on its attractor integrated from its stored
     final state (on the orbit if periodic, the end of the last record otherwise), so the
@@ -209,6 +227,8 @@ def cell_trajectory(store: str | xr.Dataset, scan: float, x: float, y: float, pe
     xv, yv = study.spec.initial_axes()  # a sampled study: x is the sample index, y is 0
     i = nearest_index(xv, x, "x")
     j = nearest_index(yv, y, "y")
+    from pgtcore.vocabulary import state_names
+
     cell = ds[[v for v in TRAJECTORY_VARIABLES if v in ds]].isel(scan=k, x=i, y=j).load()
     motion, period = int(cell.motion), int(cell.period)
     if motion < 0:
@@ -228,15 +248,22 @@ def cell_trajectory(store: str | xr.Dataset, scan: float, x: float, y: float, pe
                 "spectral_radius": float(cell.spectral_radius), "residual": float(cell.residual),
                 "multipliers_abs": np.abs(mult[np.isfinite(mult)]),
                 "stored": True}
+    names = state_names(n)
+    if spectrum_of is not None and spectrum_of not in names:
+        raise OutOfGrid("coord", f"{spectrum_of} is not a state coordinate ({names[0]} .. {names[-1]})")
+    empty = {c: np.empty(0) for c in names}
     out = {"scan": float(study.scan_values[k]), "x": float(xv[i]), "y": float(yv[j]), "scan_name": study.spec.scan.name,
-           "backlash": params.D1, **evidence, "t": np.empty(0), "x_s1": np.empty(0), "v_s1": np.empty(0),
-           "poincare": {"x_s1": np.empty(0), "v_s1": np.empty(0)}}
+           "omega": float(params.omega), "backlash": params.D1, **evidence, "t": np.empty(0), "x_s1": np.empty(0),
+           "v_s1": np.empty(0), "states": dict(empty), "poincare": dict(empty)}
     if np.isfinite(state).all():
         t, series = pgtcore.dense_series(params, state[None, :], periods, t0=at * T, **settings)
         marks = at * T + T * np.arange(1, periods + 1)
         idx = np.clip(np.searchsorted(t, marks - 1e-9 * T), 0, len(t) - 1)
         out.update(t=t, x_s1=series[:, 0], v_s1=series[:, n],
-                   poincare={"x_s1": series[idx, 0], "v_s1": series[idx, n]})
+                   states={c: series[:, m] for m, c in enumerate(names)},
+                   poincare={c: series[idx, m] for m, c in enumerate(names)})
+        if spectrum_of is not None:
+            out["spectrum"] = {"coord": spectrum_of, **spectrum(t, series[:, names.index(spectrum_of)], T)}
         if motion == pgtcore.Motion.PERIODIC and period >= 1 and periods >= period:
             # the stored orbit closes on itself: P^p of the stored point, recomputed here
             back = series[idx[period - 1]]
@@ -283,6 +310,27 @@ def branch_of_labels(ds: xr.Dataset) -> np.ndarray:
     if len(labels):
         table[ds.attractor_scan.values, labels + 3] = ds.attractor_branch.values
     return table
+
+
+def attractor_diagram(store: str | xr.Dataset, coord: str = "x_s1") -> list[dict]:
+    """Every catalogued attractor at every scan value with its Poincare points of `coord`
+    (one row each: scan, label, branch, response, motion, period, fraction, points): what
+    the bifurcation figure draws, each attractor once whatever its basin share."""
+    ds = open_study(store)
+    if coord not in ds.coord.values:
+        raise OutOfGrid("coord", f"{coord} is not stored (stored: {', '.join(map(str, ds.coord.values))})")
+    if "attractor_scan" not in ds:
+        return []
+    k = ds.attractor_scan.values
+    points = ds.attractor_points.sel(coord=coord).values
+    scan = ds.scan.values
+    rows = []
+    for i in range(len(k)):
+        rows.append({"scan": float(scan[k[i]]), "label": int(ds.attractor_label.values[i]),
+                     "branch": int(ds.attractor_branch.values[i]), "response": int(ds.attractor_response.values[i]),
+                     "motion": int(ds.attractor_motion.values[i]), "period": int(ds.attractor_period.values[i]),
+                     "fraction": float(ds.attractor_fraction.values[i]), "points": points[i]})
+    return rows
 
 
 def coloured_bifurcation(store: str | xr.Dataset, coord: str = "x_s1", per_response: int = 6) -> dict:

@@ -1,5 +1,14 @@
 """The study store: one Zarr (format 3) group per study, readable with xarray.open_zarr.
 
+Since store format 4 the store is written in the study's own names, the view of
+`api.views.named`: the scan dimension after the scanned parameter (`omega`), the grid axes
+after their state coordinates (`x_s1`, `v_s1`), index coordinates on `record`, `state`, ...,
+CF attributes (`Conventions`, `long_name`, `units`, `flag_values`/`flag_meanings`) and every
+root attribute storable in NetCDF (mappings as JSON text: `spec_json`, ...). So `xr.open_zarr`
+of the store, or of the service's `/zarr`, shows what the client shows, and `to_netcdf` takes
+it as it is. The writers address arrays by variable name only; `worker.queries.open_study`
+gives readers the generic axes `scan`, `x`, `y` back (`api.views.unnamed`).
+
 Arrays are chunked like the study's blocks, so every task writes whole chunks of its own
 (chunk-aligned, idempotent). Block completion is recorded as one small marker object per
 block under `progress/`, written after the block's data: a crash between the two only
@@ -13,6 +22,7 @@ import uuid
 import warnings
 import zlib
 from dataclasses import dataclass, field
+from datetime import datetime, timezone
 from importlib import metadata
 
 import fsspec
@@ -22,14 +32,19 @@ import zarr
 from zarr.codecs import BloscCodec
 
 import pgtcore
-from pgtcore.vocabulary import stored_codes
+from pgtcore.vocabulary import STATE_COORDS, stored_codes
 
+from api import views
 from api.spec import StudySpec
 
 from .study import Study
 
 CELL_DIMS = ("scan", "x", "y")
-FORMAT_VERSION = 3  # 3: staged chaos verdicts, escape rates (2: shooting classification, multipliers, sections; 1: fixed transient)
+# 4: the store in the study's names with CF attrs (cells as in 3); 3: staged chaos verdicts, escape rates;
+# 2: shooting classification, multipliers, sections; 1: fixed transient
+FORMAT_VERSION = 4
+SAME_CELLS = {3: "names"}  # older formats whose cells are computed as now: `pgt migrate` renames them
+FLAGGED = {"motion": "motion_codes", "reason": "reason_codes"}  # cell variables with a code table
 SECTION_FIELDS = ("section", "period", "phase", "v_s1")
 POSTPROCESSED = {"label"}  # cell variables written after the blocks, not by them
 
@@ -104,6 +119,11 @@ class StudyStore:
         if fs.exists(f"{path}/zarr.json"):
             raise FileExistsError(f"{self.url} already holds a study (use resume)")
         root = zarr.open_group(self._mapper(), mode="w", zarr_format=3)
+        axis = study.spec.dimension_names()
+
+        def dims_of(*axes: str) -> tuple[str, ...]:
+            return tuple(axis.get(a, a) for a in axes)
+
         n = study.base.n_planets
         s, x, y = study.shape
         cs, cx, cy = study.chunks
@@ -115,8 +135,8 @@ class StudyStore:
             shape = (s, x, y) + tuple(extra[d] for d in dims)
             chunks = (cs, cx, cy) + tuple(extra[d] for d in dims)
             arr = root.create_array(name, shape=shape, chunks=chunks, dtype=dtype, fill_value=fill,
-                                    compressors=compressor, dimension_names=CELL_DIMS + dims)
-            arr.attrs["description"] = doc
+                                    compressors=compressor, dimension_names=dims_of(*CELL_DIMS, *dims))
+            arr.attrs.update(zarr_attrs(variable_attrs(name, doc)))
         spec = study.spec
         xv, yv = spec.initial_axes()
         if spec.samples is not None:
@@ -126,7 +146,7 @@ class StudyStore:
             # capacity = n or the budget: zarr writes no chunk that is never written, so the
             # unused part of a budget costs nothing
             arr = root.create_array("initial_state", shape=(x, 4 * n), chunks=(cx, 4 * n), dtype="f8",
-                                    fill_value=np.nan, compressors=compressor, dimension_names=("x", "state"))
+                                    fill_value=np.nan, compressors=compressor, dimension_names=dims_of("x", "state"))
             arr.attrs["description"] = ("sampled initial state (x_s1..x_sN, v_s1..v_sN, x_r1..x_rN, v_r1..v_rN), "
                                         "on the kinematic constraint; NaN: not drawn (yet)")
         else:
@@ -138,18 +158,30 @@ class StudyStore:
             "y": (yv, *names[1]),
         }
         for dim, (values, long_name, units) in coords.items():
-            arr = root.create_array(dim, shape=values.shape, chunks=values.shape, dtype="f8",
-                                    dimension_names=(dim,))
+            arr = root.create_array(axis[dim], shape=values.shape, chunks=values.shape, dtype="f8",
+                                    dimension_names=(axis[dim],))
             arr[:] = values
             arr.attrs.update({"long_name": long_name, "units": units})
+        for dim, size in (("record", extra["record"]), ("multiplier", extra["multiplier"]),
+                          ("section", extra["section"])):
+            arr = root.create_array(dim, shape=(size,), chunks=(size,), dtype="i4", dimension_names=(dim,))
+            arr[:] = np.arange(size)
+            arr.attrs["long_name"] = INDEX_COORDS[dim]
         for dim, labels in (("coord", spec.store.poincare_coords),
                             ("mesh", [f"s{i + 1}" for i in range(n)] + [f"r{i + 1}" for i in range(n)]),
-                            ("section_field", list(SECTION_FIELDS))):
+                            ("section_field", list(SECTION_FIELDS)),
+                            ("state", [f"{c}{i + 1}" for c in STATE_COORDS for i in range(n)])):
             arr = root.create_array(dim, shape=(len(labels),), chunks=(len(labels),), dtype=str,
                                     dimension_names=(dim,))
             arr[:] = np.array(labels)
-        root.attrs.update({
+        root.attrs.update(zarr_attrs(views.safe_attrs({
+            "Conventions": "CF-1.10",
+            "title": spec.name or f"pgt-study: {spec.scan.name} scan",
+            "source": f"pgt-study {code_version()}",
+            "history": f"{datetime.now(timezone.utc).isoformat(timespec='seconds')} created by pgt-study",
             "pgt_study_format": FORMAT_VERSION,
+            views.VIEW_ATTR: 1,
+            "dimensions_json": json.dumps(axis),
             "spec": json.loads(spec.to_json()),
             "code_version": code_version(),
             "base_params": _jsonable(study.base.to_dict()),
@@ -159,7 +191,7 @@ class StudyStore:
             "reason_codes": stored_codes(pgtcore.Reason),
             "scan_targets": list(spec.scan.targets),
             "block_grid": list(study.block_grid),
-        })
+        })))
         with warnings.catch_warnings():  # consolidated metadata is a zarr-python extension for v3
             warnings.simplefilter("ignore", category=UserWarning)
             zarr.consolidate_metadata(self._mapper())
@@ -175,8 +207,13 @@ class StudyStore:
     def group(self, mode: str = "r+") -> zarr.Group:
         return zarr.open_group(self._mapper(), mode=mode, zarr_format=3, use_consolidated=False)
 
+    def attrs(self) -> dict:
+        """The root attributes with JSON text decoded (`spec_json` also as `spec`): the same
+        for every store format."""
+        return views.decoded_attrs(dict(self.group("r").attrs))
+
     def spec(self) -> StudySpec:
-        return StudySpec.model_validate(self.group("r").attrs["spec"])
+        return StudySpec.model_validate(self.attrs()["spec"])
 
     def format_version(self) -> int:
         return int(self.group("r").attrs.get("pgt_study_format", 1))
@@ -186,10 +223,12 @@ class StudyStore:
         (their cells were classified by another method and cannot be extended)."""
         version = self.format_version()
         if version != FORMAT_VERSION:
+            how = ("`pgt migrate` renames it to the current format (its cells are computed as now)"
+                   if version in SAME_CELLS else "recompute the study")
             raise ValueError(f"{self.url}: store format {version}, this version writes format {FORMAT_VERSION}; "
-                             "it can be read (xarray.open_zarr, queries) but not resumed: recompute the study")
+                             f"it can be read (xarray.open_zarr, queries) but not resumed: {how}")
         study = Study.from_spec(self.spec())
-        stored = self.group("r").attrs.get("base_params")
+        stored = self.attrs().get("base_params")
         if stored is not None:
             now = _jsonable(study.base.to_dict())
             changed = sorted(k for k in set(now) | set(stored) if now.get(k) != stored.get(k))
@@ -307,7 +346,7 @@ class StudyStore:
 
     def _block_grid(self) -> tuple[int, ...] | None:
         try:
-            return tuple(self.group("r").attrs["block_grid"])
+            return tuple(self.attrs()["block_grid"])
         except (KeyError, FileNotFoundError, ValueError, TypeError):
             return None
 
@@ -426,6 +465,107 @@ class Verification:
         if self.unverifiable:
             parts.append(f"{len(self.unverifiable)} without checksums")
         return "; ".join(parts + self.problems)
+
+
+def migrate(url: str, storage_options: dict | None = None) -> int:
+    """Rewrite a store of a format in SAME_CELLS (cells computed as now) to FORMAT_VERSION:
+    metadata only (axis arrays renamed to the study's names, every array's dimension names
+    and CF attributes, index coordinates, root attributes as NetCDF-storable text); the
+    chunks and progress markers are not touched. Each step is idempotent, the format number
+    is written last: a migration cut short is finished by running it again. Returns the
+    format the store had."""
+    store = StudyStore(url, storage_options)
+    version = store.format_version()
+    if version == FORMAT_VERSION:
+        return version
+    if version not in SAME_CELLS:
+        raise ValueError(f"{url}: store format {version} holds cells classified by another method; it can be read "
+                         "but not migrated: recompute the study")
+    fs, path = _fs(url, storage_options)
+    attrs = store.attrs()
+    spec = StudySpec.model_validate(attrs["spec"])
+    names = spec.dimension_names()
+    for axis, name in names.items():  # the axis arrays scan, x, y under their names
+        if axis != name and fs.exists(f"{path}/{axis}/zarr.json") and not fs.exists(f"{path}/{name}/zarr.json"):
+            fs.mv(f"{path}/{axis}", f"{path}/{name}", recursive=True)
+    for meta in fs.glob(f"{path}/*/zarr.json"):
+        node = json.loads(fs.cat_file(meta))
+        if node.get("node_type") != "array":
+            continue
+        variable = meta.rsplit("/", 2)[-2]
+        node["dimension_names"] = [names.get(d, d) for d in node.get("dimension_names") or []]
+        extra = variable_attrs(variable, node.get("attributes", {}).get("description", "")) \
+            if variable in CELL_VARIABLES else {}
+        if variable == "attractor_motion":
+            extra = variable_attrs("motion", "motion class of the attractor")
+        node["attributes"] = {**node.get("attributes", {}), **zarr_attrs(extra)}
+        if variable in INDEX_COORDS:
+            node["attributes"]["long_name"] = INDEX_COORDS[variable]
+        with fs.open(meta, "w") as f:
+            f.write(json.dumps(node, indent=2))
+    root = store.group("r+")
+    n = int(root["final_state"].shape[-1]) // 4
+    sizes = {d: int(root[v].shape[i]) for d, v, i in (("record", "poincare", 3), ("multiplier", "multiplier_re", 3),
+                                                       ("section", "sections", 3))}
+    if "attractor_scan" in root:
+        sizes.update({"attractor": int(root["attractor_scan"].shape[0]), "event": int(root["event_scan"].shape[0]),
+                      "point": int(root["attractor_points"].shape[1])})
+    for dim, size in sizes.items():
+        if dim not in root:
+            arr = root.create_array(dim, shape=(size,), chunks=(max(1, size),), dtype="i4", dimension_names=(dim,))
+            if size:
+                arr[:] = np.arange(size)
+            arr.attrs["long_name"] = INDEX_COORDS[dim]
+    if "state" not in root:
+        labels = [f"{c}{i + 1}" for c in STATE_COORDS for i in range(n)]
+        arr = root.create_array("state", shape=(len(labels),), chunks=(len(labels),), dtype=str,
+                                dimension_names=("state",))
+        arr[:] = np.array(labels)
+    plain = {k: v for k, v in attrs.items() if not k.endswith("_json")}
+    plain.update({"Conventions": "CF-1.10", "title": spec.name or f"pgt-study: {spec.scan.name} scan",
+                  "history": f"{plain.get('history', '')}\n{datetime.now(timezone.utc).isoformat(timespec='seconds')} "
+                             f"migrated from store format {version} by pgt-study {code_version()}".strip(),
+                  views.VIEW_ATTR: 1, "dimensions_json": json.dumps(names)})
+    plain.setdefault("source", f"pgt-study {plain.get('code_version', 'unknown')}")
+    plain["pgt_study_format"] = version  # the number last (below)
+    new = zarr_attrs(views.safe_attrs(plain))
+    root.attrs.clear()
+    root.attrs.update(new)
+    root.attrs["pgt_study_format"] = FORMAT_VERSION
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", category=UserWarning)
+        zarr.consolidate_metadata(store._mapper())
+    return version
+
+
+INDEX_COORDS = {"record": "recorded forcing period after the transient (t = k T)",
+                "multiplier": "Floquet multiplier, by decreasing modulus", "section": "crossing of a section, in time order",
+                "point": "point of the attractor's cycle or cloud", "attractor": "row of the attractor catalogue",
+                "event": "row of the event table"}
+UNITS = {"poincare": "D0", "final_state": "D0", "lyapunov": "1/time", "lyapunov_err": "1/time",
+         "xs1_min": "D0", "xs1_max": "D0", "graze_distance": "D0", "transient_periods": "period",
+         "record_periods": "period", "dsr": "1", "dir": "1", "bdir": "1", "dsr_mesh": "1", "dir_mesh": "1",
+         "bdir_mesh": "1"}
+
+
+def variable_attrs(name: str, doc: str) -> dict:
+    """CF attributes of a stored variable: long_name (its one-line description), units
+    where it has any (D0: the reference length of the dimensionless model), the code table
+    of motion / reason / label as flag_values and flag_meanings."""
+    attrs: dict = {"description": doc, "long_name": doc}
+    if name in UNITS:
+        attrs["units"] = UNITS[name]
+    if name in FLAGGED:
+        attrs.update(views.flags({**stored_codes(getattr(pgtcore, name.capitalize())), -1: "not computed"}))
+    if name == "label":
+        attrs.update(views.flags(views.RESERVED_LABELS))
+    return attrs
+
+
+def zarr_attrs(attrs: dict) -> dict:
+    """Attributes as zarr stores them (JSON: arrays as lists)."""
+    return {k: v.tolist() if isinstance(v, np.ndarray) else v.item() if isinstance(v, np.generic) else v
+            for k, v in attrs.items()}
 
 
 def _jsonable(d: dict) -> dict:

@@ -104,9 +104,10 @@ class Study:
         except pgtcore.ParameterError as err:
             errors.insert(0, ("model", err.message))
             preset = {}
+        derived = self._derived(preset, errors)
         _raise_all(errors)
         try:
-            return pgtcore.Params(**{**preset, **self.spec.params})
+            return pgtcore.Params(**{**preset, **derived, **self.spec.params})
         except pgtcore.ParameterError as err:
             # Params stops at the first bad value: try each value alone against its own range
             # so that every bad one is reported (only when the whole set fails, so that a
@@ -124,6 +125,28 @@ class Study:
             raise  # unreachable: errors is never empty
         except (TypeError, ValueError, OverflowError, ZeroDivisionError) as err:
             raise SpecError("params", f"{type(err).__name__}: {err}") from None
+
+    def _derived(self, preset: dict, errors: list[tuple[str, str]]) -> dict:
+        """The parameters the physical section derives (worker.units); a derived parameter
+        that params or the scan also sets is an error at the physical field."""
+        from . import units
+
+        if self.spec.physical is None:
+            return {}
+        sources = units.derived_fields(self.spec.physical)
+        for name, field in sources.items():
+            if name in self.spec.params:
+                errors.append((field, f"derives {name}, which params.{name} also sets: give one of them"))
+            elif name in self.spec.scan.targets:
+                errors.append((field, f"derives {name}, which the scan over {self.spec.scan.name} sets"))
+        if errors:
+            return {}
+        try:
+            geometry = pgtcore.Params(**{**preset, **{k: v for k, v in self.spec.params.items()
+                                                      if k not in sources}})
+        except (pgtcore.ParameterError, TypeError, ValueError):
+            return {}  # the params' own error is reported below
+        return units.derived_params(self.spec.physical, geometry)
 
     @cached_property
     def scan_values(self) -> np.ndarray:
@@ -294,7 +317,11 @@ class Study:
 
 def parameter_table() -> list[dict]:
     """Every model parameter a spec can set: name, kind, Table 1 default and the range the
-    model enforces (the message pgtcore gives for a value far outside it), for the API docs."""
+    model enforces (the message pgtcore gives for a value far outside it), its unit (D0, w_n:
+    the scales of the dimensionless model; mm, K, ...) and a one-line description, for the
+    API docs and GET /parameters."""
+    from . import units
+
     kinds = _kinds()
     defaults = pgtcore.Params()
     rows = []
@@ -312,6 +339,7 @@ def parameter_table() -> list[dict]:
                         ranges.append(err.message.split(", got")[0])
                 except (TypeError, ValueError, OverflowError, ZeroDivisionError):
                     pass
-        rows.append({"name": name, "kind": kind, "default": default,
-                     "range": "; ".join(dict.fromkeys(ranges)) or None})
+        unit, description = units.parameter_doc(name)
+        rows.append({"name": name, "kind": kind, "default": default, "unit": unit or None,
+                     "description": description, "range": "; ".join(dict.fromkeys(ranges)) or None})
     return rows

@@ -1,5 +1,5 @@
 """`pgt`: run, resume, verify and inspect studies from the command line, locally (`run`,
-`info`, `verify`: service/cli/local.py) or against a running service (`submit`, `list`,
+`info`, `verify`, `migrate`: service/cli/local.py) or against a running service (`submit`, `list`,
 `status`, `wait`, `cancel`, `resume`, `delete`, `fetch`: service/cli/remote.py; `--url` or
 PGT_URL, else http://127.0.0.1:PGT_PORT, and `--token` or PGT_API_TOKEN).
 

@@ -1,4 +1,4 @@
-"""`pgt run`, `pgt info`, `pgt verify`: studies in a store, on a local Dask cluster or a
+"""`pgt run`, `pgt info`, `pgt verify`, `pgt migrate`: studies in a store, on a local Dask cluster or a
 scheduler, without the service.
 
 The worker, Numba's kernels and Dask are imported when one of these commands runs: the
@@ -76,6 +76,18 @@ def verify(args: argparse.Namespace) -> int:
     return OK
 
 
+def migrate(args: argparse.Namespace) -> int:
+    from worker.store import FORMAT_VERSION, migrate as migrate_store
+
+    open_store(args.store)
+    was = migrate_store(args.store)
+    if was == FORMAT_VERSION:
+        print(f"{args.store}: already store format {FORMAT_VERSION}")
+    else:
+        print(f"{args.store}: store format {was} -> {FORMAT_VERSION} (names and attributes; no cell recomputed)")
+    return OK
+
+
 def run(args: argparse.Namespace) -> int:
     if not args.resume and not args.study:
         raise CliError("run: give a STUDY file, or --resume")
@@ -108,6 +120,10 @@ def add_commands(sub: Any) -> None:
     p_verify.add_argument("--repair", action="store_true",
                           help="recompute damaged blocks (local cluster or --scheduler)")
     p_verify.set_defaults(handler=verify)
+    p_migrate = sub.add_parser("migrate", help="rewrite an older store in the current format (names and "
+                               "attributes only, where its cells are computed as now)")
+    p_migrate.add_argument("store")
+    p_migrate.set_defaults(handler=migrate)
     for p in (p_run, p_verify):
         p.add_argument("--scheduler", help="Dask scheduler address (default: a local cluster)")
         p.add_argument("--workers", type=positive, help="local cluster worker processes (default: all cores)")

@@ -9,7 +9,8 @@ import json
 from typing import Annotated, Any
 
 import numpy as np
-from fastapi import APIRouter, HTTPException, Query, Response
+from fastapi import APIRouter, Depends, HTTPException, Query, Request, Response
+from fastapi.dependencies.utils import get_flat_dependant
 from starlette.concurrency import run_in_threadpool
 
 from api.spec import StudySpec
@@ -19,7 +20,23 @@ from .. import limits, plots, render
 from ..deps import (Auth, Finite, OptFinite, RegistryDep, RendererDep, SettingsDep, StoreUnreadable, clean,
                     netcdf_file, reading, record_or_404, store_of, unprocessable)
 
-router = APIRouter(prefix="/studies/{study_id}", tags=["queries"], dependencies=[Auth])
+
+
+def known_parameters(request: Request) -> None:
+    """422 naming every query parameter the route does not take (`?width=3.5` on a route
+    without it, a typo like `?valeu=4.4`): silently ignoring one gives the wrong figure."""
+    route = request.scope.get("route")
+    if route is None or not hasattr(route, "dependant"):
+        return
+    known = {p.alias for p in get_flat_dependant(route.dependant).query_params}
+    unknown = sorted(set(request.query_params) - known)
+    if unknown:
+        raise HTTPException(status_code=422, detail=[
+            {"loc": ["query", name], "msg": f"unknown query parameter {name!r}; this route takes: "
+             f"{', '.join(sorted(known))}", "type": "value_error"} for name in unknown])
+
+
+router = APIRouter(prefix="/studies/{study_id}", tags=["queries"], dependencies=[Auth, Depends(known_parameters)])
 
 Format = Annotated[str, Query(pattern="^(json|png|svg|pdf)$", description="json, or a figure: png, svg or pdf")]
 DataFormat = Annotated[str, Query(pattern="^(json|png|svg|pdf|netcdf)$", description="json, a figure (png, svg "
@@ -27,6 +44,47 @@ DataFormat = Annotated[str, Query(pattern="^(json|png|svg|pdf|netcdf)$", descrip
                                   "the dimensions, coordinates and units of the study's dataset")]
 Figure = Annotated[str, Query(pattern="^(png|svg|pdf)$", description="png, svg or pdf")]
 Dpi = Annotated[int, Query(ge=50, le=600, description="resolution of a PNG (dots per inch)")]
+Size = Annotated[str | None, Query(pattern=r"^[0-9]+(\.[0-9]+)?(mm|cm|in)?$", max_length=16,
+                                   description="figure size with its unit: 85mm, 8.5cm, 3.5in (a bare number: "
+                                   "inches); default: the figure's own. The figure is exactly this size")]
+INCH = {"mm": 25.4, "cm": 2.54, "in": 1.0, "": 1.0}
+
+
+def inches(value: str | None, field: str) -> float | None:
+    if value is None:
+        return None
+    number = value.rstrip("mcin")
+    size = float(number) / INCH[value[len(number):]]
+    if not 0.8 <= size <= 20:
+        raise unprocessable(["query", field], f"{value} is {size:.2f} in; a figure is 0.8 to 20 in (20 to 508 mm)")
+    return size
+
+
+def publication(width: Size = None, height: Size = None,
+                font_size: Annotated[float | None, Query(ge=4, le=30, description="font size in points (default "
+                                                         "9); legends and ticks a little smaller")] = None,
+                title: Annotated[bool, Query(description="the figure's title (off for a paper's own caption)")]
+                = True,
+                panel: Annotated[str | None, Query(max_length=32, pattern="^[a-z_]+$", description="one panel of "
+                                                   "a multi-panel figure: trajectory phase|time|spectrum|transient, "
+                                                   "dsr dsr|dir|bdir, escape-rates curves|rates")] = None,
+                units: Annotated[str, Query(pattern="^(physical|dimensionless)$", description="physical: axes in "
+                                            "um, mm/s, Hz, N where the spec's physical section gives the scales; "
+                                            "dimensionless: the model's own (x_s1 / D0)")] = "physical") -> dict:
+    """The publication options of every figure (format and dpi are each route's own)."""
+    return {"width": inches(width, "width"), "height": inches(height, "height"), "font_size": font_size,
+            "title": title, "panel": panel, "physical": units == "physical"}
+
+
+Publication = Annotated[dict, Depends(publication)]
+
+
+def output(fmt: str, dpi: int, pub: dict) -> plots.Output:
+    return plots.Output(fmt, dpi, **pub)
+
+
+def figure_key(fmt: str, dpi: int, pub: dict) -> tuple:
+    return (fmt, dpi, *sorted(pub.items()))
 
 
 def on_grid(spec: dict, **values: float | None) -> None:
@@ -62,7 +120,7 @@ def _context(registry, settings, study_id: str) -> tuple[str, dict]:
 
 @router.get("/basin", summary="Attractor labels over the initial values at one scan value")
 async def basin(study_id: str, value: Finite, registry: RegistryDep, settings: SettingsDep, renderer: RendererDep,
-                format: DataFormat = "json", dpi: Dpi = 150):
+                pub: Publication, format: DataFormat = "json", dpi: Dpi = 150):
     store, spec = await run_in_threadpool(_context, registry, settings, study_id)
     on_grid(spec, value=value)
     if spec.get("samples"):
@@ -76,8 +134,8 @@ async def basin(study_id: str, value: Finite, registry: RegistryDep, settings: S
         name = f"{study_id}-basin-{spec['scan']['name']}-{float(labels[spec['scan']['name']]):g}.nc"
         return await run_in_threadpool(netcdf_file, settings, lambda: labels, name)
     if format != "json":
-        data = await _figure(renderer, registry, study_id, ("basin", value, format, dpi), render.basin_plot, store,
-                             spec, value, format, dpi)
+        data = await _figure(renderer, registry, study_id, ("basin", value, *figure_key(format, dpi, pub)),
+                             render.basin_plot, store, spec, value, output(format, dpi, pub))
         return _as(format, data, f"basin-{spec['scan']['name']}-{float(labels[spec['scan']['name']]):g}")
     cat = queries.basin_catalogue(labels)
     xd, yd = labels.dims
@@ -102,8 +160,8 @@ async def basin(study_id: str, value: Finite, registry: RegistryDep, settings: S
 
 @router.get("/bifurcation", summary="Poincare points along the scan, coloured by branch and motion class")
 async def bifurcation(study_id: str, registry: RegistryDep, settings: SettingsDep, renderer: RendererDep,
-                      coord: Annotated[str, Query(max_length=16)] = "x_s1", x: OptFinite = None, y: OptFinite = None,
-                      format: DataFormat = "json", dpi: Dpi = 150):
+                      pub: Publication, coord: Annotated[str, Query(max_length=16)] = "x_s1", x: OptFinite = None,
+                      y: OptFinite = None, format: DataFormat = "json", dpi: Dpi = 150):
     store, spec = await run_in_threadpool(_context, registry, settings, study_id)
     on_grid(spec, x=x, y=y)
     if coord not in spec.get("store", {}).get("poincare_coords", ["x_s1", "v_s1"]):
@@ -112,8 +170,8 @@ async def bifurcation(study_id: str, registry: RegistryDep, settings: SettingsDe
         return await run_in_threadpool(netcdf_file, settings, lambda: queries.bifurcation(store, coord, x, y),
                                        f"{study_id}-bifurcation-{coord}.nc")
     if format != "json":
-        data = await _figure(renderer, registry, study_id, ("bifurcation", coord, x, y, format, dpi),
-                             render.bifurcation_plot, store, spec, coord, x, y, format, dpi)
+        data = await _figure(renderer, registry, study_id, ("bifurcation", coord, x, y, *figure_key(format, dpi, pub)),
+                             render.bifurcation_plot, store, spec, coord, x, y, output(format, dpi, pub))
         return _as(format, data, f"bifurcation-{coord}")
     points = await run_in_threadpool(reading, lambda: queries.bifurcation(store, coord, x, y).load())
     return clean({"scan_name": spec["scan"]["name"], "scan": points[spec["scan"]["name"]].values,
@@ -122,11 +180,11 @@ async def bifurcation(study_id: str, registry: RegistryDep, settings: SettingsDe
 
 @router.get("/fractions", summary="Basin fraction of every branch along the scan")
 async def fractions(study_id: str, registry: RegistryDep, settings: SettingsDep, renderer: RendererDep,
-                    format: Format = "json", dpi: Dpi = 150):
+                    pub: Publication, format: Format = "json", dpi: Dpi = 150):
     store, spec = await run_in_threadpool(_context, registry, settings, study_id)
     if format != "json":
-        return _as(format, await _figure(renderer, registry, study_id, ("fractions", format, dpi),
-                                         render.fractions_plot, store, spec, format, dpi), "fractions")
+        return _as(format, await _figure(renderer, registry, study_id, ("fractions", *figure_key(format, dpi, pub)),
+                                         render.fractions_plot, store, spec, output(format, dpi, pub)), "fractions")
     f = await run_in_threadpool(reading, queries.fractions, store)
     return clean({"scan_name": spec["scan"]["name"], "scan": f["scan"],
                   "branches": {str(b): v for b, v in f["branches"].items()},
@@ -150,7 +208,7 @@ def basin_stability(study_id: str, registry: RegistryDep, settings: SettingsDep)
 @router.get("/samples", summary="The initial states at one scan value by the attractor they reach (a projection "
             "onto two coordinates as a figure)")
 async def samples(study_id: str, value: Finite, registry: RegistryDep, settings: SettingsDep, renderer: RendererDep,
-                  coords: Annotated[str | None, Query(max_length=400, description="comma-separated state "
+                  pub: Publication, coords: Annotated[str | None, Query(max_length=400, description="comma-separated state "
                                                       "coordinates (x_s1, v_r2, ...); a figure needs two; "
                                                       "default: all (JSON), x_s1,v_s1 (figure)")] = None,
                   label: Annotated[int | None, Query(ge=-3, le=10**6)] = None,
@@ -168,8 +226,9 @@ async def samples(study_id: str, value: Finite, registry: RegistryDep, settings:
     except queries.NotComputed as err:
         raise HTTPException(status_code=409, detail=str(err)) from None
     if format != "json":
-        data = await _figure(renderer, registry, study_id, ("samples", value, tuple(names), label, branch, format, dpi),
-                             render.samples_plot, store, spec, value, names, label, branch, format, dpi)
+        data = await _figure(renderer, registry, study_id, ("samples", value, tuple(names), label, branch,
+                                                            *figure_key(format, dpi, pub)),
+                             render.samples_plot, store, spec, value, names, label, branch, output(format, dpi, pub))
         return _as(format, data, f"samples-{spec['scan']['name']}-{frame.attrs['scan']:g}")
     return clean({"scan_name": spec["scan"]["name"], "scan": frame.attrs["scan"], "columns": list(frame.columns),
                   "rows": frame.to_numpy().tolist()})
@@ -177,11 +236,11 @@ async def samples(study_id: str, value: Finite, registry: RegistryDep, settings:
 
 @router.get("/dsr", summary="DSR, DIR and BDIR per branch along the scan")
 async def dsr(study_id: str, registry: RegistryDep, settings: SettingsDep, renderer: RendererDep,
-              format: Format = "json", dpi: Dpi = 150):
+              pub: Publication, format: Format = "json", dpi: Dpi = 150):
     store, spec = await run_in_threadpool(_context, registry, settings, study_id)
     if format != "json":
-        return _as(format, await _figure(renderer, registry, study_id, ("dsr", format, dpi), render.rates_plot,
-                                         store, spec, format, dpi), "rates")
+        return _as(format, await _figure(renderer, registry, study_id, ("dsr", *figure_key(format, dpi, pub)),
+                                         render.rates_plot, store, spec, output(format, dpi, pub)), "rates")
     r = await run_in_threadpool(reading, queries.rate_curves, store)
     return clean({"scan_name": spec["scan"]["name"], "scan": r["scan"], "mean_dsr": r["mean"]["dsr"],
                   "mean": r["mean"], "branches": {str(b): v for b, v in r["branches"]["dsr"].items()},
@@ -210,11 +269,11 @@ def events(study_id: str, registry: RegistryDep, settings: SettingsDep,
 
 @router.get("/branches", summary="Fig. 15-style branch diagram: responses along the scan and their bifurcations")
 async def branches(study_id: str, registry: RegistryDep, settings: SettingsDep, renderer: RendererDep,
-                   format: Format = "json", dpi: Dpi = 150):
+                   pub: Publication, format: Format = "json", dpi: Dpi = 150):
     store, spec = await run_in_threadpool(_context, registry, settings, study_id)
     if format != "json":
-        return _as(format, await _figure(renderer, registry, study_id, ("branches", format, dpi),
-                                         render.branches_plot, store, spec, format, dpi), "branches")
+        return _as(format, await _figure(renderer, registry, study_id, ("branches", *figure_key(format, dpi, pub)),
+                                         render.branches_plot, store, spec, output(format, dpi, pub)), "branches")
     nodes = await run_in_threadpool(reading, queries.branch_nodes, store)
     ev = await run_in_threadpool(reading, lambda: queries.events(store).to_dict("records"))
     return clean({"scan_name": spec["scan"]["name"], "nodes": nodes, "events": ev})
@@ -222,27 +281,32 @@ async def branches(study_id: str, registry: RegistryDep, settings: SettingsDep, 
 
 @router.get("/sections", summary="Crossings of the sections Pi_s and Pi_b along the scan (Figs. 10b/12b)")
 async def sections(study_id: str, registry: RegistryDep, settings: SettingsDep, renderer: RendererDep,
-                   format: Format = "json", dpi: Dpi = 150,
+                   pub: Publication, format: Format = "json", dpi: Dpi = 150,
                    section: Annotated[int | None, Query(ge=-1, le=1)] = None):
     store, spec = await run_in_threadpool(_context, registry, settings, study_id)
     if section == 0:
         raise unprocessable(["query", "section"], "1 (Pi_s) or -1 (Pi_b)")
     if format != "json":
-        return _as(format, await _figure(renderer, registry, study_id, ("sections", format, dpi),
-                                         render.sections_plot, store, spec, format, dpi), "sections")
+        return _as(format, await _figure(renderer, registry, study_id, ("sections", *figure_key(format, dpi, pub)),
+                                         render.sections_plot, store, spec, output(format, dpi, pub)), "sections")
     frame = await run_in_threadpool(reading, queries.sections, store, section)
     return clean({"scan_name": spec["scan"]["name"], "columns": list(frame.columns),
                   "rows": frame.to_numpy().tolist()})
 
 
-@router.get("/trajectory", summary="One stored cell: its stored class and evidence, its attractor drawn from its "
-            "stored final state, optionally its transient replayed from t = 0")
+@router.get("/trajectory", summary="One stored cell: its stored class and evidence, every state coordinate over "
+            "time on its stored attractor (drawn from its stored final state), the spectrum of one coordinate, "
+            "optionally its transient replayed from t = 0")
 async def trajectory(study_id: str, scan: Finite, x: Finite, y: Finite, registry: RegistryDep,
-                     settings: SettingsDep, renderer: RendererDep,
-                     periods: Annotated[int, Query(ge=1, le=256)] = 8,
+                     settings: SettingsDep, renderer: RendererDep, pub: Publication,
+                     periods: Annotated[int, Query(ge=1, le=4096, description="forcing periods drawn on the "
+                                                   "attractor (within the operator's step limit)")] = 8,
                      transient: Annotated[bool, Query(description="also the transient from t = 0 (x_s1, v_s1 at "
                                                       "every t = k T), replayed for exactly the stored transient, "
                                                       "with the capture point")] = False,
+                     coord: Annotated[str, Query(max_length=16, description="the coordinate whose spectrum is "
+                                                 "given (FFT over the periods drawn; frequency in units of the "
+                                                 "mesh frequency)")] = "x_s1",
                      format: Format = "json", dpi: Dpi = 150):
     store, spec = await run_in_threadpool(_context, registry, settings, study_id)
     on_grid(spec, scan=scan, x=x, y=y)
@@ -253,16 +317,17 @@ async def trajectory(study_id: str, scan: Finite, x: Finite, y: Finite, registry
                             "(PGT_MAX_TRAJECTORY_STEPS)")
     if format != "json":
         return _as(format, await _figure(renderer, registry, study_id,
-                                         ("trajectory", scan, x, y, periods, transient, format, dpi),
-                                         render.trajectory, store, spec, scan, x, y, periods, transient, format,
-                                         dpi), "trajectory")
+                                         ("trajectory", scan, x, y, periods, transient, coord,
+                                          *figure_key(format, dpi, pub)),
+                                         render.trajectory, store, spec, scan, x, y, periods, transient,
+                                         output(format, dpi, pub), coord), "trajectory")
     return clean(await _figure(renderer, registry, study_id, None, render.trajectory, store, spec, scan, x, y,
-                               periods, transient, None))
+                               periods, transient, None, coord))
 
 
 @router.get("/escape-rates", summary="Escape rate from the chaotic set per scan value (transient chaos)")
 async def escape_rates(study_id: str, registry: RegistryDep, settings: SettingsDep, renderer: RendererDep,
-                       format: DataFormat = "json", dpi: Dpi = 150):
+                       pub: Publication, format: DataFormat = "json", dpi: Dpi = 150):
     """kappa per period with its standard error (or a 95 % bound without an escape), the
     escapes and cell-periods it rests on, the cells left chaotic transients, and the
     Kaplan-Meier survival curve; a figure draws the survival curves with their fits."""
@@ -271,8 +336,8 @@ async def escape_rates(study_id: str, registry: RegistryDep, settings: SettingsD
         return await run_in_threadpool(netcdf_file, settings, lambda: queries.survival(store),
                                        f"{study_id}-survival.nc")
     if format != "json":
-        return _as(format, await _figure(renderer, registry, study_id, ("survival", format, dpi), render.survival_plot,
-                                         store, spec, format, dpi), "survival")
+        return _as(format, await _figure(renderer, registry, study_id, ("survival", *figure_key(format, dpi, pub)),
+                                         render.survival_plot, store, spec, output(format, dpi, pub)), "survival")
     frame = await run_in_threadpool(reading, queries.escape_rates, store)
     if frame.empty:
         raise HTTPException(status_code=409, detail="the study is not labelled yet: escape rates come with it")
@@ -284,7 +349,7 @@ async def escape_rates(study_id: str, registry: RegistryDep, settings: SettingsD
 
 @router.get("/lifetime", summary="Transient-lifetime map: how long each initial value wanders before capture")
 async def lifetime(study_id: str, value: Finite, registry: RegistryDep, settings: SettingsDep,
-                   renderer: RendererDep, format: DataFormat = "json", dpi: Dpi = 150):
+                   renderer: RendererDep, pub: Publication, format: DataFormat = "json", dpi: Dpi = 150):
     store, spec = await run_in_threadpool(_context, registry, settings, study_id)
     on_grid(spec, value=value)
     if spec.get("samples"):
@@ -296,8 +361,9 @@ async def lifetime(study_id: str, value: Finite, registry: RegistryDep, settings
     if format == "netcdf":
         return await run_in_threadpool(netcdf_file, settings, lambda: times, f"{study_id}-lifetime-{value:g}.nc")
     if format != "json":
-        return _as(format, await _figure(renderer, registry, study_id, ("lifetime", value, format, dpi),
-                                         render.lifetime_plot, store, spec, value, format, dpi), "lifetime")
+        return _as(format, await _figure(renderer, registry, study_id, ("lifetime", value, *figure_key(format, dpi, pub)),
+                                         render.lifetime_plot, store, spec, value, output(format, dpi, pub)),
+                   "lifetime")
     xd, yd = times.dims
     return clean({"scan_name": spec["scan"]["name"], "scan": float(times[spec["scan"]["name"]]),
                   "x_name": xd, "y_name": yd, "x": times[xd].values, "y": times[yd].values,

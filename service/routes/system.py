@@ -10,6 +10,7 @@ from fastapi.responses import JSONResponse
 from starlette.concurrency import run_in_threadpool
 
 from worker.study import parameter_table
+from worker.units import physical_table
 
 from ..deps import KernelsDep, OrchestratorDep, RegistryDep, SettingsDep, clean, token_ok
 from ..schemas import Health, Parameters
@@ -46,7 +47,8 @@ async def ready(request: Request, registry: RegistryDep, orchestrator: Orchestra
     return JSONResponse(status_code=200 if ok else 503, content=body)
 
 
-@router.get("/parameters", summary="Model parameters a spec's params can set: kind, default, range",
+@router.get("/parameters", summary="Model parameters a spec's params can set: kind, default, unit, description, range; the physical "
+            "section's fields with their units",
             response_model=Parameters)
 def parameters() -> dict:
-    return clean({"parameters": parameter_table()})
+    return clean({"parameters": parameter_table(), "physical": physical_table()})

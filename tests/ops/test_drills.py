@@ -18,8 +18,8 @@ from pathlib import Path
 import httpx
 import numpy as np
 import pytest
-import xarray as xr
 
+from worker import queries
 from api.client import Client
 from service.registry import Registry
 
@@ -36,7 +36,7 @@ MEDIUM = {**SMALL, "scan": {"name": "omega", "values": [float(v) for v in np.lin
 
 
 def same_as_direct(store: Path, spec: dict, ks=(0, -1)) -> None:
-    ds = xr.open_zarr(str(store))
+    ds = queries.open_study(str(store))
     n = len(spec["scan"]["values"])
     for k in ks:
         k = k % n

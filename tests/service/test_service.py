@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
+from worker import queries
 from api.client import Client, ServiceError
 
 from helpers import SMALL_SPEC, direct
@@ -198,7 +199,7 @@ def test_restart_mid_study_resumes_with_identical_results(tmp_path):
     try:
         final = Client(svc2.url).wait(sid, timeout=300, progress=False)
         assert final["state"] == "done"
-        ds = xr.open_zarr(str(tmp_path / "studies" / f"{sid}.zarr"))
+        ds = queries.open_study(str(tmp_path / "studies" / f"{sid}.zarr"))
         for k in (0, 11):
             np.testing.assert_array_equal(ds.poincare.values[k].reshape(24, 16, 2), direct(spec, k).poincare[:, :, [0, 3]])
     finally:

@@ -15,7 +15,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import xarray as xr
 from distributed import Client, LocalCluster
 from pydantic import ValidationError
 
@@ -241,7 +240,7 @@ def reference(tmp_path_factory):
 
 
 def test_each_scan_value_stops_by_its_own_rule_and_fractions_are_over_its_samples(reference):
-    ds = xr.open_zarr(reference)
+    ds = queries.open_study(reference)
     s = Study.from_spec(SAMPLED)
     smp_ = s.spec.samples
     assert list(ds.sample_stop.values) == ["target", "budget"]
@@ -289,7 +288,7 @@ def test_the_same_spec_gives_the_same_study_on_one_worker(reference, tmp_path):
     with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
             Client(cluster) as c:
         run_study(url, SAMPLED, client=c)
-    a, b = xr.open_zarr(reference), xr.open_zarr(url)
+    a, b = queries.open_study(reference), queries.open_study(url)
     for name in ("initial_state", "poincare", "label", "period", "n_computed", "attractor_fraction",
                  "attractor_fraction_err", "sample_stop"):
         np.testing.assert_array_equal(a[name].values, b[name].values, err_msg=name)
@@ -317,12 +316,12 @@ def test_a_killed_client_resumes_by_adding_rounds_and_never_redraws(reference, t
     state = store.sampling_state()
     assert 32 <= state["drawn"] < 48 or len(store.done_blocks()) < 8, state  # killed before the end
     drawn = int(state["drawn"])
-    before = xr.open_zarr(url).initial_state.values[:drawn].copy()
+    before = queries.open_study(url).initial_state.values[:drawn].copy()
     marked = {b: os.path.getmtime(store._marker(b)) for b in store.done_blocks()}
     resumed = _pgt("run", "--resume", "--store", url, "--workers", "2")
     _, err = resumed.communicate(timeout=300)
     assert resumed.returncode == 0, err.decode()
-    ds, ref = xr.open_zarr(url), xr.open_zarr(reference)
+    ds, ref = queries.open_study(url), queries.open_study(reference)
     np.testing.assert_array_equal(ds.initial_state.values[:drawn], before)  # never redrawn
     assert all(os.path.getmtime(store._marker(b)) == t for b, t in marked.items())  # nothing recomputed
     for name in ("initial_state", "poincare", "label", "n_computed", "attractor_fraction", "sample_stop"):

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -11,7 +12,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import xarray as xr
 from distributed import Client, LocalCluster
 
 import pgtcore
@@ -50,7 +50,7 @@ def test_study_equals_direct_evaluation(client, tmp_path):
     url = str(tmp_path / "study.zarr")
     progress = run_study(url, SMALL, client=client)
     assert progress.cells_done == 60 and progress.blocks_done == progress.blocks_total
-    ds = xr.open_zarr(url)
+    ds = queries.open_study(url)
     assert ds.attrs["spec"]["scan"]["values"] == [4.4, 4.2]
     for k in range(2):
         r = direct(SMALL, k)
@@ -79,7 +79,7 @@ def test_continuation_follows_each_cell_along_the_scan(client, tmp_path):
             "params": {}, "store": {"chunk_scan": 2, "chunk_x": 3, "chunk_y": 5}}
     url = "file://" + str(tmp_path / "cont.zarr")  # an fsspec URL, not a plain path
     run_study(url, spec, client=client)
-    ds = xr.open_zarr(url)
+    ds = queries.open_study(url)
     assert queries.dataset(url).label.dims == ("eps", "x_s1", "v_s1")  # an alias scan names its dim too
     study = Study.from_spec(spec)
     settings = study.spec.integration.kernel_settings()
@@ -151,7 +151,7 @@ def test_resume_after_killing_the_client_process(tmp_path):
     assert resumed.returncode == 0, err.decode()
     assert len(store.done_blocks()) == total
     assert all(os.path.getmtime(store._marker(b)) == t for b, t in marked.items())  # nothing recomputed
-    ds = xr.open_zarr(url)
+    ds = queries.open_study(url)
     for k in (0, 3):
         r = direct(spec, k)
         np.testing.assert_array_equal(ds.poincare.values[k].reshape(30, 16, 2), r.poincare[:, :, [0, 3]])
@@ -173,7 +173,7 @@ def test_a_killed_worker_loses_nothing(tmp_path):
 
         run_study(url, spec, client=c, on_progress=kill_one)
         assert killed
-    ds = xr.open_zarr(url)
+    ds = queries.open_study(url)
     for k in range(4):
         r = direct(spec, k)
         np.testing.assert_array_equal(ds.period.values[k].ravel(), r.period)
@@ -193,7 +193,7 @@ def test_a_period_doubling_along_the_scan_is_a_complete_bifurcation_with_its_typ
             "store": {"chunk_scan": 1, "chunk_x": 2, "chunk_y": 2}}
     url = str(tmp_path / "pd.zarr")
     run_study(url, spec, client=client)
-    ds = xr.open_zarr(url)
+    ds = queries.open_study(url)
     assert (ds.period.values[:2] == 1).all() and (ds.period.values[2] == 2).all()
     ev = queries.events(ds)
     assert list(ev.kind) == ["complete"]
@@ -215,7 +215,7 @@ def test_a_store_of_the_previous_format_is_read_only(client, tmp_path):
     group.attrs["pgt_study_format"] = 1
     with pytest.raises(ValueError, match="store format 1"):
         StudyStore(url).study()
-    assert len(queries.catalogue(xr.open_zarr(url), 0))  # still readable
+    assert len(queries.catalogue(queries.open_study(url), 0))  # still readable
 
 
 def test_a_store_computed_with_another_model_is_not_resumed(client, tmp_path):
@@ -226,11 +226,11 @@ def test_a_store_computed_with_another_model_is_not_resumed(client, tmp_path):
     import zarr
 
     group = zarr.open_group(url, mode="r+")
-    base = dict(group.attrs["base_params"])
+    base = json.loads(group.attrs["base_params_json"])
     del base["ring_tooth"]
-    group.attrs["base_params"] = base
+    group.attrs["base_params_json"] = json.dumps(base)
     with pytest.raises(ValueError, match="ring_tooth"):
         StudyStore(url).study()
     with pytest.raises(ValueError, match="not be resumed|but not resumed"):
         run_study(url, resume=True, client=client)
-    assert len(queries.catalogue(xr.open_zarr(url), 0))  # still readable
+    assert len(queries.catalogue(queries.open_study(url), 0))  # still readable

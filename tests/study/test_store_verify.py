@@ -11,8 +11,8 @@ import sys
 from pathlib import Path
 
 import numpy as np
-import xarray as xr
 
+from worker import queries
 from worker.campaign import run_study
 from worker.store import StudyStore
 
@@ -34,7 +34,7 @@ def pgt(*args: str) -> subprocess.CompletedProcess:
 
 
 def assert_direct(url: str) -> None:
-    ds = xr.open_zarr(url)
+    ds = queries.open_study(url)
     for k in range(3):
         np.testing.assert_array_equal(ds.poincare.values[k].reshape(16, 16, 2), direct(SPEC, k).poincare[:, :, [0, 3]])
         np.testing.assert_array_equal(ds.dsr.values[k].ravel(), direct(SPEC, k).dsr)

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import xarray as xr
 from distributed import Client, LocalCluster
 
 import pgtcore
@@ -49,7 +48,7 @@ def test_the_trajectory_shows_the_stored_class(stores):
     the capture distance of a periodic cell's orbit."""
     seen = set()
     for url in stores.values():
-        ds = xr.open_zarr(url)
+        ds = queries.open_study(url)
         scan = ds.scan.values
         for k in range(ds.sizes["scan"]):
             for i, x in enumerate(ds.x.values):
@@ -78,7 +77,7 @@ def test_escape_rates_are_stored_and_agree_with_the_cells(stores):
     """The stored per-scan escape statistics are what the stored cells give (a view that
     recomputes agrees with the store); survival starts at 1 and never rises."""
     url = stores["sect42"]
-    ds = xr.open_zarr(url)
+    ds = queries.open_study(url)
     rates = queries.escape_rates(url)
     assert list(rates.omega) == [4.4, 4.08]
     for k in range(2):
@@ -99,7 +98,7 @@ def test_escape_rates_are_stored_and_agree_with_the_cells(stores):
 
 def test_a_persistent_attractor_is_chaotic_with_a_bound(stores):
     url = stores["chaotic"]
-    ds = xr.open_zarr(url)
+    ds = queries.open_study(url)
     assert (ds.motion.values == pgtcore.Motion.CHAOTIC).all()
     rates = queries.escape_rates(url)
     assert rates.escapes[0] == 0 and rates.escape_rate_bound[0] == pytest.approx(
