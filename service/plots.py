@@ -147,9 +147,19 @@ def share(fraction: float) -> str:
 
 
 def _ticks(ax) -> None:
-    # at most ~6 labels an axis, so that they never collide even on narrow figures
-    ax.xaxis.set_major_locator(MaxNLocator(6))
+    # at most ~6 labels an axis (4 on a narrow one), so that they never collide
+    narrow = ax.figure.get_figwidth() < 5
+    ax.xaxis.set_major_locator(MaxNLocator(4 if narrow else 6))
     ax.yaxis.set_major_locator(MaxNLocator(6))
+
+
+def place_legend(ax, out: Output, **kw) -> None:
+    """The legend right of the axes, or below them on a narrow (journal-column) figure,
+    where beside them it would leave the data no room."""
+    if ax.figure.get_figwidth() < 5:
+        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=1, frameon=False, **kw)
+    else:
+        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1), frameon=False, **kw)
 
 
 def margins(ax, values, axis: str = "x") -> None:
@@ -218,7 +228,7 @@ def basin(labels: np.ndarray, x: np.ndarray, y: np.ndarray, catalogue: list[dict
         handles += marker_keys()
     ax.set_xlim(xa.factor * (x.min() - 0.5 * _step(x)), xa.factor * (x.max() + 0.5 * _step(x)))
     ax.set_ylim(ya.factor * (y.min() - 0.5 * _step(y)), ya.factor * (y.max() + 0.5 * _step(y)))
-    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1), frameon=False)
+    place_legend(ax, out, handles=handles)
     ax.set_xlabel(xa.label)
     ax.set_ylabel(ya.label)
     set_heading(ax, heading, out)
@@ -297,8 +307,7 @@ def bifurcation(scan: np.ndarray, attractors: list[dict], scan_axis: "Axis | str
         handles += marker_keys()
         values = np.concatenate([a["points"][np.isfinite(a["points"])] for a in attractors]) if attractors else \
             np.zeros(0)
-    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1), frameon=False,
-              title="colour: branch" if cells is None else "colour: motion")
+    place_legend(ax, out, handles=handles, title="colour: branch" if cells is None else "colour: motion")
     ax.set_ylabel(ca.label)
     ax.ticklabel_format(axis="y", useOffset=False)  # "+1.097" offsets hide the values
     if len(values) and np.ptp(values) < 1e-3:  # one fixed point: a readable window around it
@@ -342,7 +351,7 @@ def fractions(scan: np.ndarray, table: dict[int, np.ndarray], reserved: dict[int
     ax.set_ylabel("basin fraction" + (" (band: +-1 s.e., bars: +-2 s.e.)" if errors is not None else ""))
     set_heading(ax, heading, out)
     handles = [Patch(facecolor=c, edgecolor="0.4", label=n) for c, n in zip(colors, labels)][:20]
-    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1), frameon=False, title="colour: branch")
+    place_legend(ax, out, handles=handles, title="colour: branch")
     _ticks(ax)
     return _save(fig, out)
 
@@ -393,8 +402,8 @@ def rates(scan: np.ndarray, curves: dict[str, dict[int, np.ndarray]], means: dic
     bs = list(curves.get("dsr", {}))
     handles = [Line2D([], [], color="black", label="mean over initial values")]
     handles += [Line2D([], [], marker="o", color=branch_color(b), label=f"branch {b}") for b in bs[:24]]
-    axes[0].legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1), frameon=False,
-                   title=f"colour: branch ({len(bs)}" + (", 24 shown)" if len(bs) > 24 else ")"))
+    place_legend(axes[-1] if fig.get_figwidth() < 5 else axes[0], out, handles=handles,
+                 title=f"colour: branch ({len(bs)}" + (", 24 shown)" if len(bs) > 24 else ")"))
     axes[-1].set_xlabel(sa.label)
     set_heading(axes[0], heading, out)
     return _save(fig, out)

@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import xarray as xr
 from distributed import Client, LocalCluster
 
 import pgtcore
@@ -234,3 +235,70 @@ def test_a_store_computed_with_another_model_is_not_resumed(client, tmp_path):
     with pytest.raises(ValueError, match="not be resumed|but not resumed"):
         run_study(url, resume=True, client=client)
     assert len(queries.catalogue(queries.open_study(url), 0))  # still readable
+
+
+def as_format_3(url: str) -> None:
+    """Rewrite a store the way format 3 (main before store format 4) laid it out: generic
+    axes scan/x/y (the axis arrays under those names, with long_name = the study's name),
+    attrs as JSON objects, no index coordinates. Cells and markers untouched."""
+    import zarr
+
+    root = Path(url)
+    attrs = json.loads((root / "zarr.json").read_text())["attributes"]
+    names = json.loads(attrs["dimensions_json"])
+    back = {v: k for k, v in names.items()}
+    for axis, name in names.items():
+        (root / name).rename(root / axis)
+    for dim in ("record", "multiplier", "section", "state", "attractor", "event", "point"):
+        if (root / dim).exists():
+            import shutil
+
+            shutil.rmtree(root / dim)
+    for meta in root.glob("*/zarr.json"):
+        node = json.loads(meta.read_text())
+        node["dimension_names"] = [back.get(d, d) for d in node.get("dimension_names") or []]
+        meta.write_text(json.dumps(node))
+    plain = {k: v for k, v in attrs.items() if not k.endswith("_json") and k not in (
+        "Conventions", "title", "source", "history", "pgt_view", "dimensions_json")}
+    plain.update({k[:-5]: json.loads(v) for k, v in attrs.items() if k.endswith("_json") and k != "dimensions_json"})
+    plain["pgt_study_format"] = 3
+    group = zarr.open_group(url, mode="r+", use_consolidated=False)
+    for key in list(group.attrs):
+        del group.attrs[key]
+    group.attrs.update(plain)
+    zarr.consolidate_metadata(zarr.storage.LocalStore(url))
+
+
+def test_the_store_is_in_the_studys_names_and_a_format_3_store_migrates(client, tmp_path):
+    url = str(tmp_path / "named.zarr")
+    run_study(url, SMALL, client=client)
+    raw = xr.open_zarr(url)  # any zarr reader: the study's names, CF attrs NetCDF stores
+    view = queries.dataset(url)
+    assert {"omega", "x_s1", "v_s1", "record", "state"} <= set(raw.dims) and "scan" not in raw.dims
+    assert set(raw.dims) == set(view.dims) and set(raw.variables) <= set(view.variables)
+    assert raw.attrs["Conventions"].startswith("CF-") and json.loads(raw.attrs["spec_json"]) == \
+        json.loads(StudyStore(url).spec().to_json())
+    assert raw.motion.attrs["flag_meanings"].split()[:2] == ["not_computed", "undetermined"]
+    assert raw.poincare.attrs["units"] == "D0"
+    raw.to_netcdf(tmp_path / "raw.nc", engine="h5netcdf")  # no dict attrs left to refuse
+    old = str(tmp_path / "format3.zarr")
+    import shutil
+
+    shutil.copytree(url, old)
+    as_format_3(old)
+    three = xr.open_zarr(old)
+    assert "scan" in three.dims and isinstance(three.attrs["spec"], dict)  # what main's format 3 gives
+    same = queries.dataset(old)  # read as before: the same view
+    assert set(same.dims) == set(view.dims)
+    np.testing.assert_array_equal(same.label.values, view.label.values)
+    with pytest.raises(ValueError, match="store format 3.*pgt migrate"):
+        StudyStore(old).study()
+    from service.cli import main
+
+    assert main(["migrate", old]) == 0
+    migrated = xr.open_zarr(old)
+    assert set(migrated.dims) == set(raw.dims) and migrated.attrs["pgt_study_format"] == 4
+    xr.testing.assert_equal(migrated.poincare, raw.poincare)
+    migrated.to_netcdf(tmp_path / "migrated.nc", engine="h5netcdf")
+    assert StudyStore(old).study().spec == StudyStore(url).study().spec  # resumable again
+    assert pending_blocks(StudyStore(old).study(), StudyStore(old)) == []  # every block kept
