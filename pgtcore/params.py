@@ -118,6 +118,8 @@ def _validate(p: Params) -> None:
             raise ParameterError(name, f"{what}, got {getattr(p, name)!r}")
 
     need("omega", p.omega > 0, "mesh frequency must be > 0")
+    for name in ("eps1", "eps2"):  # an amplitude: a negative one is the positive one half a period later
+        need(name, getattr(p, name) >= 0, "transmission error amplitude must be >= 0")
     for name in ("zeta_s", "zeta_r"):
         need(name, getattr(p, name) >= 0, "damping must be >= 0")
     for name in ("D1", "D2"):

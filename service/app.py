@@ -113,6 +113,7 @@ def create_app(settings: Settings | None = None, *, start_orchestrator: bool = T
             kernels.start()
         if start_orchestrator:
             orchestrator.start()
+        renderer.warm()
         yield
         kernels.stop()
         # SIGTERM (docker stop, systemd) ends up here: drain, re-queue, then close the cluster

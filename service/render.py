@@ -182,6 +182,10 @@ def trajectory(store: str, spec: dict, scan: float, x: float, y: float, periods:
     return {k: v for k, v in tr.items() if k not in ("backlash", "scan_name")}
 
 
+def _ready() -> bool:
+    return True
+
+
 def _lower_priority() -> None:
     # on a small machine the renders compete with the API process for the cores: status
     # and health must win that competition
@@ -227,5 +231,28 @@ class Renderer:
                     self._cache.popitem(last=False)
         return result
 
-    def close(self) -> None:
+    def warm(self) -> None:
+        """Start the render processes now (a no-op task): the first figure does not wait for
+        a spawn, and the processes exist from the start (and end with `close`)."""
+        self._pool.submit(_ready)
+
+    def pids(self) -> list[int]:
+        """The render processes now alive (for tests and operators: they end with the service)."""
+        return [p.pid for p in list(getattr(self._pool, "_processes", {}).values()) if p.is_alive()]
+
+    def close(self, timeout: float = 5.0) -> None:
+        """End the render processes: queued renders cancelled, a running one given `timeout`
+        seconds, then killed; and multiprocessing's resource tracker, which the spawned pool
+        started and which would outlive the service (it was left running after SIGTERM)."""
+        processes = list(getattr(self._pool, "_processes", {}).values())
         self._pool.shutdown(wait=False, cancel_futures=True)
+        for p in processes:
+            p.join(timeout)
+            if p.is_alive():
+                p.kill()
+                p.join(1.0)
+        from multiprocessing import resource_tracker
+
+        tracker = getattr(resource_tracker, "_resource_tracker", None)
+        if tracker is not None and getattr(tracker, "_pid", None) is not None:
+            tracker._stop()  # private in 3.11-3.13 (no public way to stop it)

@@ -10,7 +10,6 @@ from typing import Annotated, Any
 
 import numpy as np
 from fastapi import APIRouter, Depends, HTTPException, Query, Request, Response
-from fastapi.dependencies.utils import get_flat_dependant
 from starlette.concurrency import run_in_threadpool
 
 from api.spec import StudySpec
@@ -28,7 +27,11 @@ def known_parameters(request: Request) -> None:
     route = request.scope.get("route")
     if route is None or not hasattr(route, "dependant"):
         return
-    known = {p.alias for p in get_flat_dependant(route.dependant).query_params}
+    known, todo = set(), [route.dependant]
+    while todo:  # the route's own query parameters and its dependencies' (FastAPI's own walk is private)
+        dependant = todo.pop()
+        known |= {p.alias for p in dependant.query_params}
+        todo.extend(dependant.dependencies)
     unknown = sorted(set(request.query_params) - known)
     if unknown:
         raise HTTPException(status_code=422, detail=[

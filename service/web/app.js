@@ -85,14 +85,22 @@ async function refreshList() {
 
 // -- submit --------------------------------------------------------------------------------
 function lineOf(text, path) {
-  // the line where the last key of the field's path appears (YAML `key:` or JSON `"key":`)
-  const key = path[path.length - 1];
-  if (key === undefined) return null;
+  // the line of the field: each key of its path (YAML `key:` or JSON `"key":`) searched from
+  // its parent's line on, so that grid.y.num is the `y:` line's num, not the first `num:`
+  const keys = path.filter((k) => typeof k !== "number" && !/^\d+$/.test(String(k)));
+  if (!keys.length) return null;
   const lines = text.split("\n");
-  for (let i = 0; i < lines.length; i++) {
-    if (new RegExp(`(^|[\\s{,"])${String(key).replace(/[.*+?^${}()|[\]\\]/g, "\\$&")}"?\\s*:`).test(lines[i])) return i + 1;
+  let from = 0, found = null;
+  for (const key of keys) {
+    const re = new RegExp(`(^|[\\s{,"])${String(key).replace(/[.*+?^${}()|[\]\\]/g, "\\$&")}"?\\s*:`);
+    found = null;
+    for (let i = from; i < lines.length; i++) {
+      if (re.test(lines[i])) { found = i; break; }
+    }
+    if (found === null) return from > 0 ? from + 1 : null;  // the deepest key found
+    from = found;
   }
-  return null;
+  return found + 1;
 }
 
 $("submit").addEventListener("click", async () => {

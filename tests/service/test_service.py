@@ -14,7 +14,7 @@ from worker import queries
 from api.client import Client, ServiceError
 
 from helpers import SMALL_SPEC, direct
-from procs import Service
+from procs import Service, wait_for
 
 
 SPEC = SMALL_SPEC
@@ -204,3 +204,28 @@ def test_restart_mid_study_resumes_with_identical_results(tmp_path):
             np.testing.assert_array_equal(ds.poincare.values[k].reshape(24, 16, 2), direct(spec, k).poincare[:, :, [0, 3]])
     finally:
         svc2.stop()
+
+
+def test_the_processes_the_service_starts_end_with_it(tmp_path):
+    """SIGTERM to the service process alone (as `docker stop` and systemd send it): its
+    cluster, the render pool and multiprocessing's resource tracker end with it, checked
+    by PID (the render child and the tracker used to outlive it)."""
+    import os
+    import signal
+
+    import psutil
+
+    svc = Service(tmp_path).start()
+    try:
+        main = psutil.Process(svc.proc.pid)
+        # the cluster's nannies and workers, the render processes (started with the service),
+        # the resource tracker
+        started = wait_for(lambda: [p for p in main.children(recursive=True)]
+                           if any("spawn_main" in " ".join(p.cmdline()) for p in main.children()) else None,
+                           30, "the render processes")
+        os.kill(svc.proc.pid, signal.SIGTERM)
+        svc.proc.wait(timeout=60)
+        gone, alive = psutil.wait_procs(started, timeout=30)
+        assert not alive, [(p.pid, p.cmdline()[:4]) for p in alive]
+    finally:
+        svc.stop()
