@@ -235,28 +235,38 @@ class Client:
         return pd.DataFrame(r["events"])
 
     def trajectory(self, study_id: str, scan: float, x: float, y: float, periods: int = 8,
-                   transient: bool = False) -> xr.Dataset:
-        """One stored cell: x_s1, v_s1 over time on its stored attractor (drawn from its stored
-        final state) and its Poincare points; attrs: the stored class and its evidence
-        (motion, period, reason, spectral radius and residual, or lambda T +- its error over
-        record_periods ending at transient_periods). `transient`: also x_s1, v_s1 at every
-        t = k T from t = 0 (variables transient_x_s1 / transient_v_s1 over `period`),
-        replayed for exactly the stored transient, with `capture` and `replay_distance`."""
+                   transient: bool = False, coord: str = "x_s1") -> xr.Dataset:
+        """One stored cell over `periods` forcing periods on its stored attractor (drawn from
+        its stored final state): every state coordinate over `t` (x_s1 .. v_rN), its Poincare
+        points (`poincare_<coord>` over `point`), the amplitude spectrum of `coord`
+        (`spectrum` over `frequency`, in units of the mesh frequency: harmonics at 1, 2, ...);
+        attrs: the stored class and its evidence (motion, period, reason, spectral radius and
+        residual, or lambda T +- its error over record_periods ending at transient_periods).
+        `transient`: also x_s1, v_s1 at every t = k T from t = 0 (transient_x_s1 /
+        transient_v_s1 over `period`), replayed for exactly the stored transient, with
+        `capture` and `replay_distance`."""
         r = self._call("GET", f"/studies/{study_id}/trajectory",
-                       params={"scan": scan, "x": x, "y": y, "periods": periods,
+                       params={"scan": scan, "x": x, "y": y, "periods": periods, "coord": coord,
                                "transient": str(bool(transient)).lower()})
-        data = {"x_s1": ("t", _floats(r["x_s1"])), "v_s1": ("t", _floats(r["v_s1"])),
-                "poincare_x_s1": ("point", _floats(r["poincare"]["x_s1"])),
-                "poincare_v_s1": ("point", _floats(r["poincare"]["v_s1"]))}
-        coords = {"t": ("t", _floats(r["t"]), {"long_name": "time", "units": "dimensionless"})}
+        states = r.get("states") or {"x_s1": r["x_s1"], "v_s1": r["v_s1"]}
+        data: dict[str, Any] = {c: ("t", _floats(v), {"long_name": f"{c} on the stored attractor"})
+                                for c, v in states.items()}
+        data.update({f"poincare_{c}": ("point", _floats(v)) for c, v in r["poincare"].items()})
+        coords: dict[str, Any] = {"t": ("t", _floats(r["t"]), {"long_name": "time t = w_n tau",
+                                                              "units": "1/w_n"})}
+        if r.get("spectrum"):
+            data["spectrum"] = ("frequency", _floats(r["spectrum"]["amplitude"]),
+                                {"long_name": f"amplitude spectrum of {r['spectrum']['coord']} (Hann window)"})
+            coords["frequency"] = ("frequency", _floats(r["spectrum"]["frequency"]),
+                                   {"long_name": "frequency / mesh frequency", "units": "f_mesh"})
         if r.get("transient") is not None:
             data["transient_x_s1"] = ("period", _floats(r["transient"]["x_s1"]))
             data["transient_v_s1"] = ("period", _floats(r["transient"]["v_s1"]))
             coords["period"] = ("period", np.asarray(r["transient"]["period"], dtype=int),
                                 {"long_name": "period k of t = k T"})
         ds = xr.Dataset(data, coords=coords)
-        keep = ("scan", "x", "y", "period", "motion", "reason", "label", "transient_periods", "record_periods",
-                "lyapunov_T", "lyapunov_T_err", "spectral_radius", "residual", "closure", "capture",
+        keep = ("scan", "x", "y", "omega", "period", "motion", "reason", "label", "transient_periods",
+                "record_periods", "lyapunov_T", "lyapunov_T_err", "spectral_radius", "residual", "closure", "capture",
                 "replay_distance")
         ds.attrs = views.safe_attrs({k: r[k] for k in keep if r.get(k) is not None})
         return ds

@@ -26,6 +26,7 @@ FETCHABLE = {  # what -> (endpoint, formats it comes in, default suffix)
     "basin": ("basin", ("netcdf", "png", "svg", "pdf"), ".png"),
     "bifurcation": ("bifurcation", ("netcdf", "png", "svg", "pdf"), ".png"),
     **{w: (w, ("png", "svg", "pdf"), ".png") for w in ("fractions", "dsr", "branches", "sections")},
+    "trajectory": ("trajectory", ("netcdf", "png", "svg", "pdf"), ".nc"),
 }
 
 Handler = Callable[[argparse.Namespace, Client], int]
@@ -106,6 +107,8 @@ def fetch(args: argparse.Namespace, c: Client) -> int:
     endpoint, formats, suffix = FETCHABLE[args.what]
     if args.what == "basin" and args.value is None:
         raise CliError("fetch --what basin: give the scan value with --value")
+    if args.what == "trajectory":
+        return _trajectory(args, c)
     at = f"-{args.value:g}" if args.value is not None and args.what == "basin" else ""
     out = args.out or f"{args.study_id}-{args.what}{at}{suffix}"
     fmt = FETCH_FORMATS.get(os.path.splitext(out)[1].lower())
@@ -126,6 +129,31 @@ def fetch(args: argparse.Namespace, c: Client) -> int:
     except ConnectionError:
         raise
     except OSError as err:  # the service answered; the file cannot be written here
+        raise CliError(f"--out {out}: cannot write it ({err.strerror or type(err).__name__})") from None
+    print(out)
+    return OK
+
+
+def _trajectory(args: argparse.Namespace, c: Client) -> int:
+    """One cell's time series: NetCDF from the client's Dataset (every state coordinate, the
+    spectrum), or the service's figure."""
+    if args.value is None or args.x is None or args.y is None:
+        raise CliError("fetch --what trajectory: give the cell with --value (scan), --x and --y")
+    out = args.out or f"{args.study_id}-trajectory-{args.value:g}-{args.x:g}-{args.y:g}.nc"
+    fmt = FETCH_FORMATS.get(os.path.splitext(out)[1].lower())
+    if fmt not in FETCHABLE["trajectory"][1]:
+        raise CliError(f"--out {out}: trajectory comes as .nc, .png, .svg, .pdf")
+    query = {"scan": args.value, "x": args.x, "y": args.y, "periods": args.periods, "coord": args.coord or "x_s1"}
+    try:
+        if fmt == "netcdf":
+            ds = c.trajectory(args.study_id, args.value, args.x, args.y, periods=args.periods,
+                              coord=args.coord or "x_s1")
+            ds.to_netcdf(out, engine="h5netcdf")
+        else:
+            c.download(args.study_id, "trajectory", out, format=fmt, dpi=args.dpi, **query)
+    except ConnectionError:
+        raise
+    except OSError as err:
         raise CliError(f"--out {out}: cannot write it ({err.strerror or type(err).__name__})") from None
     print(out)
     return OK
@@ -168,8 +196,11 @@ def add_commands(sub: Any) -> None:
     p_fetch.add_argument("--what", choices=sorted(FETCHABLE), default="dataset", help="default: dataset")
     p_fetch.add_argument("--out", help="the file; its suffix picks the format (.nc, .csv, .png, .svg, .pdf); "
                          "default ID-WHAT.nc for the dataset, .csv for tables, .png for figures")
-    p_fetch.add_argument("--value", type=float, help="basin: the scan value")
-    p_fetch.add_argument("--coord", help="bifurcation: the stored coordinate (default x_s1)")
-    p_fetch.add_argument("--x", type=float, help="bifurcation: one initial value's x")
-    p_fetch.add_argument("--y", type=float, help="bifurcation: one initial value's y")
+    p_fetch.add_argument("--value", type=float, help="basin, trajectory: the scan value")
+    p_fetch.add_argument("--coord", help="bifurcation: the stored coordinate; trajectory: the spectrum's "
+                         "(default x_s1)")
+    p_fetch.add_argument("--x", type=float, help="bifurcation, trajectory: one initial value's x")
+    p_fetch.add_argument("--y", type=float, help="bifurcation, trajectory: one initial value's y")
+    p_fetch.add_argument("--periods", type=positive, default=64, help="trajectory: forcing periods drawn "
+                         "(default %(default)s)")
     p_fetch.add_argument("--dpi", type=int, default=150, help="figures: PNG resolution")

@@ -229,3 +229,44 @@ def test_the_processes_the_service_starts_end_with_it(tmp_path):
         assert not alive, [(p.pid, p.cmdline()[:4]) for p in alive]
     finally:
         svc.stop()
+
+
+def test_figures_for_a_paper_units_and_a_cells_time_series(service, tmp_path):
+    """The same study as the first test (same key): publication output, unknown parameters
+    refused by name, every state coordinate and the spectrum of a cell, `pgt fetch --what
+    trajectory`, units in /parameters, the store over HTTP in the study's names."""
+    import re
+    import subprocess
+    import sys
+
+    client = Client(service.url)
+    sid = client.submit(SPEC, key="first-study")
+    assert client.wait(sid, timeout=240, progress=False)["state"] == "done"
+    base = f"{service.url}/studies/{sid}"
+    r = httpx.get(f"{base}/bifurcation", params={"format": "png", "widht": "85mm"}, timeout=60)
+    assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["query", "widht"]
+    assert "width" in r.json()["detail"][0]["msg"]  # the message lists what the route takes
+    svg = httpx.get(f"{base}/bifurcation", params={"format": "svg", "width": "85mm", "height": "60mm",
+                                                   "font_size": 7, "title": "false"}, timeout=60)
+    assert svg.status_code == 200, svg.text
+    width = float(re.search(r'<svg[^>]*width="([0-9.]+)pt"', svg.text).group(1))
+    assert abs(width - 85 / 25.4 * 72) < 0.5 and "<text" in svg.text
+    (service.data / "bifurcation-85mm.svg").write_bytes(svg.content)
+    assert httpx.get(f"{base}/dsr", params={"format": "png", "panel": "phase"}, timeout=60).json()["detail"][0][
+        "loc"] == ["query", "panel"]
+    assert httpx.get(f"{base}/basin", params={"value": 4.3, "format": "png", "width": "900mm"}).status_code == 422
+    tr = client.trajectory(sid, 4.3, 0.6, 1.0, periods=64, coord="x_s1")
+    assert {f"{c}{i}" for c in ("x_s", "v_s", "x_r", "v_r") for i in (1, 2, 3)} <= set(tr.data_vars)
+    peak = float(tr.frequency[int(tr.spectrum.argmax())])
+    assert abs(peak - round(peak)) < 1 / 64 + 1e-9  # a periodic response peaks at a harmonic of f_mesh (or n/p)
+    out = tmp_path / "cell.nc"
+    done = subprocess.run([sys.executable, "-m", "service.cli", "fetch", sid, "--what", "trajectory", "--value",
+                           "4.3", "--x", "0.6", "--y", "1", "--periods", "16", "--out", str(out), "--url",
+                           service.url], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    with xr.open_dataset(out) as cell:
+        assert cell.sizes["point"] == 16 and "v_r3" in cell
+    rows = {p["name"]: p for p in httpx.get(f"{service.url}/parameters").json()["parameters"]}
+    assert rows["omega"]["unit"] == "w_n" and rows["eps1"]["description"]
+    remote = xr.open_zarr(f"{base}/zarr")  # any zarr reader over HTTP: the study's names
+    assert {"omega", "x_s1", "v_s1"} <= set(remote.dims)
