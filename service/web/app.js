@@ -30,7 +30,7 @@ async function loadImg(img, url) {
   const r = await fetch(url, { headers: headers() });
   if (!r.ok) { img.alt = "(" + r.status + ") " + (await r.text()).slice(0, 200); return false; }
   const blob = await r.blob();
-  img.onload = () => { img.dataset.loaded = "1"; };
+  img.onload = () => { img.dataset.loaded = "1"; img.hidden = false; };
   img.src = URL.createObjectURL(blob);
   return true;
 }
@@ -192,32 +192,40 @@ async function drawBasin() {
   state.basin = b;
   $("scan-value").textContent = `${b.scan_name} = ${b.scan}` + (b.partial ? " (partial)" : "");
   const nx = b.x.length, ny = b.y.length;
-  const cw = canvas.width / nx, ch = canvas.height / ny;
+  // the map inside margins that hold the axes: ticks and names of both grid coordinates
+  const M = plotArea(canvas);
+  ctx.fillStyle = "white"; ctx.fillRect(0, 0, canvas.width, canvas.height);
+  const cw = M.w / nx, ch = M.h / ny;
   for (let i = 0; i < nx; i++) {
     for (let j = 0; j < ny; j++) {
       const lab = b.labels[i][j];
       ctx.fillStyle = b.colors[String(lab)] || "#bbbbbb";
-      ctx.fillRect(i * cw, canvas.height - (j + 1) * ch, Math.ceil(cw), Math.ceil(ch));
+      ctx.fillRect(M.left + i * cw, M.top + M.h - (j + 1) * ch, Math.ceil(cw), Math.ceil(ch));
     }
   }
-  // the attractors' Poincare points in the grid plane
   const dx = nx > 1 ? b.x[1] - b.x[0] : 1, dy = ny > 1 ? b.y[1] - b.y[0] : 1;
-  const px = (x) => ((x - b.x[0]) / dx + 0.5) * cw, py = (y) => canvas.height - ((y - b.y[0]) / dy + 0.5) * ch;
-  for (const pts of Object.values(b.points || {})) {
+  const px = (x) => M.left + ((x - b.x[0]) / dx + 0.5) * cw, py = (y) => M.top + M.h - ((y - b.y[0]) / dy + 0.5) * ch;
+  drawAxes(ctx, M, b, px, py);
+  // each attractor's Poincare points in its branch's colour: orbits large and on top, so a
+  // small basin's orbit is not lost among a chaotic set's points
+  const byLabel = Object.fromEntries(b.catalogue.map((a) => [a.label, a]));
+  const entries = Object.entries(b.points || {}).sort(([l1], [l2]) => ((byLabel[l1] || {}).motion === 1) - ((byLabel[l2] || {}).motion === 1));
+  for (const [lab, pts] of entries) {
+    const periodic = (byLabel[lab] || {}).motion === 1;
     for (const [x, y] of pts) {
-      ctx.beginPath(); ctx.arc(px(x), py(y), 5, 0, 2 * Math.PI);
-      ctx.fillStyle = "white"; ctx.fill(); ctx.lineWidth = 1.5; ctx.strokeStyle = "black"; ctx.stroke();
+      ctx.beginPath(); ctx.arc(px(x), py(y), periodic ? 6 : 2.5, 0, 2 * Math.PI);
+      ctx.fillStyle = b.colors[String(lab)] || "#bbb"; ctx.fill();
+      ctx.lineWidth = periodic ? 1.8 : 0.6; ctx.strokeStyle = "black"; ctx.stroke();
     }
   }
   const legend = $("basin-legend");
   legend.innerHTML = "";
   const present = [...new Set(b.labels.flat())].sort((a, c) => a - c);
-  const byLabel = Object.fromEntries(b.catalogue.map((a) => [a.label, a]));
   for (const lab of present) {
     const a = byLabel[lab];
     const li = document.createElement("li");
     const name = lab < 0 ? b.reserved[String(lab)]
-      : a ? `${a.branch >= 0 ? "branch " + a.branch : "label " + lab + " (not yet matched along the scan)"}: ${a.motion === 1 ? "P" + a.period : ["undetermined", "periodic", "quasi-periodic", "chaotic", "unbounded"][a.motion]} (${Math.round(100 * a.fraction)} %)`
+      : a ? `${a.branch >= 0 ? "branch " + a.branch : "label " + lab + " (not yet matched along the scan)"}: ${a.motion === 1 ? "P" + a.period : ["undetermined", "periodic", "quasi-periodic", "chaotic", "unbounded"][a.motion]} (${share(a.fraction)})`
       : `label ${lab}`;
     li.innerHTML = `<i style="background:${b.colors[String(lab)] || "#bbb"}"></i>`;
     li.appendChild(document.createTextNode(name));
@@ -227,13 +235,58 @@ async function drawBasin() {
   if (!r.body.partial) loadImg($("lifetime"), `/studies/${id}/lifetime?value=${b.scan}&format=png`);
 }
 
+function plotArea(canvas) {
+  const left = 54, right = 10, top = 10, bottom = 40;
+  return { left, top, w: canvas.width - left - right, h: canvas.height - top - bottom };
+}
+
+function niceTicks(lo, hi, n) {
+  const step0 = (hi - lo) / Math.max(n, 1), mag = Math.pow(10, Math.floor(Math.log10(step0 || 1)));
+  const step = [1, 2, 2.5, 5, 10].map((f) => f * mag).find((s) => s >= step0) || step0;
+  const out = [];
+  for (let v = Math.ceil(lo / step) * step; v <= hi + 1e-9 * step; v += step) out.push(Number(v.toPrecision(6)));
+  return out;
+}
+
+function drawAxes(ctx, M, b, px, py) {
+  ctx.strokeStyle = "#333"; ctx.lineWidth = 1; ctx.strokeRect(M.left, M.top, M.w, M.h);
+  ctx.fillStyle = "#222"; ctx.font = "11px sans-serif";
+  ctx.textAlign = "center"; ctx.textBaseline = "top";
+  for (const v of niceTicks(b.x[0], b.x[b.x.length - 1], 5)) {
+    const x = px(v);
+    ctx.beginPath(); ctx.moveTo(x, M.top + M.h); ctx.lineTo(x, M.top + M.h + 4); ctx.stroke();
+    ctx.fillText(String(v), x, M.top + M.h + 6);
+  }
+  ctx.fillText(b.x_name + " / D0", M.left + M.w / 2, M.top + M.h + 22);
+  ctx.textAlign = "right"; ctx.textBaseline = "middle";
+  for (const v of niceTicks(b.y[0], b.y[b.y.length - 1], 5)) {
+    const y = py(v);
+    ctx.beginPath(); ctx.moveTo(M.left - 4, y); ctx.lineTo(M.left, y); ctx.stroke();
+    ctx.fillText(String(v), M.left - 6, y);
+  }
+  ctx.save(); ctx.translate(12, M.top + M.h / 2); ctx.rotate(-Math.PI / 2); ctx.textAlign = "center";
+  ctx.fillText(b.y_name + " / D0", 0, 0); ctx.restore();
+}
+
+function share(f) {
+  // never "0 %" for an attractor that has cells
+  if (f === null || f === undefined) return "?";
+  const p = 100 * f;
+  if (p === 0) return "0 %";
+  if (p < 0.1) return "< 0.1 %";
+  return (p < 10 ? p.toFixed(1) : Math.round(p)) + " %";
+}
+
 $("basin").addEventListener("click", async (ev) => {
   const b = state.basin;
   if (!b) return;
   const canvas = $("basin");
   const rect = canvas.getBoundingClientRect();
-  const i = Math.min(b.x.length - 1, Math.floor((ev.clientX - rect.left) / rect.width * b.x.length));
-  const j = Math.min(b.y.length - 1, Math.floor((rect.bottom - ev.clientY) / rect.height * b.y.length));
+  const M = plotArea(canvas), sx = canvas.width / rect.width, sy = canvas.height / rect.height;
+  const cx = (ev.clientX - rect.left) * sx - M.left, cy = M.top + M.h - (ev.clientY - rect.top) * sy;
+  if (cx < 0 || cy < 0 || cx > M.w || cy > M.h) return;  // a click on the axes, not on a cell
+  const i = Math.min(b.x.length - 1, Math.floor(cx / M.w * b.x.length));
+  const j = Math.min(b.y.length - 1, Math.floor(cy / M.h * b.y.length));
   const x = b.x[i], y = b.y[j];
   $("traj-what").textContent = `${b.x_name} = ${x.toFixed(3)}, ${b.y_name} = ${y.toFixed(3)}, ${b.scan_name} = ${b.scan}`;
   $("traj-status").textContent = "drawing the stored attractor…";
@@ -276,7 +329,20 @@ async function loadFigures(id) {
   if (!tbody.children.length) tbody.innerHTML = "<tr><td colspan=7 class=hint>no bifurcation events</td></tr>";
   $("export-cat").href = `/studies/${id}/export?table=catalogue`;
   $("export-ev").href = `/studies/${id}/export?table=events`;
+  $("export-nc").href = `/studies/${id}/export?format=netcdf`;
 }
+
+async function act(what) {
+  const id = state.study;
+  if (!id) return;
+  if (what === "delete" && !confirm("Delete this study and its stored results?")) return;
+  const r = await api(what === "delete" ? `/studies/${id}` : `/studies/${id}/${what}`,
+                      { method: what === "delete" ? "DELETE" : "POST" });
+  $("action-status").textContent = r.ok ? `${what}: done` : `${what}: HTTP ${r.status} ${(r.body && JSON.stringify(r.body.detail)) || ""}`;
+  if (r.ok && what === "delete") { location.hash = "#"; return; }
+  if (r.ok) openStudy(id);
+}
+for (const what of ["cancel", "resume", "delete"]) $("btn-" + what).addEventListener("click", () => act(what));
 
 route();
 refreshList();

@@ -73,6 +73,14 @@ def test_page_submits_a_study_and_shows_basin_and_trajectory(browser, service):
     assert err[0].get_attribute("data-field") == "params.esp1" and "did you mean eps1" in err[0].text
     assert "(line 3)" in err[0].text
     browser.save_screenshot(str(service.data / "page-error.png"))
+    # an error deep in the spec is reported on its own line: grid.y.num on the `y:` line (7),
+    # not on the first line holding a `num:` (the `x:` line)
+    area.clear()
+    area.send_keys(SPEC_YAML.replace("y: {coord: v_s, num: 6}", "y: {coord: v_s, num: 0}"))
+    browser.find_element(By.ID, "submit").click()
+    err = wait_for(lambda: [e for e in browser.find_elements(By.CSS_SELECTOR, "#errors li")
+                            if e.get_attribute("data-field") == "grid.y.num"], 20, "grid.y.num error")
+    assert "(line 7)" in err[0].text, err[0].text
     # the real study
     area.clear()
     area.send_keys(SPEC_YAML)
@@ -87,6 +95,12 @@ def test_page_submits_a_study_and_shows_basin_and_trajectory(browser, service):
         "let n = 0; for (let i = 3; i < d.length; i += 4) if (d[i] > 0) n++; return n / (c.width * c.height);")
     assert painted > 0.95
     canvas = browser.find_element(By.ID, "basin")
+    # no broken image before a cell is clicked: the trajectory's image is hidden until it loads
+    assert not browser.find_element(By.ID, "trajectory").is_displayed()
+    for button in ("btn-cancel", "btn-resume", "btn-delete"):
+        assert browser.find_element(By.ID, button).is_displayed()
+    wait_for(lambda: "format=netcdf" in (browser.find_element(By.ID, "export-nc").get_attribute("href") or ""), 30,
+             "the NetCDF download link")
     browser.execute_script("arguments[0].scrollIntoView()", canvas)
     from selenium.webdriver.common.action_chains import ActionChains
 
