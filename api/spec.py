@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, ClassVar, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
@@ -158,6 +158,15 @@ class GridSpec(_Strict):
     def values_of(self, coord: str) -> float:
         return float(self.fixed.get(coord, 0.0))
 
+    has_map: ClassVar[bool] = True  # its cells form a map over (x, y): basin images
+
+    def layout(self) -> tuple[int, int]:
+        """The store's (x, y) sizes: the grid's two axes."""
+        return (self.x.num, self.y.num)
+
+    def axes(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.x.array(), self.y.array()
+
 
 SAMPLERS = ("uniform", "gaussian", "sobol", "lhs", "table")
 MAX_SAMPLES = 10_000_000  # a budget beyond this is a typo, not a study
@@ -287,6 +296,15 @@ class SampleSpec(_Strict):
         if self.max_samples is not None:
             return int(self.max_samples)
         return len(self.rows or ())
+
+    has_map: ClassVar[bool] = False
+
+    def layout(self) -> tuple[int, int]:
+        """The store's (x, y) sizes: samples along x (room for the capacity), y of size 1."""
+        return (self.capacity, 1)
+
+    def axes(self) -> tuple[np.ndarray, np.ndarray]:
+        return np.arange(self.capacity, dtype=float), np.zeros(1)
 
 
 def _same_keys(given: dict, coords: list[str], what: str) -> None:
@@ -419,6 +437,75 @@ class PhysicalSpec(_Strict):
         return float(np.sqrt(self.mesh_stiffness_N_per_um * 1e6 / self.equivalent_mass_kg))
 
 
+CURVE_KINDS = ("fold", "branch-point", "period-doubling", "grazing")
+
+
+class BranchStartSpec(_Strict):
+    """Where one continued branch starts: the period-`period` orbit at the scan value `at`,
+    from a given planet-1 state (every planet alike) by Newton, or without `state` from the
+    study's own grid: the first stored periodic cell of that period at the nearest scan value."""
+
+    at: float = Field(description="the scan value the branch starts at (inside the scan's range)")
+    period: int = Field(default=1, ge=1, le=64, description="the orbit's period in excitation periods")
+    state: dict[str, float] | None = Field(default=None, description="a state to start Newton from: x_s, v_s, x_r, "
+                                           "v_r of every planet (default 0); none: a stored periodic cell",
+                                           examples=[{"x_s": 1.05, "v_s": 0.0}])
+    direction: Literal["both", "up", "down"] = Field(default="both", description="continue towards larger, "
+                                                     "smaller or both parameter values")
+
+    @model_validator(mode="after")
+    def _state(self) -> "BranchStartSpec":
+        _bounded_or_field("BranchStartSpec", "at", self.at)
+        for name, value in (self.state or {}).items():
+            if name not in STATE_COORDS:
+                raise field_error("BranchStartSpec", ("state",), f"{name!r} is not one of {STATE_COORDS}", name)
+            _bounded_or_field("BranchStartSpec", "state", value)
+        return self
+
+
+class CurveSpec(_Strict):
+    """A two-parameter curve through every located point of one kind on the branches."""
+
+    kind: Literal["fold", "branch-point", "period-doubling", "grazing"] = Field(description="the kind of point")
+    second: str = Field(max_length=16, description="the second parameter (a real field of params or an alias)")
+    start: float = Field(description="the second parameter's range: one end")
+    stop: float = Field(description="the other end")
+    max_points: int = Field(default=100, ge=2, le=2000, description="points per curve and direction")
+    max_curves: int = Field(default=4, ge=1, le=32, description="located points continued at most")
+
+    @model_validator(mode="after")
+    def _range(self) -> "CurveSpec":
+        for name in ("start", "stop"):
+            _bounded_or_field("CurveSpec", name, getattr(self, name))
+        return self
+
+
+class OrbitContinuationSpec(_Strict):
+    """Continuation of periodic orbits in the scan parameter over the scan's range
+    (pseudo-arclength through folds, stable and unstable points, Floquet multipliers,
+    bifurcations located and typed; docs/model.md, "Continuation"), after the grid study.
+    Not `mode: continuation`, which only seeds each scan value from the previous one."""
+
+    starts: list[BranchStartSpec] = Field(min_length=1, max_length=16, description="where branches start")
+    ds: float = Field(default=0.01, gt=0, le=1, description="first arclength step in (state, parameter)")
+    ds_max: float = Field(default=0.05, gt=0, le=10, description="largest arclength step")
+    max_points: int = Field(default=500, ge=2, le=5000, description="points per branch and direction")
+    switch: bool = Field(default=True, description="switch onto the doubled branch at every period doubling")
+    max_branches: int = Field(default=16, ge=1, le=64, description="branches at most, doubled ones included")
+    curves: list[CurveSpec] = Field(default_factory=list, max_length=8, description="two-parameter curves")
+
+    @model_validator(mode="after")
+    def _steps(self) -> "OrbitContinuationSpec":
+        if self.ds > self.ds_max:
+            raise field_error("OrbitContinuationSpec", ("ds",), f"must be <= ds_max ({self.ds_max})", self.ds)
+        return self
+
+
+def _bounded_or_field(title: str, name: str, value: float) -> None:
+    if not np.isfinite(value) or abs(value) > MAX_MAGNITUDE:
+        raise field_error(title, (name,), f"{value!r} is not a finite number with |x| <= {MAX_MAGNITUDE:g}", value)
+
+
 class StudySpec(_Strict):
     name: str | None = Field(default=None, max_length=200, description="a title for the study list and plots")
     tags: list[str] = Field(default_factory=list, max_length=20, description="free labels to find studies by")
@@ -453,6 +540,12 @@ class StudySpec(_Strict):
                                                   "value at every scan value; continuation: each cell follows its "
                                                   "response along the scan (the scan direction matters)")
     integration: IntegrationSpec = Field(default=IntegrationSpec(), description="integration and classification")
+    orbit_continuation: OrbitContinuationSpec | None = Field(
+        default=None, description="after the grid: continue periodic orbits in the scan parameter over the scan's "
+        "range, stable and unstable, with located bifurcations and two-parameter curves (not mode: continuation, "
+        "which seeds each scan value from the previous one)",
+        examples=[{"starts": [{"at": 0.02, "period": 1}], "curves": [{"kind": "fold", "second": "F", "start": 0.1,
+                                                                        "stop": 0.3}]}])
     store: StorageSpec = Field(default=StorageSpec(), description="stored coordinates and chunking")
     max_cells: int = Field(default=DEFAULT_MAX_CELLS, ge=1, description="the size this spec may reach "
                            f"(scan values x grid points); default {DEFAULT_MAX_CELLS}, raise it for overnight "
@@ -495,25 +588,33 @@ class StudySpec(_Strict):
         for target in self.scan.targets:
             if target in self.params:
                 raise ValueError(f"params.{target} is set by the scan over {self.scan.name}")
+        oc = self.orbit_continuation
+        if oc is not None:
+            scan = self.scan.array()
+            for i, start in enumerate(oc.starts):
+                if not scan.min() <= start.at <= scan.max():
+                    raise field_error("StudySpec", ("orbit_continuation", "starts", i, "at"), f"{start.at:g} is "
+                                      f"outside the scan's range [{scan.min():g}, {scan.max():g}]", start.at)
+            for i, curve in enumerate(oc.curves):
+                if SCAN_ALIASES.get(curve.second, (curve.second,)) == self.scan.targets or curve.second == self.scan.name:
+                    raise field_error("StudySpec", ("orbit_continuation", "curves", i, "second"),
+                                      f"must differ from the scan parameter {self.scan.name}", curve.second)
         return self
 
     @property
-    def shape(self) -> tuple[int, int, int]:
-        if self.samples is not None:  # samples along x (capacity: n or the budget), y of size 1
-            return (len(self.scan.array()), self.samples.capacity, 1)
-        assert self.grid is not None  # a spec has grid or samples (validated)
-        return (len(self.scan.array()), self.grid.x.num, self.grid.y.num)
+    def initial_values(self) -> "GridSpec | SampleSpec":
+        """The one initial-values field the spec sets (validated: exactly one)."""
+        values = getattr(self, initial_values_kind(self))
+        assert values is not None
+        return values
 
     @property
-    def sampled(self) -> bool:
-        return self.samples is not None
+    def shape(self) -> tuple[int, int, int]:
+        return (len(self.scan.array()), *self.initial_values.layout())
 
     def initial_axes(self) -> tuple[np.ndarray, np.ndarray]:
-        """The values of the store's x and y coordinates: the grid's, or sample index and [0]."""
-        if self.samples is not None:
-            return np.arange(self.samples.capacity, dtype=float), np.zeros(1)
-        assert self.grid is not None  # a spec has grid or samples (validated)
-        return self.grid.x.array(), self.grid.y.array()
+        """The values of the store's x and y coordinates."""
+        return self.initial_values.axes()
 
     def dimension_names(self) -> dict[str, str]:
         """What the store's axes (scan, x, y) are called in the data: the scanned parameter,
@@ -584,3 +685,21 @@ def _safe_yaml(text: str) -> Any:
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark else ""
         problem = getattr(err, "problem", None) or str(err).splitlines()[0]
         raise SpecFileError(f"not valid YAML{where}: {problem}") from None
+
+
+# the spec fields that define a study's initial values, one kind each (worker/initial_values.py
+# holds the strategy of each kind)
+INITIAL_VALUES: dict[str, type[GridSpec] | type[SampleSpec]] = {"grid": GridSpec, "samples": SampleSpec}
+
+
+def initial_values_kind(spec: StudySpec | dict) -> str:
+    """The initial-values field a (validated) spec or spec dict sets."""
+    given = spec.get if isinstance(spec, dict) else lambda kind: getattr(spec, kind)
+    return next(kind for kind in INITIAL_VALUES if given(kind) is not None)
+
+
+def has_map(spec: StudySpec | dict) -> bool:
+    """Whether the study's cells form a map over (x, y) (basin images), e.g. a grid; not samples."""
+    if isinstance(spec, StudySpec):
+        return spec.initial_values.has_map
+    return INITIAL_VALUES[initial_values_kind(spec)].has_map

@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from api.spec import has_map
 from worker import queries, units
 from worker.study import FieldError
 
@@ -96,7 +97,7 @@ def fractions_plot(store: str, spec: dict, out: plots.Output) -> bytes:
                                                                        key=lambda n: -n["scan"]) if n["branch"] >= 0}
     return plots.fractions(f["scan"], f["branches"], reserved, axis(spec, spec["scan"]["name"], out),
                            _heading(spec, "basin fractions along the scan"
-                                    + (" (basin stability, sampled)" if spec.get("samples") else "")), out,
+                                    + ("" if has_map(spec) else " (basin stability, sampled)")), out,
                            errors=f["branches_err"], reserved_errors=f["reserved_err"], names=names)
 
 
@@ -256,3 +257,20 @@ class Renderer:
         tracker = getattr(resource_tracker, "_resource_tracker", None)
         if tracker is not None and getattr(tracker, "_pid", None) is not None:
             tracker._stop()  # private in 3.11-3.13 (no public way to stop it)
+
+
+def _continuation_arrays(store: str) -> dict:
+    ds = queries.orbit_continuation(store)
+    out = {name: ds[name].values for name in ds.data_vars}
+    out["curve_parameters"] = list(ds.attrs.get("curve_parameters", []))
+    return out
+
+
+def continuation_plot(store: str, spec: dict, view: str, fmt: str, dpi: int) -> bytes:
+    scan, _, _, _ = _names(spec)
+    oc = _continuation_arrays(store)
+    if view == "curves":
+        return plots.continued_curves(oc, scan, _heading(spec, "two-parameter curves"), fmt, dpi)
+    data = queries.coloured_bifurcation(store, "x_s1")
+    return plots.continued_branches(data["scan"], data["value"], oc, scan,
+                                    _heading(spec, "continued branches on the bifurcation diagram"), fmt, dpi)
