@@ -77,3 +77,13 @@ def test_every_parameter_has_a_unit_and_a_description():
     physical = {r["name"]: r for r in units.physical_table()}
     assert physical["input_speed_rpm"]["unit"] == "rpm" and physical["input_speed_rpm"]["derives"] == ["omega"]
     assert physical["mesh_stiffness_N_per_um"]["unit"] == "N/um"
+
+
+def test_a_negative_transmission_error_amplitude_is_refused_at_its_field():
+    """eps1 < 0 used to run (the same motion half a period later, reported as another study)."""
+    with pytest.raises(SpecError) as err:
+        Study.from_spec({**BASE, "scan": {"name": "omega", "values": [4.0]}, "params": {"eps1": -0.1}})
+    assert err.value.field == "params.eps1" and ">= 0" in err.value.message
+    with pytest.raises(SpecError) as err:
+        Study.from_spec({**BASE, "scan": {"name": "eps", "values": [-0.1, 0.1]}})
+    assert err.value.field.startswith("scan.values")
