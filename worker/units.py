@@ -119,22 +119,6 @@ def speed_rpm(spec: StudySpec, omega: float) -> float | None:
     return omega * spec.physical.omega_n / (2 * math.pi) / mesh_per_rev(base) * 60
 
 
-def physical_scales(spec: StudySpec) -> dict[str, list]:
-    """What the store writes (root attr `physical_scales_json`) for readers without the
-    model: quantity -> [factor, unit, long name] for the named axes and the state
-    coordinates' kinds, so that `api.views.named` can add physical coordinates."""
-    if spec.physical is None:
-        return {}
-    names = spec.dimension_names()
-    out = {}
-    for axis_name in names.values():
-        label, factor = axis(spec, axis_name)
-        if factor != 1.0:
-            unit = label.rsplit("(", 1)[-1].rstrip(")")
-            out[axis_name] = [factor, unit, label]
-    return out
-
-
 # every model parameter: (unit, one-line description); units of the dimensionless model are
 # "1" (a pure number) or the scale they are in (D0, w_n); geometry in its own units
 PARAMETER_DOCS: dict[str, tuple[str, str]] = {
