@@ -185,7 +185,8 @@ class Samples(InitialValues):
         # capacity = n or the budget: zarr writes no chunk that is never written, so the
         # unused part of a budget costs nothing
         arr = root.create_array("initial_state", shape=(capacity, 4 * n), chunks=(chunk, 4 * n), dtype="f8",
-                                fill_value=np.nan, compressors=compressor, dimension_names=("x", "state"))
+                                fill_value=np.nan, compressors=compressor,
+                                dimension_names=(self.spec.dimension_names()["x"], "state"))  # store format 4
         arr.attrs["description"] = ("sampled initial state (x_s1..x_sN, v_s1..v_sN, x_r1..x_rN, v_r1..v_rN), "
                                     "on the kinematic constraint; NaN: not drawn (yet)")
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -50,7 +51,7 @@ def test_study_equals_direct_evaluation(client, tmp_path):
     url = str(tmp_path / "study.zarr")
     progress = run_study(url, SMALL, client=client)
     assert progress.cells_done == 60 and progress.blocks_done == progress.blocks_total
-    ds = xr.open_zarr(url)
+    ds = queries.open_study(url)
     assert ds.attrs["spec"]["scan"]["values"] == [4.4, 4.2]
     for k in range(2):
         r = direct(SMALL, k)
@@ -79,7 +80,7 @@ def test_continuation_follows_each_cell_along_the_scan(client, tmp_path):
             "params": {}, "store": {"chunk_scan": 2, "chunk_x": 3, "chunk_y": 5}}
     url = "file://" + str(tmp_path / "cont.zarr")  # an fsspec URL, not a plain path
     run_study(url, spec, client=client)
-    ds = xr.open_zarr(url)
+    ds = queries.open_study(url)
     assert queries.dataset(url).label.dims == ("eps", "x_s1", "v_s1")  # an alias scan names its dim too
     study = Study.from_spec(spec)
     settings = study.spec.integration.kernel_settings()
@@ -151,7 +152,7 @@ def test_resume_after_killing_the_client_process(tmp_path):
     assert resumed.returncode == 0, err.decode()
     assert len(store.done_blocks()) == total
     assert all(os.path.getmtime(store._marker(b)) == t for b, t in marked.items())  # nothing recomputed
-    ds = xr.open_zarr(url)
+    ds = queries.open_study(url)
     for k in (0, 3):
         r = direct(spec, k)
         np.testing.assert_array_equal(ds.poincare.values[k].reshape(30, 16, 2), r.poincare[:, :, [0, 3]])
@@ -173,7 +174,7 @@ def test_a_killed_worker_loses_nothing(tmp_path):
 
         run_study(url, spec, client=c, on_progress=kill_one)
         assert killed
-    ds = xr.open_zarr(url)
+    ds = queries.open_study(url)
     for k in range(4):
         r = direct(spec, k)
         np.testing.assert_array_equal(ds.period.values[k].ravel(), r.period)
@@ -193,7 +194,7 @@ def test_a_period_doubling_along_the_scan_is_a_complete_bifurcation_with_its_typ
             "store": {"chunk_scan": 1, "chunk_x": 2, "chunk_y": 2}}
     url = str(tmp_path / "pd.zarr")
     run_study(url, spec, client=client)
-    ds = xr.open_zarr(url)
+    ds = queries.open_study(url)
     assert (ds.period.values[:2] == 1).all() and (ds.period.values[2] == 2).all()
     ev = queries.events(ds)
     assert list(ev.kind) == ["complete"]
@@ -215,7 +216,7 @@ def test_a_store_of_the_previous_format_is_read_only(client, tmp_path):
     group.attrs["pgt_study_format"] = 1
     with pytest.raises(ValueError, match="store format 1"):
         StudyStore(url).study()
-    assert len(queries.catalogue(xr.open_zarr(url), 0))  # still readable
+    assert len(queries.catalogue(queries.open_study(url), 0))  # still readable
 
 
 def test_a_store_computed_with_another_model_is_not_resumed(client, tmp_path):
@@ -226,11 +227,78 @@ def test_a_store_computed_with_another_model_is_not_resumed(client, tmp_path):
     import zarr
 
     group = zarr.open_group(url, mode="r+")
-    base = dict(group.attrs["base_params"])
+    base = json.loads(group.attrs["base_params_json"])
     del base["ring_tooth"]
-    group.attrs["base_params"] = base
+    group.attrs["base_params_json"] = json.dumps(base)
     with pytest.raises(ValueError, match="ring_tooth"):
         StudyStore(url).study()
     with pytest.raises(ValueError, match="not be resumed|but not resumed"):
         run_study(url, resume=True, client=client)
-    assert len(queries.catalogue(xr.open_zarr(url), 0))  # still readable
+    assert len(queries.catalogue(queries.open_study(url), 0))  # still readable
+
+
+def as_format_3(url: str) -> None:
+    """Rewrite a store the way format 3 (main before store format 4) laid it out: generic
+    axes scan/x/y (the axis arrays under those names, with long_name = the study's name),
+    attrs as JSON objects, no index coordinates. Cells and markers untouched."""
+    import zarr
+
+    root = Path(url)
+    attrs = json.loads((root / "zarr.json").read_text())["attributes"]
+    names = json.loads(attrs["dimensions_json"])
+    back = {v: k for k, v in names.items()}
+    for axis, name in names.items():
+        (root / name).rename(root / axis)
+    for dim in ("record", "multiplier", "section", "state", "attractor", "event", "point"):
+        if (root / dim).exists():
+            import shutil
+
+            shutil.rmtree(root / dim)
+    for meta in root.glob("*/zarr.json"):
+        node = json.loads(meta.read_text())
+        node["dimension_names"] = [back.get(d, d) for d in node.get("dimension_names") or []]
+        meta.write_text(json.dumps(node))
+    plain = {k: v for k, v in attrs.items() if not k.endswith("_json") and k not in (
+        "Conventions", "title", "source", "history", "pgt_view", "dimensions_json")}
+    plain.update({k[:-5]: json.loads(v) for k, v in attrs.items() if k.endswith("_json") and k != "dimensions_json"})
+    plain["pgt_study_format"] = 3
+    group = zarr.open_group(url, mode="r+", use_consolidated=False)
+    for key in list(group.attrs):
+        del group.attrs[key]
+    group.attrs.update(plain)
+    zarr.consolidate_metadata(zarr.storage.LocalStore(url))
+
+
+def test_the_store_is_in_the_studys_names_and_a_format_3_store_migrates(client, tmp_path):
+    url = str(tmp_path / "named.zarr")
+    run_study(url, SMALL, client=client)
+    raw = xr.open_zarr(url)  # any zarr reader: the study's names, CF attrs NetCDF stores
+    view = queries.dataset(url)
+    assert {"omega", "x_s1", "v_s1", "record", "state"} <= set(raw.dims) and "scan" not in raw.dims
+    assert set(raw.dims) == set(view.dims) and set(raw.variables) <= set(view.variables)
+    assert raw.attrs["Conventions"].startswith("CF-") and json.loads(raw.attrs["spec_json"]) == \
+        json.loads(StudyStore(url).spec().to_json())
+    assert raw.motion.attrs["flag_meanings"].split()[:2] == ["not_computed", "undetermined"]
+    assert raw.poincare.attrs["units"] == "D0"
+    raw.to_netcdf(tmp_path / "raw.nc", engine="h5netcdf")  # no dict attrs left to refuse
+    old = str(tmp_path / "format3.zarr")
+    import shutil
+
+    shutil.copytree(url, old)
+    as_format_3(old)
+    three = xr.open_zarr(old)
+    assert "scan" in three.dims and isinstance(three.attrs["spec"], dict)  # what main's format 3 gives
+    same = queries.dataset(old)  # read as before: the same view
+    assert set(same.dims) == set(view.dims)
+    np.testing.assert_array_equal(same.label.values, view.label.values)
+    with pytest.raises(ValueError, match="store format 3.*pgt migrate"):
+        StudyStore(old).study()
+    from service.cli import main
+
+    assert main(["migrate", old]) == 0
+    migrated = xr.open_zarr(old)
+    assert set(migrated.dims) == set(raw.dims) and migrated.attrs["pgt_study_format"] == 4
+    xr.testing.assert_equal(migrated.poincare, raw.poincare)
+    migrated.to_netcdf(tmp_path / "migrated.nc", engine="h5netcdf")
+    assert StudyStore(old).study().spec == StudyStore(url).study().spec  # resumable again
+    assert pending_blocks(StudyStore(old).study(), StudyStore(old)) == []  # every block kept
