@@ -198,14 +198,19 @@ def _lower_priority() -> None:
 
 class Renderer:
     def __init__(self, processes: int, queue: int, cache_bytes: int = 64 * 2**20) -> None:
-        # spawn: the API process has threads (Dask client, orchestrator); fork would copy their locks
-        self._pool = ProcessPoolExecutor(processes, mp_context=multiprocessing.get_context("spawn"),
-                                         initializer=_lower_priority)
+        self._processes = processes
+        self._pool = self._new_pool()
+        self._closed = False
         self._slots = threading.BoundedSemaphore(processes + queue)
         self._cache: OrderedDict[tuple, bytes] = OrderedDict()
         self._cache_bytes = cache_bytes
         self._lock = threading.Lock()
         self.hits = self.misses = 0
+
+    def _new_pool(self) -> ProcessPoolExecutor:
+        # spawn: the API process has threads (Dask client, orchestrator); fork would copy their locks
+        return ProcessPoolExecutor(self._processes, mp_context=multiprocessing.get_context("spawn"),
+                                   initializer=_lower_priority)
 
     async def run(self, key: tuple | None, fn, *args) -> Any:
         if key is not None:
@@ -234,7 +239,10 @@ class Renderer:
 
     def warm(self) -> None:
         """Start the render processes now (a no-op task): the first figure does not wait for
-        a spawn, and the processes exist from the start (and end with `close`)."""
+        a spawn, and the processes exist from the start (and end with `close`). After a
+        `close` (one app serves several lifespans, e.g. ASGI test clients) a new pool starts."""
+        if self._closed:
+            self._pool, self._closed = self._new_pool(), False
         self._pool.submit(_ready)
 
     def pids(self) -> list[int]:
@@ -247,6 +255,7 @@ class Renderer:
         started and which would outlive the service (it was left running after SIGTERM)."""
         processes = list(getattr(self._pool, "_processes", {}).values())
         self._pool.shutdown(wait=False, cancel_futures=True)
+        self._closed = True
         for p in processes:
             p.join(timeout)
             if p.is_alive():
