@@ -53,6 +53,8 @@ class Claim:
     statement: str  # what the paper says
     experiment: str
     check: Callable[[Context], Verdict]
+    # the stable periodic orbits the statement names: (scan value, period, how many distinct)
+    orbits: tuple[tuple[float, int, int], ...] = ()
 
 
 # -- single-initial-value statements (Sect. 4.1): the class of the response at a value --------
@@ -411,16 +413,23 @@ def _counts(ctx: Context) -> Verdict:
     return Verdict(PARTLY if close else NOT, evidence)
 
 
+def _periodic(value: float, names: tuple[str, ...] | str) -> tuple[tuple[float, int, int], ...]:
+    """The periodic responses named at `value` (each name one distinct orbit) as (value,
+    period, how many); chaos and quasi-periodic motion name none."""
+    counts = Counter(int(n[1:]) for n in ((names,) if isinstance(names, str) else names) if n.startswith("P"))
+    return tuple((value, p, k) for p, k in sorted(counts.items()))
+
+
 def _claims() -> list[Claim]:
     c: list[Claim] = []
-    add = lambda *a: c.append(Claim(*a))  # noqa: E731
+    add = lambda *a, **k: c.append(Claim(*a, **k))  # noqa: E731
     E = "fig10_eps"
     add("10-a", "4.1.1, Fig. 11a", "eps = 0.005: period-1 without gear separation or back-side contact", E,
         _response(E, 0.005, "P1", _no_separation, "DSR = 1"))
     add("10-b", "4.1.1, Fig. 11b", "eps = 0.02: period-1 with gear separation (the orbit crosses Pi_s)", E,
-        _response(E, 0.02, "P1", _separation, "separation"))
+        _response(E, 0.02, "P1", _separation, "separation"), orbits=_periodic(0.02, "P1"))
     add("10-c", "4.1.1, Fig. 11c", "eps = 0.035: period-2 (after the period doubling B and the grazing C)", E,
-        _response(E, 0.035, "P2"))
+        _response(E, 0.035, "P2"), orbits=_periodic(0.035, "P2"))
     add("10-d", "4.1.1, Fig. 11d", "eps = 0.06: chaos, the trajectory mainly in the separation region, DSR low", E,
         _response(E, 0.06, "chaotic", lambda a: a.dir > a.dsr, "DIR > DSR"))
     panels = ((0.16, "e", "P4", "period-4 with separation and back-side contact", _backside),
@@ -432,7 +441,7 @@ def _claims() -> list[Claim]:
               (0.465, "n", "P8", "period-8", None), (0.495, "o", "P4", "period-4 (after M)", None))
     for eps, panel, name, text, extra in panels:
         add(f"10-{panel}", f"4.1.1, Fig. 11{panel}", f"eps = {eps:g}: {text}", E,
-            _response(E, eps, name, extra, "back-side contact" if extra else ""))
+            _response(E, eps, name, extra, "back-side contact" if extra else ""), orbits=_periodic(eps, name))
     add("10-ABCD", "4.1.1, Fig. 10", "separation (A), period doubling (B), grazing (C) and chaos (D) follow in this "
         "order as eps grows: 0.005 < A <= 0.02, C <= 0.035, D <= 0.06 (Fig. 11a-d)", E, _order)
     add("10-Bmin", "4.1.1, Fig. 10c; Sect. 5", "DSR has a local minimum at the period doubling B", E,
@@ -447,9 +456,9 @@ def _claims() -> list[Claim]:
     add("12-a", "4.1.2, Figs. 12, 13a", "F = 0.28 (omega 1, eps 0.21): period-1, drive side only, DSR = 1", F,
         _drive_side_only)
     add("12-b", "4.1.2, Fig. 13b", "F = 0.245: period-1 with gear separation (past point A)", F,
-        _response(F, 0.245, "P1", _separation, "separation"))
+        _response(F, 0.245, "P1", _separation, "separation"), orbits=_periodic(0.245, "P1"))
     add("12-c", "4.1.2, Fig. 13c", "F = 0.22: still period-1 after the period jump B, with separation", F,
-        _response(F, 0.22, "P1", _separation, "separation"))
+        _response(F, 0.22, "P1", _separation, "separation"), orbits=_periodic(0.22, "P1"))
     add("12-d", "4.1.2, Fig. 13d", "F = 0.16: chaos with back-side contact (between C and D)", F,
         _response(F, 0.16, "chaotic", _backside, "back-side contact"))
     add("12-C", "4.1.2, Fig. 12", "as F decreases, chaos and back-side contact set in together (point C)", F,
@@ -463,7 +472,7 @@ def _claims() -> list[Claim]:
     B = "fig17_basins"
     for value, panel, names, text in PANELS:
         add(f"16-{panel[-1]}", f"4.2, Fig. {panel}", f"omega = {value:g}: {text} coexist", B,
-            _coexisting(B, value, names))
+            _coexisting(B, value, names), orbits=_periodic(value, names))
     add("14-G1", "4.2, Figs. 14-15", "the first incomplete bifurcation (G1, decreasing omega) takes part of p1's basin "
         "to p5", "fig14_omega", _first_incomplete)
     add("14-count", "4.2, Fig. 15", "six incomplete bifurcations, six branches, sixteen complete bifurcations and "

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from .model import linear_contact, orbit_portrait, stiffness_summary
 
-from . import figures
+from . import figures, orbits
 from .claims import CLAIMS, NA, NOT, PARTLY, PANELS, REPRODUCED, Context, Verdict, onsets
 from .evidence import StudyView
 from .experiments import EXPERIMENTS, SPECS, VARIANT, VARIANTS
@@ -232,6 +232,9 @@ def write(data: Path, level: str, out: Path) -> Path:
                 w(f"| {value:g} | {text} | {whole.describe(value)} | {whole.unstable_only(value):.0%} | "
                   f"{sym.describe(value)} |")
         w("")
+
+    # -- orbits the grid does not find, and Fig. 10's A-D by continuation (python -m paper.orbits)
+    lines.extend(orbits.section(data, level))
 
     # -- the linear argument ----------------------------------------------------------------
     w("## Fig. 12/13a: can the response at omega 1, eps 0.21, F 0.28 be drive-side only?")
