@@ -44,7 +44,6 @@ from worker.study import Study
 from .claims import CLAIMS, NA, REPRODUCED, Claim
 from .evidence import StudyView
 from .experiments import VARIANTS, Variant
-from .run import store_path
 
 RESULTS = "orbits.json"
 FRAGMENT = "orbits.md"
@@ -92,6 +91,7 @@ class Search:
     converged: int = 0  # seeds Newton converged from (any period dividing p)
     orbits: list[Found] = field(default_factory=list)
     continued: dict[str, Any] = field(default_factory=dict)  # from the nearest stored stable orbit
+    window: dict[str, Any] = field(default_factory=dict)  # the least unstable find continued both ways
     seconds: float = 0.0
 
 
@@ -115,10 +115,18 @@ def _radius(found: Found) -> float:
 
 
 # -- seeds and Newton ------------------------------------------------------------------------
+NEIGHBOURS = 2  # scan values on each side whose cells' final states seed Newton too
+
+
 def _cells(view: StudyView, value: float) -> np.ndarray:
-    """Final states of every cell at the scan value (each of its duplicate entries)."""
+    """Final states of every cell at the scan value (each of its duplicate entries) and at the
+    NEIGHBOURS nearest other values on either side (the same attractors, slightly moved)."""
     fs = view.ds.final_state.values.reshape(len(view.values), -1, view.ds.sizes["state"])
-    rows = np.nonzero(np.abs(view.values - value) <= 1e-9 * max(1.0, abs(value)))[0]
+    distinct = np.unique(view.values)
+    k = int(np.argmin(np.abs(distinct - value)))
+    near = distinct[max(0, k - NEIGHBOURS): k + NEIGHBOURS + 1]
+    near = sorted(near, key=lambda v: abs(v - value))  # the value's own cells first
+    rows = np.concatenate([np.nonzero(view.values == v)[0] for v in near])
     states = np.concatenate([fs[k] for k in rows])
     return states[np.isfinite(states).all(axis=1)]
 
@@ -246,6 +254,35 @@ def continue_to(study: Study, view: StudyView, value: float, period: int, settin
     return out
 
 
+WINDOW = 0.1  # the least unstable find is continued this share of the study's scan range each way
+WINDOW_POINTS = 40
+
+
+def stable_window(study: Study, view: StudyView, value: float, period: int, x: np.ndarray,
+                  settings: dict) -> dict[str, Any]:
+    """The least unstable orbit found, continued both ways over +-WINDOW of the scan range: the
+    parameter intervals where it is stable (where the paper's orbit would be an attractor)."""
+    half = WINDOW * float(np.ptp(view.values))
+    bounds = (value - half, value + half)
+    p = study.base.replace(**{t: value for t in study.spec.scan.targets})
+    out: dict[str, Any] = {"bounds": list(bounds), "stable": [], "reached": [value, value], "stops": []}
+    step = half / 20
+    for direction in (1, -1):
+        try:
+            br = continue_orbit(p, x, period, study.spec.scan.name, bounds, direction=direction, ds=step,
+                                ds_max=2 * step, max_points=WINDOW_POINTS, **settings)
+        except FieldError as err:
+            out["stops"].append(err.message)
+            continue
+        out["stops"].append(br.stop)
+        out["reached"] = [min(out["reached"][0], float(br.values.min())), max(out["reached"][1], float(br.values.max()))]
+        if br.stable.any():
+            v = br.values[br.stable]
+            out["stable"].append([float(v.min()), float(v.max())])
+        out["min_radius"] = min(out.get("min_radius", np.inf), float(br.spectral_radius.min()))
+    return out
+
+
 # -- which orbits are missing ----------------------------------------------------------------
 def targets(view_of: Callable[[str], StudyView | None], verdict: Callable[[Claim], str]) -> list[Search]:
     """The periodic responses each claim names that are not reproduced and that the study's
@@ -277,6 +314,8 @@ def run_searches(searches: list[Search], view_of: Callable[[str], StudyView], n_
         s.seeds = len(cands)
         s.orbits, s.converged = newton_search(params, cands, s.period, settings)
         s.continued = continue_to(study, view, s.value, s.period, settings, max_points)
+        if s.orbits and s.orbits[0].radius >= 1.0:
+            s.window = stable_window(study, view, s.value, s.period, np.array(s.orbits[0].state), settings)
         s.seconds = time.perf_counter() - started
         say(f"  {s.claim} {s.scan} {s.value:g} P{s.period}: {len(s.orbits)} orbit(s) from {s.seeds} seeds "
             f"({s.seconds:.1f} s)")
@@ -366,8 +405,12 @@ def compute(data: Path, level: str, *, n_seeds: int = SEEDS, variants: tuple[str
     for v in VARIANTS:
         if variants is not None and v.key not in variants:
             continue
-        path = store_path(data, level, "fig10_eps", v.key)
-        grid = onsets(StudyView(path)) if path.exists() and v.key in ctx and "fig10_eps" in ctx[v.key].views else None
+        grid = None
+        if v.key in ctx and "fig10_eps" in ctx[v.key].views:
+            try:
+                grid = onsets(ctx[v.key].views["fig10_eps"])
+            except KeyError:  # an interrupted study, not labelled yet
+                grid = None
         row = fig10_onsets(v, grid, max_points)
         say(f"  Fig. 10 {v.key}: {row.points} ({row.seconds:.1f} s)")
         rows.append(row)
@@ -414,6 +457,17 @@ def _continued(s: dict) -> str:
     return f"{head}: does not reach {s['value']:g}, the branch spans {lo:.4g}..{hi:.4g}, stop {c['stop']} ({ev})"
 
 
+def _window(s: dict) -> str:
+    w = s.get("window") or {}
+    if not w:
+        return ""
+    lo, hi = w["reached"]
+    if w["stable"]:
+        spans = ", ".join(f"{a:.4g}..{b:.4g}" for a, b in w["stable"])
+        return f"continued over {lo:.4g}..{hi:.4g}: **stable on {spans}**"
+    return f"continued over {lo:.4g}..{hi:.4g}: never stable (least |mu|max {w.get('min_radius', float('nan')):.3g})"
+
+
 def _point(p: dict | None, key: str = "value") -> str:
     return "-" if p is None else f"{p[key]:.5g}"
 
@@ -439,13 +493,14 @@ def fragment(results: dict) -> list[str]:
       f"period is p and it is not a shift of one found before; Newton stops after {ENOUGH} distinct orbits. The least "
       "unstable one is given with its Floquet multipliers (on the constraint subspace, by modulus). Where the study "
       "stores a stable orbit of that period at another value, it is continued (`pgtcore.continuation`) to the "
-      "paper's value.")
+      f"paper's value; an unstable find is continued both ways over +-{WINDOW:.0%} of the scan range "
+      f"({WINDOW_POINTS} points a way) to show where, if anywhere near, it is stable.")
     w("")
-    w("| claim | the paper says | at | period | Newton from the study's seeds | continued from the nearest stored stable orbit | time |")
-    w("|---|---|---|---|---|---|---|")
+    w("| claim | the paper says | at | period | Newton from the study's seeds | the least unstable find continued | continued from the nearest stored stable orbit | time |")
+    w("|---|---|---|---|---|---|---|---|")
     for s in results["searches"]:
         w(f"| {s['claim']} | {s['statement']} | {s['scan']} = {s['value']:g} | P{s['period']}"
-          f"{' (x%d)' % s['wanted'] if s['wanted'] > 1 else ''} | {_describe(s)} | {_continued(s)} | {s['seconds']:.0f} s |")
+          f"{' (x%d)' % s['wanted'] if s['wanted'] > 1 else ''} | {_describe(s)} | {_window(s) or '-'} | {_continued(s)} | {s['seconds']:.0f} s |")
     w("")
     found = [s for s in results["searches"] if s["orbits"]]
     stable = [s for s in found if s["orbits"][0]["radius"] < 1]

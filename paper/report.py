@@ -10,7 +10,7 @@ from pathlib import Path
 
 from .model import linear_contact, orbit_portrait, stiffness_summary
 
-from . import figures, orbits
+from . import figures
 from .claims import CLAIMS, NA, NOT, PARTLY, PANELS, REPRODUCED, Context, Verdict, onsets
 from .evidence import StudyView
 from .experiments import EXPERIMENTS, SPECS, VARIANT, VARIANTS
@@ -234,7 +234,9 @@ def write(data: Path, level: str, out: Path) -> Path:
         w("")
 
     # -- orbits the grid does not find, and Fig. 10's A-D by continuation (python -m paper.orbits)
-    lines.extend(orbits.section(data, level))
+    from .orbits import section  # here: `python -m paper.orbits` must not find itself imported by the package
+
+    lines.extend(section(data, level))
 
     # -- the linear argument ----------------------------------------------------------------
     w("## Fig. 12/13a: can the response at omega 1, eps 0.21, F 0.28 be drive-side only?")

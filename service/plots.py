@@ -409,11 +409,31 @@ KIND_MARKERS = {"fold": ("o", "#CC3311"), "branch-point": ("s", "#EE7733"), "per
                 "neimark-sacker": ("^", "#009988"), "grazing": ("v", "#AA3377"), "contact-sequence": (".", "#555555")}
 
 
+Y_RANGES = ("branches", "grid")
+
+
+def branch_limits(oc: dict, margin: float = 0.12) -> tuple[float, float] | None:
+    """The y-range of the continued branches' cycle points and located points, widened by
+    `margin` of their span on each side (a flat branch gets a span of 5 % of its level)."""
+    ys = np.concatenate([np.ravel(oc["cycle_x_s1"]), np.ravel(oc["bifurcation_state"][:, :1])])
+    ys = ys[np.isfinite(ys)]
+    if not ys.size:
+        return None
+    lo, hi = float(ys.min()), float(ys.max())
+    span = max(hi - lo, 0.05 * max(abs(lo), abs(hi), 1e-3))
+    return lo - margin * span, hi + margin * span
+
+
 def continued_branches(grid_scan: np.ndarray, grid_values: np.ndarray, oc: dict, scan_name: str, heading: str,
-                       fmt: str = "png", dpi: int = 150) -> bytes:
+                       fmt: str = "png", dpi: int = 150, y_range: str = "branches") -> bytes:
     """Top: the grid study's Poincare points x_s1 (grey) with the continued branches on top
     (every cycle point; stable solid, unstable dashed) and the located points by type.
-    Bottom: the largest |multiplier| along each branch (log), the unit circle dotted."""
+    Bottom: the largest |multiplier| along each branch (log), the unit circle dotted.
+    y_range "branches" (default) fits the top panel to the continued branches, so that a
+    chaotic grid's spread does not squeeze them (the grid points outside are counted in the
+    panel); "grid" shows every grid point."""
+    if y_range not in Y_RANGES:
+        raise ValueError(f"y_range: one of {Y_RANGES}, got {y_range!r}")
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(7, 6.2), sharex=True, height_ratios=(3, 2))
     top.plot(grid_scan, grid_values, ".", ms=1.6, color="#BBBBBB", rasterized=True, label="grid study")
     branch = oc["point_branch"]
@@ -443,6 +463,14 @@ def continued_branches(grid_scan: np.ndarray, grid_values: np.ndarray, oc: dict,
                         color=color, ls="")
     top.plot([], [], "-", color="#333333", label="stable")
     top.plot([], [], "--", color="#333333", label="unstable")
+    limits = branch_limits(oc) if y_range == "branches" else None
+    if limits is not None:
+        top.set_ylim(*limits)
+        finite = np.isfinite(grid_values)
+        outside = int((finite & ((grid_values < limits[0]) | (grid_values > limits[1]))).sum())
+        if outside:
+            top.text(0.99, 0.02, f"{outside} of {int(finite.sum())} grid points outside this range (y_range=grid)",
+                     transform=top.transAxes, ha="right", va="bottom", fontsize=7, color="#777777")
     top.legend(loc="upper left", bbox_to_anchor=(1.01, 1), frameon=False)
     bottom.legend(loc="upper left", bbox_to_anchor=(1.01, 1), frameon=False)
     bottom.axhline(1.0, ls=":", color="#333333", lw=0.8)

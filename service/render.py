@@ -222,11 +222,12 @@ def _continuation_arrays(store: str) -> dict:
     return out
 
 
-def continuation_plot(store: str, spec: dict, view: str, fmt: str, dpi: int) -> bytes:
+def continuation_plot(store: str, spec: dict, view: str, fmt: str, dpi: int, y_range: str = "branches") -> bytes:
     scan, _, _, _ = _names(spec)
     oc = _continuation_arrays(store)
     if view == "curves":
         return plots.continued_curves(oc, scan, _heading(spec, "two-parameter curves"), fmt, dpi)
     data = queries.coloured_bifurcation(store, "x_s1")
     return plots.continued_branches(data["scan"], data["value"], oc, scan,
-                                    _heading(spec, "continued branches on the bifurcation diagram"), fmt, dpi)
+                                    _heading(spec, "continued branches on the bifurcation diagram"), fmt, dpi,
+                                    y_range)

@@ -310,6 +310,9 @@ async def orbit_continuation(study_id: str, registry: RegistryDep, settings: Set
                              view: Annotated[str, Query(pattern="^(branches|curves)$", description="a figure's view: "
                                              "branches (on the grid's bifurcation diagram, with multipliers) or "
                                              "curves (two-parameter)")] = "branches",
+                             y_range: Annotated[str, Query(pattern="^(branches|grid)$", description="view=branches: "
+                                                "the top panel's y-range fitted to the continued branches (default) "
+                                                "or to every grid point")] = "branches",
                              format: DataFormat = "json", dpi: Dpi = 150):
     store, spec = await run_in_threadpool(_context, registry, settings, study_id)
     if not spec.get("orbit_continuation"):
@@ -319,8 +322,8 @@ async def orbit_continuation(study_id: str, registry: RegistryDep, settings: Set
                                        .drop_vars(["bifurcation_type", "curve_type"]),
                                        f"{study_id}-orbit-continuation.nc")
     if format != "json":
-        data = await _figure(renderer, registry, study_id, ("orbit-continuation", view, format, dpi),
-                             render.continuation_plot, store, spec, view, format, dpi)
+        data = await _figure(renderer, registry, study_id, ("orbit-continuation", view, y_range, format, dpi),
+                             render.continuation_plot, store, spec, view, format, dpi, y_range)
         return _as(format, data, f"orbit-continuation-{view}")
 
     def read() -> dict:
