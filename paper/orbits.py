@@ -42,7 +42,7 @@ from pgtcore.vocabulary import Motion
 from worker.study import Study
 
 from .claims import CLAIMS, NA, REPRODUCED, Claim
-from .evidence import StudyView
+from .evidence import MIN_SHARE, StudyView
 from .experiments import VARIANTS, Variant
 
 RESULTS = "orbits.json"
@@ -263,7 +263,7 @@ def stable_window(study: Study, view: StudyView, value: float, period: int, x: n
     """The least unstable orbit found, continued both ways over +-WINDOW of the scan range: the
     parameter intervals where it is stable (where the paper's orbit would be an attractor)."""
     half = WINDOW * float(np.ptp(view.values))
-    bounds = (value - half, value + half)
+    bounds = (max(value - half, float(view.values.min())), min(value + half, float(view.values.max())))
     p = study.base.replace(**{t: value for t in study.spec.scan.targets})
     out: dict[str, Any] = {"bounds": list(bounds), "stable": [], "reached": [value, value], "stops": []}
     step = half / 20
@@ -361,9 +361,11 @@ def fig10_onsets(variant: Variant, grid: dict[str, float | None] | None, max_poi
                 row.update(multiplier=[float(mu[0]), float(mu[1])])
             events.append(row)
         # the stability events of a branch that is stable where it starts (its first loss)
+        # stable from its start (a switched branch starts at |mu| = 1: judged one point in)
+        stable_start = bool(br.stable[min(1, len(br) - 1)])
         first_loss = next((b for b in br.bifurcations if b.kind in ("period-doubling", "neimark-sacker", "fold",
                                                                       "branch-point")), None)
-        if br.stable[0] and first_loss is not None and first_loss.kind == "period-doubling" and period < 8:
+        if stable_start and first_loss is not None and first_loss.kind == "period-doubling" and period < 8:
             if period == 1 and points["B"] is None:
                 points["B"] = {"value": float(first_loss.value)}
             p2 = p.replace(eps1=first_loss.value, eps2=first_loss.value)
@@ -372,9 +374,9 @@ def fig10_onsets(variant: Variant, grid: dict[str, float | None] | None, max_poi
                                                                  **settings)))
             except FieldError as err:
                 branches.append({"period": 2 * period, "failed": err.message})
-        elif br.stable[0] and first_loss is not None:
+        elif stable_start and first_loss is not None:
             points["loss"] = {"value": float(first_loss.value), "kind": first_loss.kind, "period": period}
-        elif br.stable[0] and len(stable):
+        elif stable_start and len(stable):
             points["loss"] = {"value": float(stable.max()), "kind": f"end ({br.stop})", "period": period}
         graze = [b for b in br.bifurcations if b.kind == "grazing" and b.evidence["level"] == 1]
         if period == 1 and graze:
@@ -504,9 +506,12 @@ def fragment(results: dict) -> list[str]:
     w("")
     found = [s for s in results["searches"] if s["orbits"]]
     stable = [s for s in found if s["orbits"][0]["radius"] < 1]
+    confirmed = [s for s in stable if (s["orbits"][0].get("settled") or np.inf) < 1e-6]
     w(f"Of {len(results['searches'])} missing responses, an orbit of the named period exists near the paper's value "
-      f"for {len(found)}: {len(stable)} of them stable (an attractor the grid's initial values miss), "
-      f"{len(found) - len(stable)} unstable (the paper's periodic response is no attractor of the model there); for "
+      f"for {len(found)}: {len(stable)} of them stable by their multipliers, {len(confirmed)} of these confirmed by "
+      f"simulation ({', '.join(s['claim'] for s in confirmed) or 'none'}: attractors the grid's initial values miss, "
+      f"or reach from under the {MIN_SHARE:.0%} share a claim counts), {len(found) - len(stable)} unstable (there the "
+      f"paper's periodic response is no attractor of the model, only an unstable orbit of that period); for "
       f"{len(results['searches']) - len(found)} none was found from the seeds.")
     w("")
     w("### Fig. 10's points A-D by continuation under each variant")
