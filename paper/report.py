@@ -233,6 +233,11 @@ def write(data: Path, level: str, out: Path) -> Path:
                   f"{sym.describe(value)} |")
         w("")
 
+    # -- orbits the grid does not find, and Fig. 10's A-D by continuation (python -m paper.orbits)
+    from .orbits import section  # here: `python -m paper.orbits` must not find itself imported by the package
+
+    lines.extend(section(data, level))
+
     # -- the linear argument ----------------------------------------------------------------
     w("## Fig. 12/13a: can the response at omega 1, eps 0.21, F 0.28 be drive-side only?")
     w("")
