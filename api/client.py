@@ -10,6 +10,7 @@ c.bifurcation(sid)                            # DataArray (omega, x_s1, v_s1, re
 c.open(sid)                                   # the whole study, lazily over HTTP (the same view)
 c.export(sid)                                 # the whole study loaded from a NetCDF download
 c.plot(sid, "basin", value=4.4, path="basin.png")
+c.compare([sid, other], "basin", value=4.4)   # which cells changed response between two studies
 ```
 
 Transient failures are retried with bounded exponential backoff: connection errors, 502,
@@ -396,6 +397,31 @@ class Client:
             frame[c] = frame[c].astype(int)
         frame.attrs["scan"] = r["scan"]
         return frame
+
+    def compare(self, studies: builtins.list[str], what: str = "fractions", value: float | None = None,
+                coord: str = "x_s1") -> xr.Dataset:
+        """Two or more studies of one scan parameter side by side, from their stores.
+        fractions: `fraction` (study, response, scan parameter) by response class (P1, P2,
+        chaotic, unbounded, ...; NaN where a study has no such scan value); bifurcation: every
+        attractor's Poincare points of `coord`, one row a point (study, scan parameter, value,
+        response, motion, period, fraction); basin: for two studies on one grid at `value`,
+        each one's labels and responses and `change` (0 same response, 1 changed, -1 not
+        computed in one)."""
+        params: dict[str, Any] = {"studies": ",".join(studies), "what": what, "format": "netcdf", "coord": coord}
+        if value is not None:
+            params["value"] = value
+        return self._netcdf("/compare", params)
+
+    def compare_plot(self, studies: builtins.list[str], what: str = "fractions", format: str = "png",
+                     dpi: int = 150, path: str | os.PathLike | None = None, **query: Any) -> bytes:
+        """The figure of `compare` as the service draws it (query: value, coord and the
+        publication options width, height, font_size, title)."""
+        params = {**{k: v for k, v in query.items() if v is not None}, "studies": ",".join(studies), "what": what,
+                  "format": format, "dpi": dpi}
+        data = self._checked("GET", "/compare", params=params).content
+        if path is not None:
+            Path(path).write_bytes(data)
+        return data
 
     def open(self, study_id: str) -> xr.Dataset:
         """The whole study, lazily over HTTP (only the chunks a computation touches are read),

@@ -27,7 +27,7 @@ from .deps import StoreUnreadable
 from .kernels import KernelWarmup
 from .orchestrator import Orchestrator
 from .registry import IdempotencyConflict, Registry
-from .routes import pages, queries as query_routes, store, studies, system
+from .routes import compare, pages, queries as query_routes, store, studies, system
 from .settings import Settings
 
 log = logging.getLogger("pgt.app")
@@ -160,7 +160,7 @@ def create_app(settings: Settings | None = None, *, start_orchestrator: bool = T
             "detail": f"the study's store cannot be read ({err}); check it with `pgt verify` and resume the "
                       "study (POST /studies/{id}/resume) to recompute damaged blocks"})
 
-    for router in (system.router, studies.router, query_routes.router, store.router, pages.router):
+    for router in (system.router, studies.router, query_routes.router, compare.router, store.router, pages.router):
         app.include_router(router)
     app.mount("/static/app", StaticFiles(directory=pages.WEB), name="web")
     app.mount("/static/swagger", StaticFiles(directory=_swagger_assets()), name="swagger")

@@ -274,3 +274,30 @@ def continuation_plot(store: str, spec: dict, view: str, fmt: str, dpi: int) -> 
     data = queries.coloured_bifurcation(store, "x_s1")
     return plots.continued_branches(data["scan"], data["value"], oc, scan,
                                     _heading(spec, "continued branches on the bifurcation diagram"), fmt, dpi)
+
+
+def compare_plot(stores: dict[str, str], specs: dict[str, dict], what: str, value: float | None, coord: str,
+                 out: plots.Output) -> bytes:
+    """The figure of GET /compare: the studies' fractions or bifurcation diagrams overlaid,
+    or the difference of two basin maps (what: fractions | bifurcation | basin)."""
+    first = next(iter(specs.values()))
+    scan = first["scan"]["name"]
+    names = ", ".join(stores)
+    if what == "fractions":
+        f = queries.compare_fractions(stores)
+        return plots.compared_fractions(f[scan].values, f.fraction.values, list(f.study.values),
+                                        list(f.response.values), axis(first, scan, out),
+                                        f"basin fractions by response: {names}", out)
+    if what == "bifurcation":
+        b = queries.compare_bifurcation(stores, coord)
+        study = b.study.values.astype(str)
+        points = {n: {"scan": b[scan].values[study == n], "value": b.value.values[study == n],
+                      "periodic": b.motion.values[study == n] == int(plots.Motion.PERIODIC)} for n in stores}
+        return plots.compared_bifurcation(points, b[scan].values, axis(first, scan, out), axis(first, coord, out),
+                                          f"bifurcation diagrams (every attractor once): {names}", out)
+    a, b_ = list(stores)
+    d = queries.basin_difference(stores[a], stores[b_], value, names=(a, b_))
+    _, xn, yn, _ = _names(first)
+    return plots.basin_difference(d.change.values, d[f"response_{a}"].values, d[f"response_{b_}"].values,
+                                  d[xn].values, d[yn].values, (a, b_), axis(first, xn, out), axis(first, yn, out),
+                                  f"where the response differs: {b_} against {a} at {scan} = {float(d[scan]):g}", out)

@@ -1,0 +1,98 @@
+"""Two or more studies side by side: GET /compare?studies=A,B&what=fractions|bifurcation|basin.
+
+Branch numbers belong to one study, so studies are compared by response class (P1, P2,
+chaotic, unbounded, ...): the fractions of each class along the scan, the bifurcation
+diagrams overlaid (colour: study), or for two studies on one grid the cells whose response
+differs at one scan value. Everything is read from the stores (worker.queries). The studies
+must scan one parameter (their ranges may differ) and, for a basin difference, share the
+grid: otherwise 422 at `studies`; an unknown study is 404."""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+from fastapi import APIRouter, Depends, HTTPException, Query
+from starlette.concurrency import run_in_threadpool
+
+from api.spec import has_map
+from worker import queries
+
+from .. import render
+from ..deps import (Auth, OptFinite, RegistryDep, RendererDep, SettingsDep, StoreUnreadable, clean, netcdf_file,
+                    reading, record_or_404, store_of, unprocessable)
+from .queries import Dpi, Publication, _as, figure_key, known_parameters, output
+
+router = APIRouter(tags=["queries"], dependencies=[Auth, Depends(known_parameters)])
+
+Studies = Annotated[str, Query(max_length=1000, pattern=r"^[A-Za-z0-9_.-]+(,[A-Za-z0-9_.-]+)+$",
+                               description="two or more study ids, comma-separated (two for what=basin)")]
+What = Annotated[str, Query(pattern="^(fractions|bifurcation|basin)$", description="fractions: basin fractions by "
+                            "response class; bifurcation: the diagrams overlaid; basin: the difference of two "
+                            "basin maps at `value`")]
+MOST = 8
+
+
+def _studies(registry, settings, studies: str, what: str) -> tuple[dict[str, str], dict[str, dict], list]:
+    ids = studies.split(",")
+    if len(set(ids)) != len(ids):
+        raise unprocessable(["query", "studies"], f"a study is named twice: {studies}")
+    if len(ids) > MOST:
+        raise unprocessable(["query", "studies"], f"at most {MOST} studies, got {len(ids)}")
+    if what == "basin" and len(ids) != 2:
+        raise unprocessable(["query", "studies"], f"a basin difference is of two studies, got {len(ids)}")
+    records = {sid: record_or_404(registry, sid) for sid in ids}  # 404 before anything else is read
+    specs = {sid: rec.spec for sid, rec in records.items()}
+    scans = {sid: s["scan"]["name"] for sid, s in specs.items()}
+    if len(set(scans.values())) > 1:
+        raise unprocessable(["query", "studies"], "the studies scan different parameters ("
+                            + ", ".join(f"{k}: {v}" for k, v in scans.items()) + "); a comparison needs one")
+    if what == "basin":
+        sampled = [sid for sid, s in specs.items() if not has_map(s)]
+        if sampled:
+            raise unprocessable(["query", "studies"], f"{', '.join(sampled)}: a sampled study has no basin map "
+                                "over a grid")
+    stores = {sid: store_of(registry, settings, sid) for sid in ids}
+    return stores, specs, [(sid, rec.version) for sid, rec in records.items()]
+
+
+@router.get("/compare", summary="Compare studies: basin fractions or bifurcation diagrams overlaid, or the "
+            "difference of two basin maps on one grid")
+async def compare(studies: Studies, what: What, registry: RegistryDep, settings: SettingsDep, renderer: RendererDep,
+                  pub: Publication, value: OptFinite = None,
+                  coord: Annotated[str, Query(max_length=16, description="the Poincare coordinate of "
+                                              "what=bifurcation")] = "x_s1",
+                  format: Annotated[str, Query(pattern="^(json|png|svg|pdf|netcdf)$",
+                                               description="json, netcdf (the comparison as xarray gives it) or a "
+                                               "figure: png, svg or pdf")] = "png",
+                  dpi: Dpi = 150):
+    stores, specs, versions = await run_in_threadpool(_studies, registry, settings, studies, what)
+    if what == "basin" and value is None:
+        raise unprocessable(["query", "value"], "a basin difference is at one scan value: value=...")
+    if what == "bifurcation":
+        for sid, s in specs.items():
+            if coord not in s.get("store", {}).get("poincare_coords", ["x_s1", "v_s1"]):
+                raise unprocessable(["query", "coord"], f"{coord} is not stored in {sid}")
+    ids = list(stores)
+    if format in ("json", "netcdf"):
+        def read():
+            if what == "fractions":
+                return queries.compare_fractions(stores)
+            if what == "bifurcation":
+                return queries.compare_bifurcation(stores, coord)
+            return queries.basin_difference(stores[ids[0]], stores[ids[1]], value, names=(ids[0], ids[1]))
+        try:
+            data = await run_in_threadpool(reading, read)
+        except queries.NotComputed as err:
+            raise HTTPException(status_code=409, detail=str(err)) from None
+        if format == "netcdf":
+            return await run_in_threadpool(netcdf_file, settings, lambda: data, f"compare-{what}-{'-'.join(ids)}.nc")
+        return clean(data.to_dict(data="list"))
+    key = ("compare", what, tuple(versions), value, coord, *figure_key(format, dpi, pub))
+    try:
+        figure = await renderer.run(key, render.compare_plot, stores, specs, what, value, coord,
+                                    output(format, dpi, pub))
+    except render.RenderFailed as err:
+        if "NotComputed" in str(err):
+            raise HTTPException(status_code=409, detail=str(err)) from None
+        raise StoreUnreadable(str(err)) from err
+    return _as(format, figure, f"compare-{what}-{'-'.join(ids)}")
