@@ -797,7 +797,9 @@ def basin_difference(change: np.ndarray, response_a: np.ndarray, response_b: np.
     fig, ax = figure(out, (5.8, 4.2))
     codes = [-1, 0, 1]
     ax.pcolormesh(xa(x), ya(y), (change + 1).T, cmap=ListedColormap([CHANGE_COLORS[c] for c in codes]),
-                  vmin=-0.5, vmax=2.5, shading="nearest", rasterized=True, edgecolors="white", linewidth=0.3)
+                  vmin=-0.5, vmax=2.5, shading="nearest", rasterized=True,
+                  # cell borders on a small grid (a lone changed cell is seen as one); none on a fine one
+                  **({"edgecolors": "white", "linewidth": 0.3} if max(change.shape) <= 40 else {}))
     total = change.size
     handles = [Patch(facecolor=CHANGE_COLORS[0], edgecolor="0.4", label=f"same response ({share((change == 0).sum() / total)})"),
                Patch(facecolor=CHANGE_COLORS[1], edgecolor="0.4",

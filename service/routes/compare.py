@@ -64,8 +64,19 @@ async def compare(studies: Studies, what: What, registry: RegistryDep, settings:
                   format: Annotated[str, Query(pattern="^(json|png|svg|pdf|netcdf)$",
                                                description="json, netcdf (the comparison as xarray gives it) or a "
                                                "figure: png, svg or pdf")] = "png",
-                  dpi: Dpi = 150):
+                  dpi: Dpi = 150,
+                  labels: Annotated[str | None, Query(max_length=1000, description="the studies' names in a "
+                                                      "figure's legend, comma-separated in the order of `studies` "
+                                                      "(default: each spec's name, else the id's first 8 "
+                                                      "characters)")] = None):
     stores, specs, versions = await run_in_threadpool(_studies, registry, settings, studies, what)
+    legend = None
+    if labels is not None:
+        names = [n.strip() for n in labels.split(",")]
+        if len(names) != len(stores) or not all(names) or len(set(names)) != len(names):
+            raise unprocessable(["query", "labels"], f"{len(stores)} distinct non-empty names for {len(stores)} "
+                                f"studies, got {labels!r}")
+        legend = dict(zip(stores, names))
     if what == "basin" and value is None:
         raise unprocessable(["query", "value"], "a basin difference is at one scan value: value=...")
     if what == "bifurcation":
@@ -87,10 +98,10 @@ async def compare(studies: Studies, what: What, registry: RegistryDep, settings:
         if format == "netcdf":
             return await run_in_threadpool(netcdf_file, settings, lambda: data, f"compare-{what}-{'-'.join(ids)}.nc")
         return clean(data.to_dict(data="list"))
-    key = ("compare", what, tuple(versions), value, coord, *figure_key(format, dpi, pub))
+    key = ("compare", what, tuple(versions), value, coord, labels, *figure_key(format, dpi, pub))
     try:
         figure = await renderer.run(key, render.compare_plot, stores, specs, what, value, coord,
-                                    output(format, dpi, pub))
+                                    output(format, dpi, pub), legend)
     except render.RenderFailed as err:
         if "NotComputed" in str(err):
             raise HTTPException(status_code=409, detail=str(err)) from None

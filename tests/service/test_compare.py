@@ -109,8 +109,10 @@ def test_compared_figures_with_the_publication_options(studies, service):
         width = float(re.search(r'<svg[^>]*width="([0-9.]+)pt"', svg).group(1))
         assert width == pytest.approx(85 / 25.4 * 72, abs=0.5) and "<text" in svg
         assert "where the response differs" not in svg and "basin fractions by response" not in svg
-    basin_svg = client.compare_plot([a, b], "basin", format="svg", value=4.2).decode()
+    basin_svg = client.compare_plot([a, b], "basin", format="svg", value=4.2, labels="eps1 0.14,eps1 0.2").decode()
     assert basin_svg.count("<image") == 1  # the map is one raster image in vector output
+    assert "eps1 0.2 against eps1 0.14" in basin_svg and a not in basin_svg  # the legend's names, not the ids
+    assert a[:8] in client.compare_plot([a, b], "fractions", format="svg").decode()  # default: the id's first 8
 
 
 def refused(service, status: int, **params) -> list:
@@ -136,6 +138,8 @@ def test_refusals_name_their_field(studies, service):
     assert refused(service, 422, studies=f"{a},{a}", what="fractions")[0]["loc"] == ["query", "studies"]
     assert refused(service, 422, studies=f"{a},{b}", what="fractions", widht="85mm")[0]["loc"] == ["query", "widht"]
     assert refused(service, 422, studies=f"{a},{b}", what="phase")[0]["loc"] == ["query", "what"]
+    assert refused(service, 422, studies=f"{a},{b}", what="fractions", labels="only one")[0]["loc"] == \
+        ["query", "labels"]
     # another scan parameter: refused from the specs, before any store is read
     other = client.submit(variant(params={k: v for k, v in BASE["params"].items() if k != "eps1"},
                                   scan={"name": "eps1", "values": [0.1, 0.12]}), key="compare-eps")
