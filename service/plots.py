@@ -770,10 +770,13 @@ def compared_bifurcation(points: dict[str, dict], scan: np.ndarray, scan_axis: "
         ax.plot(sa(p["scan"][~periodic]), ca(p["value"][~periodic]), ".", ms=2.2, color=color, alpha=0.6,
                 rasterized=True, zorder=2)
         ax.plot(sa(p["scan"][periodic]), ca(p["value"][periodic]), STUDY_MARKER[i % len(STUDY_MARKER)],
-                ms=5.5 - 0.8 * i, mfc=color, mec="black", mew=0.6, ls="", zorder=3 + i)
+                # each later study smaller on top: where orbits coincide every study's ring shows
+                ms=max(8.0 - 3.0 * i, 2.5), mfc=color, mec="black", mew=0.5, ls="", zorder=3 + i)
         handles.append(Line2D([], [], ls="", marker=STUDY_MARKER[i % len(STUDY_MARKER)], mfc=color, mec="black",
                               ms=5, label=f"{name}: periodic orbits"))
-        handles.append(Line2D([], [], ls="", marker=".", color=color, ms=5, label=f"{name}: chaotic / quasi-periodic"))
+        if (~periodic).any():
+            handles.append(Line2D([], [], ls="", marker=".", color=color, ms=5,
+                                  label=f"{name}: chaotic / quasi-periodic"))
     place_legend(ax, out, handles=handles, title="colour: study")
     ax.set_xlabel(sa.label)
     ax.set_ylabel(ca.label)

@@ -102,3 +102,37 @@ def test_one_panel_and_an_unknown_panel():
     assert "DIR" in one and "BDIR" not in one and "DSR" not in one
     with pytest.raises(FieldError, match="'phase' is not a panel of this figure; its panels: dsr, dir, bdir"):
         plots.rates(scan, curves, means, "omega", "r", plots.Output("png", panel="phase"))
+
+
+def test_compared_diagrams_show_both_studies_where_their_orbits_coincide():
+    scan = np.linspace(4.0, 4.4, 9)
+    same = {"scan": scan, "value": np.full(9, 0.3), "periodic": np.ones(9, bool)}
+    png = plots.compared_bifurcation({"A": same, "B": dict(same)}, scan, "omega", "x_s1 / D0", "t",
+                                     plots.Output("png", 100))
+    # B's marker (5 pt) is drawn on top of A's (8 pt): a ring of A's colour ~1.5 pt wide
+    # (~2 px at 100 dpi, ~60 px nominal less the black edges and antialiasing) stays around each of B's
+    a, b = pixels_of(png, plots.PALETTE[0]), pixels_of(png, plots.PALETTE[1])
+    legend_a = pixels_of(plots.compared_bifurcation({"A": {k: v[:0] for k, v in same.items()}, "B": same}, scan,
+                                                    "omega", "x", "t", plots.Output("png", 100)), plots.PALETTE[0])
+    assert a - legend_a > 9 * 10 and b > 9 * 12, (a, legend_a, b)
+
+
+def test_the_basin_difference_marks_exactly_the_changed_cells():
+    n = 20
+    change = np.zeros((n, n), dtype=np.int8)
+    change[2:5, 3:7] = 1  # 12 cells
+    ra = np.full((n, n), "P1", dtype=object)
+    rb = ra.copy()
+    rb[change == 1] = "chaotic"
+    x = y = np.linspace(-3, 3, n)
+    out = plots.Output("png", 100, width=5, height=4, title=False)
+    png = plots.basin_difference(change, ra, rb, x, y, ("A", "B"), "x", "v", "", out)
+    one = plots.basin_difference(np.where(np.arange(n * n).reshape(n, n) == 0, 1, 0).astype(np.int8), ra, rb, x, y,
+                                 ("A", "B"), "x", "v", "", out)
+    red, single = pixels_of(png, plots.CHANGE_COLORS[1]), pixels_of(one, plots.CHANGE_COLORS[1])
+    # 12 changed cells against 1 (the legend's swatch in both): the map's red area is 12 times one cell's
+    assert (red - single) / max(single - pixels_of(plots.basin_difference(np.zeros((n, n), np.int8), ra, ra, x, y,
+                                                                          ("A", "B"), "x", "v", "", out),
+                                                   plots.CHANGE_COLORS[1]), 1) == pytest.approx(11, rel=0.15)
+    svg = plots.basin_difference(change, ra, rb, x, y, ("A", "B"), "x", "v", "", plots.Output("svg")).decode()
+    assert "P1 -&gt; chaotic: 12 cells" in svg or "P1 -> chaotic: 12 cells" in svg
