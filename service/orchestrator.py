@@ -198,7 +198,7 @@ class Orchestrator:
         store = self.settings.store(study_id)
         if self.settings.local_stores:
             self.settings.store_path(study_id).parent.mkdir(parents=True, exist_ok=True)
-        resume = store.exists()
+        resume = store.has_data()  # a store that lost its root metadata is rebuilt, not created anew
         last_write = [0.0]
         last_check = [0.0]
         settings = self.settings

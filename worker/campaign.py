@@ -122,7 +122,9 @@ def run_study(
     label attractors, link branches and store the catalogue, events and basin metrics.
 
     A resume first checks the data behind every progress marker (sizes as listed by the
-    store) and recomputes the blocks whose chunks are missing or truncated."""
+    store) and recomputes the blocks whose chunks are missing or truncated; a root metadata
+    that cannot be read is rebuilt from `spec` when one is given (the service passes the
+    registry's). Once labelled, the study is sealed (StudyStore.record_checksums)."""
     if client is None:  # connect first: an unreachable scheduler must not leave an empty store behind
         if not resume and spec is not None:
             spec = Study.from_spec(spec).spec  # but a bad spec is reported before a cluster starts
@@ -131,9 +133,12 @@ def run_study(
                              storage_options=storage_options, should_stop=should_stop, cancel_timeout=cancel_timeout)
     store = StudyStore(store_url, storage_options)
     if resume:
+        if spec is not None and not store.root_readable():  # the spec (the registry's) lays it out again
+            store.rebuild_root(Study.from_spec(spec))
         study = store.study()
         store.clear_cancel()  # a resumed study was cancelled before, perhaps
         store.verify(deep=False, repair=True)
+        store.clear_checksums()  # changed from here on; sealed again once labelled
     else:
         if spec is None:
             raise ValueError("spec: required unless resume=True")

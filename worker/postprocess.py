@@ -92,6 +92,7 @@ def label_store(store_url: str, client=None, storage_options: dict | None = None
     """Label every scan value, continue and link attractors along the scan, store the tables."""
     store = StudyStore(store_url, storage_options)
     study = store.study()
+    store.clear_checksums()  # the labels and tables change now: sealed again at the end
     chunks = range(study.block_grid[0])
     if client is not None:
         futures = client.map(label_chunk, [store_url] * len(chunks), list(chunks), [storage_options] * len(chunks),
@@ -112,6 +113,7 @@ def label_store(store_url: str, client=None, storage_options: dict | None = None
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", category=UserWarning)
         zarr.consolidate_metadata(store._mapper())
+    store.record_checksums()
 
 
 def _write_tables(root: zarr.Group, study, catalogues, labels, events, continuations, sampling: dict | None = None

@@ -32,6 +32,7 @@ CELL_DIMS = ("scan", "x", "y")
 FORMAT_VERSION = 3  # 3: staged chaos verdicts, escape rates (2: shooting classification, multipliers, sections; 1: fixed transient)
 SECTION_FIELDS = ("section", "period", "phase", "v_s1")
 POSTPROCESSED = {"label"}  # cell variables written after the blocks, not by them
+CHECKSUMS = "checksums.json"  # the seal of a finished study: its blocks and its other objects' checksums
 
 # name: (dtype, extra dims, fill value, description)
 CELL_VARIABLES: dict[str, tuple[str, tuple[str, ...], object, str]] = {
@@ -101,7 +102,7 @@ class StudyStore:
     def create(self, study: Study) -> None:
         """Lay out every array (no data yet) with the spec and model choices in attrs."""
         fs, path = _fs(self.url, self.storage_options)
-        if fs.exists(f"{path}/zarr.json"):
+        if self.has_data():  # mode "w" below would delete whatever blocks are there
             raise FileExistsError(f"{self.url} already holds a study (use resume)")
         root = zarr.open_group(self._mapper(), mode="w", zarr_format=3)
         n = study.base.n_planets
@@ -118,48 +119,16 @@ class StudyStore:
                                     compressors=compressor, dimension_names=CELL_DIMS + dims)
             arr.attrs["description"] = doc
         spec = study.spec
-        xv, yv = spec.initial_axes()
         if spec.samples is not None:
-            # a sampled study: x is the sample index (the states are in `initial_state`), y has size 1
-            names = (("sample", "index of the sampled initial value (its state: initial_state)"),
-                     ("y", "a single column: sampled initial values have no second axis"))
+            # a sampled study: x is the sample index (the states are in `initial_state`), y has size 1;
             # capacity = n or the budget: zarr writes no chunk that is never written, so the
             # unused part of a budget costs nothing
             arr = root.create_array("initial_state", shape=(x, 4 * n), chunks=(cx, 4 * n), dtype="f8",
                                     fill_value=np.nan, compressors=compressor, dimension_names=("x", "state"))
             arr.attrs["description"] = ("sampled initial state (x_s1..x_sN, v_s1..v_sN, x_r1..x_rN, v_r1..v_rN), "
                                         "on the kinematic constraint; NaN: not drawn (yet)")
-        else:
-            names = ((spec.grid.x.coord + "1", "dimensionless (units of D0)"),
-                     (spec.grid.y.coord + "1", "dimensionless (units of D0)"))
-        coords = {
-            "scan": (study.scan_values, spec.scan.name, "dimensionless"),
-            "x": (xv, *names[0]),
-            "y": (yv, *names[1]),
-        }
-        for dim, (values, long_name, units) in coords.items():
-            arr = root.create_array(dim, shape=values.shape, chunks=values.shape, dtype="f8",
-                                    dimension_names=(dim,))
-            arr[:] = values
-            arr.attrs.update({"long_name": long_name, "units": units})
-        for dim, labels in (("coord", spec.store.poincare_coords),
-                            ("mesh", [f"s{i + 1}" for i in range(n)] + [f"r{i + 1}" for i in range(n)]),
-                            ("section_field", list(SECTION_FIELDS))):
-            arr = root.create_array(dim, shape=(len(labels),), chunks=(len(labels),), dtype=str,
-                                    dimension_names=(dim,))
-            arr[:] = np.array(labels)
-        root.attrs.update({
-            "pgt_study_format": FORMAT_VERSION,
-            "spec": json.loads(spec.to_json()),
-            "code_version": code_version(),
-            "base_params": _jsonable(study.base.to_dict()),
-            "model": "docs/model.md: Eq. (18) PGT, piecewise mesh forces, "
-                     f"stiffness={study.base.stiffness}, temperature_effect={study.base.temperature_effect}",
-            "motion_codes": stored_codes(pgtcore.Motion),
-            "reason_codes": stored_codes(pgtcore.Reason),
-            "scan_targets": list(spec.scan.targets),
-            "block_grid": list(study.block_grid),
-        })
+        _write_coordinates(root, study)
+        root.attrs.update(root_attributes(study))
         with warnings.catch_warnings():  # consolidated metadata is a zarr-python extension for v3
             warnings.simplefilter("ignore", category=UserWarning)
             zarr.consolidate_metadata(self._mapper())
@@ -344,14 +313,135 @@ class StudyStore:
     def block_info(self) -> list[dict]:
         return list(self._markers().values())
 
+    # -- checksums of what the blocks did not write -------------------------------------------
+    def _checked_keys(self) -> dict[str, int | None]:
+        """Store-relative keys (with their sizes) that no block marker covers: the labels and
+        tables the post-processing writes, the coordinates, the sampled states and every
+        array's metadata. Progress, flags and the root metadata (rebuilt from a spec) are not
+        data."""
+        fs, path = _fs(self.url, self.storage_options)
+        out = {}
+        block_arrays = tuple(f"{name}/c/" for name in CELL_VARIABLES if name not in POSTPROCESSED)
+        for p, d in fs.find(path, detail=True).items():
+            key = p[len(path) + 1:] if p.startswith(path) else p.lstrip("/")
+            if (key in ("zarr.json", "cancel", CHECKSUMS) or key.startswith(("progress/", "sampling.json"))
+                    or ".partial-" in key or key.startswith(block_arrays)):
+                continue
+            out[key] = d.get("size")
+        return out
+
+    def record_checksums(self) -> None:
+        """Seal a finished study: the blocks it is made of and the size and CRC-32 of every
+        object no block marker covers (`_checked_keys`), in CHECKSUMS. Written last, when the
+        labelling has finished: from then on a missing marker or a changed label is damage."""
+        fs, path = _fs(self.url, self.storage_options)
+        chunks = {}
+        for key in sorted(self._checked_keys()):
+            data = fs.cat_file(f"{path}/{key}")
+            chunks[key] = [len(data), zlib.crc32(data)]
+        manifest = {"blocks": [list(b) for b in sorted(self.done_blocks())], "chunks": chunks}
+        partial = f"{path}/{CHECKSUMS}.partial-{uuid.uuid4().hex}"
+        with fs.open(partial, "w") as f:
+            f.write(json.dumps(manifest))
+        fs.mv(partial, f"{path}/{CHECKSUMS}")
+
+    def clear_checksums(self) -> None:
+        """The study is being changed (resumed, relabelled): it is no longer sealed."""
+        fs, path = _fs(self.url, self.storage_options)
+        try:
+            fs.rm(f"{path}/{CHECKSUMS}")
+        except FileNotFoundError:
+            pass
+
+    def _checksums(self) -> tuple[dict | None, str | None]:
+        """The seal (None before the study finished) or why it cannot be read."""
+        fs, path = _fs(self.url, self.storage_options)
+        try:
+            manifest = json.loads(fs.cat_file(f"{path}/{CHECKSUMS}"))
+        except FileNotFoundError:
+            return None, None
+        except (ValueError, OSError) as err:
+            return None, f"{CHECKSUMS} cannot be read ({type(err).__name__})"
+        if (not isinstance(manifest, dict) or not isinstance(manifest.get("blocks"), list)
+                or not isinstance(manifest.get("chunks"), dict)):
+            return None, f"{CHECKSUMS} is not a checksum table"
+        return manifest, None
+
+    # -- the root metadata ------------------------------------------------------------------
+    def root_readable(self) -> bool:
+        try:
+            return "spec" in self.group("r").attrs
+        except Exception:  # noqa: BLE001 -- whatever a damaged zarr.json raises: not readable
+            return False
+
+    def has_data(self) -> bool:
+        """Whether anything of a study is here (its root metadata or its progress): a store
+        that lost its zarr.json still holds finished blocks and must not be created anew."""
+        fs, path = _fs(self.url, self.storage_options)
+        if fs.exists(f"{path}/zarr.json"):
+            return True
+        try:
+            return bool(fs.ls(f"{path}/progress", detail=False))
+        except (FileNotFoundError, NotADirectoryError):
+            return False
+
+    def rebuild_root(self, study: Study) -> None:
+        """Write the root metadata again from the study's spec (the registry keeps it): the
+        attributes `create` wrote, then the consolidated metadata of the arrays as they are."""
+        fs, path = _fs(self.url, self.storage_options)
+        meta = {"zarr_format": 3, "node_type": "group", "attributes": root_attributes(study)}
+        fs.pipe_file(f"{path}/zarr.json", json.dumps(meta).encode())
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", category=UserWarning)
+            zarr.consolidate_metadata(self._mapper())
+
+    def _restore(self, study: Study, keys: list[str]) -> None:
+        """Lay out again what a repair removed and the spec determines: the coordinates, the
+        label array's metadata (its values come back with the labelling), sampled states."""
+        root = self.group("r+")
+        names = {k.split("/", 1)[0] for k in keys}
+        if names & set(COORDINATES):
+            _write_coordinates(root, study)
+        if "label/zarr.json" in keys:
+            dtype, _, fill, doc = CELL_VARIABLES["label"]
+            arr = root.create_array("label", shape=study.shape, chunks=study.chunks, dtype=dtype, fill_value=fill,
+                                    compressors=BloscCodec(cname="zstd", clevel=5, shuffle="shuffle"),
+                                    dimension_names=CELL_DIMS, overwrite=True)
+            arr.attrs["description"] = doc
+        cx = study.chunks[1]
+        for key in keys:
+            parts = key.split("/")
+            if parts[0] == "initial_state" and parts[1:2] == ["c"]:  # drawn from (seed, index): the same again
+                start = int(parts[2]) * cx
+                self.write_samples(start, study.sample_states(start, start + cx))
+
     # -- verification ---------------------------------------------------------------------
-    def verify(self, deep: bool = True, repair: bool = False) -> "Verification":
-        """Check the data behind every marker. Shallow: every recorded chunk exists with its
-        recorded size (one listing of the store). Deep: its CRC-32 too (reads every chunk).
-        With `repair`, the markers of damaged blocks, stray markers and the damaged chunks
-        are removed, so the next resume recomputes exactly those blocks."""
+    def verify(self, deep: bool = True, repair: bool = False, spec: StudySpec | dict | None = None,
+               expect_blocks: set[tuple[int, ...]] | None = None) -> "Verification":
+        """Check the store against what it recorded, so that every damage is seen:
+
+        * the root metadata is readable (with `repair` and a `spec`, e.g. the registry's, it
+          is rebuilt);
+        * the data behind every marker: shallow, every recorded chunk exists with its
+          recorded size (one listing); deep, its CRC-32 too (reads every chunk);
+        * every block of the study is accounted for: a finished study (sealed by
+          `record_checksums`, or `expect_blocks` from the registry) with a block that has no
+          marker is damaged, not "in progress";
+        * every object no marker covers (labels, tables, coordinates, sampled states, array
+          metadata) against the seal's sizes (shallow) or CRC-32 (deep).
+
+        With `repair`, the markers of damaged blocks, stray markers, damaged chunks and the
+        seal are removed and what the spec determines is laid out again, so the next resume
+        recomputes exactly the damaged blocks and labels the study again."""
         fs, path = _fs(self.url, self.storage_options)
         report = Verification()
+        if not self.root_readable():
+            if repair and spec is not None:
+                self.rebuild_root(Study.from_spec(spec))
+                report.repaired.append("root metadata rebuilt from the spec")
+            else:
+                report.problems.append("the root metadata (zarr.json) cannot be read: resume the study through the "
+                                       "service (its registry keeps the spec) or `pgt verify --repair --spec FILE`")
         if _local(fs) and not fs.exists(f"{path}/progress"):  # object stores have no empty folders
             report.problems.append("progress/ is missing: every block counts as not done")
             if repair:
@@ -363,35 +453,45 @@ class StudyStore:
         stray = sorted(n for n in names if ".partial-" not in n
                        and n not in {".".join(map(str, b)) for b in markers})
         report.stray = stray
-        sizes = {}
+        sizes: dict[str, int | None] = {}
         if not deep:
             for p, d in fs.find(path, detail=True).items():
                 sizes[p[len(path) + 1:] if p.startswith(path) else p.lstrip("/")] = d.get("size")
+
+        def changed(key: str, expected: list) -> str | None:
+            if deep:
+                try:
+                    data = fs.cat_file(f"{path}/{key}")
+                except FileNotFoundError:
+                    return f"{key} missing"
+                return f"{key} checksum" if [len(data), zlib.crc32(data)] != list(expected) else None
+            if key not in sizes:
+                return f"{key} missing"
+            return f"{key} size {sizes[key]} != {expected[0]}" if sizes[key] != expected[0] else None
+
         for block, info in sorted(markers.items()):
             chunks = info.get("chunks")
             if chunks is None:
                 report.unverifiable.append(block)
                 continue
-            bad = []
-            for key, expected in chunks.items():
-                if expected is None:
-                    continue
-                if deep:
-                    try:
-                        data = fs.cat_file(f"{path}/{key}")
-                    except FileNotFoundError:
-                        bad.append(f"{key} missing")
-                        continue
-                    if [len(data), zlib.crc32(data)] != list(expected):
-                        bad.append(f"{key} checksum")
-                elif key not in sizes:
-                    bad.append(f"{key} missing")
-                elif sizes[key] != expected[0]:
-                    bad.append(f"{key} size {sizes[key]} != {expected[0]}")
+            bad = [why for key, expected in chunks.items() if expected is not None
+                   for why in [changed(key, expected)] if why]
             if bad:
                 report.damaged[block] = bad
             else:
                 report.ok += 1
+        manifest, unreadable = self._checksums()
+        if unreadable:
+            report.problems.append(unreadable)
+        expected_blocks = set(expect_blocks or ())
+        if manifest is not None:
+            expected_blocks |= {tuple(b) for b in manifest["blocks"] if isinstance(b, list)}
+            for key, expected in manifest["chunks"].items():
+                why = changed(key, expected) if isinstance(expected, list) and len(expected) == 2 else f"{key} entry"
+                if why:
+                    report.postprocessed.append(why)
+            report.sealed = True
+        report.missing = sorted(expected_blocks - set(markers))
         if repair:
             for block, bad in report.damaged.items():
                 for item in bad:
@@ -401,6 +501,14 @@ class StudyStore:
                 fs.rm(self._marker(block))
             for name in stray:
                 fs.rm(f"{path}/progress/{name}")
+            keys = [item.split(" ", 1)[0] for item in report.postprocessed]
+            for key in keys:
+                if fs.exists(f"{path}/{key}"):
+                    fs.rm(f"{path}/{key}")
+            if report.damaged or report.missing or keys or unreadable:
+                self.clear_checksums()  # resumed and labelled again, then sealed anew
+            if keys and self.root_readable():
+                self._restore(Study.from_spec(self.spec()), keys)
         return report
 
 
@@ -408,24 +516,84 @@ class StudyStore:
 class Verification:
     ok: int = 0
     damaged: dict = field(default_factory=dict)  # block -> what is wrong
+    missing: list = field(default_factory=list)  # blocks of a finished study without a marker
+    postprocessed: list = field(default_factory=list)  # labels, tables, coordinates: what is wrong
     unverifiable: list = field(default_factory=list)  # markers from before checksums
     stray: list = field(default_factory=list)  # progress entries that name no block
     problems: list = field(default_factory=list)
+    repaired: list = field(default_factory=list)  # what a repair already put right
+    sealed: bool = False  # the study's finished state is recorded (CHECKSUMS)
 
     @property
     def clean(self) -> bool:
-        return not (self.damaged or self.stray or self.problems)
+        return not (self.damaged or self.missing or self.postprocessed or self.stray or self.problems)
 
     def summary(self) -> str:
         parts = [f"{self.ok} blocks verified"]
         if self.damaged:
             shown = ", ".join(".".join(map(str, b)) for b in list(self.damaged)[:5])
             parts.append(f"{len(self.damaged)} damaged ({shown}{', ...' if len(self.damaged) > 5 else ''})")
+        if self.missing:
+            shown = ", ".join(".".join(map(str, b)) for b in self.missing[:5])
+            parts.append(f"{len(self.missing)} missing from a finished study ({shown}"
+                         f"{', ...' if len(self.missing) > 5 else ''})")
+        if self.postprocessed:
+            shown = ", ".join(self.postprocessed[:3])
+            parts.append(f"{len(self.postprocessed)} damaged labels/tables ({shown}"
+                         f"{', ...' if len(self.postprocessed) > 3 else ''})")
         if self.stray:
             parts.append(f"{len(self.stray)} stray progress entries")
         if self.unverifiable:
             parts.append(f"{len(self.unverifiable)} without checksums")
-        return "; ".join(parts + self.problems)
+        return "; ".join(parts + self.problems + self.repaired)
+
+
+def root_attributes(study: Study) -> dict:
+    """The root group's attributes: what the store is (format, spec, model, code) and how to
+    read its codes; also what `rebuild_root` writes back from a spec."""
+    spec = study.spec
+    return {
+        "pgt_study_format": FORMAT_VERSION,
+        "spec": json.loads(spec.to_json()),
+        "code_version": code_version(),
+        "base_params": _jsonable(study.base.to_dict()),
+        "model": "docs/model.md: Eq. (18) PGT, piecewise mesh forces, "
+                 f"stiffness={study.base.stiffness}, temperature_effect={study.base.temperature_effect}",
+        "motion_codes": stored_codes(pgtcore.Motion),
+        "reason_codes": stored_codes(pgtcore.Reason),
+        "scan_targets": list(spec.scan.targets),
+        "block_grid": list(study.block_grid),
+    }
+
+
+def _write_coordinates(root: zarr.Group, study: Study) -> None:
+    """The coordinate arrays (scan, x, y and the label arrays of coord, mesh, section_field):
+    all of them follow from the spec, so a damaged one is rewritten from it."""
+    spec = study.spec
+    n = study.base.n_planets
+    xv, yv = spec.initial_axes()
+    if spec.samples is not None:
+        names = (("sample", "index of the sampled initial value (its state: initial_state)"),
+                 ("y", "a single column: sampled initial values have no second axis"))
+    else:
+        names = ((spec.grid.x.coord + "1", "dimensionless (units of D0)"),
+                 (spec.grid.y.coord + "1", "dimensionless (units of D0)"))
+    coords = {"scan": (study.scan_values, spec.scan.name, "dimensionless"), "x": (xv, *names[0]),
+              "y": (yv, *names[1])}
+    for dim, (values, long_name, units) in coords.items():
+        arr = root.create_array(dim, shape=values.shape, chunks=values.shape, dtype="f8", dimension_names=(dim,),
+                                overwrite=True)
+        arr[:] = values
+        arr.attrs.update({"long_name": long_name, "units": units})
+    for dim, labels in (("coord", spec.store.poincare_coords),
+                        ("mesh", [f"s{i + 1}" for i in range(n)] + [f"r{i + 1}" for i in range(n)]),
+                        ("section_field", list(SECTION_FIELDS))):
+        arr = root.create_array(dim, shape=(len(labels),), chunks=(len(labels),), dtype=str,
+                                dimension_names=(dim,), overwrite=True)
+        arr[:] = np.array(labels)
+
+
+COORDINATES = ("scan", "x", "y", "coord", "mesh", "section_field")
 
 
 def _jsonable(d: dict) -> dict:

@@ -61,17 +61,30 @@ def info(args: argparse.Namespace) -> int:
 
 
 def verify(args: argparse.Namespace) -> int:
-    store = open_store(args.store)
-    report = store.verify(deep=True, repair=args.repair)
+    from api.spec import load_spec
+    from worker.store import StudyStore
+
+    spec = load_spec(args.spec) if args.spec else None
+    store = StudyStore(args.store)
+    if not store.has_data():
+        raise CliError(f"{args.store}: no study store there")
+    if store.root_readable():
+        open_store(args.store)  # a readable root with an unreadable spec is bad input, as for `info`
+    report = store.verify(deep=True, repair=args.repair, spec=spec)
     print(f"{args.store}: {report.summary()}")
     if report.clean:
         return OK
     if not args.repair:
-        print("pgt: the store is damaged; `pgt verify --repair` recomputes the damaged blocks", file=sys.stderr)
+        print("pgt: the store is damaged; `pgt verify --repair` recomputes the damaged blocks"
+              + ("" if store.root_readable() else " (with --spec FILE: the study's spec, to rebuild its root metadata)"),
+              file=sys.stderr)
         return FAILED
+    if not store.root_readable():
+        raise CliError(f"{args.store}: the root metadata cannot be read; give the study's spec with --spec FILE")
     from worker.campaign import run_study
 
-    progress = run_study(args.store, resume=True, scheduler=args.scheduler, n_workers=args.workers, on_progress=bar)
+    progress = run_study(args.store, spec, resume=True, scheduler=args.scheduler, n_workers=args.workers,
+                         on_progress=bar)
     print(f"\nrepaired: {progress.cells_done} cells in the store", file=sys.stderr)
     return OK
 
@@ -106,7 +119,9 @@ def add_commands(sub: Any) -> None:
     p_verify = sub.add_parser("verify", help="check every finished block's data against its marker")
     p_verify.add_argument("store")
     p_verify.add_argument("--repair", action="store_true",
-                          help="recompute damaged blocks (local cluster or --scheduler)")
+                          help="recompute damaged blocks and label the study again (local cluster or --scheduler)")
+    p_verify.add_argument("--spec", help="the study's spec (YAML or JSON file): with --repair, rebuilds a root "
+                          "metadata that cannot be read")
     p_verify.set_defaults(handler=verify)
     for p in (p_run, p_verify):
         p.add_argument("--scheduler", help="Dask scheduler address (default: a local cluster)")

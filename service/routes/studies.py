@@ -115,15 +115,24 @@ def cancel(study_id: str, registry: RegistryDep) -> dict:
 
 @router.post("/{study_id}/resume", status_code=202, response_model=StudyPublic, response_model_exclude_unset=True)
 def resume(study_id: str, registry: RegistryDep, settings: SettingsDep) -> dict:
-    """A failed or cancelled study goes back to the queue; it continues from its store
-    (finished blocks verified and kept, damaged ones recomputed)."""
+    """A failed or cancelled study goes back to the queue, and so does a done one whose store
+    does not verify clean. Whatever the deep verification flags is repaired first (damaged
+    blocks' markers and chunks removed, the root metadata rebuilt from the registry's spec,
+    labels and tables dropped); the study then continues from its store, recomputing
+    exactly the damaged blocks and labelling again."""
     rec = record_or_404(registry, study_id)
-    if rec.state == DONE:
-        store = settings.store(study_id)
-        if store.exists() and store.verify(deep=True).clean:
-            raise HTTPException(status_code=409, detail="the study is done and its store verifies clean")
-    elif rec.state not in (FAILED, CANCELLED):
+    if rec.state not in (DONE, FAILED, CANCELLED):
         raise HTTPException(status_code=409, detail=f"a {rec.state} study cannot be resumed")
+    store = settings.store(study_id)
+    if store.has_data():
+        expect = None
+        if rec.state == DONE and not (rec.spec or {}).get("samples"):  # every block of a done grid is finished
+            expect = set(Study.from_spec(rec.spec).blocks())
+        report = store.verify(deep=True, spec=rec.spec, expect_blocks=expect)
+        if rec.state == DONE and report.clean:
+            raise HTTPException(status_code=409, detail="the study is done and its store verifies clean")
+        if not report.clean:
+            store.verify(deep=True, repair=True, spec=rec.spec, expect_blocks=expect)
     return registry.transition(study_id, QUEUED, error=None, cancel_requested=False, finished_at=None,
                                runs=0).as_dict()
 

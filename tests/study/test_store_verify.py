@@ -82,3 +82,66 @@ def test_resume_recomputes_missing_chunks_and_survives_a_deleted_progress_direct
     assert out.returncode == 0, out.stderr
     assert StudyStore(url).verify().ok == 6
     assert_direct(url)
+
+
+def flip_bit(path: Path, at: float = 0.5) -> None:
+    data = bytearray(path.read_bytes())
+    data[int(len(data) * at)] ^= 0x10
+    path.write_bytes(bytes(data))
+
+
+def test_a_finished_study_accounts_for_every_block_and_checksums_its_labels_and_tables(tmp_path):
+    """Issue 20: a block whose chunks and marker are gone, one flipped bit in a label chunk
+    and one in attractor_fraction were all 'clean'; now each is damage and the repair puts
+    the study back exactly as it was."""
+    url = str(tmp_path / "s.zarr")
+    run_study(url, SPEC, n_workers=1)
+    store = StudyStore(url)
+    report = store.verify()
+    assert report.clean and report.sealed and report.ok == 6
+    before = xr.open_zarr(url)[["label", "dsr", "attractor_fraction", "poincare"]].load()
+    root = Path(url)
+    (root / "progress/1.0.0").unlink()  # the block and its marker deleted: 8 cells NaN in a done study
+    for var in ("poincare", "dsr", "motion", "period", "final_state"):
+        for chunk in (root / var / "c" / "1" / "0" / "0").rglob("*") if (root / var / "c" / "1" / "0" / "0").is_dir() \
+                else [root / var / "c" / "1" / "0" / "0"]:
+            if chunk.is_file():
+                chunk.unlink()
+    flip_bit(root / "label/c/2/0/0")
+    flip_bit(root / "attractor_fraction/c/0")
+    report = store.verify()
+    assert not report.clean
+    assert report.missing == [(1, 0, 0)]
+    assert {p.split(" ")[0] for p in report.postprocessed} == {"label/c/2/0/0", "attractor_fraction/c/0"}
+    shallow = store.verify(deep=False)  # sizes: the missing block is seen without reading a chunk
+    assert shallow.missing == [(1, 0, 0)] and not shallow.clean
+    out = pgt("verify", url)
+    assert out.returncode == 1 and "1 missing from a finished study" in out.stdout, out.stdout + out.stderr
+    assert "2 damaged labels/tables" in out.stdout
+    out = pgt("verify", "--repair", "--workers", "1", url)
+    assert out.returncode == 0, out.stderr
+    report = store.verify()
+    assert report.clean and report.sealed and report.ok == 6
+    after = xr.open_zarr(url)[["label", "dsr", "attractor_fraction", "poincare"]].load()
+    for name in before.data_vars:
+        np.testing.assert_array_equal(after[name].values, before[name].values, err_msg=name)
+    assert_direct(url)
+
+
+def test_a_truncated_root_metadata_is_reported_and_rebuilt_from_the_spec(tmp_path):
+    url = str(tmp_path / "s.zarr")
+    run_study(url, SPEC, n_workers=1)
+    before = xr.open_zarr(url)[["label", "dsr"]].load()
+    meta = Path(url) / "zarr.json"
+    meta.write_bytes(meta.read_bytes()[:100])
+    out = pgt("verify", url)
+    assert out.returncode == 1 and "root metadata" in out.stdout and "--spec" in out.stderr, out.stdout + out.stderr
+    spec_file = tmp_path / "spec.json"
+    spec_file.write_text(json.dumps(SPEC))
+    out = pgt("verify", "--repair", "--spec", str(spec_file), "--workers", "1", url)
+    assert out.returncode == 0, out.stdout + out.stderr
+    assert StudyStore(url).verify().clean
+    after = xr.open_zarr(url)[["label", "dsr"]].load()
+    np.testing.assert_array_equal(after.label.values, before.label.values)
+    np.testing.assert_array_equal(after.dsr.values, before.dsr.values)
+    assert xr.open_zarr(url).attrs["spec"]["scan"]["values"] == SPEC["scan"]["values"]
