@@ -188,8 +188,58 @@ def motion_name(motion: int, period: int) -> str:
     return f"period-{period}" if motion == pgtcore.Motion.PERIODIC else pgtcore.Motion(motion).name.lower()
 
 
+# RK4 steps one dense_series call integrates at most: a long series is integrated piece by
+# piece from where the last piece ended and decimated as it goes, so the memory of one
+# request is bounded by this (and the points kept), not by periods x steps per period.
+TRAJECTORY_PIECE_STEPS = 200_000
+TRAJECTORY_POINTS = 20_000  # default of the points a dense series keeps (decimated beyond)
+
+
+def dense_decimated(params, state: np.ndarray, periods: int, t0: float, steps_per_period: int, max_points: int,
+                    settings: dict) -> dict:
+    """`pgtcore.dense_series` over `periods` from `state` at `t0`, integrated in pieces of
+    at most TRAJECTORY_PIECE_STEPS steps (the same steps as one call: every period starts
+    from the state the last one ended on) and kept every `stride`-th sample, so that at most
+    `max_points` samples come back; the states at t0 + k T (k = 1..periods) are kept whole."""
+    import pgtcore
+
+    T = 2.0 * np.pi / params.omega
+    stride = max(1, -(-periods * max(steps_per_period, 1) // max(max_points, 1)))
+    per_call = max(1, TRAJECTORY_PIECE_STEPS // max(steps_per_period, 1))
+    ts, ys, marks = [], [], []
+    integrated = 0
+    y = np.asarray(state, dtype=float)
+    done = 0
+    while done < periods:
+        k = min(per_call, periods - done)
+        start = t0 + done * T
+        t, series = pgtcore.dense_series(params, y[None, :], k, t0=start, **settings)
+        if done:  # every piece starts with the state the last one ended on: counted once
+            t, series = t[1:], series[1:]
+        keep = np.arange((-integrated) % stride, len(t), stride)
+        ts.append(t[keep])
+        ys.append(series[keep])
+        integrated += len(t)
+        at = start + T * np.arange(1, k + 1)
+        idx = np.searchsorted(t, at - 1e-9 * T)
+        reached = idx < len(t)
+        marks.append(series[idx[reached]])
+        if not reached.all() or not np.isfinite(series[-1]).all():
+            break  # diverged: the kernel stopped at the bound
+        y = series[idx[-1]]
+        done += k
+    width = len(state)
+    t_kept = np.concatenate(ts) if ts else np.empty(0)
+    y_kept = np.concatenate(ys) if ys else np.empty((0, width))
+    if len(t_kept) > max_points:  # contact switches add samples beyond the steps: thinned once more
+        more = -(-len(t_kept) // max_points)
+        t_kept, y_kept, stride = t_kept[::more], y_kept[::more], stride * more
+    return {"t": t_kept, "series": y_kept, "marks": np.concatenate(marks) if marks else np.empty((0, width)),
+            "stride": stride, "integrated": integrated}
+
+
 def cell_trajectory(store: str | xr.Dataset, scan: float, x: float, y: float, periods: int = 8,
-                    transient: bool = False) -> dict:
+                    transient: bool = False, max_points: int = TRAJECTORY_POINTS) -> dict:
     """One stored cell (nearest grid point and scan value) as the study stored it: its class
     and the evidence for it, and a dense series on its attractor integrated from its stored
     final state (on the orbit if periodic, the end of the last record otherwise), so the
@@ -198,7 +248,11 @@ def cell_trajectory(store: str | xr.Dataset, scan: float, x: float, y: float, pe
     `transient`: also the stroboscopic transient from t = 0, replayed from the cell's initial
     state for exactly its stored `transient_periods` (the same steps as the study's run), with
     the capture point and how far the replay ends from the stored state (0 for non-periodic
-    cells, the distance to the orbit for periodic ones)."""
+    cells, the distance to the orbit for periodic ones).
+
+    Output is bounded by `max_points`: the dense series keeps every `stride`-th sample
+    (`stride` and `points_integrated` say so), the replayed transient every `stride`-th
+    period of its own; the Poincare points are kept whole."""
     import pgtcore
 
     from .study import Study
@@ -231,15 +285,16 @@ def cell_trajectory(store: str | xr.Dataset, scan: float, x: float, y: float, pe
     out = {"scan": float(study.scan_values[k]), "x": float(xv[i]), "y": float(yv[j]), "scan_name": study.spec.scan.name,
            "backlash": params.D1, **evidence, "t": np.empty(0), "x_s1": np.empty(0), "v_s1": np.empty(0),
            "poincare": {"x_s1": np.empty(0), "v_s1": np.empty(0)}}
+    out.update(stride=1, points_integrated=0)
     if np.isfinite(state).all():
-        t, series = pgtcore.dense_series(params, state[None, :], periods, t0=at * T, **settings)
-        marks = at * T + T * np.arange(1, periods + 1)
-        idx = np.clip(np.searchsorted(t, marks - 1e-9 * T), 0, len(t) - 1)
-        out.update(t=t, x_s1=series[:, 0], v_s1=series[:, n],
-                   poincare={"x_s1": series[idx, 0], "v_s1": series[idx, n]})
-        if motion == pgtcore.Motion.PERIODIC and period >= 1 and periods >= period:
+        spp = int(study.steps_per_period()[k])
+        dense = dense_decimated(params, state, periods, at * T, spp, max_points, settings)
+        series, marks = dense["series"], dense["marks"]
+        out.update(t=dense["t"], x_s1=series[:, 0], v_s1=series[:, n], stride=dense["stride"],
+                   points_integrated=dense["integrated"], poincare={"x_s1": marks[:, 0], "v_s1": marks[:, n]})
+        if motion == pgtcore.Motion.PERIODIC and period >= 1 and len(marks) >= period:
             # the stored orbit closes on itself: P^p of the stored point, recomputed here
-            back = series[idx[period - 1]]
+            back = marks[period - 1]
             out["closure"] = float(np.abs(back - state).max() / max(1.0, np.abs(state).max()))
     if transient:
         y0 = study.initial_states(slice(i, i + 1), slice(j, j + 1)) if not study.sampled else \
@@ -253,8 +308,10 @@ def cell_trajectory(store: str | xr.Dataset, scan: float, x: float, y: float, pe
             distance = float(np.abs(cycle - end[None, :]).max(axis=1).min()) if np.isfinite(end).all() else np.nan
         else:
             distance = float(np.abs(end - state).max()) if np.isfinite(end).all() else np.nan
-        out["transient"] = {"period": np.arange(1, at + 1), "x_s1": replay[:, 0], "v_s1": replay[:, n],
-                            "x_s1_0": float(y0[0, 0]), "v_s1_0": float(y0[0, n])}
+        every = max(1, -(-at // max(max_points, 1)))  # the replay is whole; what comes back is bounded
+        shown = np.arange(every - 1, at, every)
+        out["transient"] = {"period": shown + 1, "x_s1": replay[shown, 0], "v_s1": replay[shown, n],
+                            "x_s1_0": float(y0[0, 0]), "v_s1_0": float(y0[0, n]), "stride": every}
         out["capture"] = at if motion == pgtcore.Motion.PERIODIC else None
         out["replay_distance"] = distance
     return out
