@@ -477,7 +477,48 @@ def load_spec(source: str | Path | dict[str, Any]) -> StudySpec:
 
     Files and texts are limited in size (MAX_SPEC_BYTES) before they are parsed, and YAML
     anchors/aliases are refused: an alias bomb expands exponentially inside the parser."""
+    try:
+        return _load_spec(source)
+    except RecursionError:  # json, PyYAML's composer and pydantic all recurse per level of nesting
+        raise SpecFileError(f"the spec is nested deeper than {MAX_SPEC_DEPTH} levels") from None
+
+
+MAX_SPEC_DEPTH = 64  # far beyond any spec's (its deepest field is 4 levels down)
+
+
+def _nesting(text: str) -> int:
+    """The deepest bracket nesting of a JSON or YAML flow text (strings not excluded: an
+    upper bound, checked before any parser recurses)."""
+    depth = deepest = 0
+    for ch in text:
+        if ch in "[{":
+            depth += 1
+            deepest = max(deepest, depth)
+        elif ch in "]}":
+            depth = max(0, depth - 1)
+    return deepest
+
+
+def _depth(value: Any, limit: int) -> int:
+    """Nesting of parsed data, up to `limit` + 1 (YAML block style nests by indentation)."""
+    stack = [(value, 1)]
+    deepest = 0
+    while stack:
+        v, d = stack.pop()
+        deepest = max(deepest, d)
+        if deepest > limit:
+            break
+        if isinstance(v, dict):
+            stack.extend((x, d + 1) for x in v.values())
+        elif isinstance(v, list):
+            stack.extend((x, d + 1) for x in v)
+    return deepest
+
+
+def _load_spec(source: str | Path | dict[str, Any]) -> StudySpec:
     if isinstance(source, dict):
+        if _depth(source, MAX_SPEC_DEPTH) > MAX_SPEC_DEPTH:
+            raise SpecFileError(f"the spec is nested deeper than {MAX_SPEC_DEPTH} levels")
         return StudySpec.model_validate(source)
     text = str(source)
     path = Path(text)
@@ -494,12 +535,16 @@ def load_spec(source: str | Path | dict[str, Any]) -> StudySpec:
             raise SpecFileError(f"{path}: cannot be read ({err.__class__.__name__})") from None
     if len(text) > MAX_SPEC_BYTES:
         raise SpecFileError(f"the spec is larger than {MAX_SPEC_BYTES} bytes")
+    if _nesting(text) > MAX_SPEC_DEPTH:
+        raise SpecFileError(f"the spec is nested deeper than {MAX_SPEC_DEPTH} levels")
     try:
         data = json.loads(text, parse_constant=_no_constant)
     except json.JSONDecodeError:
         data = _safe_yaml(text)
     if not isinstance(data, dict):
         raise SpecFileError("a study spec must be a mapping (key: value lines or a JSON object)")
+    if _depth(data, MAX_SPEC_DEPTH) > MAX_SPEC_DEPTH:
+        raise SpecFileError(f"the spec is nested deeper than {MAX_SPEC_DEPTH} levels")
     return StudySpec.model_validate(data)
 
 

@@ -3,8 +3,9 @@
 
 Faults map to status codes a client can act on: bad input 4xx naming the field, a store
 that cannot be read 409, the registry (database) unavailable 503 with Retry-After, too many
-renders waiting 503. Status, list and health run on the request thread pool and never wait
-behind plots, which render in their own processes (service.render).
+renders waiting 503. Status, list and ready run on threads of their own (deps.FastLane),
+health on the event loop, so none of them waits behind store reads (the request thread
+pool) or plots (their own processes, service.render).
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from starlette.concurrency import run_in_threadpool
 from worker.study import FieldError, parameter_table
 
 from . import render
-from .deps import StoreUnreadable
+from .deps import FastLane, StoreUnreadable
 from .kernels import KernelWarmup
 from .orchestrator import Orchestrator
 from .registry import IdempotencyConflict, Registry
@@ -104,6 +105,7 @@ def create_app(settings: Settings | None = None, *, start_orchestrator: bool = T
     registry = Registry(settings.database_url)
     orchestrator = Orchestrator(registry, settings)
     renderer = render.Renderer(settings.plot_processes, settings.plot_queue)
+    fast_lane = FastLane()
     kernels = KernelWarmup(on_done=orchestrator.gate.set)
 
     @asynccontextmanager
@@ -118,12 +120,14 @@ def create_app(settings: Settings | None = None, *, start_orchestrator: bool = T
         # SIGTERM (docker stop, systemd) ends up here: drain, re-queue, then close the cluster
         await run_in_threadpool(orchestrator.stop)
         renderer.close()
+        fast_lane.close()
 
     app = FastAPI(title="pgt-study", version="0.1.0", lifespan=lifespan, docs_url=None, redoc_url=None,
                   description="Parameter-state studies of planetary gear train dynamics: bifurcation diagrams, "
                               "basins of attraction, DSR. The browser page is at `/`.")
     app.state.registry, app.state.orchestrator, app.state.settings = registry, orchestrator, settings
     app.state.renderer, app.state.kernels, app.state.start_orchestrator = renderer, kernels, start_orchestrator
+    app.state.fast_lane = fast_lane
     app.add_middleware(BodyLimit, limit=settings.max_body_bytes)
 
     @app.exception_handler(FieldError)
@@ -137,6 +141,13 @@ def create_app(settings: Settings | None = None, *, start_orchestrator: bool = T
     @app.exception_handler(RequestValidationError)
     async def validation_error(request: Request, err: RequestValidationError):
         return JSONResponse(status_code=422, content={"detail": _safe_errors(err.errors())})
+
+    @app.exception_handler(RecursionError)
+    async def too_deep(request: Request, err: RecursionError):
+        # a body nested thousands deep (the JSON decoder recurses per level): the request's
+        # fault, answered like any bad input, and the connection stays usable
+        return JSONResponse(status_code=422, content={"detail": [
+            {"loc": ["body"], "msg": "nested too deeply", "type": "value_error"}]})
 
     @app.exception_handler(SQLAlchemyError)
     async def registry_down(request: Request, err: SQLAlchemyError):

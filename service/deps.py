@@ -3,15 +3,17 @@ that turn store and registry faults into status codes a client can act on."""
 
 from __future__ import annotations
 
+import asyncio
+import functools
 import hmac
 import logging
-import math
 import os
+import shutil
 import tempfile
 import time
+from concurrent.futures import ThreadPoolExecutor
 from typing import Annotated, Any, Callable
 
-import numpy as np
 from fastapi import Depends, Header, HTTPException, Query, Request
 from fastapi.responses import FileResponse
 from starlette.background import BackgroundTask
@@ -20,6 +22,7 @@ from worker import queries
 from worker.study import FieldError
 
 from . import render
+from .encoding import clean, json_response  # noqa: F401 -- the routers' one import of them
 from .kernels import KernelWarmup
 from .orchestrator import Orchestrator
 from .registry import Registry, StudyRecord
@@ -28,24 +31,46 @@ from .settings import Settings
 log = logging.getLogger("pgt.app")
 
 
-def _settings(request: Request) -> Settings:
+# The dependencies are coroutines: FastAPI runs a plain function dependency on the request
+# thread pool, where under load every request (status included) would queue for a thread
+# only to read an attribute.
+async def _settings(request: Request) -> Settings:
     return request.app.state.settings
 
 
-def _registry(request: Request) -> Registry:
+async def _registry(request: Request) -> Registry:
     return request.app.state.registry
 
 
-def _orchestrator(request: Request) -> Orchestrator:
+async def _orchestrator(request: Request) -> Orchestrator:
     return request.app.state.orchestrator
 
 
-def _renderer(request: Request) -> render.Renderer:
+async def _renderer(request: Request) -> render.Renderer:
     return request.app.state.renderer
 
 
-def _kernels(request: Request) -> KernelWarmup:
+async def _kernels(request: Request) -> KernelWarmup:
     return request.app.state.kernels
+
+
+class FastLane:
+    """Threads of their own for the cheap reads (status, list, ready: one registry query
+    each), so that they never wait for a thread behind store reads and exports, which run
+    on the request thread pool."""
+
+    def __init__(self, threads: int = 4) -> None:
+        self._pool = ThreadPoolExecutor(threads, thread_name_prefix="pgt-fast")
+
+    async def run(self, fn: Callable[..., Any], *args: Any) -> Any:
+        return await asyncio.get_running_loop().run_in_executor(self._pool, functools.partial(fn, *args))
+
+    def close(self) -> None:
+        self._pool.shutdown(wait=False, cancel_futures=True)
+
+
+async def _fast_lane(request: Request) -> FastLane:
+    return request.app.state.fast_lane
 
 
 SettingsDep = Annotated[Settings, Depends(_settings)]
@@ -53,6 +78,7 @@ RegistryDep = Annotated[Registry, Depends(_registry)]
 OrchestratorDep = Annotated[Orchestrator, Depends(_orchestrator)]
 RendererDep = Annotated[render.Renderer, Depends(_renderer)]
 KernelsDep = Annotated[KernelWarmup, Depends(_kernels)]
+FastLaneDep = Annotated[FastLane, Depends(_fast_lane)]
 
 Finite = Annotated[float, Query(allow_inf_nan=False, ge=-1e6, le=1e6)]
 OptFinite = Annotated[float | None, Query(allow_inf_nan=False, ge=-1e6, le=1e6)]
@@ -66,7 +92,7 @@ def token_ok(settings: Settings, authorization: str | None) -> bool:
                                                              f"Bearer {settings.api_token}".encode())
 
 
-def authorised(settings: SettingsDep, authorization: Annotated[str | None, Header()] = None) -> None:
+async def authorised(settings: SettingsDep, authorization: Annotated[str | None, Header()] = None) -> None:
     if not token_ok(settings, authorization):
         raise HTTPException(status_code=401, detail="missing or wrong bearer token",
                             headers={"WWW-Authenticate": 'Bearer realm="pgt-study"'})
@@ -118,30 +144,16 @@ def unprocessable(loc: list[str], msg: str) -> HTTPException:
     return HTTPException(status_code=422, detail=[{"loc": loc, "msg": msg, "type": "value_error"}])
 
 
-def clean(value: Any) -> Any:
-    """JSON-safe: NaN/inf -> None, numpy -> Python."""
-    if isinstance(value, dict):
-        return {k: clean(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [clean(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return clean(value.tolist())
-    if isinstance(value, (np.floating, float)):
-        return None if not math.isfinite(float(value)) else float(value)
-    if isinstance(value, np.integer):
-        return int(value)
-    if isinstance(value, np.bool_):
-        return bool(value)
-    return value
-
-
 NETCDF_TYPE = "application/x-netcdf"
 
 
-def netcdf_file(settings: Settings, view: Callable[[], Any], filename: str) -> FileResponse:
-    """A view of a study (what `view()` returns: a Dataset or DataArray) as a NetCDF-4 file
-    to download. Written to a temporary file under the data root, not memory: a whole
-    study can be large; the file is removed once sent."""
+def netcdf_file(settings: Settings, view: Callable[[], Any], filename: str,
+                field: tuple[str, ...] = ("query", "format")) -> FileResponse:
+    """A view of a study (what `view()` returns: a lazy Dataset or DataArray) as a NetCDF-4
+    file to download, streamed from a temporary file under the data root: written chunk by
+    chunk (memory stays that of a chunk whatever the study's size), sent in pieces, removed
+    once sent. Beyond PGT_MAX_EXPORT_BYTES (the view's size before compression) it is a 422
+    naming `field`; beyond the free disk it is a 507, before anything is written."""
     folder = settings.data_root / "exports"
     folder.mkdir(parents=True, exist_ok=True)
     for stale in folder.glob("*.nc"):  # a download cut short never runs its clean-up task
@@ -150,11 +162,29 @@ def netcdf_file(settings: Settings, view: Callable[[], Any], filename: str) -> F
                 stale.unlink()  # safe under a transfer still reading it: its open file stays
         except OSError:
             pass
+    obj = reading(view)
+    size = int(obj.nbytes)
+    if size > settings.max_export_bytes:
+        raise unprocessable(list(field), f"the export is {size / 2**20:.1f} MiB before compression; this service "
+                            f"exports at most {settings.max_export_bytes / 2**20:.1f} MiB at once "
+                            "(operator setting PGT_MAX_EXPORT_BYTES): export fewer variables or a part")
+    free = shutil.disk_usage(folder).free
+    if size > free:
+        raise HTTPException(status_code=507, detail=f"the export needs up to {size / 2**20:.1f} MiB; "
+                            f"{free / 2**20:.1f} MiB are free under the service's data root")
     fd, path = tempfile.mkstemp(suffix=".nc", dir=folder)
     os.close(fd)
     try:
-        reading(lambda: queries.write_netcdf(view(), path))
+        reading(queries.write_netcdf, obj, path)
     except BaseException:
         os.unlink(path)
         raise
     return FileResponse(path, media_type=NETCDF_TYPE, filename=filename, background=BackgroundTask(os.unlink, path))
+
+
+def response_values(settings: Settings, n: int, field: list[str], hint: str) -> None:
+    """A 422 naming `field` for a JSON result of more than PGT_MAX_RESPONSE_VALUES numbers,
+    decided before anything is read."""
+    if n > settings.max_response_values:
+        raise unprocessable(field, f"the result has {n} values; a JSON result has at most "
+                            f"{settings.max_response_values} (operator setting PGT_MAX_RESPONSE_VALUES): {hint}")

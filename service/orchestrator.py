@@ -54,6 +54,7 @@ class Orchestrator:
         self._loop: threading.Thread | None = None
         self.scheduler_ok = False
         self.scheduler_error: str | None = None
+        self._dashboard: str | None = None
         self.reconnects = 0
         # cleared while the kernels compile at start (service.kernels): studies wait for the
         # one compilation instead of every worker compiling the same code at once
@@ -79,7 +80,9 @@ class Orchestrator:
 
     @property
     def dashboard_link(self) -> str | None:
-        return getattr(self.client, "dashboard_link", None) if self.client else None
+        """As found when the client connected: asking the client asks the scheduler (a blocking
+        `identity` RPC), which a request handler must never wait for."""
+        return self._dashboard if self.client is not None else None
 
     def running(self) -> list[str]:
         return [sid for sid, t in list(self._threads.items()) if t.is_alive()]
@@ -91,10 +94,15 @@ class Orchestrator:
     # -- supervisor -----------------------------------------------------------------------
     def _connect(self) -> None:
         if self.settings.scheduler:
-            self.client = Client(self.settings.scheduler, timeout=5, set_as_default=False)
+            client = Client(self.settings.scheduler, timeout=5, set_as_default=False)
         else:
-            self.client = self._cluster.enter_context(
+            client = self._cluster.enter_context(
                 connect(None, self.settings.workers, dashboard_host=self.settings.dashboard_host))
+        try:
+            self._dashboard = client.dashboard_link
+        except Exception:  # noqa: BLE001 -- no dashboard (or the scheduler went at once): none to show
+            self._dashboard = None
+        self.client = client
 
     def _disconnect(self) -> None:
         client, self.client = self.client, None

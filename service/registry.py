@@ -36,10 +36,10 @@ class InvalidTransition(ValueError):
 
 
 class IdempotencyConflict(ValueError):
-    """The idempotency key was used before with a different spec."""
+    """The idempotency key was used before with a different submission (spec or priority)."""
 
-    def __init__(self, study_id: str) -> None:
-        super().__init__(f"the Idempotency-Key was used for study {study_id} with a different spec")
+    def __init__(self, study_id: str, what: str = "a different spec") -> None:
+        super().__init__(f"the Idempotency-Key was used for study {study_id} with {what}")
         self.study_id = study_id
 
 
@@ -142,7 +142,7 @@ class Registry:
                key: str | None = None) -> tuple[StudyRecord, bool]:
         """A new queued study, or the existing one submitted with the same key and spec.
         The insert itself decides (unique key): concurrent submissions with one key create
-        one study; the same key with another spec raises IdempotencyConflict."""
+        one study; the same key with another spec or priority raises IdempotencyConflict."""
         spec = json.loads(json.dumps(spec))
         rec = StudyRecord(id=uuid.uuid4().hex, idempotency_key=key, spec=spec, state=QUEUED, priority=priority,
                           created_at=now(), cells_total=cells_total, blocks_total=blocks_total, runs=0)
@@ -159,6 +159,8 @@ class Registry:
             return self.create(spec, cells_total=cells_total, blocks_total=blocks_total, priority=priority, key=key)
         if found.spec != spec:
             raise IdempotencyConflict(found.id)
+        if (found.priority or 0) != priority:  # a retry is the same request: another priority is another one
+            raise IdempotencyConflict(found.id, f"priority {found.priority}, not {priority}")
         return found, False
 
     def get(self, study_id: str) -> StudyRecord | None:

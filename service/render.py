@@ -23,6 +23,7 @@ from worker import queries
 from worker.study import FieldError
 
 from . import plots
+from .encoding import encode
 
 
 class Busy(Exception):
@@ -154,15 +155,17 @@ def evidence_line(tr: dict) -> str:
 
 
 def trajectory(store: str, spec: dict, scan: float, x: float, y: float, periods: int, transient: bool,
-               fmt: str | None, dpi: int = 150) -> Any:
-    tr = queries.cell_trajectory(store, scan, x, y, periods, transient=transient)
+               fmt: str | None, dpi: int = 150, max_points: int = queries.TRAJECTORY_POINTS) -> bytes:
+    """The figure, or the JSON bytes (encoded here, in the render process: a long series is
+    megabytes of text the API process's event loop must not spend its time on)."""
+    tr = queries.cell_trajectory(store, scan, x, y, periods, transient=transient, max_points=max_points)
     if fmt:
         _, xn, yn, _ = _names(spec)
         what = f"cell {xn} = {tr['x']:g}, {yn} = {tr['y']:g}: {tr['motion']}"
         return plots.trajectory(tr["t"], tr["x_s1"], tr["v_s1"], tr["poincare"]["x_s1"], tr["poincare"]["v_s1"],
                                 tr["backlash"], _heading(spec, what, tr["scan"]), fmt, dpi,
                                 evidence=evidence_line(tr), transient=tr.get("transient"), capture=tr.get("capture"))
-    return {k: v for k, v in tr.items() if k not in ("backlash", "scan_name")}
+    return encode({k: v for k, v in tr.items() if k not in ("backlash", "scan_name")})
 
 
 def _lower_priority() -> None:
@@ -185,19 +188,27 @@ class Renderer:
         self._lock = threading.Lock()
         self.hits = self.misses = 0
 
+    def cached(self, key: tuple | None) -> bytes | None:
+        """A finished figure, without touching the store (callers look here first)."""
+        if key is None:
+            return None
+        with self._lock:
+            data = self._cache.get(key)
+            if data is not None:
+                self._cache.move_to_end(key)
+                self.hits += 1
+            return data
+
     async def run(self, key: tuple | None, fn, *args) -> Any:
-        if key is not None:
-            with self._lock:
-                if key in self._cache:
-                    self._cache.move_to_end(key)
-                    self.hits += 1
-                    return self._cache[key]
+        hit = self.cached(key)
+        if hit is not None:
+            return hit
         if not self._slots.acquire(blocking=False):
             raise Busy()
         try:
             result = await asyncio.wrap_future(self._pool.submit(fn, *args))
-        except FieldError:
-            raise  # the request's fault (a value off the grid): its 422, not the store's 409
+        except (FieldError, queries.NotComputed):
+            raise  # the request's (a value off the grid: 422) or the study's progress (409), not the store's fault
         except Exception as err:
             raise RenderFailed(f"{type(err).__name__}: {err}") from err
         finally:

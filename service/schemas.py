@@ -49,6 +49,15 @@ class KernelsState(BaseModel):
     error: str | None = None
 
 
+class Stale(BaseModel):
+    """A running study whose owner has not renewed its lease in time: the progress shown is
+    the last the registry took (the database cannot be written, or the owner stopped)."""
+
+    since: str
+    seconds: float
+    detail: str
+
+
 class StudyStatus(StudyPublic):
     """The record with what the page and `pgt status` show: name, tags, phase (what it waits
     for: "compiling kernels", "queued", "computing", ...) and the scan values."""
@@ -59,6 +68,7 @@ class StudyStatus(StudyPublic):
     phase: str | None = None
     kernels: KernelsState | None = None
     scan_values: list[float] | None = None
+    stale: Stale | None = None
 
 
 class StudyList(BaseModel):

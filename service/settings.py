@@ -46,6 +46,10 @@ class Settings(BaseSettings):
     max_block_steps: float = Field(default=5e10, ge=1)  # one task, worst case
     max_block_memory: int = Field(default=512 * 2**20, ge=1)  # estimated bytes of one block's arrays on a worker
     max_trajectory_steps: int = Field(default=30_000_000, ge=1)  # worst case of /trajectory: classification budget + periods
+    # -- size of what is sent back (operator limits): beyond them a 422 names the limit
+    max_trajectory_points: int = Field(default=20_000, ge=16)  # samples of a dense series (decimated to it)
+    max_response_values: int = Field(default=2_000_000, ge=1000)  # numbers in one JSON result (~40 MB)
+    max_export_bytes: int = Field(default=4 * 2**30, ge=2**20)  # one NetCDF export, before compression
     max_body_bytes: int = Field(default=1_000_000, ge=1024)
     # PNG and trajectory rendering, off the request threads
     plot_processes: int = Field(default_factory=lambda: max(1, (os.cpu_count() or 2) // 2), ge=1)
@@ -66,6 +70,7 @@ class Settings(BaseSettings):
         return (v or "").rstrip("/") or None
 
     @field_validator("workers", "max_cells", "max_steps_per_cell", "max_block_memory", "max_trajectory_steps",
+                     "max_trajectory_points", "max_response_values", "max_export_bytes",
                      "max_body_bytes", "max_running", "plot_processes", "plot_queue", mode="before")
     @classmethod
     def _whole(cls, v: Any) -> Any:

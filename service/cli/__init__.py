@@ -71,7 +71,8 @@ EXIT_CODES: tuple[tuple[type[BaseException] | tuple[type[BaseException], ...], i
     (ServiceError, _service_code, _refused),
     ((ValidationError, SpecFileError, FileExistsError), BAD_INPUT, _line),
     ((OSError, TimeoutError, httpx.HTTPError), UNREACHABLE, _unreachable),
-    (ValueError, BAD_INPUT, _line),
+    ((ValueError, httpx.InvalidURL), BAD_INPUT, _line),
+    (RecursionError, BAD_INPUT, lambda args, err: f"{eol()}pgt: the input is nested too deeply"),
 )
 
 

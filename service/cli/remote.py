@@ -16,7 +16,7 @@ from typing import Any, Callable
 from api.client import Client, default_url
 from api.spec import load_spec
 
-from .common import FAILED, OK, UNREACHABLE, CliError, count, format_seconds, positive
+from .common import FAILED, OK, UNREACHABLE, CliError, count, first_line, format_seconds, positive
 
 FETCH_FORMATS = {".nc": "netcdf", ".csv": "csv", ".png": "png", ".svg": "svg", ".pdf": "pdf"}
 FETCHABLE = {  # what -> (endpoint, formats it comes in, default suffix)
@@ -29,6 +29,21 @@ FETCHABLE = {  # what -> (endpoint, formats it comes in, default suffix)
 }
 
 Handler = Callable[[argparse.Namespace, Client], int]
+
+
+def service_url(text: str) -> str:
+    """--url: an http(s) URL with a host and, if any, a numeric port (a usage error, not a
+    traceback from deep inside the HTTP client)."""
+    import httpx
+
+    try:
+        url = httpx.URL(text)
+        url.port  # noqa: B018 -- parses the port
+    except (httpx.InvalidURL, ValueError, TypeError) as err:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a URL ({first_line(err)})") from None
+    if url.scheme not in ("http", "https") or not url.host:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an http:// or https:// URL with a host")
+    return text
 
 
 def _client(args: argparse.Namespace) -> Client:
@@ -45,7 +60,10 @@ def status_line(st: dict) -> str:
     phase = st.get("phase")
     line = (f"{st['id']} {st['state']}{f' ({phase})' if phase and phase != st['state'] else ''} "
             f"{p['fraction']:.1%} {p['cells_done']}/{p['cells_total']} cells ETA {format_seconds(eta)}")
-    return line + (f" ({st['error']})" if st.get("error") else "")
+    line += f" ({st['error']})" if st.get("error") else ""
+    if st.get("stale"):
+        line += f" [stale {st['stale']['seconds']:.0f} s: the registry has taken no progress since]"
+    return line
 
 
 def submit(args: argparse.Namespace, c: Client) -> int:
@@ -136,7 +154,7 @@ def _parser(sub: Any, name: str, help: str, handler: Handler, study_id: bool = T
     p = sub.add_parser(name, help=help)
     if study_id:
         p.add_argument("study_id", help="the study's id (as `pgt submit` printed it)")
-    p.add_argument("--url", default=default_url(), help="the service (default: $PGT_URL, else "
+    p.add_argument("--url", type=service_url, default=default_url(), help="the service (default: $PGT_URL, else "
                    "http://127.0.0.1:$PGT_PORT; now %(default)s)")
     p.add_argument("--token", default=os.environ.get("PGT_API_TOKEN") or None,
                    help="bearer token (default: $PGT_API_TOKEN)")

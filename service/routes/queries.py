@@ -1,12 +1,17 @@
 """Results of a study: JSON for programs, NetCDF for xarray (basin, bifurcation: the
 study's named view, `api.views`), PNG/SVG/PDF figures for people (the same figures the
 page shows). Values outside the study's grid are 422 naming the query field; a scan
-value with nothing computed yet is 409 (not a map of "unbounded" cells)."""
+value with nothing computed yet is 409 (not a map of "unbounded" cells).
+
+Cheap before expensive: a figure is looked up in the render cache before anything else
+(one registry read), its store reads and drawing happen in the render processes; a JSON
+result is sized from the spec before it is read (beyond PGT_MAX_RESPONSE_VALUES a 422
+names the limit) and encoded on a worker thread, never on the event loop."""
 
 from __future__ import annotations
 
 import json
-from typing import Annotated, Any
+from typing import Annotated, Callable
 
 import numpy as np
 from fastapi import APIRouter, HTTPException, Query, Response
@@ -17,7 +22,7 @@ from worker import queries
 
 from .. import limits, plots, render
 from ..deps import (Auth, Finite, OptFinite, RegistryDep, RendererDep, SettingsDep, StoreUnreadable, clean,
-                    netcdf_file, reading, record_or_404, store_of, unprocessable)
+                    json_response, netcdf_file, reading, record_or_404, response_values, store_of, unprocessable)
 
 router = APIRouter(prefix="/studies/{study_id}", tags=["queries"], dependencies=[Auth])
 
@@ -39,15 +44,34 @@ def on_grid(spec: dict, **values: float | None) -> None:
             queries.nearest_index(axes[field], v, field)  # OutOfGrid: a FieldError, 422 at ["query", field]
 
 
-async def _figure(renderer, registry, study_id: str, cache: tuple | None, fn, *args) -> Any:
-    """Run `fn` in the render processes; with `cache` (what identifies the figure within
-    the study), the result is cached per study version."""
+def _spec_of(spec: dict) -> StudySpec:
+    return StudySpec.model_validate(spec)
+
+
+def nearest_scan(spec: dict, value: float) -> float:
+    values = _spec_of(spec).scan.array()
+    return float(values[int(np.abs(values - value).argmin())])
+
+
+async def _figure(renderer, registry, settings, study_id: str, cache: tuple, fmt: str, name: Callable[[dict], str],
+                  fn, *args, check: Callable[[dict], None] | None = None) -> Response:
+    """A figure: from the cache (per study version) if it was drawn before, with one registry
+    read and no store read; else `check(spec)` (422/409 for the request), then `fn(store,
+    spec, *args)` in the render processes, which read the store themselves."""
     rec = await run_in_threadpool(record_or_404, registry, study_id)
-    key = (study_id, rec.version, *cache) if cache is not None else None
-    try:
-        return await renderer.run(key, fn, *args)
-    except render.RenderFailed as err:
-        raise StoreUnreadable(str(err)) from err
+    key = (study_id, rec.version, *cache, fmt)
+    data = renderer.cached(key)
+    if data is None:
+        if check is not None:  # validating the spec and pricing the request is work: off the loop
+            await run_in_threadpool(check, rec.spec)
+        store = await run_in_threadpool(store_of, registry, settings, study_id)
+        try:
+            data = await renderer.run(key, fn, store, rec.spec, *args)
+        except queries.NotComputed as err:
+            raise HTTPException(status_code=409, detail=str(err)) from None
+        except render.RenderFailed as err:
+            raise StoreUnreadable(str(err)) from err
+    return _as(fmt, data, name(rec.spec))
 
 
 def _as(fmt: str, data: bytes, name: str) -> Response:
@@ -60,14 +84,27 @@ def _context(registry, settings, study_id: str) -> tuple[str, dict]:
     return store, record_or_404(registry, study_id).spec
 
 
+def _grid_only(study_id: str, value: float, what: str) -> Callable[[dict], None]:
+    def check(spec: dict) -> None:
+        on_grid(spec, value=value)
+        if spec.get("samples"):
+            raise HTTPException(status_code=409, detail=f"a sampled study has no {what} over a grid: GET "
+                                f"/studies/{study_id}/samples?value={value:g} gives its sampled states by attractor")
+    return check
+
+
 @router.get("/basin", summary="Attractor labels over the initial values at one scan value")
 async def basin(study_id: str, value: Finite, registry: RegistryDep, settings: SettingsDep, renderer: RendererDep,
                 format: DataFormat = "json", dpi: Dpi = 150):
+    if format in plots.FORMATS:
+        return await _figure(renderer, registry, settings, study_id, ("basin", value, dpi), format,
+                             lambda spec: f"basin-{spec['scan']['name']}-{nearest_scan(spec, value):g}",
+                             render.basin_plot, value, format, dpi, check=_grid_only(study_id, value, "basin map"))
     store, spec = await run_in_threadpool(_context, registry, settings, study_id)
-    on_grid(spec, value=value)
-    if spec.get("samples"):
-        raise HTTPException(status_code=409, detail="a sampled study has no basin map over a grid: GET "
-                            f"/studies/{study_id}/samples?value={value:g} gives its sampled states by attractor")
+    _grid_only(study_id, value, "basin map")(spec)
+    _, nx, ny = _spec_of(spec).shape
+    if format == "json":
+        response_values(settings, 2 * nx * ny, ["query", "format"], "take the map as format=netcdf or png")
     try:
         labels = await run_in_threadpool(reading, queries.basin, store, value)
     except queries.NotComputed as err:
@@ -75,10 +112,6 @@ async def basin(study_id: str, value: Finite, registry: RegistryDep, settings: S
     if format == "netcdf":
         name = f"{study_id}-basin-{spec['scan']['name']}-{float(labels[spec['scan']['name']]):g}.nc"
         return await run_in_threadpool(netcdf_file, settings, lambda: labels, name)
-    if format != "json":
-        data = await _figure(renderer, registry, study_id, ("basin", value, format, dpi), render.basin_plot, store,
-                             spec, value, format, dpi)
-        return _as(format, data, f"basin-{spec['scan']['name']}-{float(labels[spec['scan']['name']]):g}")
     cat = queries.basin_catalogue(labels)
     xd, yd = labels.dims
     scan_value = float(labels[spec["scan"]["name"]])
@@ -92,43 +125,52 @@ async def basin(study_id: str, value: Finite, registry: RegistryDep, settings: S
         k = int(np.abs(ds.scan.values - scan_value).argmin())
         return {str(lab): p[np.isfinite(p).all(axis=1)] for lab, p in queries.attractor_points(ds, k, xn, yn).items()}
 
-    return clean({"scan_name": spec["scan"]["name"], "scan": scan_value, "x_name": xn, "y_name": yn,
-                  "x": labels[xd].values, "y": labels[yd].values, "labels": labels.values, "catalogue": cat,
-                  "partial": bool(labels.attrs.get("partial", 0)),
-                  "colors": {str(k): v for k, v in colors.items()},
-                  "reserved": {str(k): n for k, (n, _) in plots.RESERVED.items()},
-                  "points": await run_in_threadpool(reading, points)})
+    return await run_in_threadpool(json_response, {
+        "scan_name": spec["scan"]["name"], "scan": scan_value, "x_name": xn, "y_name": yn,
+        "x": labels[xd].values, "y": labels[yd].values, "labels": labels.values, "catalogue": cat,
+        "partial": bool(labels.attrs.get("partial", 0)), "colors": {str(k): v for k, v in colors.items()},
+        "reserved": {str(k): n for k, (n, _) in plots.RESERVED.items()},
+        "points": await run_in_threadpool(reading, points)})
 
 
 @router.get("/bifurcation", summary="Poincare points along the scan, coloured by branch and motion class")
 async def bifurcation(study_id: str, registry: RegistryDep, settings: SettingsDep, renderer: RendererDep,
                       coord: Annotated[str, Query(max_length=16)] = "x_s1", x: OptFinite = None, y: OptFinite = None,
                       format: DataFormat = "json", dpi: Dpi = 150):
+    def check(spec: dict) -> None:
+        on_grid(spec, x=x, y=y)
+        if coord not in spec.get("store", {}).get("poincare_coords", ["x_s1", "v_s1"]):
+            raise unprocessable(["query", "coord"], f"{coord} is not stored")
+
+    if format in plots.FORMATS:
+        return await _figure(renderer, registry, settings, study_id, ("bifurcation", coord, x, y, dpi), format,
+                             lambda spec: f"bifurcation-{coord}", render.bifurcation_plot, coord, x, y, format, dpi,
+                             check=check)
     store, spec = await run_in_threadpool(_context, registry, settings, study_id)
-    on_grid(spec, x=x, y=y)
-    if coord not in spec.get("store", {}).get("poincare_coords", ["x_s1", "v_s1"]):
-        raise unprocessable(["query", "coord"], f"{coord} is not stored")
+    check(spec)
     if format == "netcdf":
         return await run_in_threadpool(netcdf_file, settings, lambda: queries.bifurcation(store, coord, x, y),
                                        f"{study_id}-bifurcation-{coord}.nc")
-    if format != "json":
-        data = await _figure(renderer, registry, study_id, ("bifurcation", coord, x, y, format, dpi),
-                             render.bifurcation_plot, store, spec, coord, x, y, format, dpi)
-        return _as(format, data, f"bifurcation-{coord}")
+    s = _spec_of(spec)
+    n, nx, ny = s.shape
+    response_values(settings, n * (1 if x is not None else nx) * (1 if y is not None else ny)
+                    * s.integration.n_record, ["query", "format"],
+                    "take one initial value (x and y), or the points as format=netcdf")
     points = await run_in_threadpool(reading, lambda: queries.bifurcation(store, coord, x, y).load())
-    return clean({"scan_name": spec["scan"]["name"], "scan": points[spec["scan"]["name"]].values,
-                  "dims": list(points.dims), "points": points.values})
+    return await run_in_threadpool(json_response, {"scan_name": spec["scan"]["name"],
+                                                   "scan": points[spec["scan"]["name"]].values,
+                                                   "dims": list(points.dims), "points": points.values})
 
 
 @router.get("/fractions", summary="Basin fraction of every branch along the scan")
 async def fractions(study_id: str, registry: RegistryDep, settings: SettingsDep, renderer: RendererDep,
                     format: Format = "json", dpi: Dpi = 150):
+    if format in plots.FORMATS:
+        return await _figure(renderer, registry, settings, study_id, ("fractions", dpi), format,
+                             lambda spec: "fractions", render.fractions_plot, format, dpi)
     store, spec = await run_in_threadpool(_context, registry, settings, study_id)
-    if format != "json":
-        return _as(format, await _figure(renderer, registry, study_id, ("fractions", format, dpi),
-                                         render.fractions_plot, store, spec, format, dpi), "fractions")
     f = await run_in_threadpool(reading, queries.fractions, store)
-    return clean({"scan_name": spec["scan"]["name"], "scan": f["scan"],
+    return await run_in_threadpool(json_response, {"scan_name": spec["scan"]["name"], "scan": f["scan"],
                   "branches": {str(b): v for b, v in f["branches"].items()},
                   "reserved": {plots.RESERVED[r][0]: v for r, v in f["reserved"].items()},
                   # the binomial standard error sqrt(S (1 - S) / N) of every fraction, N per scan
@@ -156,34 +198,38 @@ async def samples(study_id: str, value: Finite, registry: RegistryDep, settings:
                   label: Annotated[int | None, Query(ge=-3, le=10**6)] = None,
                   branch: Annotated[int | None, Query(ge=-3, le=10**6)] = None,
                   format: Format = "json", dpi: Dpi = 150):
-    store, spec = await run_in_threadpool(_context, registry, settings, study_id)
-    on_grid(spec, value=value)
     names = [c.strip() for c in coords.split(",")] if coords else None
-    if format != "json":
+    if format in plots.FORMATS:
         names = names or ["x_s1", "v_s1"]
         if len(names) != 2:
             raise unprocessable(["query", "coords"], f"a figure needs two coordinates, got {len(names)}")
+        return await _figure(renderer, registry, settings, study_id, ("samples", value, tuple(names), label, branch,
+                                                                      dpi), format,
+                             lambda spec: f"samples-{spec['scan']['name']}-{nearest_scan(spec, value):g}",
+                             render.samples_plot, value, names, label, branch, format, dpi,
+                             check=lambda spec: on_grid(spec, value=value))
+    store, spec = await run_in_threadpool(_context, registry, settings, study_id)
+    on_grid(spec, value=value)
+    _, nx, ny = _spec_of(spec).shape
+    response_values(settings, nx * ny * (3 + (len(names) if names else 12)), ["query", "coords"],
+                    "ask for fewer coordinates, one label or branch, or the figure")
     try:
         frame = await run_in_threadpool(reading, queries.sampled_states, store, value, names, label, branch)
     except queries.NotComputed as err:
         raise HTTPException(status_code=409, detail=str(err)) from None
-    if format != "json":
-        data = await _figure(renderer, registry, study_id, ("samples", value, tuple(names), label, branch, format, dpi),
-                             render.samples_plot, store, spec, value, names, label, branch, format, dpi)
-        return _as(format, data, f"samples-{spec['scan']['name']}-{frame.attrs['scan']:g}")
-    return clean({"scan_name": spec["scan"]["name"], "scan": frame.attrs["scan"], "columns": list(frame.columns),
-                  "rows": frame.to_numpy().tolist()})
+    return await run_in_threadpool(json_response, {"scan_name": spec["scan"]["name"], "scan": frame.attrs["scan"],
+                                                   "columns": list(frame.columns), "rows": frame.to_numpy()})
 
 
 @router.get("/dsr", summary="DSR, DIR and BDIR per branch along the scan")
 async def dsr(study_id: str, registry: RegistryDep, settings: SettingsDep, renderer: RendererDep,
               format: Format = "json", dpi: Dpi = 150):
+    if format in plots.FORMATS:
+        return await _figure(renderer, registry, settings, study_id, ("dsr", dpi), format, lambda spec: "rates",
+                             render.rates_plot, format, dpi)
     store, spec = await run_in_threadpool(_context, registry, settings, study_id)
-    if format != "json":
-        return _as(format, await _figure(renderer, registry, study_id, ("dsr", format, dpi), render.rates_plot,
-                                         store, spec, format, dpi), "rates")
     r = await run_in_threadpool(reading, queries.rate_curves, store)
-    return clean({"scan_name": spec["scan"]["name"], "scan": r["scan"], "mean_dsr": r["mean"]["dsr"],
+    return await run_in_threadpool(json_response, {"scan_name": spec["scan"]["name"], "scan": r["scan"], "mean_dsr": r["mean"]["dsr"],
                   "mean": r["mean"], "branches": {str(b): v for b, v in r["branches"]["dsr"].items()},
                   "rates": {name: {str(b): v for b, v in c.items()} for name, c in r["branches"].items()}})
 
@@ -211,28 +257,29 @@ def events(study_id: str, registry: RegistryDep, settings: SettingsDep,
 @router.get("/branches", summary="Fig. 15-style branch diagram: responses along the scan and their bifurcations")
 async def branches(study_id: str, registry: RegistryDep, settings: SettingsDep, renderer: RendererDep,
                    format: Format = "json", dpi: Dpi = 150):
+    if format in plots.FORMATS:
+        return await _figure(renderer, registry, settings, study_id, ("branches", dpi), format,
+                             lambda spec: "branches", render.branches_plot, format, dpi)
     store, spec = await run_in_threadpool(_context, registry, settings, study_id)
-    if format != "json":
-        return _as(format, await _figure(renderer, registry, study_id, ("branches", format, dpi),
-                                         render.branches_plot, store, spec, format, dpi), "branches")
     nodes = await run_in_threadpool(reading, queries.branch_nodes, store)
     ev = await run_in_threadpool(reading, lambda: queries.events(store).to_dict("records"))
-    return clean({"scan_name": spec["scan"]["name"], "nodes": nodes, "events": ev})
+    return await run_in_threadpool(json_response, {"scan_name": spec["scan"]["name"], "nodes": nodes, "events": ev})
 
 
 @router.get("/sections", summary="Crossings of the sections Pi_s and Pi_b along the scan (Figs. 10b/12b)")
 async def sections(study_id: str, registry: RegistryDep, settings: SettingsDep, renderer: RendererDep,
                    format: Format = "json", dpi: Dpi = 150,
                    section: Annotated[int | None, Query(ge=-1, le=1)] = None):
-    store, spec = await run_in_threadpool(_context, registry, settings, study_id)
     if section == 0:
         raise unprocessable(["query", "section"], "1 (Pi_s) or -1 (Pi_b)")
-    if format != "json":
-        return _as(format, await _figure(renderer, registry, study_id, ("sections", format, dpi),
-                                         render.sections_plot, store, spec, format, dpi), "sections")
+    if format in plots.FORMATS:
+        return await _figure(renderer, registry, settings, study_id, ("sections", dpi), format,
+                             lambda spec: "sections", render.sections_plot, format, dpi)
+    store, spec = await run_in_threadpool(_context, registry, settings, study_id)
     frame = await run_in_threadpool(reading, queries.sections, store, section)
-    return clean({"scan_name": spec["scan"]["name"], "columns": list(frame.columns),
-                  "rows": frame.to_numpy().tolist()})
+    response_values(settings, frame.size, ["query", "section"], "ask for one section, or the figure")
+    return await run_in_threadpool(json_response, {"scan_name": spec["scan"]["name"], "columns": list(frame.columns),
+                                                   "rows": frame.to_numpy()})
 
 
 @router.get("/trajectory", summary="One stored cell: its stored class and evidence, its attractor drawn from its "
@@ -243,21 +290,40 @@ async def trajectory(study_id: str, scan: Finite, x: Finite, y: Finite, registry
                      transient: Annotated[bool, Query(description="also the transient from t = 0 (x_s1, v_s1 at "
                                                       "every t = k T), replayed for exactly the stored transient, "
                                                       "with the capture point")] = False,
+                     max_points: Annotated[int | None, Query(ge=16, le=10**9, description="samples of the dense "
+                                                             "series (and periods of the transient) sent at most: "
+                                                             "beyond, every stride-th is kept (`stride` says which); "
+                                                             "default and upper limit: the operator's "
+                                                             "PGT_MAX_TRAJECTORY_POINTS")] = None,
                      format: Format = "json", dpi: Dpi = 150):
+    points = settings.max_trajectory_points if max_points is None else max_points
+    if points > settings.max_trajectory_points:
+        raise unprocessable(["query", "max_points"], f"at most {settings.max_trajectory_points} points "
+                            "(operator setting PGT_MAX_TRAJECTORY_POINTS); longer series are decimated to it")
+
+    def check(spec: dict) -> None:
+        on_grid(spec, scan=scan, x=x, y=y)
+        steps = limits.trajectory_steps(spec, periods, scan, transient)
+        if steps > settings.max_trajectory_steps:
+            raise unprocessable(["query", "periods"], f"worst case {steps} RK4 steps (the periods drawn, and the "
+                                f"replayed transient if asked for); at most {settings.max_trajectory_steps} "
+                                "(PGT_MAX_TRAJECTORY_STEPS)")
+
+    if format in plots.FORMATS:
+        return await _figure(renderer, registry, settings, study_id,
+                             ("trajectory", scan, x, y, periods, transient, dpi, points), format,
+                             lambda spec: "trajectory", render.trajectory, scan, x, y, periods, transient, format,
+                             dpi, points, check=check)
     store, spec = await run_in_threadpool(_context, registry, settings, study_id)
-    on_grid(spec, scan=scan, x=x, y=y)
-    steps = limits.trajectory_steps(spec, periods, scan, transient)
-    if steps > settings.max_trajectory_steps:
-        raise unprocessable(["query", "periods"], f"worst case {steps} RK4 steps (the periods drawn, and the replayed "
-                            f"transient if asked for); at most {settings.max_trajectory_steps} "
-                            "(PGT_MAX_TRAJECTORY_STEPS)")
-    if format != "json":
-        return _as(format, await _figure(renderer, registry, study_id,
-                                         ("trajectory", scan, x, y, periods, transient, format, dpi),
-                                         render.trajectory, store, spec, scan, x, y, periods, transient, format,
-                                         dpi), "trajectory")
-    return clean(await _figure(renderer, registry, study_id, None, render.trajectory, store, spec, scan, x, y,
-                               periods, transient, None))
+    await run_in_threadpool(check, spec)
+    try:  # integrated and encoded in a render process: the bytes come back
+        data = await renderer.run(None, render.trajectory, store, spec, scan, x, y, periods, transient, None, dpi,
+                                  points)
+    except queries.NotComputed as err:
+        raise HTTPException(status_code=409, detail=str(err)) from None
+    except render.RenderFailed as err:
+        raise StoreUnreadable(str(err)) from err
+    return json_response(data)
 
 
 @router.get("/escape-rates", summary="Escape rate from the chaotic set per scan value (transient chaos)")
@@ -266,39 +332,41 @@ async def escape_rates(study_id: str, registry: RegistryDep, settings: SettingsD
     """kappa per period with its standard error (or a 95 % bound without an escape), the
     escapes and cell-periods it rests on, the cells left chaotic transients, and the
     Kaplan-Meier survival curve; a figure draws the survival curves with their fits."""
+    if format in plots.FORMATS:
+        return await _figure(renderer, registry, settings, study_id, ("survival", dpi), format,
+                             lambda spec: "survival", render.survival_plot, format, dpi)
     store, spec = await run_in_threadpool(_context, registry, settings, study_id)
     if format == "netcdf":
         return await run_in_threadpool(netcdf_file, settings, lambda: queries.survival(store),
                                        f"{study_id}-survival.nc")
-    if format != "json":
-        return _as(format, await _figure(renderer, registry, study_id, ("survival", format, dpi), render.survival_plot,
-                                         store, spec, format, dpi), "survival")
     frame = await run_in_threadpool(reading, queries.escape_rates, store)
     if frame.empty:
         raise HTTPException(status_code=409, detail="the study is not labelled yet: escape rates come with it")
     curves = await run_in_threadpool(reading, lambda: queries.survival(store).load())
-    return clean({"scan_name": spec["scan"]["name"], "columns": list(frame.columns),
-                  "rows": frame.to_numpy().tolist(), "survival_time": curves["survival_time"].values,
-                  "survival": curves.values})
+    return await run_in_threadpool(json_response, {
+        "scan_name": spec["scan"]["name"], "columns": list(frame.columns), "rows": frame.to_numpy(),
+        "survival_time": curves["survival_time"].values, "survival": curves.values})
 
 
 @router.get("/lifetime", summary="Transient-lifetime map: how long each initial value wanders before capture")
 async def lifetime(study_id: str, value: Finite, registry: RegistryDep, settings: SettingsDep,
                    renderer: RendererDep, format: DataFormat = "json", dpi: Dpi = 150):
+    if format in plots.FORMATS:
+        return await _figure(renderer, registry, settings, study_id, ("lifetime", value, dpi), format,
+                             lambda spec: "lifetime", render.lifetime_plot, value, format, dpi,
+                             check=_grid_only(study_id, value, "lifetime map"))
     store, spec = await run_in_threadpool(_context, registry, settings, study_id)
-    on_grid(spec, value=value)
-    if spec.get("samples"):
-        raise HTTPException(status_code=409, detail="a sampled study has no map over a grid")
+    _grid_only(study_id, value, "lifetime map")(spec)
+    _, nx, ny = _spec_of(spec).shape
+    if format == "json":
+        response_values(settings, 2 * nx * ny, ["query", "format"], "take the map as format=netcdf or png")
     try:
         times = await run_in_threadpool(reading, queries.lifetime_map, store, value)
     except queries.NotComputed as err:
         raise HTTPException(status_code=409, detail=str(err)) from None
     if format == "netcdf":
         return await run_in_threadpool(netcdf_file, settings, lambda: times, f"{study_id}-lifetime-{value:g}.nc")
-    if format != "json":
-        return _as(format, await _figure(renderer, registry, study_id, ("lifetime", value, format, dpi),
-                                         render.lifetime_plot, store, spec, value, format, dpi), "lifetime")
     xd, yd = times.dims
-    return clean({"scan_name": spec["scan"]["name"], "scan": float(times[spec["scan"]["name"]]),
+    return await run_in_threadpool(json_response, {"scan_name": spec["scan"]["name"], "scan": float(times[spec["scan"]["name"]]),
                   "x_name": xd, "y_name": yd, "x": times[xd].values, "y": times[yd].values,
                   "transient_periods": times.values, "captured": json.loads(times.attrs["captured_json"])})

@@ -16,8 +16,24 @@ from ..deps import Auth, RegistryDep, SettingsDep, netcdf_file, reading, store_o
 router = APIRouter(prefix="/studies/{study_id}", tags=["store"], dependencies=[Auth])
 
 
+# longest key a store object can have: a name the file system refuses (ENAMETOOLONG, a NUL
+# byte) is a 422 for the path, not an OSError from deep in the lookup
+MAX_NAME_BYTES, MAX_PATH_BYTES = 255, 1024
+
+
+def _key_or_422(path: str) -> None:
+    raw = path.encode("utf-8", "surrogateescape")
+    if "\x00" in path:
+        raise unprocessable(["path", "path"], "a store key has no NUL byte")
+    if len(raw) > MAX_PATH_BYTES or any(len(part.encode("utf-8", "surrogateescape")) > MAX_NAME_BYTES
+                                        for part in path.split("/")):
+        raise unprocessable(["path", "path"], f"a store key has names of at most {MAX_NAME_BYTES} bytes and "
+                            f"{MAX_PATH_BYTES} bytes in all")
+
+
 @router.get("/zarr/{path:path}", summary="A file of the study's Zarr store (xarray.open_zarr over HTTP)")
 def zarr_file(study_id: str, path: str, registry: RegistryDep, settings: SettingsDep) -> Response:
+    _key_or_422(path)
     url = store_of(registry, settings, study_id)
     if not settings.local_stores:  # an object store: relayed, keys confined by read_key
         try:
@@ -26,8 +42,12 @@ def zarr_file(study_id: str, path: str, registry: RegistryDep, settings: Setting
             raise HTTPException(status_code=404, detail="not in the store") from None
         return Response(content=data, media_type="application/octet-stream")
     root = Path(url).resolve()
-    target = (root / path).resolve()
-    if root not in target.parents and target != root or not target.is_file():
+    try:
+        target = (root / path).resolve()
+        found = (root in target.parents or target == root) and target.is_file()
+    except (OSError, ValueError):  # what the file system still refuses: nothing of the store
+        found = False
+    if not found:
         raise HTTPException(status_code=404, detail="not in the store")
     return FileResponse(target, media_type="application/octet-stream")
 
@@ -65,7 +85,7 @@ def export(study_id: str, registry: RegistryDep, settings: SettingsDep,
                 raise unprocessable(["query", "variables"], f"not in the study: {', '.join(unknown) or '(none given)'}"
                                     f" (variables: {', '.join(sorted(ds.data_vars))})")
             ds = ds[names]
-        return netcdf_file(settings, lambda: ds, f"{study_id}-{table}.nc")
+        return netcdf_file(settings, lambda: ds, f"{study_id}-{table}.nc", field=("query", "variables"))
 
     def frame():
         ds = queries.open_study(store)

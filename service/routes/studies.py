@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+from datetime import datetime, timezone
 from typing import Annotated
 
 from fastapi import APIRouter, Body, Header, HTTPException, Query, Response
@@ -11,7 +13,8 @@ from api.spec import SpecFileError, StudySpec, load_spec
 from worker.study import Study
 
 from .. import limits
-from ..deps import Auth, KernelsDep, OrchestratorDep, RegistryDep, SettingsDep, record_or_404, unprocessable
+from ..deps import (Auth, FastLaneDep, KernelsDep, OrchestratorDep, RegistryDep, SettingsDep, record_or_404,
+                    unprocessable)
 from ..kernels import KernelWarmup
 from ..registry import CANCELLED, DONE, FAILED, QUEUED, RUNNING, STATES, StudyRecord
 from ..schemas import StudyList, StudyPublic, StudyStatus
@@ -41,6 +44,13 @@ def described(rec: StudyRecord, kernels: KernelWarmup) -> dict:
             out["phase"] = "starting" if rec.state == RUNNING else "queued"
     else:
         out["phase"] = rec.state if rec.state != RUNNING else "computing"
+    late = time.time() - rec.lease_expires if rec.state == RUNNING and rec.lease_expires is not None else 0.0
+    if late > 0:
+        out["stale"] = {"since": datetime.fromtimestamp(rec.lease_expires, timezone.utc).isoformat(),
+                        "seconds": round(late, 1),
+                        "detail": "the owner has not renewed its lease: this is the last progress the registry "
+                                  "took (its database cannot be written, or the owner stopped and another "
+                                  "process will take the study over)"}
     return out
 
 
@@ -82,17 +92,17 @@ def submit_text(response: Response, registry: RegistryDep, settings: SettingsDep
 
 @router.get("", summary="List studies, newest first", response_model=StudyList,
             response_model_exclude_unset=True)
-def list_studies(registry: RegistryDep, kernels: KernelsDep,
-                 state: Annotated[str | None, Query(pattern="^(" + "|".join(STATES) + ")$")] = None,
-                 offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
-                 limit: Annotated[int, Query(ge=1, le=500)] = 50) -> dict:
-    rows, total = registry.list(state, offset, limit)
-    return {"total": total, "offset": offset, "limit": limit, "items": [described(r, kernels) for r in rows]}
+async def list_studies(registry: RegistryDep, kernels: KernelsDep, lane: FastLaneDep,
+                       state: Annotated[str | None, Query(pattern="^(" + "|".join(STATES) + ")$")] = None,
+                       offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
+                       limit: Annotated[int, Query(ge=1, le=500)] = 50) -> dict:
+    def read() -> dict:
+        rows, total = registry.list(state, offset, limit)
+        return {"total": total, "offset": offset, "limit": limit, "items": [described(r, kernels) for r in rows]}
+    return await lane.run(read)
 
 
-@router.get("/{study_id}", summary="State, progress, ETA and phase of a study", response_model=StudyStatus,
-            response_model_exclude_unset=True)
-def status(study_id: str, registry: RegistryDep, kernels: KernelsDep) -> dict:
+def _status(registry, kernels: KernelWarmup, study_id: str) -> dict:
     rec = record_or_404(registry, study_id)
     out = described(rec, kernels)
     try:  # the page's scan slider; a registry row from an older spec version may not validate
@@ -100,6 +110,13 @@ def status(study_id: str, registry: RegistryDep, kernels: KernelsDep) -> dict:
     except ValueError:
         out["scan_values"] = None
     return out
+
+
+@router.get("/{study_id}", summary="State, progress, ETA and phase of a study", response_model=StudyStatus,
+            response_model_exclude_unset=True)
+async def status(study_id: str, registry: RegistryDep, kernels: KernelsDep, lane: FastLaneDep) -> dict:
+    """On the fast lane (service.deps.FastLane): one registry read, never behind store reads."""
+    return await lane.run(_status, registry, kernels, study_id)
 
 
 @router.post("/{study_id}/cancel", status_code=202, response_model=StudyPublic, response_model_exclude_unset=True)

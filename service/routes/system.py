@@ -7,11 +7,10 @@ from typing import Annotated
 
 from fastapi import APIRouter, Header, Request
 from fastapi.responses import JSONResponse
-from starlette.concurrency import run_in_threadpool
 
 from worker.study import parameter_table
 
-from ..deps import KernelsDep, OrchestratorDep, RegistryDep, SettingsDep, clean, token_ok
+from ..deps import FastLaneDep, KernelsDep, OrchestratorDep, RegistryDep, SettingsDep, clean, token_ok
 from ..schemas import Health, Parameters
 
 router = APIRouter(tags=["service"])
@@ -24,13 +23,16 @@ async def health() -> dict:
 
 @router.get("/ready")
 async def ready(request: Request, registry: RegistryDep, orchestrator: OrchestratorDep, settings: SettingsDep,
-                kernels: KernelsDep, authorization: Annotated[str | None, Header()] = None) -> JSONResponse:
+                kernels: KernelsDep, lane: FastLaneDep,
+                authorization: Annotated[str | None, Header()] = None) -> JSONResponse:
     """Ready when the scheduler is connected and the database answers, checked within
     ~3 s; `kernels` says whether the first compilation is still running (studies wait for
-    it); the dashboard link only for authenticated callers (the dashboard has no auth)."""
+    it); the dashboard link only for authenticated callers (the dashboard has no auth).
+    Nothing here waits on the scheduler: its state and dashboard link are what the
+    orchestrator last saw (a blocking RPC to a scheduler that just died gave a 500)."""
     scheduler = orchestrator.scheduler_ok or not request.app.state.start_orchestrator
     try:
-        await asyncio.wait_for(run_in_threadpool(registry.ping), timeout=3)
+        await asyncio.wait_for(lane.run(registry.ping), timeout=3)
         database, db_error = True, None
     except Exception as err:  # timeout or a driver error: either way not ready
         database, db_error = False, type(err).__name__
