@@ -9,10 +9,15 @@ from worker.study import SpecError, Study
 from .settings import Settings
 
 
-def total_steps(study: Study) -> float:
+# Every count below is a Python integer (exact at any size) built from the Python ints of
+# Study.steps_per_period: numpy's int64 wrapped around for omega -> 0 and let such a study
+# through the check (issue 20).
+
+
+def total_steps(study: Study) -> int:
     """Worst case RK4 steps of the study: every cell to its budget at its own scan value."""
     _, nx, ny = study.shape
-    return float(nx * ny * study.worst_case_periods() * study.steps_per_period().sum())
+    return nx * ny * int(study.worst_case_periods()) * sum(int(v) for v in study.steps_per_period())
 
 
 def steps_per_cell(study: Study) -> int:
@@ -20,7 +25,7 @@ def steps_per_cell(study: Study) -> int:
     undetermined) plus a recorded window with its tangent, at the scan value with the most
     steps per period (the step follows the fastest natural period, so small omega costs
     more per period). Typical cells resolve far earlier (bench/orbits.py)."""
-    return int(study.worst_case_periods() * study.steps_per_period().max())
+    return int(study.worst_case_periods()) * max(int(v) for v in study.steps_per_period())
 
 
 def block_cells(study: Study) -> int:
@@ -61,7 +66,7 @@ def check(study: Study, settings: Settings) -> None:
                         f"per period of the scan); at most "
                         f"{settings.max_steps_per_cell} (PGT_MAX_STEPS_PER_CELL)")
     total = total_steps(study)
-    if total > settings.max_total_steps:
+    if total > settings.max_total_steps:  # an int against a float: exact comparison in Python
         raise SpecError("integration", f"{n} cells: {total:.3g} RK4 steps in the worst case; at most "
                                        f"{settings.max_total_steps:.3g} per study (PGT_MAX_TOTAL_STEPS)")
     per_block = block_cells(study) * steps
@@ -83,4 +88,4 @@ def trajectory_steps(spec: dict, periods: int, scan: float | None = None, transi
     study = Study.from_spec(spec)
     spp = study.steps_per_period()
     k = int(np.abs(study.scan_values - scan).argmin()) if scan is not None else int(spp.argmax())
-    return int(((study.worst_case_periods() if transient else 0) + periods) * spp[k])
+    return ((int(study.worst_case_periods()) if transient else 0) + int(periods)) * int(spp[k])

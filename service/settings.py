@@ -49,7 +49,7 @@ class Settings(BaseSettings):
     # -- size of what is sent back (operator limits): beyond them a 422 names the limit
     max_trajectory_points: int = Field(default=20_000, ge=16)  # samples of a dense series (decimated to it)
     max_response_values: int = Field(default=2_000_000, ge=1000)  # numbers in one JSON result (~40 MB)
-    max_export_bytes: int = Field(default=4 * 2**30, ge=2**20)  # one NetCDF export, before compression
+    max_export_bytes: int = Field(default=4 * 2**30, ge=1024)  # one NetCDF export, before compression
     max_body_bytes: int = Field(default=1_000_000, ge=1024)
     # PNG and trajectory rendering, off the request threads
     plot_processes: int = Field(default_factory=lambda: max(1, (os.cpu_count() or 2) // 2), ge=1)

@@ -12,6 +12,7 @@ import pgtcore
 from pgtcore.evaluate import KNOWN_ORBITS
 
 from .store import CELL_VARIABLES, StudyStore
+from .study import Study
 
 # A slice is one pgtcore.evaluate call: the cancel flag is checked between slices, so its
 # cost bounds how long a cancelled block keeps its worker busy (~1 s at ~5e6 RK4 steps/s
@@ -19,7 +20,7 @@ from .store import CELL_VARIABLES, StudyStore
 # rule looks at the whole block: pgtcore.settle_batch), so any slice size gives the result
 # of one call on the whole block (tests/study/test_slices.py).
 SLICE_STEPS = 5_000_000
-MIN_SLICE, MAX_SLICE = 16, 64
+MIN_SLICE, MAX_SLICE = 1, 64
 
 
 def cell_outputs(r: pgtcore.Evaluation, poincare_index: list[int]) -> dict[str, np.ndarray]:
@@ -31,11 +32,13 @@ def cell_outputs(r: pgtcore.Evaluation, poincare_index: list[int]) -> dict[str, 
     return out
 
 
-def slice_cells(settings: dict) -> int:
-    """Cells per evaluate call, from the spec's cheapest plausible cost per cell (the
-    minimum transient: shooting usually stops well before its budget)."""
-    steps = (max(int(settings.get("n_transient", 32)), 1) + int(settings.get("n_record", 64))) \
-        * int(settings.get("steps_per_period", 256))
+def slice_cells(study: Study) -> int:
+    """Cells per evaluate call, from the study's worst case per cell (its whole transient
+    budget with shooting, at the most steps per period of its scan): a slice whose cells all
+    run to the budget still ends within SLICE_STEPS, so a cancel is seen within ~1 s however
+    the cells behave. Sizing from the minimum transient let one legal 16-cell slice of
+    chaotic cells run for 35 s after a cancel."""
+    steps = int(study.worst_case_periods()) * int(study.steps_per_period().max())
     return int(min(MAX_SLICE, max(MIN_SLICE, SLICE_STEPS // max(steps, 1))))
 
 
@@ -90,7 +93,7 @@ def evaluate_block(store_url: str, block: tuple[int, int, int], storage_options:
     root = store.group("r+")
     spec = study.spec
     settings = spec.integration.kernel_settings()
-    size = slice_cells(settings)
+    size = slice_cells(study)
     _, bx, by = block
     scan_blocks = range(study.block_grid[0]) if spec.mode == "continuation" else [block[0]]
     idx = study.poincare_index()

@@ -20,6 +20,9 @@ from api.spec import MAX_MAGNITUDE, SCAN_ALIASES, StudySpec, load_spec
 from . import sampling
 
 _PERIOD_ONLY = {"omega", "eps1", "eps2", "F1", "F2", "D1", "D2"}  # leave the natural frequencies alone
+# the most RK4 steps of one period a study may need: exactly representable in float64 and
+# far from int64's end, so no step count (times cells, periods) wraps around unseen
+MAX_STEPS_PER_PERIOD = 2**53
 
 
 def _kinds() -> dict[str, str]:
@@ -206,14 +209,28 @@ class Study:
 
     def steps_per_period(self) -> np.ndarray:
         """RK4 steps per period at every scan value (the step follows the fastest natural
-        period, so small omega costs more per period)."""
+        period, so small omega costs more per period). Computed in float64 and exact Python
+        integers, never a wrapping int64: an omega so small that a period needs more than
+        MAX_STEPS_PER_PERIOD steps is a SpecError naming the value and the lower bound."""
         cfg = pgtcore.Integration(**self.spec.integration.kernel_settings())
         if set(self.spec.scan.targets) <= _PERIOD_ONLY:  # one eigenvalue problem for the whole scan
             base = self.params_at(0)
             h_max = 2 * np.pi / pgtcore.fastest_natural_frequency(base) / cfg.steps_per_natural_period
             omega = self.scan_values if "omega" in self.spec.scan.targets else np.full(self.shape[0], base.omega)
-            return np.maximum(cfg.steps_per_period, np.ceil(2 * np.pi / omega / h_max - 1e-9)).astype(np.int64)
-        return np.array([pgtcore.effective_steps_per_period(self.params_at(k), cfg) for k in range(self.shape[0])])
+            with np.errstate(over="ignore", divide="ignore"):
+                steps = np.maximum(float(cfg.steps_per_period), np.ceil(2 * np.pi / omega / h_max - 1e-9))
+        else:
+            steps = np.array([float(pgtcore.effective_steps_per_period(self.params_at(k), cfg))
+                              for k in range(self.shape[0])])
+        too_many = ~np.isfinite(steps) | (steps > MAX_STEPS_PER_PERIOD)
+        if too_many.any():
+            k = int(np.argmax(too_many))
+            omega_k = float(self.params_at(k).omega)
+            field = f"scan.values[{k}]" if "omega" in self.spec.scan.targets else "params.omega"
+            lowest = omega_k * float(steps[k]) / MAX_STEPS_PER_PERIOD if np.isfinite(steps[k]) else float("nan")
+            raise SpecError(field, f"omega = {omega_k:g} needs {float(steps[k]):.3g} RK4 steps per period; at most "
+                                   f"2**53 ({MAX_STEPS_PER_PERIOD:.3g}) can be counted: omega >= {lowest:.3g} here")
+        return steps.astype(np.int64)
 
     # -- layout ---------------------------------------------------------------------------
     @property

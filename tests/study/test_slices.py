@@ -67,7 +67,7 @@ def test_a_cancelled_block_stops_between_slices_without_a_marker(tmp_path):
     url = str(tmp_path / "c.zarr")
     store = StudyStore(url)
     store.create(Study.from_spec(spec))
-    assert blocks.slice_cells(Study.from_spec(spec).spec.integration.kernel_settings()) < 64  # several slices
+    assert blocks.slice_cells(Study.from_spec(spec)) < 64  # several slices
     store.request_cancel()
     assert evaluate_block(url, (0, 0, 0))["cancelled"]  # flag set before: returns before any slice
     store.clear_cancel()
@@ -89,3 +89,17 @@ def test_shooting_in_one_cell_slices_is_bit_identical_too(tmp_path, monkeypatch)
     monkeypatch.setattr(blocks, "SLICE_STEPS", 1)
     kinds = _compare(tmp_path, SPEC)
     assert len(kinds - {("captured", True), ("captured", False)}) >= 3, kinds
+
+
+def test_slices_are_sized_from_the_transient_budget_not_the_minimum_transient():
+    """Issue 20: n_transient 32 but a budget of 20000 periods: a cell may run 20032+ periods,
+    so a slice holds the cells that fit SLICE_STEPS at that cost (one, here), not 16."""
+    cheap = {**SPEC, "integration": {"n_transient": 32, "transient_budget": 64, "n_record": 16,
+                                     "steps_per_period": 128}}
+    costly = {**SPEC, "integration": {"n_transient": 32, "transient_budget": 20000, "n_record": 16,
+                                      "steps_per_period": 128}}
+    study = Study.from_spec(costly)
+    worst = study.worst_case_periods() * int(study.steps_per_period().max())
+    assert blocks.slice_cells(study) == max(1, blocks.SLICE_STEPS // worst) <= 2
+    assert blocks.slice_cells(study) * worst <= max(worst, blocks.SLICE_STEPS)  # a slice ends within SLICE_STEPS
+    assert blocks.slice_cells(Study.from_spec(cheap)) > 16
