@@ -218,7 +218,11 @@ def test_status_says_stale_while_the_registry_cannot_be_written(svc):
     lock.execute("BEGIN IMMEDIATE")  # holds the write lock: every write of the service waits, then fails
     try:
         st = wait_for(lambda: (s := client.status(sid)).get("stale") and s, 30, "a stale sign")
-        assert st["state"] == "running" and st["stale"]["seconds"] > 0 and "lease" in st["stale"]["detail"]
+        assert st["state"] == "running" and st["stale"]["seconds"] >= 0 and "lease" in st["stale"]["detail"]
+        time.sleep(1.5)
+        later = client.status(sid)  # reads still answer; the sign grows, the progress stands still
+        assert later["stale"]["seconds"] >= st["stale"]["seconds"] + 1
+        assert later["progress"]["cells_done"] == st["progress"]["cells_done"]
     finally:
         lock.execute("ROLLBACK")
         lock.close()
