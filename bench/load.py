@@ -1,20 +1,24 @@
-"""Load isolation: status latency idle vs under PNG load, on one service process.
+"""Load isolation: status latency idle, under clients drawing distinct PNGs, and under clients
+fetching one cached PNG, on one service process.
 
-Starts the service on 127.0.0.1 (own data directory, LocalCluster), computes a small study,
-then measures GET /studies/{id} latency alone and while PNG requests (basin maps, cached
-after the first; phase portraits at new initial values, each one integrated and rendered)
-run concurrently. Bounded: at most --requests PNG requests and --seconds of load; it stops
-by itself. Prints p50/p99 and the ratio; goal: status p99 under load within 10x of idle,
-no errors.
+Starts the service on 127.0.0.1 (own data directory, LocalCluster of one worker), computes a
+small study, then measures GET /studies/{id} latency
+  1. idle (no other request),
+  2. while --concurrency clients each ask for basin PNGs no one asked for before (a distinct
+     (value, dpi) every request: every one is drawn in the render processes),
+  3. while --concurrency clients ask for one PNG that is cached.
+Bounded: at most --requests PNG requests (distinct) / --cached-requests (cached) and --seconds
+of load per phase; it stops by itself. Prints p50/p99 of each and the p99 ratio to idle;
+goal: status p99 under load within 10x of idle, no errors.
 
-    .venv/bin/python bench/load.py [--concurrency 16] [--requests 300] [--seconds 60]
+    .venv/bin/python bench/load.py [--concurrency 40] [--requests 200] [--cached-requests 4000] [--seconds 60]
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import os
-import random
 import signal
 import socket
 import subprocess
@@ -34,6 +38,7 @@ SPEC = {
     "integration": {"n_transient": 60, "n_record": 16, "steps_per_period": 128},
     "store": {"chunk_scan": 1, "chunk_x": 3, "chunk_y": 4},
 }
+VALUES = (4.4, 4.3, 4.2)
 
 
 def _port() -> int:
@@ -52,19 +57,68 @@ def _status_samples(http: httpx.Client, sid: str, stop: threading.Event, limit: 
         if stop.is_set():
             return
         t = time.perf_counter()
-        r = http.get(f"/studies/{sid}")
+        try:
+            code = http.get(f"/studies/{sid}").status_code
+        except httpx.HTTPError:
+            code = -1
         out.append(time.perf_counter() - t)
-        if r.status_code != 200:
-            errors.append(r.status_code)
+        if code != 200:
+            errors.append(code)
         time.sleep(0.01)
+
+
+def _phase(url: str, sid: str, concurrency: int, budget: int, seconds: float, next_params) -> dict:
+    """`concurrency` clients sending basin PNG requests (params from next_params()) until
+    `budget` requests or `seconds` are spent, status sampled meanwhile."""
+    stop = threading.Event()
+    lat: list[float] = []
+    codes: dict[int, int] = {}
+    left = [budget]
+    lock = threading.Lock()
+
+    def client() -> None:
+        with httpx.Client(base_url=url, timeout=300) as h:
+            while not stop.is_set():
+                with lock:
+                    if left[0] <= 0:
+                        return
+                    left[0] -= 1
+                    params = next_params()
+                t = time.perf_counter()
+                try:
+                    code = h.get(f"/studies/{sid}/basin", params=params).status_code
+                except httpx.HTTPError:
+                    code = -1
+                with lock:
+                    lat.append(time.perf_counter() - t)
+                    codes[code] = codes.get(code, 0) + 1
+
+    status: list[float] = []
+    errors: list[int] = []
+    workers = [threading.Thread(target=client) for _ in range(concurrency)]
+    t0 = time.monotonic()
+    for w in workers:
+        w.start()
+    with httpx.Client(base_url=url, timeout=120) as http:
+        sampler = threading.Thread(target=_status_samples, args=(http, sid, stop, 100_000, status, errors))
+        sampler.start()
+        for w in workers:
+            w.join(timeout=max(0.1, seconds - (time.monotonic() - t0)))
+        stop.set()
+        for w in workers:
+            w.join(timeout=300)
+        sampler.join(timeout=60)
+    return {"status": status, "errors": errors, "png": lat, "codes": dict(sorted(codes.items())),
+            "took": time.monotonic() - t0}
 
 
 def main() -> int:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--concurrency", type=int, default=16)
-    ap.add_argument("--requests", type=int, default=300, help="PNG requests at most")
-    ap.add_argument("--seconds", type=float, default=60, help="load phase at most")
-    ap.add_argument("--idle", type=int, default=200, help="status requests idle")
+    ap.add_argument("--concurrency", type=int, default=40)
+    ap.add_argument("--requests", type=int, default=200, help="distinct PNG requests at most")
+    ap.add_argument("--cached-requests", type=int, default=4000, help="cached PNG requests at most")
+    ap.add_argument("--seconds", type=float, default=60, help="each load phase at most")
+    ap.add_argument("--idle", type=int, default=300, help="status requests idle")
     args = ap.parse_args()
     data = Path(tempfile.mkdtemp(prefix="pgt-load-"))
     port = _port()
@@ -86,67 +140,33 @@ def main() -> int:
             while time.monotonic() < deadline and http.get(f"/studies/{sid}").json()["state"] != "done":
                 time.sleep(0.3)
             assert http.get(f"/studies/{sid}").json()["state"] == "done", "study did not finish"
-            http.get(f"/studies/{sid}/basin", params={"value": 4.4, "format": "png"})  # render pool warm
+            cached = {"value": 4.4, "format": "png", "dpi": 150}
+            assert http.get(f"/studies/{sid}/basin", params=cached).status_code == 200  # pool warm, PNG cached
             idle: list[float] = []
             idle_err: list[int] = []
             _status_samples(http, sid, threading.Event(), args.idle, idle, idle_err)
 
-        stop = threading.Event()
-        png_lat: list[float] = []
-        png_codes: dict[int, int] = {}
-        budget = [args.requests]
-        lock = threading.Lock()
-
-        def png_worker(seed: int) -> None:
-            rnd = random.Random(seed)
-            with httpx.Client(base_url=url, timeout=300) as h:
-                while not stop.is_set():
-                    with lock:
-                        if budget[0] <= 0:
-                            return
-                        budget[0] -= 1
-                    if rnd.random() < 0.5:
-                        path, params = "basin", {"value": rnd.choice([4.4, 4.3, 4.2]), "format": "png"}
-                    else:
-                        path, params = "trajectory", {"scan": 4.4, "x": round(rnd.uniform(-3, 3), 3),
-                                                      "y": 0.0, "periods": 8, "format": "png"}
-                    t = time.perf_counter()
-                    try:
-                        code = h.get(f"/studies/{sid}/{path}", params=params).status_code
-                    except httpx.HTTPError:
-                        code = -1
-                    png_lat.append(time.perf_counter() - t)
-                    with lock:
-                        png_codes[code] = png_codes.get(code, 0) + 1
-
-        loaded: list[float] = []
-        loaded_err: list[int] = []
-        workers = [threading.Thread(target=png_worker, args=(i,)) for i in range(args.concurrency)]
-        t0 = time.monotonic()
-        for w in workers:
-            w.start()
-        with httpx.Client(base_url=url, timeout=120) as http:
-            sampler = threading.Thread(target=_status_samples, args=(http, sid, stop, 100_000, loaded, loaded_err))
-            sampler.start()
-            for w in workers:
-                w.join(timeout=max(0.1, args.seconds - (time.monotonic() - t0)))
-            stop.set()
-            for w in workers:
-                w.join(timeout=300)
-            sampler.join(timeout=60)
-        took = time.monotonic() - t0
+        fresh = itertools.product(range(50, 601), VALUES)  # 1653 (dpi, value) pairs: never the same PNG twice
+        distinct = _phase(url, sid, args.concurrency, args.requests, args.seconds,
+                          lambda: dict(zip(("dpi", "value"), next(fresh)), format="png"))
+        same = _phase(url, sid, args.concurrency, args.cached_requests, args.seconds, lambda: cached)
         with httpx.Client(base_url=url, timeout=30) as http:
             health = http.get("/health").status_code
-        ok = png_codes.get(200, 0)
-        print(f"status idle:       p50 {_pct(idle, 0.5):7.1f} ms  p99 {_pct(idle, 0.99):7.1f} ms  ({len(idle)} requests)")
-        print(f"status under load: p50 {_pct(loaded, 0.5):7.1f} ms  p99 {_pct(loaded, 0.99):7.1f} ms  "
-              f"({len(loaded)} requests, {len(loaded_err)} errors)")
-        print(f"p99 ratio load/idle: {_pct(loaded, 0.99) / max(_pct(idle, 0.99), 1e-9):.1f}x (goal <= 10x)")
-        print(f"PNG: {sum(png_codes.values())} requests in {took:.1f} s at concurrency {args.concurrency}, "
-              f"codes {dict(sorted(png_codes.items()))}, p50 {_pct(png_lat, 0.5):.0f} ms p99 {_pct(png_lat, 0.99):.0f} ms")
+        base = max(_pct(idle, 0.99), 1e-9)
+        print(f"status idle:                      p50 {_pct(idle, 0.5):7.1f} ms  p99 {_pct(idle, 0.99):7.1f} ms  "
+              f"({len(idle)} requests, {len(idle_err)} errors)")
+        for name, ph in ((f"{args.concurrency} clients, distinct PNGs", distinct),
+                         (f"{args.concurrency} clients, one cached PNG", same)):
+            print(f"status, {name:28s} p50 {_pct(ph['status'], 0.5):7.1f} ms  p99 {_pct(ph['status'], 0.99):7.1f} ms"
+                  f"  max {_pct(ph['status'], 1.0):7.1f} ms  ({len(ph['status'])} requests, {len(ph['errors'])} errors;"
+                  f" p99 {_pct(ph['status'], 0.99) / base:.1f}x idle, goal <= 10x)")
+            print(f"  PNG: {sum(ph['codes'].values())} requests in {ph['took']:.1f} s, codes {ph['codes']}, "
+                  f"p50 {_pct(ph['png'], 0.5):.0f} ms p99 {_pct(ph['png'], 0.99):.0f} ms")
         print(f"health after load: {health}")
-        errors = len(idle_err) + len(loaded_err) + sum(n for c, n in png_codes.items() if c not in (200, 503))
-        return 0 if errors == 0 and ok > 0 and health == 200 else 1
+        errors = len(idle_err) + sum(len(ph["errors"]) for ph in (distinct, same)) \
+            + sum(n for ph in (distinct, same) for c, n in ph["codes"].items() if c not in (200, 503))
+        ok = distinct["codes"].get(200, 0) > 0 and same["codes"].get(200, 0) > 0
+        return 0 if errors == 0 and ok and health == 200 else 1
     finally:
         try:
             os.killpg(proc.pid, signal.SIGTERM)

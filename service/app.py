@@ -24,7 +24,7 @@ from starlette.concurrency import run_in_threadpool
 from worker.study import FieldError, parameter_table
 
 from . import render
-from .deps import FastLane, StoreUnreadable
+from .deps import AnsweredFigures, FastLane, StoreUnreadable, token_ok
 from .kernels import KernelWarmup
 from .orchestrator import Orchestrator
 from .registry import IdempotencyConflict, Registry
@@ -97,6 +97,29 @@ class _TooLarge(Exception):
     pass
 
 
+class CachedFigures:
+    """ASGI middleware: a figure asked for again (same path and query) while its study is
+    unchanged is answered from memory before routing, validation and dependencies, in a
+    fraction of the event loop's time (forty clients polling one cached PNG took the loop
+    from status: p50 87 ms). The token is checked as the routes check it; anything else
+    goes on to the app (deps.AnsweredFigures)."""
+
+    def __init__(self, app, settings: Settings, answered: AnsweredFigures) -> None:
+        self.app, self.settings, self.answered = app, settings, answered
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] == "http" and scope["method"] == "GET" and scope["path"].startswith("/studies/"):
+            hit = self.answered.get(scope["path"], scope.get("query_string", b""))
+            if hit is not None:
+                auth = next((v.decode("latin-1") for k, v in scope.get("headers", []) if k == b"authorization"), None)
+                if token_ok(self.settings, auth):
+                    headers, body = hit
+                    await send({"type": "http.response.start", "status": 200, "headers": headers})
+                    await send({"type": "http.response.body", "body": body})
+                    return
+        await self.app(scope, receive, send)
+
+
 def create_app(settings: Settings | None = None, *, start_orchestrator: bool = True,
                warm_kernels: bool = True) -> FastAPI:
     settings = settings or Settings.from_env()
@@ -106,6 +129,7 @@ def create_app(settings: Settings | None = None, *, start_orchestrator: bool = T
     orchestrator = Orchestrator(registry, settings)
     renderer = render.Renderer(settings.plot_processes, settings.plot_queue)
     fast_lane = FastLane()
+    answered = AnsweredFigures()
     kernels = KernelWarmup(on_done=orchestrator.gate.set)
 
     @asynccontextmanager
@@ -127,8 +151,9 @@ def create_app(settings: Settings | None = None, *, start_orchestrator: bool = T
                               "basins of attraction, DSR. The browser page is at `/`.")
     app.state.registry, app.state.orchestrator, app.state.settings = registry, orchestrator, settings
     app.state.renderer, app.state.kernels, app.state.start_orchestrator = renderer, kernels, start_orchestrator
-    app.state.fast_lane = fast_lane
+    app.state.fast_lane, app.state.answered = fast_lane, answered
     app.add_middleware(BodyLimit, limit=settings.max_body_bytes)
+    app.add_middleware(CachedFigures, settings=settings, answered=answered)  # outermost: before the body limit
 
     @app.exception_handler(FieldError)
     async def field_error(request: Request, err: FieldError):

@@ -10,7 +10,9 @@ import logging
 import os
 import shutil
 import tempfile
+import threading
 import time
+from collections import OrderedDict
 from concurrent.futures import ThreadPoolExecutor
 from typing import Annotated, Any, Callable
 
@@ -110,6 +112,66 @@ def record_or_404(registry: Registry, study_id: str) -> StudyRecord:
     if rec is None:
         raise HTTPException(status_code=404, detail=f"no study {study_id}")
     return rec
+
+
+_RECENT: dict[str, tuple[float, StudyRecord]] = {}
+RECENT_SECONDS = 1.0
+
+
+def fresh_record(study_id: str) -> StudyRecord | None:
+    """The record if `recent_record` read it within RECENT_SECONDS; never a registry read
+    (safe on the event loop)."""
+    hit = _RECENT.get(study_id)
+    return hit[1] if hit is not None and time.monotonic() - hit[0] < RECENT_SECONDS else None
+
+
+def recent_record(registry: Registry, study_id: str) -> StudyRecord:
+    """The record as read at most RECENT_SECONDS ago: a figure served from the cache needs
+    only its version, and forty clients polling one figure must not be forty registry reads
+    a round (each one holds the GIL the event loop and status need). A figure is at most
+    that much older than the study."""
+    rec = fresh_record(study_id)
+    if rec is not None:
+        return rec
+    t = time.monotonic()
+    rec = record_or_404(registry, study_id)
+    if len(_RECENT) > 4096:
+        _RECENT.clear()
+    _RECENT[study_id] = (t, rec)
+    return rec
+
+
+class AnsweredFigures:
+    """Figures as they were answered, by request path and query string, with the study
+    version they show: `CachedFigures` (service.app) answers a repeat from here before any
+    routing, while the study's record read within RECENT_SECONDS still has that version."""
+
+    def __init__(self, max_bytes: int = 64 * 2**20) -> None:
+        self._entries: OrderedDict[tuple[str, bytes], tuple[str, str, list, bytes]] = OrderedDict()
+        self._bytes, self._max = 0, max_bytes
+        self._lock = threading.Lock()
+
+    def put(self, request: Request, study_id: str, version: str, response: Any) -> None:
+        body = bytes(response.body)
+        key = (request.url.path, request.scope.get("query_string", b""))
+        headers = [(k, v) for k, v in response.raw_headers]
+        with self._lock:
+            old = self._entries.pop(key, None)
+            self._bytes -= len(old[3]) if old else 0
+            self._entries[key] = (study_id, version, headers, body)
+            self._bytes += len(body)
+            while self._bytes > self._max and len(self._entries) > 1:
+                _, dropped = self._entries.popitem(last=False)
+                self._bytes -= len(dropped[3])
+
+    def get(self, path: str, query: bytes) -> tuple[list, bytes] | None:
+        with self._lock:
+            hit = self._entries.get((path, query))
+        if hit is None:
+            return None
+        study_id, version, headers, body = hit
+        rec = fresh_record(study_id)
+        return (headers, body) if rec is not None and rec.version == version else None
 
 
 def store_of(registry: Registry, settings: Settings, study_id: str) -> str:

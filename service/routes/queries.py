@@ -14,7 +14,7 @@ import json
 from typing import Annotated, Callable
 
 import numpy as np
-from fastapi import APIRouter, HTTPException, Query, Response
+from fastapi import APIRouter, HTTPException, Query, Request, Response
 from starlette.concurrency import run_in_threadpool
 
 from api.spec import StudySpec
@@ -22,7 +22,8 @@ from worker import queries
 
 from .. import limits, plots, render
 from ..deps import (Auth, Finite, OptFinite, RegistryDep, RendererDep, SettingsDep, StoreUnreadable, clean,
-                    json_response, netcdf_file, reading, record_or_404, response_values, store_of, unprocessable)
+                    fresh_record, json_response, netcdf_file, reading, recent_record, record_or_404, response_values, store_of,
+                    unprocessable)
 
 router = APIRouter(prefix="/studies/{study_id}", tags=["queries"], dependencies=[Auth])
 
@@ -53,14 +54,19 @@ def nearest_scan(spec: dict, value: float) -> float:
     return float(values[int(np.abs(values - value).argmin())])
 
 
-async def _figure(renderer, registry, settings, study_id: str, cache: tuple, fmt: str, name: Callable[[dict], str],
+async def _figure(request: Request, renderer, registry, settings, study_id: str, cache: tuple, fmt: str, name: Callable[[dict], str],
                   fn, *args, check: Callable[[dict], None] | None = None) -> Response:
-    """A figure: from the cache (per study version) if it was drawn before, with one registry
-    read and no store read; else `check(spec)` (422/409 for the request), then `fn(store,
+    """A figure: from the cache (per study version) if it was drawn before, with at most one
+    registry read a second (deps.recent_record) and no store read; else `check(spec)` (422/409 for the request), then `fn(store,
     spec, *args)` in the render processes, which read the store themselves."""
-    rec = await run_in_threadpool(record_or_404, registry, study_id)
+    hit = _RECENT_NAMES.get((study_id, *cache, fmt))
+    rec = fresh_record(study_id) if hit is not None else None  # a likely hit needs no thread
+    if rec is None:
+        rec = await run_in_threadpool(recent_record, registry, study_id)
     key = (study_id, rec.version, *cache, fmt)
     data = renderer.cached(key)
+    if data is not None and hit is not None and hit[0] == rec.version:
+        return _as(fmt, data, hit[1])
     if data is None:
         if check is not None:  # validating the spec and pricing the request is work: off the loop
             await run_in_threadpool(check, rec.spec)
@@ -71,7 +77,18 @@ async def _figure(renderer, registry, settings, study_id: str, cache: tuple, fmt
             raise HTTPException(status_code=409, detail=str(err)) from None
         except render.RenderFailed as err:
             raise StoreUnreadable(str(err)) from err
-    return _as(fmt, data, name(rec.spec))
+    shown = name(rec.spec)
+    if len(_RECENT_NAMES) > 4096:
+        _RECENT_NAMES.clear()
+    _RECENT_NAMES[(study_id, *cache, fmt)] = (rec.version, shown)
+    response = _as(fmt, data, shown)
+    request.app.state.answered.put(request, study_id, rec.version, response)  # repeats: service.app.CachedFigures
+    return response
+
+
+# figure -> (study version, file name) of its last answer: a cached figure is answered
+# without validating the spec again
+_RECENT_NAMES: dict[tuple, tuple[str, str]] = {}
 
 
 def _as(fmt: str, data: bytes, name: str) -> Response:
@@ -94,10 +111,10 @@ def _grid_only(study_id: str, value: float, what: str) -> Callable[[dict], None]
 
 
 @router.get("/basin", summary="Attractor labels over the initial values at one scan value")
-async def basin(study_id: str, value: Finite, registry: RegistryDep, settings: SettingsDep, renderer: RendererDep,
+async def basin(study_id: str, request: Request, value: Finite, registry: RegistryDep, settings: SettingsDep, renderer: RendererDep,
                 format: DataFormat = "json", dpi: Dpi = 150):
     if format in plots.FORMATS:
-        return await _figure(renderer, registry, settings, study_id, ("basin", value, dpi), format,
+        return await _figure(request, renderer, registry, settings, study_id, ("basin", value, dpi), format,
                              lambda spec: f"basin-{spec['scan']['name']}-{nearest_scan(spec, value):g}",
                              render.basin_plot, value, format, dpi, check=_grid_only(study_id, value, "basin map"))
     store, spec = await run_in_threadpool(_context, registry, settings, study_id)
@@ -134,7 +151,7 @@ async def basin(study_id: str, value: Finite, registry: RegistryDep, settings: S
 
 
 @router.get("/bifurcation", summary="Poincare points along the scan, coloured by branch and motion class")
-async def bifurcation(study_id: str, registry: RegistryDep, settings: SettingsDep, renderer: RendererDep,
+async def bifurcation(study_id: str, request: Request, registry: RegistryDep, settings: SettingsDep, renderer: RendererDep,
                       coord: Annotated[str, Query(max_length=16)] = "x_s1", x: OptFinite = None, y: OptFinite = None,
                       format: DataFormat = "json", dpi: Dpi = 150):
     def check(spec: dict) -> None:
@@ -143,7 +160,7 @@ async def bifurcation(study_id: str, registry: RegistryDep, settings: SettingsDe
             raise unprocessable(["query", "coord"], f"{coord} is not stored")
 
     if format in plots.FORMATS:
-        return await _figure(renderer, registry, settings, study_id, ("bifurcation", coord, x, y, dpi), format,
+        return await _figure(request, renderer, registry, settings, study_id, ("bifurcation", coord, x, y, dpi), format,
                              lambda spec: f"bifurcation-{coord}", render.bifurcation_plot, coord, x, y, format, dpi,
                              check=check)
     store, spec = await run_in_threadpool(_context, registry, settings, study_id)
@@ -163,10 +180,10 @@ async def bifurcation(study_id: str, registry: RegistryDep, settings: SettingsDe
 
 
 @router.get("/fractions", summary="Basin fraction of every branch along the scan")
-async def fractions(study_id: str, registry: RegistryDep, settings: SettingsDep, renderer: RendererDep,
+async def fractions(study_id: str, request: Request, registry: RegistryDep, settings: SettingsDep, renderer: RendererDep,
                     format: Format = "json", dpi: Dpi = 150):
     if format in plots.FORMATS:
-        return await _figure(renderer, registry, settings, study_id, ("fractions", dpi), format,
+        return await _figure(request, renderer, registry, settings, study_id, ("fractions", dpi), format,
                              lambda spec: "fractions", render.fractions_plot, format, dpi)
     store, spec = await run_in_threadpool(_context, registry, settings, study_id)
     f = await run_in_threadpool(reading, queries.fractions, store)
@@ -191,7 +208,7 @@ def basin_stability(study_id: str, registry: RegistryDep, settings: SettingsDep)
 
 @router.get("/samples", summary="The initial states at one scan value by the attractor they reach (a projection "
             "onto two coordinates as a figure)")
-async def samples(study_id: str, value: Finite, registry: RegistryDep, settings: SettingsDep, renderer: RendererDep,
+async def samples(study_id: str, request: Request, value: Finite, registry: RegistryDep, settings: SettingsDep, renderer: RendererDep,
                   coords: Annotated[str | None, Query(max_length=400, description="comma-separated state "
                                                       "coordinates (x_s1, v_r2, ...); a figure needs two; "
                                                       "default: all (JSON), x_s1,v_s1 (figure)")] = None,
@@ -203,7 +220,7 @@ async def samples(study_id: str, value: Finite, registry: RegistryDep, settings:
         names = names or ["x_s1", "v_s1"]
         if len(names) != 2:
             raise unprocessable(["query", "coords"], f"a figure needs two coordinates, got {len(names)}")
-        return await _figure(renderer, registry, settings, study_id, ("samples", value, tuple(names), label, branch,
+        return await _figure(request, renderer, registry, settings, study_id, ("samples", value, tuple(names), label, branch,
                                                                       dpi), format,
                              lambda spec: f"samples-{spec['scan']['name']}-{nearest_scan(spec, value):g}",
                              render.samples_plot, value, names, label, branch, format, dpi,
@@ -222,10 +239,10 @@ async def samples(study_id: str, value: Finite, registry: RegistryDep, settings:
 
 
 @router.get("/dsr", summary="DSR, DIR and BDIR per branch along the scan")
-async def dsr(study_id: str, registry: RegistryDep, settings: SettingsDep, renderer: RendererDep,
+async def dsr(study_id: str, request: Request, registry: RegistryDep, settings: SettingsDep, renderer: RendererDep,
               format: Format = "json", dpi: Dpi = 150):
     if format in plots.FORMATS:
-        return await _figure(renderer, registry, settings, study_id, ("dsr", dpi), format, lambda spec: "rates",
+        return await _figure(request, renderer, registry, settings, study_id, ("dsr", dpi), format, lambda spec: "rates",
                              render.rates_plot, format, dpi)
     store, spec = await run_in_threadpool(_context, registry, settings, study_id)
     r = await run_in_threadpool(reading, queries.rate_curves, store)
@@ -255,10 +272,10 @@ def events(study_id: str, registry: RegistryDep, settings: SettingsDep,
 
 
 @router.get("/branches", summary="Fig. 15-style branch diagram: responses along the scan and their bifurcations")
-async def branches(study_id: str, registry: RegistryDep, settings: SettingsDep, renderer: RendererDep,
+async def branches(study_id: str, request: Request, registry: RegistryDep, settings: SettingsDep, renderer: RendererDep,
                    format: Format = "json", dpi: Dpi = 150):
     if format in plots.FORMATS:
-        return await _figure(renderer, registry, settings, study_id, ("branches", dpi), format,
+        return await _figure(request, renderer, registry, settings, study_id, ("branches", dpi), format,
                              lambda spec: "branches", render.branches_plot, format, dpi)
     store, spec = await run_in_threadpool(_context, registry, settings, study_id)
     nodes = await run_in_threadpool(reading, queries.branch_nodes, store)
@@ -267,13 +284,13 @@ async def branches(study_id: str, registry: RegistryDep, settings: SettingsDep, 
 
 
 @router.get("/sections", summary="Crossings of the sections Pi_s and Pi_b along the scan (Figs. 10b/12b)")
-async def sections(study_id: str, registry: RegistryDep, settings: SettingsDep, renderer: RendererDep,
+async def sections(study_id: str, request: Request, registry: RegistryDep, settings: SettingsDep, renderer: RendererDep,
                    format: Format = "json", dpi: Dpi = 150,
                    section: Annotated[int | None, Query(ge=-1, le=1)] = None):
     if section == 0:
         raise unprocessable(["query", "section"], "1 (Pi_s) or -1 (Pi_b)")
     if format in plots.FORMATS:
-        return await _figure(renderer, registry, settings, study_id, ("sections", dpi), format,
+        return await _figure(request, renderer, registry, settings, study_id, ("sections", dpi), format,
                              lambda spec: "sections", render.sections_plot, format, dpi)
     store, spec = await run_in_threadpool(_context, registry, settings, study_id)
     frame = await run_in_threadpool(reading, queries.sections, store, section)
@@ -284,7 +301,7 @@ async def sections(study_id: str, registry: RegistryDep, settings: SettingsDep, 
 
 @router.get("/trajectory", summary="One stored cell: its stored class and evidence, its attractor drawn from its "
             "stored final state, optionally its transient replayed from t = 0")
-async def trajectory(study_id: str, scan: Finite, x: Finite, y: Finite, registry: RegistryDep,
+async def trajectory(study_id: str, request: Request, scan: Finite, x: Finite, y: Finite, registry: RegistryDep,
                      settings: SettingsDep, renderer: RendererDep,
                      periods: Annotated[int, Query(ge=1, le=256)] = 8,
                      transient: Annotated[bool, Query(description="also the transient from t = 0 (x_s1, v_s1 at "
@@ -310,7 +327,7 @@ async def trajectory(study_id: str, scan: Finite, x: Finite, y: Finite, registry
                                 "(PGT_MAX_TRAJECTORY_STEPS)")
 
     if format in plots.FORMATS:
-        return await _figure(renderer, registry, settings, study_id,
+        return await _figure(request, renderer, registry, settings, study_id,
                              ("trajectory", scan, x, y, periods, transient, dpi, points), format,
                              lambda spec: "trajectory", render.trajectory, scan, x, y, periods, transient, format,
                              dpi, points, check=check)
@@ -327,13 +344,13 @@ async def trajectory(study_id: str, scan: Finite, x: Finite, y: Finite, registry
 
 
 @router.get("/escape-rates", summary="Escape rate from the chaotic set per scan value (transient chaos)")
-async def escape_rates(study_id: str, registry: RegistryDep, settings: SettingsDep, renderer: RendererDep,
+async def escape_rates(study_id: str, request: Request, registry: RegistryDep, settings: SettingsDep, renderer: RendererDep,
                        format: DataFormat = "json", dpi: Dpi = 150):
     """kappa per period with its standard error (or a 95 % bound without an escape), the
     escapes and cell-periods it rests on, the cells left chaotic transients, and the
     Kaplan-Meier survival curve; a figure draws the survival curves with their fits."""
     if format in plots.FORMATS:
-        return await _figure(renderer, registry, settings, study_id, ("survival", dpi), format,
+        return await _figure(request, renderer, registry, settings, study_id, ("survival", dpi), format,
                              lambda spec: "survival", render.survival_plot, format, dpi)
     store, spec = await run_in_threadpool(_context, registry, settings, study_id)
     if format == "netcdf":
@@ -349,10 +366,10 @@ async def escape_rates(study_id: str, registry: RegistryDep, settings: SettingsD
 
 
 @router.get("/lifetime", summary="Transient-lifetime map: how long each initial value wanders before capture")
-async def lifetime(study_id: str, value: Finite, registry: RegistryDep, settings: SettingsDep,
+async def lifetime(study_id: str, request: Request, value: Finite, registry: RegistryDep, settings: SettingsDep,
                    renderer: RendererDep, format: DataFormat = "json", dpi: Dpi = 150):
     if format in plots.FORMATS:
-        return await _figure(renderer, registry, settings, study_id, ("lifetime", value, dpi), format,
+        return await _figure(request, renderer, registry, settings, study_id, ("lifetime", value, dpi), format,
                              lambda spec: "lifetime", render.lifetime_plot, value, format, dpi,
                              check=_grid_only(study_id, value, "lifetime map"))
     store, spec = await run_in_threadpool(_context, registry, settings, study_id)
