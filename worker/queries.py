@@ -6,6 +6,7 @@ store for the readers inside this package and the service (dims `scan`, `x`, `y`
 
 from __future__ import annotations
 
+import gc
 import json
 
 import numpy as np
@@ -190,8 +191,9 @@ def motion_name(motion: int, period: int) -> str:
 
 # RK4 steps one dense_series call integrates at most: a long series is integrated piece by
 # piece from where the last piece ended and decimated as it goes, so the memory of one
-# request is bounded by this (and the points kept), not by periods x steps per period.
-TRAJECTORY_PIECE_STEPS = 200_000
+# request is bounded by this (~100 MB of samples and their copy, and the step table of
+# pgtcore, built again for every piece), not by periods x steps per period.
+TRAJECTORY_PIECE_STEPS = 1_000_000
 TRAJECTORY_POINTS = 20_000  # default of the points a dense series keeps (decimated beyond)
 
 
@@ -226,8 +228,13 @@ def dense_decimated(params, state: np.ndarray, periods: int, t0: float, steps_pe
         marks.append(series[idx[reached]])
         if not reached.all() or not np.isfinite(series[-1]).all():
             break  # diverged: the kernel stopped at the bound
-        y = series[idx[-1]]
+        y = series[idx[-1]].copy()
         done += k
+        del t, series
+        # pgtcore's per-call tables (~50 MB at 1e5 steps a period) sit in reference cycles: only
+        # the cyclic collector frees them, and it counts objects, not bytes (without this, each
+        # piece added its table to the process: +2.5 GB over 256 periods)
+        gc.collect()
     width = len(state)
     t_kept = np.concatenate(ts) if ts else np.empty(0)
     y_kept = np.concatenate(ys) if ys else np.empty((0, width))
