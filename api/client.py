@@ -235,16 +235,19 @@ class Client:
         return pd.DataFrame(r["events"])
 
     def trajectory(self, study_id: str, scan: float, x: float, y: float, periods: int = 8,
-                   transient: bool = False) -> xr.Dataset:
+                   transient: bool = False, max_points: int | None = None) -> xr.Dataset:
         """One stored cell: x_s1, v_s1 over time on its stored attractor (drawn from its stored
         final state) and its Poincare points; attrs: the stored class and its evidence
         (motion, period, reason, spectral radius and residual, or lambda T +- its error over
         record_periods ending at transient_periods). `transient`: also x_s1, v_s1 at every
         t = k T from t = 0 (variables transient_x_s1 / transient_v_s1 over `period`),
-        replayed for exactly the stored transient, with `capture` and `replay_distance`."""
-        r = self._call("GET", f"/studies/{study_id}/trajectory",
-                       params={"scan": scan, "x": x, "y": y, "periods": periods,
-                               "transient": str(bool(transient)).lower()})
+        replayed for exactly the stored transient, with `capture` and `replay_distance`.
+        At most `max_points` samples come (default: the service's PGT_MAX_TRAJECTORY_POINTS):
+        every `stride`-th of `points_integrated` (attrs; `transient_stride` for the replay)."""
+        params: dict = {"scan": scan, "x": x, "y": y, "periods": periods, "transient": str(bool(transient)).lower()}
+        if max_points is not None:
+            params["max_points"] = max_points
+        r = self._call("GET", f"/studies/{study_id}/trajectory", params=params)
         data = {"x_s1": ("t", _floats(r["x_s1"])), "v_s1": ("t", _floats(r["v_s1"])),
                 "poincare_x_s1": ("point", _floats(r["poincare"]["x_s1"])),
                 "poincare_v_s1": ("point", _floats(r["poincare"]["v_s1"]))}
@@ -257,8 +260,10 @@ class Client:
         ds = xr.Dataset(data, coords=coords)
         keep = ("scan", "x", "y", "period", "motion", "reason", "label", "transient_periods", "record_periods",
                 "lyapunov_T", "lyapunov_T_err", "spectral_radius", "residual", "closure", "capture",
-                "replay_distance")
+                "replay_distance", "stride", "points_integrated")
         ds.attrs = views.safe_attrs({k: r[k] for k in keep if r.get(k) is not None})
+        if r.get("transient") is not None and r["transient"].get("stride") is not None:
+            ds.attrs["transient_stride"] = r["transient"]["stride"]
         return ds
 
     def escape_rates(self, study_id: str) -> pd.DataFrame:

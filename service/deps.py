@@ -136,6 +136,11 @@ def fresh_record(study_id: str) -> StudyRecord | None:
     return hit[1] if hit is not None and time.monotonic() - hit[0] < RECENT_SECONDS else None
 
 
+def forget_record(study_id: str) -> None:
+    """A study changed by a request here (deleted, resumed): no figure of the old one from now on."""
+    _RECENT.pop(study_id, None)
+
+
 def recent_record(registry: Registry, study_id: str) -> StudyRecord:
     """The record as read at most RECENT_SECONDS ago: a figure served from the cache needs
     only its version, and forty clients polling one figure must not be forty registry reads

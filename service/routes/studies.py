@@ -13,8 +13,8 @@ from api.spec import SpecFileError, StudySpec, load_spec
 from worker.study import Study
 
 from .. import limits
-from ..deps import (Auth, FastLaneDep, KernelsDep, OrchestratorDep, RegistryDep, SettingsDep, record_or_404,
-                    unprocessable)
+from ..deps import (Auth, FastLaneDep, KernelsDep, OrchestratorDep, RegistryDep, SettingsDep, forget_record,
+                    record_or_404, unprocessable)
 from ..kernels import KernelWarmup
 from ..registry import CANCELLED, DONE, FAILED, QUEUED, RUNNING, STATES, StudyRecord
 from ..schemas import StudyList, StudyPublic, StudyStatus
@@ -150,8 +150,10 @@ def resume(study_id: str, registry: RegistryDep, settings: SettingsDep) -> dict:
             raise HTTPException(status_code=409, detail="the study is done and its store verifies clean")
         if not report.clean:
             store.verify(deep=True, repair=True, spec=rec.spec, expect_blocks=expect)
-    return registry.transition(study_id, QUEUED, error=None, cancel_requested=False, finished_at=None,
-                               runs=0).as_dict()
+    out = registry.transition(study_id, QUEUED, error=None, cancel_requested=False, finished_at=None,
+                              runs=0).as_dict()
+    forget_record(study_id)  # repaired: no figure of the damaged store from now on
+    return out
 
 
 @router.delete("/{study_id}", status_code=204)
@@ -161,4 +163,5 @@ def delete(study_id: str, registry: RegistryDep, orchestrator: OrchestratorDep) 
         raise HTTPException(status_code=409, detail="cancel the study before deleting it")
     orchestrator.delete_store(study_id)
     registry.delete(study_id)
+    forget_record(study_id)
     return Response(status_code=204)

@@ -1,6 +1,7 @@
-"""Load isolation (issue 10, item 5): bench/load.py on a real service, short and bounded.
-Status must keep answering, without errors, while PNGs render; the ratio to idle is
-printed (it depends on the machine), the absolute bound is asserted."""
+"""Load isolation (issues 10 and 20): bench/load.py on a real service, short and bounded.
+Status must keep answering, without errors, while clients draw distinct PNGs and while
+they poll one cached PNG; the ratios to idle are printed (they depend on the machine and
+what else runs on it), an absolute bound is asserted."""
 
 import re
 import subprocess
@@ -14,9 +15,10 @@ ROOT = Path(__file__).resolve().parents[2]
 
 @pytest.mark.slow
 def test_status_stays_fast_under_png_load():
-    out = subprocess.run([sys.executable, "bench/load.py", "--concurrency", "8", "--requests", "60", "--seconds", "30",
-                          "--idle", "100"], cwd=ROOT, capture_output=True, text=True, timeout=400)
+    out = subprocess.run([sys.executable, "bench/load.py", "--concurrency", "40", "--requests", "60",
+                          "--cached-requests", "2000", "--seconds", "30", "--idle", "100"],
+                         cwd=ROOT, capture_output=True, text=True, timeout=500)
     print(out.stdout)
     assert out.returncode == 0, out.stdout + out.stderr
-    p99 = float(re.search(r"status under load: .*p99\s+([\d.]+) ms", out.stdout).group(1))
-    assert p99 < 1000, out.stdout
+    p99 = [float(v) for v in re.findall(r"status, 40 clients.*?p99\s+([\d.]+) ms", out.stdout)]
+    assert len(p99) == 2 and max(p99) < 1000, out.stdout
