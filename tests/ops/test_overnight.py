@@ -104,7 +104,8 @@ def test_json_results_and_exports_are_limited_by_the_operator(svc):
     small = httpx.get(f"{svc.url}/studies/{sid}/export", params={"format": "netcdf", "variables": "period"},
                       timeout=60)
     assert small.status_code == 200 and small.content[:4] == b"\x89HDF"
-    assert not list((svc.data / "exports").glob("*.nc"))  # the sent file is removed once sent
+    # the sent file is removed once sent (a background task after the last byte: bounded wait)
+    wait_for(lambda: not list((svc.data / "exports").glob("*.nc")), 10, "the export file removed")
 
 
 # -- 2. cheap reads first ----------------------------------------------------------------------------
