@@ -242,7 +242,8 @@ class Client:
         return self._netcdf(f"/studies/{study_id}/orbit-continuation", {"format": "netcdf"})
 
     def trajectory(self, study_id: str, scan: float, x: float, y: float, periods: int = 8,
-                   transient: bool = False, coord: str = "x_s1") -> xr.Dataset:
+                   transient: bool = False, coord: str = "x_s1",
+                   max_points: int | None = None) -> xr.Dataset:
         """One stored cell over `periods` forcing periods on its stored attractor (drawn from
         its stored final state): every state coordinate over `t` (x_s1 .. v_rN), its Poincare
         points (`poincare_<coord>` over `point`), the amplitude spectrum of `coord`
@@ -251,10 +252,14 @@ class Client:
         residual, or lambda T +- its error over record_periods ending at transient_periods).
         `transient`: also x_s1, v_s1 at every t = k T from t = 0 (transient_x_s1 /
         transient_v_s1 over `period`), replayed for exactly the stored transient, with
-        `capture` and `replay_distance`."""
-        r = self._call("GET", f"/studies/{study_id}/trajectory",
-                       params={"scan": scan, "x": x, "y": y, "periods": periods, "coord": coord,
-                               "transient": str(bool(transient)).lower()})
+        `capture` and `replay_distance`. At most `max_points` samples come (default: the
+        service's PGT_MAX_TRAJECTORY_POINTS): every `stride`-th of `points_integrated` (attrs;
+        `transient_stride` for the replay)."""
+        params: dict = {"scan": scan, "x": x, "y": y, "periods": periods, "coord": coord,
+                        "transient": str(bool(transient)).lower()}
+        if max_points is not None:
+            params["max_points"] = max_points
+        r = self._call("GET", f"/studies/{study_id}/trajectory", params=params)
         states = r.get("states") or {"x_s1": r["x_s1"], "v_s1": r["v_s1"]}
         data: dict[str, Any] = {c: ("t", _floats(v), {"long_name": f"{c} on the stored attractor"})
                                 for c, v in states.items()}
@@ -274,8 +279,10 @@ class Client:
         ds = xr.Dataset(data, coords=coords)
         keep = ("scan", "x", "y", "omega", "period", "motion", "reason", "label", "transient_periods",
                 "record_periods", "lyapunov_T", "lyapunov_T_err", "spectral_radius", "residual", "closure", "capture",
-                "replay_distance")
+                "replay_distance", "stride", "points_integrated")
         ds.attrs = views.safe_attrs({k: r[k] for k in keep if r.get(k) is not None})
+        if r.get("transient") is not None and r["transient"].get("stride") is not None:
+            ds.attrs["transient_stride"] = r["transient"]["stride"]
         return ds
 
     def escape_rates(self, study_id: str) -> pd.DataFrame:

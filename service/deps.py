@@ -3,15 +3,19 @@ that turn store and registry faults into status codes a client can act on."""
 
 from __future__ import annotations
 
+import asyncio
+import functools
 import hmac
 import logging
-import math
 import os
+import shutil
 import tempfile
+import threading
 import time
+from collections import OrderedDict
+from concurrent.futures import ThreadPoolExecutor
 from typing import Annotated, Any, Callable
 
-import numpy as np
 from fastapi import Depends, Header, HTTPException, Query, Request
 from fastapi.responses import FileResponse
 from starlette.background import BackgroundTask
@@ -20,6 +24,7 @@ from worker import queries
 from worker.study import FieldError
 
 from . import render
+from .encoding import clean, json_response  # noqa: F401 -- the routers' one import of them
 from .kernels import KernelWarmup
 from .orchestrator import Orchestrator
 from .registry import Registry, StudyRecord
@@ -28,24 +33,57 @@ from .settings import Settings
 log = logging.getLogger("pgt.app")
 
 
-def _settings(request: Request) -> Settings:
+# The dependencies are coroutines: FastAPI runs a plain function dependency on the request
+# thread pool, where under load every request (status included) would queue for a thread
+# only to read an attribute.
+async def _settings(request: Request) -> Settings:
     return request.app.state.settings
 
 
-def _registry(request: Request) -> Registry:
+async def _registry(request: Request) -> Registry:
     return request.app.state.registry
 
 
-def _orchestrator(request: Request) -> Orchestrator:
+async def _orchestrator(request: Request) -> Orchestrator:
     return request.app.state.orchestrator
 
 
-def _renderer(request: Request) -> render.Renderer:
+async def _renderer(request: Request) -> render.Renderer:
     return request.app.state.renderer
 
 
-def _kernels(request: Request) -> KernelWarmup:
+async def _kernels(request: Request) -> KernelWarmup:
     return request.app.state.kernels
+
+
+class FastLane:
+    """Threads of their own for the cheap reads (status, list, ready: one registry query
+    each), so that they never wait for a thread behind store reads and exports, which run
+    on the request thread pool."""
+
+    def __init__(self, threads: int = 4) -> None:
+        self._threads = threads
+        self._pool: ThreadPoolExecutor | None = None  # started on first use, again after a close (lifespans)
+        self._lock = threading.Lock()
+
+    def _executor(self) -> ThreadPoolExecutor:
+        with self._lock:
+            if self._pool is None:
+                self._pool = ThreadPoolExecutor(self._threads, thread_name_prefix="pgt-fast")
+            return self._pool
+
+    async def run(self, fn: Callable[..., Any], *args: Any) -> Any:
+        return await asyncio.get_running_loop().run_in_executor(self._executor(), functools.partial(fn, *args))
+
+    def close(self) -> None:
+        with self._lock:
+            pool, self._pool = self._pool, None
+        if pool is not None:
+            pool.shutdown(wait=False, cancel_futures=True)
+
+
+async def _fast_lane(request: Request) -> FastLane:
+    return request.app.state.fast_lane
 
 
 SettingsDep = Annotated[Settings, Depends(_settings)]
@@ -53,6 +91,7 @@ RegistryDep = Annotated[Registry, Depends(_registry)]
 OrchestratorDep = Annotated[Orchestrator, Depends(_orchestrator)]
 RendererDep = Annotated[render.Renderer, Depends(_renderer)]
 KernelsDep = Annotated[KernelWarmup, Depends(_kernels)]
+FastLaneDep = Annotated[FastLane, Depends(_fast_lane)]
 
 Finite = Annotated[float, Query(allow_inf_nan=False, ge=-1e6, le=1e6)]
 OptFinite = Annotated[float | None, Query(allow_inf_nan=False, ge=-1e6, le=1e6)]
@@ -66,7 +105,7 @@ def token_ok(settings: Settings, authorization: str | None) -> bool:
                                                              f"Bearer {settings.api_token}".encode())
 
 
-def authorised(settings: SettingsDep, authorization: Annotated[str | None, Header()] = None) -> None:
+async def authorised(settings: SettingsDep, authorization: Annotated[str | None, Header()] = None) -> None:
     if not token_ok(settings, authorization):
         raise HTTPException(status_code=401, detail="missing or wrong bearer token",
                             headers={"WWW-Authenticate": 'Bearer realm="pgt-study"'})
@@ -84,6 +123,71 @@ def record_or_404(registry: Registry, study_id: str) -> StudyRecord:
     if rec is None:
         raise HTTPException(status_code=404, detail=f"no study {study_id}")
     return rec
+
+
+_RECENT: dict[str, tuple[float, StudyRecord]] = {}
+RECENT_SECONDS = 1.0
+
+
+def fresh_record(study_id: str) -> StudyRecord | None:
+    """The record if `recent_record` read it within RECENT_SECONDS; never a registry read
+    (safe on the event loop)."""
+    hit = _RECENT.get(study_id)
+    return hit[1] if hit is not None and time.monotonic() - hit[0] < RECENT_SECONDS else None
+
+
+def forget_record(study_id: str) -> None:
+    """A study changed by a request here (deleted, resumed): no figure of the old one from now on."""
+    _RECENT.pop(study_id, None)
+
+
+def recent_record(registry: Registry, study_id: str) -> StudyRecord:
+    """The record as read at most RECENT_SECONDS ago: a figure served from the cache needs
+    only its version, and forty clients polling one figure must not be forty registry reads
+    a round (each one holds the GIL the event loop and status need). A figure is at most
+    that much older than the study."""
+    rec = fresh_record(study_id)
+    if rec is not None:
+        return rec
+    t = time.monotonic()
+    rec = record_or_404(registry, study_id)
+    if len(_RECENT) > 4096:
+        _RECENT.clear()
+    _RECENT[study_id] = (t, rec)
+    return rec
+
+
+class AnsweredFigures:
+    """Figures as they were answered, by request path and query string, with the study
+    version they show: `CachedFigures` (service.app) answers a repeat from here before any
+    routing, while the study's record read within RECENT_SECONDS still has that version."""
+
+    def __init__(self, max_bytes: int = 64 * 2**20) -> None:
+        self._entries: OrderedDict[tuple[str, bytes], tuple[str, str, list, bytes]] = OrderedDict()
+        self._bytes, self._max = 0, max_bytes
+        self._lock = threading.Lock()
+
+    def put(self, request: Request, study_id: str, version: str, response: Any) -> None:
+        body = bytes(response.body)
+        key = (request.url.path, request.scope.get("query_string", b""))
+        headers = [(k, v) for k, v in response.raw_headers]
+        with self._lock:
+            old = self._entries.pop(key, None)
+            self._bytes -= len(old[3]) if old else 0
+            self._entries[key] = (study_id, version, headers, body)
+            self._bytes += len(body)
+            while self._bytes > self._max and len(self._entries) > 1:
+                _, dropped = self._entries.popitem(last=False)
+                self._bytes -= len(dropped[3])
+
+    def get(self, path: str, query: bytes) -> tuple[list, bytes] | None:
+        with self._lock:
+            hit = self._entries.get((path, query))
+        if hit is None:
+            return None
+        study_id, version, headers, body = hit
+        rec = fresh_record(study_id)
+        return (headers, body) if rec is not None and rec.version == version else None
 
 
 def store_of(registry: Registry, settings: Settings, study_id: str) -> str:
@@ -118,30 +222,16 @@ def unprocessable(loc: list[str], msg: str) -> HTTPException:
     return HTTPException(status_code=422, detail=[{"loc": loc, "msg": msg, "type": "value_error"}])
 
 
-def clean(value: Any) -> Any:
-    """JSON-safe: NaN/inf -> None, numpy -> Python."""
-    if isinstance(value, dict):
-        return {k: clean(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [clean(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return clean(value.tolist())
-    if isinstance(value, (np.floating, float)):
-        return None if not math.isfinite(float(value)) else float(value)
-    if isinstance(value, np.integer):
-        return int(value)
-    if isinstance(value, np.bool_):
-        return bool(value)
-    return value
-
-
 NETCDF_TYPE = "application/x-netcdf"
 
 
-def netcdf_file(settings: Settings, view: Callable[[], Any], filename: str) -> FileResponse:
-    """A view of a study (what `view()` returns: a Dataset or DataArray) as a NetCDF-4 file
-    to download. Written to a temporary file under the data root, not memory: a whole
-    study can be large; the file is removed once sent."""
+def netcdf_file(settings: Settings, view: Callable[[], Any], filename: str,
+                field: tuple[str, ...] = ("query", "format")) -> FileResponse:
+    """A view of a study (what `view()` returns: a lazy Dataset or DataArray) as a NetCDF-4
+    file to download, streamed from a temporary file under the data root: written chunk by
+    chunk (memory stays that of a chunk whatever the study's size), sent in pieces, removed
+    once sent. Beyond PGT_MAX_EXPORT_BYTES (the view's size before compression) it is a 422
+    naming `field`; beyond the free disk it is a 507, before anything is written."""
     folder = settings.data_root / "exports"
     folder.mkdir(parents=True, exist_ok=True)
     for stale in folder.glob("*.nc"):  # a download cut short never runs its clean-up task
@@ -150,11 +240,29 @@ def netcdf_file(settings: Settings, view: Callable[[], Any], filename: str) -> F
                 stale.unlink()  # safe under a transfer still reading it: its open file stays
         except OSError:
             pass
+    obj = reading(view)
+    size = int(obj.nbytes)
+    if size > settings.max_export_bytes:
+        raise unprocessable(list(field), f"the export is {size / 2**20:.1f} MiB before compression; this service "
+                            f"exports at most {settings.max_export_bytes / 2**20:.1f} MiB at once "
+                            "(operator setting PGT_MAX_EXPORT_BYTES): export fewer variables or a part")
+    free = shutil.disk_usage(folder).free
+    if size > free:
+        raise HTTPException(status_code=507, detail=f"the export needs up to {size / 2**20:.1f} MiB; "
+                            f"{free / 2**20:.1f} MiB are free under the service's data root")
     fd, path = tempfile.mkstemp(suffix=".nc", dir=folder)
     os.close(fd)
     try:
-        reading(lambda: queries.write_netcdf(view(), path))
+        reading(queries.write_netcdf, obj, path)
     except BaseException:
         os.unlink(path)
         raise
     return FileResponse(path, media_type=NETCDF_TYPE, filename=filename, background=BackgroundTask(os.unlink, path))
+
+
+def response_values(settings: Settings, n: int, field: list[str], hint: str) -> None:
+    """A 422 naming `field` for a JSON result of more than PGT_MAX_RESPONSE_VALUES numbers,
+    decided before anything is read."""
+    if n > settings.max_response_values:
+        raise unprocessable(field, f"the result has {n} values; a JSON result has at most "
+                            f"{settings.max_response_values} (operator setting PGT_MAX_RESPONSE_VALUES): {hint}")

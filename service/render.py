@@ -24,6 +24,7 @@ from worker import queries, units
 from worker.study import FieldError
 
 from . import plots
+from .encoding import encode
 
 
 class Busy(Exception):
@@ -168,8 +169,11 @@ def evidence_line(tr: dict) -> str:
 
 
 def trajectory(store: str, spec: dict, scan: float, x: float, y: float, periods: int, transient: bool,
-               out: plots.Output | None, coord: str = "x_s1") -> Any:
-    tr = queries.cell_trajectory(store, scan, x, y, periods, transient=transient, spectrum_of=coord)
+               out: plots.Output | None, coord: str = "x_s1", max_points: int = queries.TRAJECTORY_POINTS) -> bytes:
+    """The figure, or the JSON bytes (encoded here, in the render process: a long series is
+    megabytes of text the API process's event loop must not spend its time on)."""
+    tr = queries.cell_trajectory(store, scan, x, y, periods, transient=transient, spectrum_of=coord,
+                                 max_points=max_points)
     if out is not None:
         scan_name, xn, yn, _ = _names(spec)
         what = f"cell {xn} = {tr['x']:g}, {yn} = {tr['y']:g}: {tr['motion']}"
@@ -180,7 +184,7 @@ def trajectory(store: str, spec: dict, scan: float, x: float, y: float, periods:
                                 evidence=evidence_line(tr), transient=tr.get("transient"), capture=tr.get("capture"),
                                 spectrum=tr.get("spectrum"),
                                 axes_of={q: axis(spec, q, out, omega=omega) for q in ("x_s1", "v_s1", "t", "f")})
-    return {k: v for k, v in tr.items() if k not in ("backlash", "scan_name")}
+    return encode({k: v for k, v in tr.items() if k not in ("backlash", "scan_name")})
 
 
 def _ready() -> bool:
@@ -212,19 +216,27 @@ class Renderer:
         return ProcessPoolExecutor(self._processes, mp_context=multiprocessing.get_context("spawn"),
                                    initializer=_lower_priority)
 
+    def cached(self, key: tuple | None) -> bytes | None:
+        """A finished figure, without touching the store (callers look here first)."""
+        if key is None:
+            return None
+        with self._lock:
+            data = self._cache.get(key)
+            if data is not None:
+                self._cache.move_to_end(key)
+                self.hits += 1
+            return data
+
     async def run(self, key: tuple | None, fn, *args) -> Any:
-        if key is not None:
-            with self._lock:
-                if key in self._cache:
-                    self._cache.move_to_end(key)
-                    self.hits += 1
-                    return self._cache[key]
+        hit = self.cached(key)
+        if hit is not None:
+            return hit
         if not self._slots.acquire(blocking=False):
             raise Busy()
         try:
             result = await asyncio.wrap_future(self._pool.submit(fn, *args))
-        except FieldError:
-            raise  # the request's fault (a value off the grid): its 422, not the store's 409
+        except (FieldError, queries.NotComputed):
+            raise  # the request's (a value off the grid: 422) or the study's progress (409), not the store's fault
         except Exception as err:
             raise RenderFailed(f"{type(err).__name__}: {err}") from err
         finally:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+from datetime import datetime, timezone
 from typing import Annotated
 
 from fastapi import APIRouter, Body, Header, HTTPException, Query, Response
@@ -11,7 +13,8 @@ from api.spec import SpecFileError, StudySpec, load_spec
 from worker.study import Study
 
 from .. import limits
-from ..deps import Auth, KernelsDep, OrchestratorDep, RegistryDep, SettingsDep, record_or_404, unprocessable
+from ..deps import (Auth, FastLaneDep, KernelsDep, OrchestratorDep, RegistryDep, SettingsDep, forget_record,
+                    record_or_404, unprocessable)
 from ..kernels import KernelWarmup
 from ..registry import CANCELLED, DONE, FAILED, QUEUED, RUNNING, STATES, StudyRecord
 from ..schemas import StudyList, StudyPublic, StudyStatus
@@ -41,6 +44,13 @@ def described(rec: StudyRecord, kernels: KernelWarmup) -> dict:
             out["phase"] = "starting" if rec.state == RUNNING else "queued"
     else:
         out["phase"] = rec.state if rec.state != RUNNING else "computing"
+    late = time.time() - rec.lease_expires if rec.state == RUNNING and rec.lease_expires is not None else 0.0
+    if late > 0:
+        out["stale"] = {"since": datetime.fromtimestamp(rec.lease_expires, timezone.utc).isoformat(),
+                        "seconds": round(late, 1),
+                        "detail": "the owner has not renewed its lease: this is the last progress the registry "
+                                  "took (its database cannot be written, or the owner stopped and another "
+                                  "process will take the study over)"}
     return out
 
 
@@ -82,17 +92,17 @@ def submit_text(response: Response, registry: RegistryDep, settings: SettingsDep
 
 @router.get("", summary="List studies, newest first", response_model=StudyList,
             response_model_exclude_unset=True)
-def list_studies(registry: RegistryDep, kernels: KernelsDep,
-                 state: Annotated[str | None, Query(pattern="^(" + "|".join(STATES) + ")$")] = None,
-                 offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
-                 limit: Annotated[int, Query(ge=1, le=500)] = 50) -> dict:
-    rows, total = registry.list(state, offset, limit)
-    return {"total": total, "offset": offset, "limit": limit, "items": [described(r, kernels) for r in rows]}
+async def list_studies(registry: RegistryDep, kernels: KernelsDep, lane: FastLaneDep,
+                       state: Annotated[str | None, Query(pattern="^(" + "|".join(STATES) + ")$")] = None,
+                       offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
+                       limit: Annotated[int, Query(ge=1, le=500)] = 50) -> dict:
+    def read() -> dict:
+        rows, total = registry.list(state, offset, limit)
+        return {"total": total, "offset": offset, "limit": limit, "items": [described(r, kernels) for r in rows]}
+    return await lane.run(read)
 
 
-@router.get("/{study_id}", summary="State, progress, ETA and phase of a study", response_model=StudyStatus,
-            response_model_exclude_unset=True)
-def status(study_id: str, registry: RegistryDep, kernels: KernelsDep) -> dict:
+def _status(registry, kernels: KernelWarmup, study_id: str) -> dict:
     rec = record_or_404(registry, study_id)
     out = described(rec, kernels)
     try:  # the page's scan slider; a registry row from an older spec version may not validate
@@ -100,6 +110,13 @@ def status(study_id: str, registry: RegistryDep, kernels: KernelsDep) -> dict:
     except ValueError:
         out["scan_values"] = None
     return out
+
+
+@router.get("/{study_id}", summary="State, progress, ETA and phase of a study", response_model=StudyStatus,
+            response_model_exclude_unset=True)
+async def status(study_id: str, registry: RegistryDep, kernels: KernelsDep, lane: FastLaneDep) -> dict:
+    """On the fast lane (service.deps.FastLane): one registry read, never behind store reads."""
+    return await lane.run(_status, registry, kernels, study_id)
 
 
 @router.post("/{study_id}/cancel", status_code=202, response_model=StudyPublic, response_model_exclude_unset=True)
@@ -115,17 +132,28 @@ def cancel(study_id: str, registry: RegistryDep) -> dict:
 
 @router.post("/{study_id}/resume", status_code=202, response_model=StudyPublic, response_model_exclude_unset=True)
 def resume(study_id: str, registry: RegistryDep, settings: SettingsDep) -> dict:
-    """A failed or cancelled study goes back to the queue; it continues from its store
-    (finished blocks verified and kept, damaged ones recomputed)."""
+    """A failed or cancelled study goes back to the queue, and so does a done one whose store
+    does not verify clean. Whatever the deep verification flags is repaired first (damaged
+    blocks' markers and chunks removed, the root metadata rebuilt from the registry's spec,
+    labels and tables dropped); the study then continues from its store, recomputing
+    exactly the damaged blocks and labelling again."""
     rec = record_or_404(registry, study_id)
-    if rec.state == DONE:
-        store = settings.store(study_id)
-        if store.exists() and store.verify(deep=True).clean:
-            raise HTTPException(status_code=409, detail="the study is done and its store verifies clean")
-    elif rec.state not in (FAILED, CANCELLED):
+    if rec.state not in (DONE, FAILED, CANCELLED):
         raise HTTPException(status_code=409, detail=f"a {rec.state} study cannot be resumed")
-    return registry.transition(study_id, QUEUED, error=None, cancel_requested=False, finished_at=None,
-                               runs=0).as_dict()
+    store = settings.store(study_id)
+    if store.has_data():
+        expect = None
+        if rec.state == DONE and not (rec.spec or {}).get("samples"):  # every block of a done grid is finished
+            expect = set(Study.from_spec(rec.spec).blocks())
+        report = store.verify(deep=True, spec=rec.spec, expect_blocks=expect)
+        if rec.state == DONE and report.clean:
+            raise HTTPException(status_code=409, detail="the study is done and its store verifies clean")
+        if not report.clean:
+            store.verify(deep=True, repair=True, spec=rec.spec, expect_blocks=expect)
+    out = registry.transition(study_id, QUEUED, error=None, cancel_requested=False, finished_at=None,
+                              runs=0).as_dict()
+    forget_record(study_id)  # repaired: no figure of the damaged store from now on
+    return out
 
 
 @router.delete("/{study_id}", status_code=204)
@@ -135,4 +163,5 @@ def delete(study_id: str, registry: RegistryDep, orchestrator: OrchestratorDep) 
         raise HTTPException(status_code=409, detail="cancel the study before deleting it")
     orchestrator.delete_store(study_id)
     registry.delete(study_id)
+    forget_record(study_id)
     return Response(status_code=204)
