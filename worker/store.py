@@ -389,7 +389,7 @@ class StudyStore:
     # -- the root metadata ------------------------------------------------------------------
     def root_readable(self) -> bool:
         try:
-            return "spec" in self.group("r").attrs
+            return "spec" in self.attrs()  # format 4 keeps it as JSON text (spec_json)
         except Exception:  # noqa: BLE001 -- whatever a damaged zarr.json raises: not readable
             return False
 
