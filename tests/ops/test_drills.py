@@ -251,9 +251,13 @@ def test_failed_study_resumes_through_the_api_and_a_damaged_store_is_409_then_re
     store = svc.data / "studies" / f"{sid}.zarr"
     same_as_direct(store, MEDIUM)
     assert httpx.post(f"{svc.url}/studies/{sid}/resume", headers=auth).status_code == 409  # clean: nothing to do
+    grid = queries.open_study(str(store))
+    x0, y0 = float(grid.x[0]), float(grid.y[0])  # a cell in the chunk damaged below
     chunk = store / "poincare" / "c" / "0" / "0" / "0" / "0" / "0"
     chunk.write_bytes(chunk.read_bytes()[:20])  # truncated
-    for path in ("bifurcation", "bifurcation?format=png"):
+    # the points of a cell read the damaged chunk (the every-attractor figure is drawn from
+    # the catalogue tables, which this damage does not touch)
+    for path in ("bifurcation", f"bifurcation?format=png&x={x0}&y={y0}"):
         r = httpx.get(f"{svc.url}/studies/{sid}/{path}", headers=auth, timeout=60)
         assert r.status_code == 409 and "pgt verify" in r.json()["detail"], (r.status_code, r.text)
     assert httpx.post(f"{svc.url}/studies/{sid}/resume", headers=auth).status_code == 202
