@@ -13,11 +13,15 @@ import pytest
 
 import pgtcore
 from pgtcore import _kernel as K
+from pgtcore._kernel.cache import LiteralEntry
 from pgtcore.errors import FieldError
 from pgtcore.integration import Integration, prepare
 
 CONTACT_LOSS = pgtcore.Params(omega=2.7, eps1=0.02, eps2=0.02)
 SECT42 = pgtcore.Params(omega=4.4, eps1=0.14, eps2=0.14, F1=0.1, F2=0.1)
+# called from Python through its compiled overload: Numba's dispatcher would redo the type
+# inference of the whole period for the literal planet count on every call (15-40 s each)
+lockstep_period = LiteralEntry(K.lockstep_period)
 
 
 def _lanes_workspace(n: int, w: int) -> tuple:
@@ -45,7 +49,7 @@ def test_a_lockstep_period_with_crossings_is_the_scalar_period_bit_for_bit(p):
     lw, fs, fr, sums, crossed, y1, r1, ws, cw = _lanes_workspace(n, w)
     periods = 3
     for _ in range(periods):
-        K.lockstep_period(n, w, Y, R, prep.g, prep.model, prep.model_lin, lw, fs, fr, sums, crossed, y1, r1, ws, cw)
+        lockstep_period(n, w, Y, R, prep.g, prep.model, prep.model_lin, lw, fs, fr, sums, crossed, y1, r1, ws, cw)
     for lane in range(w):
         out = np.empty((periods, 4 * n))
         K.poincare_periods(n, y0[lane], periods, prep.g, prep.model, prep.model_lin, True, 1e3, out)
