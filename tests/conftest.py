@@ -7,7 +7,12 @@ the checkout, for paper/) on the path."""
 from __future__ import annotations
 
 import copy
+import os
+import subprocess
+import sys
+from collections import Counter
 from collections.abc import Iterator
+from pathlib import Path
 
 import pytest
 
@@ -36,11 +41,37 @@ SLOW = {
 }
 
 
+
+def _is_xdist_worker(config: pytest.Config) -> bool:
+    return hasattr(config, "workerinput")
+
+
+def pytest_sessionstart(session: pytest.Session) -> None:
+    """Compile the kernels once, before any test and before `make test`'s xdist workers start:
+    otherwise each worker, and each Dask worker of each service a test starts, compiles the
+    same kernels at once on a fresh clone (minutes each, on 2 cores)."""
+    config = session.config
+    if _is_xdist_worker(config) or config.option.collectonly or not config.getoption("numprocesses", None):
+        return
+    root = Path(__file__).resolve().parents[1]
+    subprocess.run([sys.executable, "-m", "worker.warmup"], cwd=root, check=True, stdout=subprocess.DEVNULL,
+                   env={**os.environ, "PYTHONPATH": str(root)})
+
+
 @pytest.hookimpl(tryfirst=True)  # before `-m 'not slow'` deselects by marker
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     for item in items:
         if item.nodeid in SLOW:
             item.add_marker(pytest.mark.slow)
+    # schemathesis gives every operation's test one node id; pytest-xdist schedules by node id
+    # and would run one of them and drop the rest without a word
+    seen = Counter(item.nodeid for item in items)
+    for item in items:
+        if seen[item.nodeid] > 1 and item.parent is not None:
+            item._id = item.parent.id.child(item.name)  # as pytest names a node it builds itself
+    twice = [nodeid for nodeid, count in Counter(item.nodeid for item in items).items() if count > 1]
+    if twice:
+        raise pytest.UsageError(f"tests with the same node id would be dropped by pytest-xdist: {twice}")
 
 
 @pytest.fixture
