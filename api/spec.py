@@ -21,6 +21,7 @@ SCAN_ALIASES = {"eps": ("eps1", "eps2"), "F": ("F1", "F2"), "zeta": ("zeta_s", "
 # A spec that does not say how big it may get stays small: ~10 min on 2 cores. The
 # overnight studies (Fig. 14: 1.8 M cells) say so with `max_cells`.
 DEFAULT_MAX_CELLS = 250_000
+SCAN_POINT = "scan_point"  # the store's flattened scan dimension of a two-parameter map
 # No model input is anywhere near this; beyond it floats overflow in the kernel's tables
 # long before they mean anything (per-parameter ranges are pgtcore's, checked by the worker).
 MAX_MAGNITUDE = 1e6
@@ -527,6 +528,11 @@ class StudySpec(_Strict):
         examples=[{"eps1": 0.14, "eps2": 0.14, "F1": 0.1, "F2": 0.1}])
     scan: ScanSpec = Field(description="the parameter axis (required)",
                            examples=[{"name": "omega", "values": [4.4, 4.14]}])
+    scan2: ScanSpec | None = Field(default=None, description="a second parameter axis: a two-parameter map "
+                                   "(every value of scan at every value of scan2; each slice of fixed scan2 is "
+                                   "labelled and linked along scan as a one-axis study). Grid mode with a grid "
+                                   "of initial values only", examples=[{"name": "eps", "start": 0.01, "stop": 0.2,
+                                                                        "num": 40}])
     # grid and samples are alternatives (exactly one): a regular grid of two coordinates, or a
     # sampled set in any subspace stored along x (sample index) with y of size 1, so that the
     # blocks, labelling, events and queries treat both alike
@@ -587,9 +593,13 @@ class StudySpec(_Strict):
                 raise field_error("StudySpec", ("samples", "round_size"), f"{self.samples.round_size} must be a "
                                   f"multiple of store.chunk_x ({self.store.chunk_x}): a round is whole blocks",
                                   self.samples.round_size)
+        if self.scan2 is not None:
+            self._second_axis(self.scan2)
         if self.n_cells > self.max_cells:
             s, x, y = self.shape
-            raise ValueError(f"the study has {self.n_cells} cells ({s} scan values x {x} x {y}), more than "
+            values = f"{s} scan values" if self.scan2 is None else f"{len(self.scan.array())} x " \
+                f"{len(self.scan2.array())} scan values"
+            raise ValueError(f"the study has {self.n_cells} cells ({values} x {x} x {y}), more than "
                              f"max_cells = {self.max_cells}; set max_cells: {self.n_cells} in the spec to run it")
         for target in self.scan.targets:
             if target in self.params:
@@ -607,6 +617,44 @@ class StudySpec(_Strict):
                                       f"must differ from the scan parameter {self.scan.name}", curve.second)
         return self
 
+    def _second_axis(self, scan2: ScanSpec) -> None:
+        """A second scan axis: another parameter than the first (eps and eps1 overlap), no
+        parameter that params also sets, and a study kind whose slices are independent."""
+        overlap = set(scan2.targets) & set(self.scan.targets)
+        if overlap or scan2.name == self.scan.name:
+            raise field_error("StudySpec", ("scan2", "name"), f"{scan2.name} must differ from the first scan "
+                              f"parameter {self.scan.name} (both set {', '.join(sorted(overlap or {scan2.name}))})",
+                              scan2.name)
+        for target in scan2.targets:
+            if target in self.params:
+                raise field_error("StudySpec", ("params", target), f"params.{target} is set by the scan over "
+                                  f"{scan2.name} (scan2)", self.params[target])
+        if self.samples is not None:
+            raise field_error("StudySpec", ("scan2",), "a two-parameter map takes a grid of initial values, not "
+                              "samples (one basin-stability campaign per parameter point is not built)", None)
+        if self.mode == "continuation":
+            raise field_error("StudySpec", ("mode",), "a two-parameter map is computed in grid mode (continuation "
+                              "along a flattened scan would seed one slice from another)", self.mode)
+
+    @property
+    def scan_axes(self) -> tuple[ScanSpec, ...]:
+        """The scan axes: (scan,) or, for a two-parameter map, (scan, scan2)."""
+        return (self.scan,) if self.scan2 is None else (self.scan, self.scan2)
+
+    def scan_points(self) -> tuple[np.ndarray, ...]:
+        """The values of every scan axis at every point of the store's (flattened) scan
+        dimension, in store order: scan2-major, so that point k is (scan[k % n], scan2[k // n])
+        and each slice of fixed scan2 is one contiguous run of the first scan."""
+        first = self.scan.array()
+        if self.scan2 is None:
+            return (first,)
+        second = self.scan2.array()
+        return (np.tile(first, len(second)), np.repeat(second, len(first)))
+
+    def scan_targets(self) -> tuple[str, ...]:
+        """Every Params field a scan axis sets."""
+        return tuple(t for axis in self.scan_axes for t in axis.targets)
+
     @property
     def initial_values(self) -> "GridSpec | SampleSpec":
         """The one initial-values field the spec sets (validated: exactly one)."""
@@ -616,7 +664,9 @@ class StudySpec(_Strict):
 
     @property
     def shape(self) -> tuple[int, int, int]:
-        return (len(self.scan.array()), *self.initial_values.layout())
+        """The store's (scan, x, y) sizes; a two-parameter map's scan is both axes flattened."""
+        n = len(self.scan.array()) * (1 if self.scan2 is None else len(self.scan2.array()))
+        return (n, *self.initial_values.layout())
 
     def initial_axes(self) -> tuple[np.ndarray, np.ndarray]:
         """The values of the store's x and y coordinates."""
@@ -628,7 +678,10 @@ class StudySpec(_Strict):
         if self.samples is not None:
             return {"scan": self.scan.name, "x": "sample", "y": "y"}
         assert self.grid is not None  # a spec has grid or samples (validated)
-        return {"scan": self.scan.name, "x": self.grid.x.coord + "1", "y": self.grid.y.coord + "1"}
+        # a two-parameter map: the flattened scan dimension is `scan_point`, with the two
+        # parameters as its coordinates (the view unstacks it: api.views.named)
+        scan = self.scan.name if self.scan2 is None else SCAN_POINT
+        return {"scan": scan, "x": self.grid.x.coord + "1", "y": self.grid.y.coord + "1"}
 
     @property
     def n_cells(self) -> int:

@@ -121,13 +121,16 @@ def named(ds: xr.Dataset) -> xr.Dataset:
                            {"long_name": "state coordinate"})
     ds = ds.assign_coords(coords)
     values = ds[scan].values if scan in ds.coords else None
+    plain_axes = scan_axes(ds)
+    along = [scan] if plain_axes is None else list(plain_axes["axes"])  # what a table row's scan index gives
     for table in ("attractor", "event"):
         at = f"{table}_scan"
         if at in ds and values is not None:
             k = np.asarray(ds[at].values, dtype=int)
-            ds = ds.assign_coords({f"{table}_{scan}": (table, values[k] if len(k) else np.zeros(0),
-                                                       {**ds[scan].attrs,
-                                                        "long_name": f"{scan} of the {table}"})})
+            for name in along:
+                ds = ds.assign_coords({f"{table}_{name}": (table, ds[name].values[k] if len(k) else np.zeros(0),
+                                                           {**ds[name].attrs,
+                                                            "long_name": f"{name} of the {table}"})})
             ds = ds.set_coords(at)
             ds[at].attrs.setdefault("long_name", f"index of the {table}'s {scan} value")
     if "attractor_label" in ds:
@@ -144,7 +147,62 @@ def named(ds: xr.Dataset) -> xr.Dataset:
         v.attrs = safe_attrs(v.attrs)
     ds.attrs = {**safe_attrs(ds.attrs), VIEW_ATTR: 1,
                 "dimensions_json": json.dumps(names)}
-    return ds
+    return ds if plain_axes is None else _cube(ds, plain_axes)
+
+
+def scan_axes(ds: xr.Dataset) -> dict | None:
+    """A two-parameter map's scan layout from its attrs: {"point": the store's flattened
+    dimension, "axes": [first, second], "sizes": [n1, n2]}; None for a one-axis study."""
+    text = ds.attrs.get("scan_axes_json")
+    return json.loads(text) if isinstance(text, str) else None
+
+
+def _cube(ds: xr.Dataset, layout: dict) -> xr.Dataset:
+    """The flattened scan dimension of a two-parameter map unstacked into its two axes:
+    (scan2, scan, ...) per variable, scan2-major as the store orders its points (reshapes,
+    lazy arrays stay lazy)."""
+    point = layout["point"]
+    first, second = layout["axes"]
+    n1, n2 = layout["sizes"]
+    if point not in ds.dims:
+        return ds
+    axes = {first: ds[first].values[:n1], second: ds[second].values[::n1]}
+    variables = {}
+    for name, var in ds.variables.items():
+        if name in (point, first, second):
+            continue
+        if point in var.dims:
+            i = var.dims.index(point)
+            data = var.data.reshape(var.shape[:i] + (n2, n1) + var.shape[i + 1:])
+            var = xr.Variable(var.dims[:i] + (second, first) + var.dims[i + 1:], data, var.attrs)
+        variables[name] = var
+    coords = [c for c in ds.coords if c in variables]
+    out = xr.Dataset({k: v for k, v in variables.items() if k not in coords}, attrs=ds.attrs)
+    out = out.assign_coords({c: variables[c] for c in coords})
+    return out.assign_coords({name: (name, values, ds[name].attrs) for name, values in axes.items()})
+
+
+def _flat(ds: xr.Dataset, layout: dict) -> xr.Dataset:
+    """The inverse of `_cube`: the two scan axes stacked back into the flattened dimension."""
+    point = layout["point"]
+    first, second = layout["axes"]
+    if first not in ds.dims or second not in ds.dims:
+        return ds
+    n1, n2 = ds.sizes[first], ds.sizes[second]
+    variables = {}
+    for name, var in ds.variables.items():
+        if name in (first, second):
+            continue
+        if second in var.dims and first in var.dims:
+            var = var.transpose(second, first, *[d for d in var.dims if d not in (first, second)])
+            var = xr.Variable((point,) + var.dims[2:], var.data.reshape((n2 * n1,) + var.shape[2:]), var.attrs)
+        variables[name] = var
+    coords = [c for c in ds.coords if c in variables]
+    out = xr.Dataset({k: v for k, v in variables.items() if k not in coords}, attrs=ds.attrs)
+    out = out.assign_coords({c: variables[c] for c in coords})
+    return out.assign_coords({point: (point, np.arange(n1 * n2, dtype=float)),
+                              first: (point, np.tile(ds[first].values, n2), ds[first].attrs),
+                              second: (point, np.repeat(ds[second].values, n1), ds[second].attrs)})
 
 
 def flags(codes: dict) -> dict:
@@ -159,6 +217,9 @@ def unnamed(ds: xr.Dataset) -> xr.Dataset:
     queries accept either). Data and the view's extra coordinates stay as they are."""
     if not ds.attrs.get(VIEW_ATTR):
         return ds
+    layout = scan_axes(ds)
+    if layout is not None:
+        ds = _flat(ds, layout)
     names = json.loads(ds.attrs.get("dimensions_json", "{}"))
     ds = ds.rename({v: k for k, v in names.items() if k != v and (v in ds.dims or v in ds.coords)})
     ds.attrs = decoded_attrs({k: v for k, v in ds.attrs.items() if k != VIEW_ATTR})

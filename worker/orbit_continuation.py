@@ -57,7 +57,7 @@ def validate(study: Study) -> None:
 
 def _start_state(study: Study, store: StudyStore, index: int) -> tuple[pgtcore.Params, np.ndarray]:
     start = study.spec.orbit_continuation.starts[index]  # type: ignore[union-attr]
-    p = study.base.replace(**{t: float(start.at) for t in study.spec.scan.targets})
+    p = study.continuation_base.replace(**{t: float(start.at) for t in study.spec.scan.targets})
     if start.state is not None:
         s = start.state
         x = pgtcore.initial_states(p, [s.get("x_s", 0.0)], [s.get("v_s", 0.0)], s.get("x_r", 0.0), s.get("v_r", 0.0))
@@ -113,7 +113,7 @@ def compute(study: Study, store: StudyStore) -> Result:
         done += 1
         if bif.kind != "period-doubling" or bif.period * 2 > 64:
             continue
-        p = study.base.replace(**{t: bif.value for t in name})
+        p = study.continuation_base.replace(**{t: bif.value for t in name})
         try:
             br = switch_period_doubling(p, bif, name, bounds, **steps, **settings)
         except FieldError as err:
@@ -123,7 +123,7 @@ def compute(study: Study, store: StudyStore) -> Result:
     for i, curve in enumerate(oc.curves):
         chosen = [b for _, b in bifs if b.kind == curve.kind][: curve.max_curves]
         for bif in chosen:
-            p = study.base.replace(**{t: bif.value for t in name})
+            p = study.continuation_base.replace(**{t: bif.value for t in name})
             try:
                 out.curves.append(continue_curve(p, bif, name, curve.second, bounds, (curve.start, curve.stop),
                                                  max_points=curve.max_points, ds=oc.ds, ds_max=oc.ds_max,

@@ -6,6 +6,7 @@ integration; linking along the scan is a cheap pass over the catalogues."""
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 
 import numpy as np
@@ -14,7 +15,7 @@ import zarr
 import pgtcore
 from pgtcore.survival import cells_escape_rate, escaped_cells, survival_curve
 
-from .attractors import (NOT_COMPUTED_LABEL, UNBOUNDED_LABEL, UNDETERMINED_LABEL, Attractor, Continuation,
+from .attractors import (NOT_COMPUTED_LABEL, UNBOUNDED_LABEL, UNDETERMINED_LABEL, Attractor, Continuation, Event,
                          basin_entropy, continue_orbit, label_cells, link_scan, match_continuations)
 from .sampling import fraction_error
 from .store import INDEX_COORDS, StudyStore, zarr_attrs, variable_attrs
@@ -80,7 +81,7 @@ def label_chunk(store_url: str, scan_chunk: int, storage_options: dict | None = 
     settings = study.spec.integration.kernel_settings()
     orbits = []
     for j, k in enumerate(range(ss.start, ss.stop)):
-        if k + 1 < study.shape[0]:
+        if k + 1 < study.shape[0] and study.slice_of(k + 1) == study.slice_of(k):  # not across slices of scan2
             nxt = study.params_at(k + 1)
             orbits.append({a.label: continue_orbit(a, nxt, settings) for a in catalogues[j]})
         else:
@@ -102,18 +103,47 @@ def label_store(store_url: str, client=None, storage_options: dict | None = None
         per_chunk = [label_chunk(store_url, c, storage_options) for c in chunks]
     catalogues = [cat for cats, _ in per_chunk for cat in cats]
     orbits = [orb for _, orbs in per_chunk for orb in orbs]
-    index = study.poincare_index()
-    continuations: list[dict[int, Continuation]] = [
-        match_continuations(catalogues[k], catalogues[k + 1], orbits[k], index) for k in range(len(catalogues) - 1)
-    ]
     root = store.group("r+")
     labels = [root["label"][k].ravel() for k in range(study.shape[0])]
-    events = link_scan(catalogues, labels, continuations)
+    events, continuations = link_slices(study, catalogues, labels, orbits)
     _write_tables(root, study, catalogues, labels, events, continuations, store.sampling_state())
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", category=UserWarning)
         zarr.consolidate_metadata(store._mapper())
     store.record_checksums()
+
+
+def link_slices(study, catalogues: list[list[Attractor]], labels: list[np.ndarray], orbits: list[dict[int, object]]
+                ) -> tuple[list[Event], list[dict[int, Continuation]]]:
+    """Continue and link the attractors along the first scan within every slice of fixed
+    scan2 (`Study.slices`; a one-axis study is one slice), each exactly as a one-axis study
+    of that slice: nothing is linked across slices. Response and branch ids are numbered on
+    across slices (unique in the study), event scan indices are the store's."""
+    index = study.poincare_index()
+    events: list[Event] = []
+    continuations: list[dict[int, Continuation]] = []
+    responses = branches = 0
+    for points in study.slices():
+        cats = catalogues[points.start:points.stop]
+        conts = [match_continuations(cats[j], cats[j + 1], orbits[points.start + j], index)
+                 for j in range(len(cats) - 1)]
+        found = link_scan(cats, labels[points.start:points.stop], conts)
+        for a in (a for cat in cats for a in cat):
+            a.response, a.branch = a.response + responses, a.branch + branches
+
+        def moved(i: int, by: int) -> int:
+            return i + by if i >= 0 else i
+
+        events += [dataclasses.replace(e, scan_index=e.scan_index + points.start,
+                                       response_from=moved(e.response_from, responses),
+                                       response_to=moved(e.response_to, responses),
+                                       branch_from=moved(e.branch_from, branches),
+                                       branch_to=moved(e.branch_to, branches)) for e in found]
+        continuations += conts + [{}]  # none from a slice's last point to the next slice's first
+        ids = [a for cat in cats for a in cat]
+        responses = max([responses - 1, *(a.response for a in ids)]) + 1
+        branches = max([branches - 1, *(a.branch for a in ids)]) + 1
+    return events, continuations[:-1]
 
 
 def _write_tables(root: zarr.Group, study, catalogues, labels, events, continuations, sampling: dict | None = None

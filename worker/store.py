@@ -35,7 +35,7 @@ import pgtcore
 from pgtcore.vocabulary import STATE_COORDS, stored_codes
 
 from api import views
-from api.spec import StudySpec
+from api.spec import SCAN_POINT, StudySpec
 
 from .study import Study
 
@@ -590,6 +590,13 @@ def root_attributes(study: Study) -> dict:
         "reason_codes": stored_codes(pgtcore.Reason),
         "scan_targets": list(spec.scan.targets),
         "block_grid": list(study.block_grid),
+        # a two-parameter map: the parameters along scan_point are coordinates to xarray (CF
+        # `coordinates`), and the view's cube axes (api.views.named unstacks scan_point)
+        **({} if spec.scan2 is None else {
+            "coordinates": " ".join(a.name for a in spec.scan_axes),
+            "scan2_targets": list(spec.scan2.targets),
+            "scan_axes_json": json.dumps({"point": SCAN_POINT, "axes": [a.name for a in spec.scan_axes],
+                                          "sizes": [len(a.array()) for a in spec.scan_axes]})}),
     }))
 
 
@@ -602,13 +609,20 @@ def _write_coordinates(root: zarr.Group, study: Study) -> None:
     n = study.base.n_planets
     xv, yv = spec.initial_axes()
     names = study.initial_values.axis_names()
-    coords = {"scan": (study.scan_values, spec.scan.name, "dimensionless"), "x": (xv, *names[0]),
-              "y": (yv, *names[1])}
+    scan = (study.scan_values, spec.scan.name) if spec.scan2 is None else \
+        (np.arange(study.shape[0], dtype=float), "point of the two-parameter scan (scan2-major)")
+    coords = {"scan": (*scan, "dimensionless"), "x": (xv, *names[0]), "y": (yv, *names[1])}
     for dim, (values, long_name, units) in coords.items():
         arr = root.create_array(axis[dim], shape=values.shape, chunks=values.shape, dtype="f8",
                                 dimension_names=(axis[dim],), overwrite=True)
         arr[:] = values
         arr.attrs.update({"long_name": long_name, "units": units})
+    if spec.scan2 is not None:  # the parameters at every scan point: coordinates (root attr `coordinates`)
+        for scan_axis, values in zip(spec.scan_axes, study.scan_points):
+            arr = root.create_array(scan_axis.name, shape=values.shape, chunks=values.shape, dtype="f8",
+                                    dimension_names=(axis["scan"],), overwrite=True)
+            arr[:] = values
+            arr.attrs.update({"long_name": scan_axis.name, "units": "dimensionless"})
     sizes = {"record": spec.integration.n_record, "multiplier": 2 * n + 2, "section": pgtcore.MAX_SECTIONS}
     for dim, size in sizes.items():
         arr = root.create_array(dim, shape=(size,), chunks=(size,), dtype="i4", dimension_names=(dim,),
@@ -624,9 +638,14 @@ def _write_coordinates(root: zarr.Group, study: Study) -> None:
         arr[:] = np.array(labels)
 
 
+def scan_coordinates(spec: StudySpec) -> set[str]:
+    """A two-parameter map's parameter coordinates along its flattened scan (none otherwise)."""
+    return set() if spec.scan2 is None else {a.name for a in spec.scan_axes}
+
+
 def coordinate_names(study: Study) -> set[str]:
     """The arrays `_write_coordinates` writes."""
-    return set(study.spec.dimension_names().values()) | {"record", "multiplier", "section", "coord", "mesh",
+    return set(study.spec.dimension_names().values()) | scan_coordinates(study.spec) | {"record", "multiplier", "section", "coord", "mesh",
                                                           "section_field", "state"}
 
 

@@ -140,8 +140,9 @@ class Study:
         for name, field in sources.items():
             if name in self.spec.params:
                 errors.append((field, f"derives {name}, which params.{name} also sets: give one of them"))
-            elif name in self.spec.scan.targets:
-                errors.append((field, f"derives {name}, which the scan over {self.spec.scan.name} sets"))
+            elif name in self.spec.scan_targets():
+                axis = next(a for a in self.spec.scan_axes if name in a.targets)
+                errors.append((field, f"derives {name}, which the scan over {axis.name} sets"))
         if errors:
             return {}
         try:
@@ -153,30 +154,63 @@ class Study:
 
     @cached_property
     def scan_values(self) -> np.ndarray:
-        return self.spec.scan.array()
+        """The first scan parameter at every point of the store's scan dimension (a
+        two-parameter map: flattened, scan2-major; `scan_points` has both)."""
+        return self.spec.scan_points()[0]
+
+    @cached_property
+    def scan_points(self) -> tuple[np.ndarray, ...]:
+        return self.spec.scan_points()
 
     def params_at(self, k: int) -> pgtcore.Params:
-        value = float(self.scan_values[k])
-        return self.base.replace(**{t: value for t in self.spec.scan.targets})
+        values = {}
+        for axis, points in zip(self.spec.scan_axes, self.scan_points):
+            values.update({t: float(points[k]) for t in axis.targets})
+        return self.base.replace(**values)
+
+    @cached_property
+    def continuation_base(self) -> pgtcore.Params:
+        """The parameters an orbit continuation in the first scan parameter starts from: the
+        base, with a two-parameter map's scan2 at its first value (the first slice, the one
+        a start's stored cell is looked up in)."""
+        if self.spec.scan2 is None:
+            return self.base
+        return self.base.replace(**{t: float(self.scan_points[1][0]) for t in self.spec.scan2.targets})
+
+    def slice_of(self, k: int) -> int:
+        """The slice of fixed scan2 that scan point k lies in (0 for a one-axis study)."""
+        return k // len(self.spec.scan.array())
+
+    def slices(self) -> list[range]:
+        """The scan points of every slice of fixed scan2, in order: each is labelled and
+        linked along the first scan as a one-axis study would be (one slice: the whole scan)."""
+        n = len(self.spec.scan.array())
+        return [range(start, start + n) for start in range(0, self.shape[0], n)]
 
     def validate(self) -> None:
         kinds = _kinds()
-        for target in self.spec.scan.targets:
-            # only real-valued parameters can be scanned: the scan sets them to floats
-            if kinds.get(target) != "float" or target in ("n_planets", "stiffness", "temperature_effect"):
-                real = sorted(k for k, v in kinds.items() if v == "float")
-                raise SpecError("scan.name", f"{self.spec.scan.name!r} is not a scalar real model parameter"
-                                + _suggest(self.spec.scan.name, real + list(SCAN_ALIASES)))
+        for field, axis in zip(("scan", "scan2"), self.spec.scan_axes):
+            for target in axis.targets:
+                # only real-valued parameters can be scanned: the scan sets them to floats
+                if kinds.get(target) != "float" or target in ("n_planets", "stiffness", "temperature_effect"):
+                    real = sorted(k for k, v in kinds.items() if v == "float")
+                    raise SpecError(f"{field}.name", f"{axis.name!r} is not a scalar real model parameter"
+                                    + _suggest(axis.name, real + list(SCAN_ALIASES)))
         base = self.base
         # Every scalar constraint of Params is an interval: the smallest and the largest
-        # scan value decide for all of them (a million-value scan validates in microseconds).
-        for k in {int(np.argmin(self.scan_values)), int(np.argmax(self.scan_values))}:
-            try:
-                self.params_at(k)
-            except pgtcore.ParameterError as err:
-                raise SpecError(f"scan.values[{k}]", str(err)) from None
-            except (TypeError, ValueError, OverflowError, ZeroDivisionError) as err:
-                raise SpecError(f"scan.values[{k}]", f"{type(err).__name__}: {err}") from None
+        # scan value decide for all of them (a million-value scan validates in microseconds);
+        # a two-parameter map: the four corners
+        first = self.spec.scan.array()
+        second = self.spec.scan2.array() if self.spec.scan2 is not None else np.zeros(1)
+        for j in sorted({int(np.argmin(second)), int(np.argmax(second))}):
+            for i in sorted({int(np.argmin(first)), int(np.argmax(first))}):
+                try:
+                    self.params_at(j * len(first) + i)
+                except (pgtcore.ParameterError, TypeError, ValueError, OverflowError, ZeroDivisionError) as err:
+                    second_at_fault = self.spec.scan2 is not None and getattr(err, "field", None) in self.spec.scan2.targets
+                    field = f"scan2.values[{j}]" if second_at_fault else f"scan.values[{i}]"
+                    message = str(err) if isinstance(err, pgtcore.ParameterError) else f"{type(err).__name__}: {err}"
+                    raise SpecError(field, message) from None
         for name in self.spec.store.poincare_coords:
             if int(name[3:]) > base.n_planets:
                 raise SpecError("store.poincare_coords", f"{name}: there are {base.n_planets} planets")
@@ -212,10 +246,11 @@ class Study:
         integers, never a wrapping int64: an omega so small that a period needs more than
         MAX_STEPS_PER_PERIOD steps is a SpecError naming the value and the lower bound."""
         cfg = pgtcore.Integration(**self.spec.integration.kernel_settings())
-        if set(self.spec.scan.targets) <= _PERIOD_ONLY:  # one eigenvalue problem for the whole scan
+        if set(self.spec.scan_targets()) <= _PERIOD_ONLY:  # one eigenvalue problem for the whole scan
             base = self.params_at(0)
             h_max = 2 * np.pi / pgtcore.fastest_natural_frequency(base) / cfg.steps_per_natural_period
-            omega = self.scan_values if "omega" in self.spec.scan.targets else np.full(self.shape[0], base.omega)
+            omega = next((points for axis, points in zip(self.spec.scan_axes, self.scan_points)
+                          if "omega" in axis.targets), np.full(self.shape[0], base.omega))
             with np.errstate(over="ignore", divide="ignore"):
                 steps = np.maximum(float(cfg.steps_per_period), np.ceil(2 * np.pi / omega / h_max - 1e-9))
         else:
@@ -225,7 +260,8 @@ class Study:
         if too_many.any():
             k = int(np.argmax(too_many))
             omega_k = float(self.params_at(k).omega)
-            field = f"scan.values[{k}]" if "omega" in self.spec.scan.targets else "params.omega"
+            field = (f"scan.values[{k}]" if "omega" in self.spec.scan.targets else
+                     f"scan2.values[{self.slice_of(k)}]" if "omega" in self.spec.scan_targets() else "params.omega")
             lowest = omega_k * float(steps[k]) / MAX_STEPS_PER_PERIOD if np.isfinite(steps[k]) else float("nan")
             raise SpecError(field, f"omega = {omega_k:g} needs {float(steps[k]):.3g} RK4 steps per period; at most "
                                    f"2**53 ({MAX_STEPS_PER_PERIOD:.3g}) can be counted: omega >= {lowest:.3g} here")
