@@ -41,7 +41,7 @@ from . import views
 
 RETRY_STATUS = {502, 503, 504}
 FIGURES = ("basin", "bifurcation", "fractions", "dsr", "branches", "sections", "trajectory", "samples",
-           "escape-rates", "lifetime")
+           "escape-rates", "lifetime", "map")
 FINAL_STATES = ("done", "failed", "cancelled")
 
 
@@ -321,8 +321,8 @@ class Client:
     def plot(self, study_id: str, what: str = "basin", format: str = "png", dpi: int = 150,
              path: str | os.PathLike | None = None, **query: Any) -> bytes:
         """A figure as the service draws it (`what`: basin, bifurcation, fractions, dsr, branches,
-        sections, trajectory, samples; query values such as value=4.4 for a basin or scan/x/y for a
-        trajectory); the bytes, also written to `path` if given."""
+        sections, trajectory, samples, map; query values such as value=4.4 for a basin, scan/x/y for a
+        trajectory or view=coexistence for a map); the bytes, also written to `path` if given."""
         if what not in FIGURES:
             raise ValueError(f"what: {what!r} is not a figure ({', '.join(FIGURES)})")
         params = {**{k: v for k, v in query.items() if v is not None}, "format": format, "dpi": dpi}
@@ -429,6 +429,17 @@ class Client:
         if path is not None:
             Path(path).write_bytes(data)
         return data
+
+    def map(self, study_id: str, x: float | None = None, y: float | None = None) -> xr.Dataset:
+        """The two-parameter map of a study with scan2: dims (scan2, scan, x, y) in the study's
+        names (e.g. eps, omega, x_s1, v_s1), or one initial value with x and y. Per cell
+        `response` (period n >= 1; -4 quasi-periodic, -5 chaotic, -2 unbounded, -3
+        undetermined, -1 not computed: CF flag_values / flag_meanings), `label`, `motion`,
+        `period`, `dsr`; per parameter point `n_attractors` (coexisting attractors),
+        `n_unbounded`, `n_undetermined`, `n_computed`."""
+        params: dict[str, Any] = {"format": "netcdf"}
+        params.update({k: v for k, v in (("x", x), ("y", y)) if v is not None})
+        return self._netcdf(f"/studies/{study_id}/map", params)
 
     def open(self, study_id: str) -> xr.Dataset:
         """The whole study, lazily over HTTP (only the chunks a computation touches are read),

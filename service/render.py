@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from api.spec import has_map
+from api.spec import StudySpec, has_map
 from worker import queries, units
 from worker.study import FieldError
 
@@ -68,6 +68,38 @@ def basin_plot(store: str, spec: dict, value: float, out: plots.Output) -> bytes
                        axis(spec, xn, out), axis(spec, yn, out),
                        _heading(spec, "basins of attraction" + (" (running: partial)" if labels.attrs.get(
                            "partial") else ""), at), out)
+
+
+MAX_MAP_PANELS = 12  # initial values drawn side by side on one map figure (more: pick one with x and y)
+
+
+def map_panels(m, view: str) -> list[plots.MapPanel]:
+    """The panels of a map view from `queries.parameter_map`: one per initial value (response,
+    dsr), or one of coexisting responses per parameter point (coexistence: the distinct
+    attractors, and unbounded as one more response where an initial value diverges)."""
+    if view == "coexistence":
+        count = m["n_attractors"].values + (m["n_unbounded"].values > 0)
+        return [plots.MapPanel(np.where(m["n_computed"].values > 0, count, np.nan).astype(float), "")]
+    variable = m["response" if view == "response" else "dsr"]
+    xd, yd = variable.dims[2:]
+    out = []
+    for i, xv in enumerate(m[xd].values):
+        for j, yv in enumerate(m[yd].values):
+            out.append(plots.MapPanel(variable.values[:, :, i, j], f"{xd} = {xv:g}, {yd} = {yv:g}"))
+    return out
+
+
+def map_plot(store: str, spec: dict, view: str, x: float | None, y: float | None, out: plots.Output) -> bytes:
+    m = queries.parameter_map(store, x, y)
+    first, second = m.attrs["scan"], m.attrs["scan2"]
+    panels = map_panels(m, view)
+    targets2 = tuple(StudySpec.model_validate(spec).scan2.targets)  # type: ignore[union-attr]  # a map has scan2
+    curves = queries.map_curves(store, first, second, targets2) if spec.get("orbit_continuation") else []
+    what = {"response": "response of each initial value", "coexistence": "coexisting responses",
+            "dsr": "dynamic stability rate (DSR) of each initial value"}[view]
+    return plots.parameter_map(view, m[first].values, m[second].values, panels, axis(spec, first, out),
+                               axis(spec, second, out), _heading(spec, f"{what}: {first} x {second}"), out=out,
+                               curves=curves, curve_keys=(first, second))
 
 
 def bifurcation_plot(store: str, spec: dict, coord: str, x: float | None, y: float | None, out: plots.Output) -> bytes:

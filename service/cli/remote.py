@@ -25,6 +25,7 @@ FETCHABLE = {  # what -> (endpoint, formats it comes in, default suffix)
     "events": ("export", ("csv", "netcdf"), ".csv"),
     "basin": ("basin", ("netcdf", "png", "svg", "pdf"), ".png"),
     "bifurcation": ("bifurcation", ("netcdf", "png", "svg", "pdf"), ".png"),
+    "map": ("map", ("netcdf", "png", "svg", "pdf"), ".png"),  # a two-parameter study (scan2); view: response
     **{w: (w, ("png", "svg", "pdf"), ".png") for w in ("fractions", "dsr", "branches", "sections")},
     "trajectory": ("trajectory", ("netcdf", "png", "svg", "pdf"), ".nc"),
 }
@@ -142,6 +143,8 @@ def fetch(args: argparse.Namespace, c: Client) -> int:
         query["value"] = args.value
     if endpoint == "bifurcation":
         query.update({"coord": args.coord, "x": args.x, "y": args.y})  # None: not sent
+    if endpoint == "map":
+        query.update({"x": args.x, "y": args.y})
     try:
         c.download(args.study_id, endpoint, out, **query)
     except ConnectionError:

@@ -456,6 +456,63 @@ async def lifetime(study_id: str, request: Request, value: Finite, registry: Reg
                   "transient_periods": times.values, "captured": json.loads(times.attrs["captured_json"])})
 
 
+MapView = Annotated[str, Query(pattern="^(response|coexistence|dsr)$", description="response: the class of each "
+                               "initial value's response (period n, quasi-periodic, chaotic, unbounded, undetermined) "
+                               "over the two parameters; coexistence: the number of coexisting responses per "
+                               "parameter point; dsr: the DSR of each initial value")]
+
+
+def _map_check(study_id: str, view: str, x: float | None, y: float | None) -> Callable[[dict], None]:
+    def check(spec: dict) -> None:
+        s = _spec_of(spec)
+        if s.scan2 is None:
+            raise HTTPException(status_code=409, detail=f"study {study_id} has one scan axis: a map needs a spec "
+                                "with scan2 (GET .../fractions, .../bifurcation show a one-axis study)")
+        on_grid(spec, x=x, y=y)
+        _, nx, ny = s.shape
+        panels = (1 if x is not None else nx) * (1 if y is not None else ny)
+        if view != "coexistence" and panels > render.MAX_MAP_PANELS:
+            raise unprocessable(["query", "x"], f"{panels} initial values are more panels than a figure takes "
+                                f"({render.MAX_MAP_PANELS}): choose one with x and y")
+    return check
+
+
+@router.get("/map", summary="Two-parameter map (spec scan2): the response of each initial value, coexisting "
+            "responses or DSR over both scan parameters")
+async def parameter_map(study_id: str, request: Request, registry: RegistryDep, settings: SettingsDep,
+                        renderer: RendererDep, pub: Publication, view: MapView = "response", x: OptFinite = None,
+                        y: OptFinite = None, format: DataFormat = "json", dpi: Dpi = 150):
+    check = _map_check(study_id, view, x, y)
+    if format in plots.FORMATS:
+        return await _figure(request, renderer, registry, settings, study_id,
+                             ("map", view, x, y, *figure_key(format, dpi, pub)), format,
+                             lambda spec: f"map-{view}-{spec['scan']['name']}-{spec['scan2']['name']}",
+                             render.map_plot, view, x, y, output(format, dpi, pub), check=check)
+    store, spec = await run_in_threadpool(_context, registry, settings, study_id)
+    check(spec)
+    if format == "json":
+        n, nx, ny = _spec_of(spec).shape
+        response_values(settings, 3 * n * (1 if x is not None else nx) * (1 if y is not None else ny),
+                        ["query", "format"], "take one initial value (x and y), or the map as format=netcdf")
+    try:
+        m = await run_in_threadpool(reading, queries.parameter_map, store, x, y)
+    except queries.NotComputed as err:
+        raise HTTPException(status_code=409, detail=str(err)) from None
+    first, second = m.attrs["scan"], m.attrs["scan2"]
+    if format == "netcdf":
+        return await run_in_threadpool(netcdf_file, settings, lambda: m, f"{study_id}-map-{first}-{second}.nc")
+    xd, yd = m.response.dims[2:]
+    codes = {int(k): v for k, v in zip(m.response.attrs["flag_values"], m.response.attrs["flag_meanings"].split())}
+    return await run_in_threadpool(json_response, {
+        "scan_name": first, "scan2_name": second, "scan": m[first].values, "scan2": m[second].values,
+        "x_name": xd, "y_name": yd, "x": m[xd].values, "y": m[yd].values,
+        "dims": list(m.response.dims), "response": m.response.values, "response_codes": {str(k): v for k, v in
+                                                                                         codes.items()},
+        "colors": {str(k): plots.response_class_color(k) for k in codes},
+        "label": m.label.values, "dsr": m.dsr.values, "n_attractors": m.n_attractors.values,
+        "n_unbounded": m.n_unbounded.values, "n_undetermined": m.n_undetermined.values})
+
+
 @router.get("/orbit-continuation", summary="Continued periodic-orbit branches (stable and unstable), their located "
             "bifurcations and two-parameter curves (spec orbit_continuation)")
 async def orbit_continuation(study_id: str, request: Request, registry: RegistryDep, settings: SettingsDep, renderer: RendererDep,
