@@ -99,6 +99,13 @@ def figure_key(fmt: str, dpi: int, pub: dict) -> tuple:
 def on_grid(spec: dict, **values: float | None) -> None:
     """422 naming the field for a query value outside the study's scan or grid."""
     s = StudySpec.model_validate(spec)
+    at_one_value = [f for f in ("value", "scan") if values.get(f) is not None]
+    if s.scan2 is not None and at_one_value:
+        # one value of the first scan parameter is a whole slice of points in a map: answering
+        # with one of them (or the point whose index is nearest) would be the wrong cells
+        raise HTTPException(status_code=409, detail=f"a two-parameter study ({s.scan.name} x {s.scan2.name}): "
+                            f"query `{at_one_value[0]}` names one {s.scan.name} value, not a point of the map; "
+                            "GET .../map gives its cells (format=netcdf: every variable of the cube)")
     xv, yv = s.initial_axes()  # a sampled study: x is the sample index, y is 0
     axes = {"value": s.scan.array(), "scan": s.scan.array(), "x": xv, "y": yv}
     for field, v in values.items():
