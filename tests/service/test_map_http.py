@@ -55,13 +55,20 @@ def test_two_parameter_map_through_the_service_and_the_client(service):
             np.testing.assert_array_equal(m.response.values[j, i],
                                           queries.response_codes(stored.motion.values[k], stored.period.values[k]))
             np.testing.assert_array_equal(m.n_attractors.values[j, i], stored.n_attractors.values[k])
-    # the period doubling between eps 0.025 and 0.03 at omega 2.7: period 1 before, 2 after
-    assert set(m.response.values[0, 0].ravel()) == {1} and set(m.response.values[0, 3].ravel()) == {2}
+    # the period doubling between eps 0.025 and 0.03 at omega 2.7: period 1 before, 2 after (the
+    # other initial value there is undetermined at the default budget)
+    assert set(m.response.values[0, 0].ravel().tolist()) == {1} and 2 in m.response.values[0, 3]
+
+    exported = client.export(sid)  # the whole study as NetCDF: the cube, as the client's open gives it
+    opened = client.open(sid)  # lazily over /zarr
+    for ds in (exported, opened):
+        assert ds.motion.dims == ("omega", "eps", "x_s1", "v_s1") and "attractor_omega" in ds.coords
+        np.testing.assert_array_equal(ds.period.values, m.period.values)
 
     body = httpx.get(url, timeout=60).json()
     np.testing.assert_array_equal(np.asarray(body["response"]), m.response.values)
     np.testing.assert_allclose(np.asarray(body["dsr"], float), m.dsr.values)
-    assert body["response_codes"]["1"] == "period-1" and body["colors"]["-5"] == plots.MAP_CLASS_COLORS[-5]
+    assert body["response_codes"]["1"] == "period_1" and body["colors"]["-5"] == plots.MAP_CLASS_COLORS[-5]
     one = httpx.get(url, params={"x": 1.1, "y": 0.0}, timeout=60).json()
     assert np.asarray(one["response"]).shape == (2, 4, 1, 1)
 
@@ -82,15 +89,26 @@ def test_two_parameter_map_through_the_service_and_the_client(service):
     start = int(np.argmin(np.abs(curves[0]["omega"] - 2.7)))  # the located doubling the curve starts from
     assert abs(curves[0]["omega"][start] - 2.7) < 1e-9 and 0.028 < curves[0]["eps"][start] < 0.029
     panels = render.map_panels(queries.parameter_map(store), "response")
-    fig, axes = plots.draw_map("response", m.eps.values, m.omega.values, panels, "eps", "omega", "",
-                               plots.Output("png", 100, title=False), curves=curves, curve_keys=("eps", "omega"))
-    fig.canvas.draw()
-    image = np.asarray(fig.canvas.buffer_rgba())[..., :3]
-    height = image.shape[0]
-    ax = axes[0][0]
+
+    def drawn(with_curves: bool) -> tuple[np.ndarray, object]:
+        fig, axes = plots.draw_map("response", m.eps.values, m.omega.values, panels, "eps", "omega", "",
+                                   plots.Output("png", 100, title=False), curves=curves if with_curves else [],
+                                   curve_keys=("eps", "omega"))
+        fig.canvas.draw()
+        image = np.asarray(fig.canvas.buffer_rgba())[..., :3].astype(int)
+        plots.plt.close(fig)
+        return image, axes[0][0]
+
+    over, ax = drawn(True)
+    under, _ = drawn(False)
+    checked = 0
     for e, w in zip(curves[0]["eps"], curves[0]["omega"]):
         if not (2.675 < w < 2.775):
             continue
         px, py = ax.transData.transform((e, w))
-        assert tuple(image[int(round(height - py)), int(round(px))]) == (0, 0, 0)  # the curve's line, black
-    plots.plt.close(fig)
+        r, c = int(round(over.shape[0] - py)), int(round(px))
+        near = over[r - 1:r + 2, c - 1:c + 2].max(axis=-1)
+        assert near.min() < 60, (e, w, near)  # the curve's black line passes within a pixel
+        assert under[r - 1:r + 2, c - 1:c + 2].max(axis=-1).min() > 60  # not the map itself
+        checked += 1
+    assert checked >= 1
