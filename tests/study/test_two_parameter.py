@@ -97,6 +97,7 @@ def studies(client, tmp_path_factory):
 CELLS = ("motion", "period", "reason", "label", "dsr", "dir", "bdir", "lyapunov", "transient_periods")
 
 
+@pytest.mark.slow  # four studies through the workers: ~50 s on this machine
 def test_map_agrees_cell_by_cell_with_the_one_axis_studies_of_its_slices(studies, tmp_path):
     url, slices = studies
     ds = xr.open_zarr(url)  # the store as it is, in the study's names
@@ -136,6 +137,7 @@ def test_map_agrees_cell_by_cell_with_the_one_axis_studies_of_its_slices(studies
     assert np.array_equal(back.motion.values, queries.open_study(url).motion.values)
 
 
+@pytest.mark.slow  # the studies of the test above (module fixture)
 def test_map_figure_draws_each_class_where_the_store_holds_it(studies):
     """The response figure's pixel at the centre of every (omega, eps) cell of every
     initial value's panel has the colour of the class the store holds there."""
