@@ -898,6 +898,7 @@ def draw_map(view: str, scan: np.ndarray, scan2: np.ndarray, panels_: list[MapPa
     undetermined, one panel per initial value), `coexistence` (distinct responses per
     parameter point) or `dsr` (DSR of mesh s1 per initial value). Two-parameter curves of
     the study's own orbit continuation are drawn over it. Returns (fig, axes)."""
+    panels(("map",), out)  # one initial value's panel alone: x and y choose it (the route's query)
     sx, sy = _axis(scan_axis), _axis(scan2_axis)
     n = len(panels_)
     cols = min(n, 3)
