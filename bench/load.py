@@ -18,19 +18,13 @@ from __future__ import annotations
 
 import argparse
 import itertools
-import os
-import signal
-import socket
-import subprocess
-import sys
-import tempfile
+import multiprocessing
 import threading
 import time
-from pathlib import Path
 
 import httpx
+from service_process import computed_study, running_service
 
-ROOT = Path(__file__).resolve().parents[1]
 SPEC = {
     "params": {"eps1": 0.14, "eps2": 0.14, "F1": 0.1, "F2": 0.1},
     "scan": {"name": "omega", "values": [4.4, 4.3, 4.2]},
@@ -39,12 +33,6 @@ SPEC = {
     "store": {"chunk_scan": 1, "chunk_x": 3, "chunk_y": 4},
 }
 VALUES = (4.4, 4.3, 4.2)
-
-
-def _port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _pct(xs: list[float], q: float) -> float:
@@ -67,9 +55,51 @@ def _status_samples(http: httpx.Client, sid: str, stop: threading.Event, limit: 
         time.sleep(0.01)
 
 
-def _phase(url: str, sid: str, concurrency: int, budget: int, seconds: float, next_params) -> dict:
+def _monitor(url: str, sid: str, stop, limit: int, results) -> None:
+    """Status sampled from a process of its own, as an operator's monitor asks: sampled from
+    a thread of the load process it also measured the 40 clients' hold on that process's GIL.
+    Each sample with its start (CLOCK_MONOTONIC, one clock for all processes)."""
+    out: list[tuple[float, float, int]] = []
+    with httpx.Client(base_url=url, timeout=120) as http:
+        for _ in range(limit):
+            if stop.is_set():
+                break
+            t, start = time.perf_counter(), time.monotonic()
+            try:
+                code = http.get(f"/studies/{sid}").status_code
+            except httpx.HTTPError:
+                code = -1
+            out.append((start, time.perf_counter() - t, code))
+            time.sleep(0.01)
+    results.put(out)
+
+
+class Monitor:
+    """A status-sampling process (spawned: no threads or sockets of this one inherited)."""
+
+    def __init__(self, url: str, sid: str, limit: int = 100_000) -> None:
+        ctx = multiprocessing.get_context("spawn")
+        self.stop, self.results = ctx.Event(), ctx.Queue()
+        self.proc = ctx.Process(target=_monitor, args=(url, sid, self.stop, limit, self.results), daemon=True)
+        self.proc.start()
+
+    def finish(self, since: float = 0.0, until: float = float("inf"), seconds: float = 60,
+               stop: bool = True) -> tuple[list[float], list[int]]:
+        """Latencies and error codes of the samples started in [since, until] (with `stop`
+        False: once it has taken its `limit` samples)."""
+        if stop:
+            self.stop.set()
+        samples = self.results.get(timeout=seconds)
+        self.proc.join(timeout=seconds)
+        kept = [(lat, code) for start, lat, code in samples if since <= start <= until]
+        return [lat for lat, _ in kept], [code for _, code in kept if code != 200]
+
+
+def _phase(url: str, sid: str, concurrency: int, budget: int, seconds: float, next_params,
+           headers: dict | None = None) -> dict:
     """`concurrency` clients sending basin PNG requests (params from next_params()) until
-    `budget` requests or `seconds` are spent, status sampled meanwhile."""
+    `budget` requests or `seconds` are spent, status sampled meanwhile by a monitor process
+    (and, for comparison, by a thread of this process)."""
     stop = threading.Event()
     lat: list[float] = []
     codes: dict[int, int] = {}
@@ -77,7 +107,7 @@ def _phase(url: str, sid: str, concurrency: int, budget: int, seconds: float, ne
     lock = threading.Lock()
 
     def client() -> None:
-        with httpx.Client(base_url=url, timeout=300) as h:
+        with httpx.Client(base_url=url, timeout=300, headers=headers) as h:
             while not stop.is_set():
                 with lock:
                     if left[0] <= 0:
@@ -93,14 +123,16 @@ def _phase(url: str, sid: str, concurrency: int, budget: int, seconds: float, ne
                     lat.append(time.perf_counter() - t)
                     codes[code] = codes.get(code, 0) + 1
 
-    status: list[float] = []
-    errors: list[int] = []
+    monitor = Monitor(url, sid)
+    time.sleep(3)  # the monitor's interpreter started: only samples begun under load count
+    local: list[float] = []
+    local_errors: list[int] = []
     workers = [threading.Thread(target=client) for _ in range(concurrency)]
     t0 = time.monotonic()
     for w in workers:
         w.start()
     with httpx.Client(base_url=url, timeout=120) as http:
-        sampler = threading.Thread(target=_status_samples, args=(http, sid, stop, 100_000, status, errors))
+        sampler = threading.Thread(target=_status_samples, args=(http, sid, stop, 100_000, local, local_errors))
         sampler.start()
         for w in workers:
             w.join(timeout=max(0.1, seconds - (time.monotonic() - t0)))
@@ -108,8 +140,10 @@ def _phase(url: str, sid: str, concurrency: int, budget: int, seconds: float, ne
         for w in workers:
             w.join(timeout=300)
         sampler.join(timeout=60)
-    return {"status": status, "errors": errors, "png": lat, "codes": dict(sorted(codes.items())),
-            "took": time.monotonic() - t0}
+    end = time.monotonic()
+    status, errors = monitor.finish(t0, end)
+    return {"status": status, "errors": errors + local_errors, "local": local, "png": lat,
+            "codes": dict(sorted(codes.items())), "took": end - t0}
 
 
 def main() -> int:
@@ -120,60 +154,44 @@ def main() -> int:
     ap.add_argument("--seconds", type=float, default=60, help="each load phase at most")
     ap.add_argument("--idle", type=int, default=300, help="status requests idle")
     args = ap.parse_args()
-    data = Path(tempfile.mkdtemp(prefix="pgt-load-"))
-    port = _port()
-    url = f"http://127.0.0.1:{port}"
-    proc = subprocess.Popen([sys.executable, "-m", "service", "--port", str(port)], cwd=ROOT,
-                            env={**os.environ, "PGT_DATA_ROOT": str(data), "PGT_WORKERS": "1"},
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-    try:
+    with running_service("pgt-load-") as (_, url):
         with httpx.Client(base_url=url, timeout=120) as http:
-            deadline = time.monotonic() + 180
-            while time.monotonic() < deadline:
-                try:
-                    if http.get("/ready", timeout=3).status_code == 200:
-                        break
-                except httpx.HTTPError:
-                    pass
-                time.sleep(0.3)
-            sid = http.post("/studies", json={"spec": SPEC}).json()["id"]
-            while time.monotonic() < deadline and http.get(f"/studies/{sid}").json()["state"] != "done":
-                time.sleep(0.3)
-            assert http.get(f"/studies/{sid}").json()["state"] == "done", "study did not finish"
+            sid = computed_study(http, SPEC)
             cached = {"value": 4.4, "format": "png", "dpi": 150}
             assert http.get(f"/studies/{sid}/basin", params=cached).status_code == 200  # pool warm, PNG cached
-            idle: list[float] = []
-            idle_err: list[int] = []
-            _status_samples(http, sid, threading.Event(), args.idle, idle, idle_err)
+            etag = http.get(f"/studies/{sid}/basin", params=cached).headers.get("etag")
+        idle, idle_err = Monitor(url, sid, limit=args.idle).finish(stop=False, seconds=args.idle)
 
         fresh = itertools.product(range(50, 601), VALUES)  # 1653 (dpi, value) pairs: never the same PNG twice
         distinct = _phase(url, sid, args.concurrency, args.requests, args.seconds,
                           lambda: dict(zip(("dpi", "value"), next(fresh)), format="png"))
         same = _phase(url, sid, args.concurrency, args.cached_requests, args.seconds, lambda: cached)
+        # what a browser or an HTTP cache does with the ETag: asks again with If-None-Match, gets 304
+        revalidated = _phase(url, sid, args.concurrency, args.cached_requests, args.seconds, lambda: cached,
+                             headers={"If-None-Match": etag} if etag else None)
         with httpx.Client(base_url=url, timeout=30) as http:
             health = http.get("/health").status_code
         base = max(_pct(idle, 0.99), 1e-9)
+        phases = ((f"{args.concurrency} clients, distinct PNGs", distinct),
+                  (f"{args.concurrency} clients, one cached PNG", same),
+                  (f"{args.concurrency} clients, If-None-Match", revalidated))
+        print("status sampled by a monitor process of its own:")
         print(f"status idle:                      p50 {_pct(idle, 0.5):7.1f} ms  p99 {_pct(idle, 0.99):7.1f} ms  "
               f"({len(idle)} requests, {len(idle_err)} errors)")
-        for name, ph in ((f"{args.concurrency} clients, distinct PNGs", distinct),
-                         (f"{args.concurrency} clients, one cached PNG", same)):
+        for name, ph in phases:
             print(f"status, {name:28s} p50 {_pct(ph['status'], 0.5):7.1f} ms  p99 {_pct(ph['status'], 0.99):7.1f} ms"
                   f"  max {_pct(ph['status'], 1.0):7.1f} ms  ({len(ph['status'])} requests, {len(ph['errors'])} errors;"
                   f" p99 {_pct(ph['status'], 0.99) / base:.1f}x idle, goal <= 10x)")
             print(f"  PNG: {sum(ph['codes'].values())} requests in {ph['took']:.1f} s, codes {ph['codes']}, "
                   f"p50 {_pct(ph['png'], 0.5):.0f} ms p99 {_pct(ph['png'], 0.99):.0f} ms")
+            print(f"  status sampled by a thread of the load process (its GIL shared with the clients): "
+                  f"p50 {_pct(ph['local'], 0.5):.1f} ms p99 {_pct(ph['local'], 0.99):.1f} ms ({len(ph['local'])})")
         print(f"health after load: {health}")
-        errors = len(idle_err) + sum(len(ph["errors"]) for ph in (distinct, same)) \
-            + sum(n for ph in (distinct, same) for c, n in ph["codes"].items() if c not in (200, 503))
-        ok = distinct["codes"].get(200, 0) > 0 and same["codes"].get(200, 0) > 0
+        errors = len(idle_err) + sum(len(ph["errors"]) for _, ph in phases) \
+            + sum(n for _, ph in phases for c, n in ph["codes"].items() if c not in (200, 304, 503))
+        ok = distinct["codes"].get(200, 0) > 0 and same["codes"].get(200, 0) > 0 \
+            and (etag is None or revalidated["codes"].get(304, 0) > 0)
         return 0 if errors == 0 and ok and health == 200 else 1
-    finally:
-        try:
-            os.killpg(proc.pid, signal.SIGTERM)
-            proc.wait(timeout=40)
-        except (ProcessLookupError, subprocess.TimeoutExpired):
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
 
 
 if __name__ == "__main__":

@@ -13,28 +13,16 @@ requests and time; it stops by itself.
 from __future__ import annotations
 
 import os
-import signal
-import socket
-import subprocess
-import sys
-import tempfile
 import threading
 import time
-from pathlib import Path
 
 import httpx
+from service_process import computed_study, running_service
 
-ROOT = Path(__file__).resolve().parents[1]
 SPEC = {"params": {"eps1": 0.14, "eps2": 0.14, "F1": 0.1, "F2": 0.1}, "scan": {"name": "omega", "values": [4.4]},
         "grid": {"x": {"coord": "x_s", "start": 0.5, "num": 1}, "y": {"coord": "v_s", "start": 0.0, "num": 1}},
         "integration": {"method": "fixed", "n_transient": 2, "n_record": 2, "steps_per_period": 100000},
         "store": {"chunk_scan": 1, "chunk_x": 1, "chunk_y": 1}}
-
-
-def _port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def _tree_rss(sid: int) -> int:
@@ -54,26 +42,9 @@ def _tree_rss(sid: int) -> int:
 
 
 def main() -> int:
-    data = Path(tempfile.mkdtemp(prefix="pgt-outputs-"))
-    port = _port()
-    url = f"http://127.0.0.1:{port}"
-    proc = subprocess.Popen([sys.executable, "-m", "service", "--port", str(port)], cwd=ROOT,
-                            env={**os.environ, "PGT_DATA_ROOT": str(data), "PGT_WORKERS": "1"},
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-    try:
+    with running_service("pgt-outputs-", ready_seconds=240) as (proc, url):
         with httpx.Client(base_url=url, timeout=600) as http:
-            deadline = time.monotonic() + 240
-            while time.monotonic() < deadline:
-                try:
-                    if http.get("/ready", timeout=3).status_code == 200:
-                        break
-                except httpx.HTTPError:
-                    pass
-                time.sleep(0.3)
-            sid = http.post("/studies", json={"spec": SPEC}).json()["id"]
-            while time.monotonic() < deadline and http.get(f"/studies/{sid}").json()["state"] != "done":
-                time.sleep(0.3)
-            assert http.get(f"/studies/{sid}").json()["state"] == "done", "study did not finish"
+            sid = computed_study(http, SPEC)
             http.get(f"/studies/{sid}/trajectory", params={"scan": 4.4, "x": 0.5, "y": 0, "periods": 1})  # warm
             for periods in (64, 256):
                 base = _tree_rss(proc.pid)
@@ -105,14 +76,7 @@ def main() -> int:
                       f"{body.get('points_integrated')} integrated), {took:.1f} s; status max "
                       f"{1e3 * max(status, default=float('nan')):.0f} ms over {len(status)}; peak RSS of the service's "
                       f"processes +{(peak[0] - base) / 2**20:.0f} MiB over {base / 2**20:.0f} MiB")
-        return 0
-    finally:
-        try:
-            os.killpg(proc.pid, signal.SIGTERM)
-            proc.wait(timeout=40)
-        except (ProcessLookupError, subprocess.TimeoutExpired):
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
+    return 0
 
 
 if __name__ == "__main__":
