@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import gc
 import socket
 import time
 from typing import Callable
@@ -60,13 +59,8 @@ def evaluate_sliced(params: pgtcore.Params, y0: np.ndarray, settings: dict, size
     for i in range(0, len(y0), size):
         if stop is not None and stop():
             raise Cancelled()
-        started = time.perf_counter()
         parts.append(pgtcore.evaluate(params, y0[i:i + size], parallel=False, known_orbits=known, settle=False,
                                       **settings))
-        if time.perf_counter() - started > 0.5:
-            # each call's step tables (megabytes at high steps per period) are freed by the cyclic
-            # collector only, which counts objects, not bytes: collected here, at < 1 % of a slice
-            gc.collect()
     first = parts[0]
     out = {}
     for name in first.keys():

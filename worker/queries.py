@@ -6,7 +6,6 @@ readers inside this package and the service the generic axes (dims `scan`, `x`, 
 
 from __future__ import annotations
 
-import gc
 import json
 
 import numpy as np
@@ -248,11 +247,7 @@ def dense_decimated(params, state: np.ndarray, periods: int, t0: float, steps_pe
             break  # diverged: the kernel stopped at the bound
         y = series[idx[-1]].copy()
         done += k
-        del t, series
-        # pgtcore's per-call tables (~50 MB at 1e5 steps a period) sit in reference cycles: only
-        # the cyclic collector frees them, and it counts objects, not bytes (without this, each
-        # piece added its table to the process: +2.5 GB over 256 periods)
-        gc.collect()
+        del t, series  # this piece's samples and pgtcore's tables go now (tests/physics/test_refcount.py)
     width = len(state)
     t_kept = np.concatenate(ts) if ts else np.empty(0)
     y_kept = np.concatenate(ys) if ys else np.empty((0, width))
