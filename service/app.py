@@ -10,6 +10,7 @@ pool) or plots (their own processes, service.render).
 
 from __future__ import annotations
 
+import asyncio
 import logging
 from contextlib import asynccontextmanager
 
@@ -24,7 +25,8 @@ from starlette.concurrency import run_in_threadpool
 from worker.study import FieldError, parameter_table
 
 from . import render
-from .deps import AnsweredFigures, FastLane, StoreUnreadable, token_ok
+from .deps import (FIGURE_CACHE_CONTROL, AnsweredFigures, FastLane, StoreUnreadable, fresh_record, recent_record,
+                   token_ok)
 from .kernels import KernelWarmup
 from .orchestrator import Orchestrator
 from .registry import IdempotencyConflict, Registry
@@ -102,20 +104,72 @@ class CachedFigures:
     unchanged is answered from memory before routing, validation and dependencies, in a
     fraction of the event loop's time (forty clients polling one cached PNG took the loop
     from status: p50 87 ms). The token is checked as the routes check it; anything else
-    goes on to the app (deps.AnsweredFigures)."""
+    goes on to the app (deps.AnsweredFigures).
 
-    def __init__(self, app, settings: Settings, answered: AnsweredFigures) -> None:
+    What the event loop spends on a repeat, measured (cProfile of the loop, 40 clients on
+    one cached PNG, bench/load.py): 43 % writing the 36 kB answers to the sockets, and a
+    third of the repeats going through the whole app each second, when the study's record
+    was older than RECENT_SECONDS until one thread had read it again. So:
+    - one registry read (on the fast lane) answers every repeat waiting for a stale record;
+    - the answer carries an ETag: a client that asks with If-None-Match gets 304, no body;
+    - at most SLOTS repeats are written at once, the others wait their turn parked (at no
+      cost to the loop), so that status, health and ready, which take no slot, wait behind
+      at most SLOTS answers instead of one per client."""
+
+    SLOTS = 4
+
+    def __init__(self, app, settings: Settings, answered: AnsweredFigures, registry: Registry,
+                 fast_lane: FastLane) -> None:
         self.app, self.settings, self.answered = app, settings, answered
+        self.registry, self.fast_lane = registry, fast_lane
+        self._loop: asyncio.AbstractEventLoop | None = None
+        self._slots = asyncio.Semaphore(self.SLOTS)
+        self._reads: dict[str, asyncio.Future] = {}
+
+    def _bind(self) -> None:
+        """The semaphore and the reads in flight belong to one loop (tests run several)."""
+        loop = asyncio.get_running_loop()
+        if loop is not self._loop:
+            self._loop, self._slots, self._reads = loop, asyncio.Semaphore(self.SLOTS), {}
+
+    async def _version(self, study_id: str) -> str | None:
+        """The study's version as read within RECENT_SECONDS: one registry read for all the
+        requests that need it at once; None when it cannot be read here (the app answers)."""
+        rec = fresh_record(study_id)
+        if rec is not None:
+            return rec.version
+        read = self._reads.get(study_id)
+        if read is None:
+            read = asyncio.ensure_future(self.fast_lane.run(recent_record, self.registry, study_id))
+            self._reads[study_id] = read
+            read.add_done_callback(lambda _: self._reads.pop(study_id, None))
+        try:
+            return (await asyncio.shield(read)).version
+        except Exception:  # no such study, registry down: the routes' answers
+            return None
 
     async def __call__(self, scope, receive, send):
         if scope["type"] == "http" and scope["method"] == "GET" and scope["path"].startswith("/studies/"):
-            hit = self.answered.get(scope["path"], scope.get("query_string", b""))
+            hit = self.answered.lookup(scope["path"], scope.get("query_string", b""))
             if hit is not None:
-                auth = next((v.decode("latin-1") for k, v in scope.get("headers", []) if k == b"authorization"), None)
-                if token_ok(self.settings, auth):
-                    headers, body = hit
-                    await send({"type": "http.response.start", "status": 200, "headers": headers})
-                    await send({"type": "http.response.body", "body": body})
+                self._bind()
+                study_id, version, headers, body, etag = hit
+                auth = None
+                matches = False
+                for k, v in scope.get("headers", []):
+                    if k == b"authorization":
+                        auth = v.decode("latin-1")
+                    elif k == b"if-none-match":
+                        matches = v.strip() == b"*" or etag in (t.strip() for t in v.split(b","))
+                if token_ok(self.settings, auth) and await self._version(study_id) == version:
+                    async with self._slots:
+                        if matches:
+                            await send({"type": "http.response.start", "status": 304, "headers": [
+                                (b"etag", etag), (b"cache-control", FIGURE_CACHE_CONTROL.encode())]})
+                            await send({"type": "http.response.body", "body": b""})
+                        else:
+                            await send({"type": "http.response.start", "status": 200, "headers": headers})
+                            await send({"type": "http.response.body", "body": body})
                     return
         await self.app(scope, receive, send)
 
@@ -154,7 +208,7 @@ def create_app(settings: Settings | None = None, *, start_orchestrator: bool = T
     app.state.renderer, app.state.kernels, app.state.start_orchestrator = renderer, kernels, start_orchestrator
     app.state.fast_lane, app.state.answered = fast_lane, answered
     app.add_middleware(BodyLimit, limit=settings.max_body_bytes)
-    app.add_middleware(CachedFigures, settings=settings, answered=answered)  # outermost: before the body limit
+    app.add_middleware(CachedFigures, settings=settings, answered=answered, registry=registry, fast_lane=fast_lane)  # outermost: before the body limit
 
     @app.exception_handler(FieldError)
     async def field_error(request: Request, err: FieldError):

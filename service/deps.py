@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import asyncio
 import functools
+import hashlib
 import hmac
 import logging
 import os
@@ -157,37 +158,44 @@ def recent_record(registry: Registry, study_id: str) -> StudyRecord:
     return rec
 
 
+# A figure's answer may be kept by a client and asked for again with If-None-Match: it must
+# be revalidated on every use (a running study's figures change), and the ETag (the bytes'
+# digest) lets the service answer a repeat with 304 and no body.
+FIGURE_CACHE_CONTROL = "no-cache"
+
+
 class AnsweredFigures:
     """Figures as they were answered, by request path and query string, with the study
     version they show: `CachedFigures` (service.app) answers a repeat from here before any
     routing, while the study's record read within RECENT_SECONDS still has that version."""
 
     def __init__(self, max_bytes: int = 64 * 2**20) -> None:
-        self._entries: OrderedDict[tuple[str, bytes], tuple[str, str, list, bytes]] = OrderedDict()
+        self._entries: OrderedDict[tuple[str, bytes], tuple[str, str, list, bytes, bytes]] = OrderedDict()
         self._bytes, self._max = 0, max_bytes
         self._lock = threading.Lock()
 
     def put(self, request: Request, study_id: str, version: str, response: Any) -> None:
+        """Keep `response` for repeats, and give it (and them) the validators: ETag and Cache-Control."""
         body = bytes(response.body)
+        etag = f'"{hashlib.blake2b(body, digest_size=16).hexdigest()}"'
+        response.headers["ETag"] = etag
+        response.headers["Cache-Control"] = FIGURE_CACHE_CONTROL
         key = (request.url.path, request.scope.get("query_string", b""))
         headers = [(k, v) for k, v in response.raw_headers]
         with self._lock:
             old = self._entries.pop(key, None)
             self._bytes -= len(old[3]) if old else 0
-            self._entries[key] = (study_id, version, headers, body)
+            self._entries[key] = (study_id, version, headers, body, etag.encode())
             self._bytes += len(body)
             while self._bytes > self._max and len(self._entries) > 1:
                 _, dropped = self._entries.popitem(last=False)
                 self._bytes -= len(dropped[3])
 
-    def get(self, path: str, query: bytes) -> tuple[list, bytes] | None:
+    def lookup(self, path: str, query: bytes) -> tuple[str, str, list, bytes, bytes] | None:
+        """(study id, version, headers, body, ETag) of the last answer to this request, whatever
+        the study's version now."""
         with self._lock:
-            hit = self._entries.get((path, query))
-        if hit is None:
-            return None
-        study_id, version, headers, body = hit
-        rec = fresh_record(study_id)
-        return (headers, body) if rec is not None and rec.version == version else None
+            return self._entries.get((path, query))
 
 
 def store_of(registry: Registry, settings: Settings, study_id: str) -> str:

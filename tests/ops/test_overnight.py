@@ -126,6 +126,30 @@ def test_a_cached_figure_is_served_without_reading_the_store(svc):
         away.rename(store)
 
 
+def test_a_figure_carries_an_etag_and_a_repeat_with_it_is_304(svc):
+    """HTTP caching: an ETag (the bytes' digest) and Cache-Control no-cache (revalidate on
+    every use: a running study's figure changes); If-None-Match with it gives 304 and no body,
+    also once the study's record has to be read again (RECENT_SECONDS, 1 s, later)."""
+    client = Client(svc.url)
+    sid = done(client, variant(5))
+    url = f"{svc.url}/studies/{sid}/basin"
+    params = {"value": 4.05, "format": "png", "dpi": 60}
+    with httpx.Client(timeout=60) as http:
+        first = http.get(url, params=params)
+        assert first.status_code == 200 and first.content[:4] == b"\x89PNG"
+        etag = first.headers["etag"]
+        assert first.headers["cache-control"] == "no-cache" and etag.startswith('"')
+        again = http.get(url, params=params)
+        assert again.status_code == 200 and again.content == first.content and again.headers["etag"] == etag
+        time.sleep(1.2)  # the record read for the figure is stale now: one registry read answers the repeats
+        same = http.get(url, params=params, headers={"If-None-Match": etag})
+        assert same.status_code == 304 and same.content == b"" and same.headers["etag"] == etag
+        other = http.get(url, params=params, headers={"If-None-Match": '"not-this-one"'})
+        assert other.status_code == 200 and other.content == first.content
+        client.delete(sid)
+        assert http.get(url, params=params, headers={"If-None-Match": etag}).status_code == 404
+
+
 # -- 3. verify sees every damage, and resume repairs it ----------------------------------------------
 def _truncate_root(store: Path) -> None:
     meta = store / "zarr.json"
