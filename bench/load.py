@@ -1,17 +1,20 @@
 """Load isolation: status latency idle, under clients drawing distinct PNGs, and under clients
 fetching one cached PNG, on one service process.
 
-Starts the service on 127.0.0.1 (own data directory, LocalCluster of one worker), computes a
-small study, then measures GET /studies/{id} latency
+Starts the service on 127.0.0.1 (own data directory, LocalCluster of one worker, the status
+listener on a port of its own), computes a small study, then measures GET /studies/{id}
+latency, sampled by monitor processes of their own (one on the status listener, one on the
+service's port; a thread of this process, sharing its GIL with the clients, for comparison)
   1. idle (no other request),
   2. while --concurrency clients each ask for basin PNGs no one asked for before (a distinct
      (value, dpi) every request: every one is drawn in the render processes),
-  3. while --concurrency clients ask for one PNG that is cached.
+  3. while --concurrency clients ask for one PNG that is cached,
+  4. the same with If-None-Match (what a browser does with the ETag): 304s.
 Bounded: at most --requests PNG requests (distinct) / --cached-requests (cached) and --seconds
 of load per phase; it stops by itself. Prints p50/p99 of each and the p99 ratio to idle;
 goal: status p99 under load within 10x of idle, no errors.
 
-    .venv/bin/python bench/load.py [--concurrency 40] [--requests 200] [--cached-requests 4000] [--seconds 60]
+    .venv/bin/python bench/load.py [--concurrency 40] [--requests 200] [--cached-requests 20000] [--seconds 60]
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ import threading
 import time
 
 import httpx
-from service_process import computed_study, running_service
+from service_process import computed_study, free_port, running_service
 
 SPEC = {
     "params": {"eps1": 0.14, "eps2": 0.14, "F1": 0.1, "F2": 0.1},
@@ -95,11 +98,12 @@ class Monitor:
         return [lat for lat, _ in kept], [code for _, code in kept if code != 200]
 
 
-def _phase(url: str, sid: str, concurrency: int, budget: int, seconds: float, next_params,
+def _phase(url: str, status_url: str, sid: str, concurrency: int, budget: int, seconds: float, next_params,
            headers: dict | None = None) -> dict:
     """`concurrency` clients sending basin PNG requests (params from next_params()) until
     `budget` requests or `seconds` are spent, status sampled meanwhile by a monitor process
-    (and, for comparison, by a thread of this process)."""
+    on the status listener and one on the service's port (and, for comparison, by a thread
+    of this process)."""
     stop = threading.Event()
     lat: list[float] = []
     codes: dict[int, int] = {}
@@ -123,7 +127,7 @@ def _phase(url: str, sid: str, concurrency: int, budget: int, seconds: float, ne
                     lat.append(time.perf_counter() - t)
                     codes[code] = codes.get(code, 0) + 1
 
-    monitor = Monitor(url, sid)
+    monitor, main_monitor = Monitor(status_url, sid), Monitor(url, sid)
     time.sleep(3)  # the monitor's interpreter started: only samples begun under load count
     local: list[float] = []
     local_errors: list[int] = []
@@ -142,7 +146,8 @@ def _phase(url: str, sid: str, concurrency: int, budget: int, seconds: float, ne
         sampler.join(timeout=60)
     end = time.monotonic()
     status, errors = monitor.finish(t0, end)
-    return {"status": status, "errors": errors + local_errors, "local": local, "png": lat,
+    main, main_errors = main_monitor.finish(t0, end)
+    return {"status": status, "main": main, "errors": errors + main_errors + local_errors, "local": local, "png": lat,
             "codes": dict(sorted(codes.items())), "took": end - t0}
 
 
@@ -150,40 +155,47 @@ def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--concurrency", type=int, default=40)
     ap.add_argument("--requests", type=int, default=200, help="distinct PNG requests at most")
-    ap.add_argument("--cached-requests", type=int, default=4000, help="cached PNG requests at most")
+    ap.add_argument("--cached-requests", type=int, default=20000, help="cached PNG requests at most")
     ap.add_argument("--seconds", type=float, default=60, help="each load phase at most")
     ap.add_argument("--idle", type=int, default=300, help="status requests idle")
     args = ap.parse_args()
-    with running_service("pgt-load-") as (_, url):
+    status_port = free_port()
+    status_url = f"http://127.0.0.1:{status_port}"
+    with running_service("pgt-load-", {"PGT_STATUS_PORT": str(status_port)}) as (_, url):
         with httpx.Client(base_url=url, timeout=120) as http:
             sid = computed_study(http, SPEC)
             cached = {"value": 4.4, "format": "png", "dpi": 150}
             assert http.get(f"/studies/{sid}/basin", params=cached).status_code == 200  # pool warm, PNG cached
             etag = http.get(f"/studies/{sid}/basin", params=cached).headers.get("etag")
-        idle, idle_err = Monitor(url, sid, limit=args.idle).finish(stop=False, seconds=args.idle)
+        idle, idle_err = Monitor(status_url, sid, limit=args.idle).finish(stop=False, seconds=args.idle)
+        idle_main, idle_main_err = Monitor(url, sid, limit=args.idle).finish(stop=False, seconds=args.idle)
+        idle_err += idle_main_err
 
         fresh = itertools.product(range(50, 601), VALUES)  # 1653 (dpi, value) pairs: never the same PNG twice
-        distinct = _phase(url, sid, args.concurrency, args.requests, args.seconds,
+        distinct = _phase(url, status_url, sid, args.concurrency, args.requests, args.seconds,
                           lambda: dict(zip(("dpi", "value"), next(fresh)), format="png"))
-        same = _phase(url, sid, args.concurrency, args.cached_requests, args.seconds, lambda: cached)
+        same = _phase(url, status_url, sid, args.concurrency, args.cached_requests, args.seconds, lambda: cached)
         # what a browser or an HTTP cache does with the ETag: asks again with If-None-Match, gets 304
-        revalidated = _phase(url, sid, args.concurrency, args.cached_requests, args.seconds, lambda: cached,
+        revalidated = _phase(url, status_url, sid, args.concurrency, args.cached_requests, args.seconds, lambda: cached,
                              headers={"If-None-Match": etag} if etag else None)
         with httpx.Client(base_url=url, timeout=30) as http:
             health = http.get("/health").status_code
-        base = max(_pct(idle, 0.99), 1e-9)
+        base, base_main = max(_pct(idle, 0.99), 1e-9), max(_pct(idle_main, 0.99), 1e-9)
         phases = ((f"{args.concurrency} clients, distinct PNGs", distinct),
                   (f"{args.concurrency} clients, one cached PNG", same),
                   (f"{args.concurrency} clients, If-None-Match", revalidated))
-        print("status sampled by a monitor process of its own:")
+        print("status sampled by a monitor process of its own on the status listener (PGT_STATUS_PORT):")
         print(f"status idle:                      p50 {_pct(idle, 0.5):7.1f} ms  p99 {_pct(idle, 0.99):7.1f} ms  "
-              f"({len(idle)} requests, {len(idle_err)} errors)")
+              f"({len(idle)} requests, {len(idle_err)} errors; on the service's port p50 {_pct(idle_main, 0.5):.1f}"
+              f" ms p99 {_pct(idle_main, 0.99):.1f} ms)")
         for name, ph in phases:
             print(f"status, {name:28s} p50 {_pct(ph['status'], 0.5):7.1f} ms  p99 {_pct(ph['status'], 0.99):7.1f} ms"
                   f"  max {_pct(ph['status'], 1.0):7.1f} ms  ({len(ph['status'])} requests, {len(ph['errors'])} errors;"
                   f" p99 {_pct(ph['status'], 0.99) / base:.1f}x idle, goal <= 10x)")
             print(f"  PNG: {sum(ph['codes'].values())} requests in {ph['took']:.1f} s, codes {ph['codes']}, "
                   f"p50 {_pct(ph['png'], 0.5):.0f} ms p99 {_pct(ph['png'], 0.99):.0f} ms")
+            print(f"  status on the service's port (monitor process): p50 {_pct(ph['main'], 0.5):.1f} ms p99 "
+                  f"{_pct(ph['main'], 0.99):.1f} ms ({len(ph['main'])}; p99 {_pct(ph['main'], 0.99) / base_main:.1f}x its idle)")
             print(f"  status sampled by a thread of the load process (its GIL shared with the clients): "
                   f"p50 {_pct(ph['local'], 0.5):.1f} ms p99 {_pct(ph['local'], 0.99):.1f} ms ({len(ph['local'])})")
         print(f"health after load: {health}")

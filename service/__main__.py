@@ -5,22 +5,38 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 
 import uvicorn
 
+from . import status_listener
 from .app import create_app
 from .settings import Settings
+
+# The event loop and the threads beside it (the fast lane's registry reads, the request pool)
+# share the GIL: a thread that released it (every SQLite call) waits for the loop to hand it
+# back, up to the switch interval each time. 1 ms instead of Python's 5 ms: status p99 under
+# forty figure clients 105 ms instead of 148 ms (bench/load.py, one run each).
+SWITCH_INTERVAL = 0.001
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(prog="python -m service")
     parser.add_argument("--host", default=os.environ.get("PGT_HOST", "127.0.0.1"))
     parser.add_argument("--port", type=int, default=int(os.environ.get("PGT_PORT", "8000")))
+    parser.add_argument("--status-port", type=int, default=int(os.environ.get("PGT_STATUS_PORT", "0")) or None,
+                        help="also serve status, list, health and ready on this port, never behind other "
+                             "requests (service/status_listener.py); default: none")
     args = parser.parse_args()
     settings = Settings.from_env()
+    sys.setswitchinterval(SWITCH_INTERVAL)
+    app = create_app(settings)
     print(f"pgt-study service on http://{args.host}:{args.port} (docs at /docs); data in {settings.data_root}",
           flush=True)
-    uvicorn.run(create_app(settings), host=args.host, port=args.port, log_level="warning")
+    if args.status_port:
+        status_listener.start(app, args.host, args.status_port)
+        print(f"status listener on http://{args.host}:{args.status_port}", flush=True)
+    uvicorn.run(app, host=args.host, port=args.port, log_level="warning")
 
 
 if __name__ == "__main__":
