@@ -21,7 +21,7 @@ from api.client import Client
 from worker.store import StudyStore
 
 from helpers import SMALL_SPEC
-from procs import Scheduler, Service, kill, wait_for
+from procs import Scheduler, Service, free_port, kill, wait_for
 
 LIMITS = {"PGT_MAX_RESPONSE_VALUES": "1000", "PGT_MAX_EXPORT_BYTES": "1024", "PGT_MAX_TRAJECTORY_POINTS": "2000",
           "PGT_LEASE_SECONDS": "4"}
@@ -34,7 +34,7 @@ DENSE = {**SMALL_SPEC, "scan": {"name": "omega", "values": [4.4]},
 
 @pytest.fixture(scope="module")
 def svc(tmp_path_factory):
-    s = Service(tmp_path_factory.mktemp("overnight"), LIMITS).start()
+    s = Service(tmp_path_factory.mktemp("overnight"), {**LIMITS, "PGT_STATUS_PORT": str(free_port())}).start()
     yield s
     s.stop()
 
@@ -148,6 +148,22 @@ def test_a_figure_carries_an_etag_and_a_repeat_with_it_is_304(svc):
         assert other.status_code == 200 and other.content == first.content
         client.delete(sid)
         assert http.get(url, params=params, headers={"If-None-Match": etag}).status_code == 404
+
+
+def test_the_status_listener_answers_status_and_nothing_expensive(svc):
+    """PGT_STATUS_PORT: status, list, health and ready from the same app on a port (and event
+    loop) of their own; figures, exports and writes are 404 there."""
+    client = Client(svc.url)
+    sid = done(client, variant(6))
+    status_url = f"http://127.0.0.1:{svc.env['PGT_STATUS_PORT']}"
+    with httpx.Client(base_url=status_url, timeout=30) as http:
+        assert http.get("/health").json() == {"status": "ok"}
+        assert http.get("/ready").status_code == 200
+        assert http.get(f"/studies/{sid}").json() == httpx.get(f"{svc.url}/studies/{sid}", timeout=30).json()
+        assert sid in {s["id"] for s in http.get("/studies").json()["items"]}
+        for path in (f"/studies/{sid}/basin?value=4.1&format=png", f"/studies/{sid}/export", "/parameters", "/"):
+            assert http.get(path).status_code == 404, path
+        assert http.post("/studies", json={"spec": SMALL_SPEC}).status_code == 404
 
 
 # -- 3. verify sees every damage, and resume repairs it ----------------------------------------------
