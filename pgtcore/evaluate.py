@@ -4,7 +4,7 @@ their evidence; `settle_batch`, the staged chaos verdict over a batch."""
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
-from typing import Iterator
+from typing import Callable, Iterator
 
 import numba
 import numpy as np
@@ -163,7 +163,8 @@ def evaluate(
 
 
 def settle_batch(params: Params, ev: Evaluation, *, known_orbits: KnownOrbits | None = None, parallel: bool = False,
-                 threads: int | None = None, **settings: object) -> Evaluation:
+                 threads: int | None = None, slice_cells: int | None = None,
+                 between_slices: Callable[[], None] | None = None, **settings: object) -> Evaluation:
     """Chaos verdicts that hold: the staged rule over a whole batch of cells at one parameter set.
 
     Where Sect. 4.2's main study lives most cells wander chaotically for hundreds to
@@ -185,7 +186,12 @@ def settle_batch(params: Params, ev: Evaluation, *, known_orbits: KnownOrbits | 
 
     A set that never escaped gives no early evidence (a long transient and an attractor look
     alike until then), so its cells run to the budget. Counting starts at probe_start: a
-    cell captured before it never wandered long enough to be judged chaotic."""
+    cell captured before it never wandered long enough to be judged chaotic.
+
+    `slice_cells`: a stage advances its cells at most this many per evaluate call (the same
+    result: the cells are independent but for the orbits offered, in the same order), with
+    `between_slices()` called before each call; it may raise to abandon the batch (a
+    cancelled study: most of a chaotic block's work is here, after its first records)."""
     from .survival import settle_verdicts
 
     cfg = Integration(**settings)  # type: ignore[arg-type]
@@ -197,8 +203,15 @@ def settle_batch(params: Params, ev: Evaluation, *, known_orbits: KnownOrbits | 
         # the stage's record ends at the target: probe once, as late as the record allows
         more = dict(settings, n_transient=0, probe_start=max(0, target - now - cfg.n_record),
                     transient_budget=max(1, target - now))
-        r = evaluate(params, fields_["final_state"][rows], known_orbits=known_orbits, parallel=parallel,
-                     threads=threads, settle=False, **more)
+        size = max(1, slice_cells or len(rows))
+        parts = []
+        for i in range(0, len(rows), size):
+            if between_slices is not None:
+                between_slices()
+            parts.append(evaluate(params, fields_["final_state"][rows[i:i + size]], known_orbits=known_orbits,
+                                  parallel=parallel, threads=threads, settle=False, **more))
+        r = {name: np.concatenate([q[name] for q in parts]) for name in fields_
+             if isinstance(fields_[name], np.ndarray)}
         before = {name: fields_[name][rows].copy() for name in ("transient_periods", "work", "steps")}
         for name, value in fields_.items():
             if isinstance(value, np.ndarray):

@@ -52,7 +52,8 @@ def evaluate_sliced(params: pgtcore.Params, y0: np.ndarray, settings: dict, size
     shared by the calls: the same result as one call on all rows (later cells are offered
     the orbits earlier ones found, in the same order). `stop()` is asked before every slice;
     True raises Cancelled. Returns one Evaluation of all rows, the slices concatenated and
-    (with shooting) settled once by `pgtcore.settle_batch` over the whole of them."""
+    (with shooting) settled once by `pgtcore.settle_batch` over the whole of them, its stages
+    in slices of `size` cells too, with `stop()` asked before each."""
     cfg = pgtcore.Integration(**settings)
     known = pgtcore.KnownOrbits(params.n_planets, cfg.largest_period, KNOWN_ORBITS if cfg.share_orbits else 0)
     parts = []
@@ -69,9 +70,13 @@ def evaluate_sliced(params: pgtcore.Params, y0: np.ndarray, settings: dict, size
     whole = pgtcore.Evaluation(**out)
     if cfg.method != "shooting":
         return whole
-    if stop is not None and stop():
-        raise Cancelled()
-    return pgtcore.settle_batch(params, whole, known_orbits=known, **settings)
+    def cancelled() -> None:
+        if stop is not None and stop():
+            raise Cancelled()
+
+    cancelled()
+    return pgtcore.settle_batch(params, whole, known_orbits=known, slice_cells=size, between_slices=cancelled,
+                                **settings)
 
 
 def evaluate_block(store_url: str, block: tuple[int, int, int], storage_options: dict | None = None) -> dict:
