@@ -231,6 +231,65 @@ def test_cancel_stops_a_long_running_block_within_seconds_and_disturbs_nobody(tm
         kill(sched.proc)
 
 
+# Table 1 at omega 2.7, eps 0.06: the paper's chaotic window (Fig. 11d), where cells wander to
+# the transient budget; one 16 x 16 block of them, with shooting (n_transient 32, budget 3000)
+CHAOTIC = {"params": {"eps1": 0.06, "eps2": 0.06}, "scan": {"name": "omega", "values": [2.7]},
+           "grid": {"x": {"coord": "x_s", "num": 16}, "y": {"coord": "v_s", "num": 16}},
+           "integration": {"transient_budget": 3000}, "store": {"chunk_scan": 1, "chunk_x": 16, "chunk_y": 16}}
+
+
+@pytest.mark.slow
+def test_cancel_of_a_block_of_expensive_cells_takes_effect_within_one_slice(tmp_path):
+    """Issue 20: a cancel took 35 s when one legal 16-cell slice of chaotic cells was
+    expensive (slices sized from n_transient), and the staged chaos verdict (settle_batch)
+    advanced the whole block to the budget without looking at the flag. Slices are sized
+    from the worst case per cell (worker.blocks.slice_cells: at most SLICE_STEPS = 5e6 RK4
+    steps, tangents counted, here 5 cells of 3768 periods x 256 steps), in the first records
+    and in every settle stage. One slice is ~1 s at the kernel's ~5e6 steps/s and one core,
+    up to ~4 s with three engineers' jobs on two cores; the orchestrator books the returned
+    block within a few seconds more: 15 s. Before, the rest of a stage (up to 256 cells x
+    ~1500 periods x 256 steps, 1e8 steps) ran on: tens of seconds to minutes."""
+    from distributed import Client as DaskClient
+
+    from worker.blocks import SLICE_STEPS, slice_cells
+    from worker.study import Study
+
+    study = Study.from_spec(CHAOTIC)
+    cells = slice_cells(study)
+    assert cells * study.worst_case_periods() * int(study.steps_per_period().max()) <= SLICE_STEPS < 256 * 3000 * 256
+    sched = Scheduler().start()
+    worker = sched.worker()
+    svc = Service(tmp_path, {"PGT_SCHEDULER": sched.address})
+    try:
+        with DaskClient(sched.address, timeout=30) as dask:
+            dask.wait_for_workers(1, timeout=120)
+            svc.start()
+            before = set(dask.scheduler_info()["workers"])
+            client = Client(svc.url)
+            sid = client.submit(CHAOTIC)
+            wait_for(lambda: any(ks for ks in dask.processing().values()), 120, "the block on the worker")
+            block = {k for ks in dask.processing().values() for k in ks}
+            time.sleep(20)  # past the first records (256 cells x ~320 periods): into the settle stages
+            assert block & {k for ks in dask.processing().values() for k in ks}, "the block ended before the cancel"
+            assert client.status(sid)["state"] == "running"
+            t0 = time.monotonic()
+            client.cancel(sid)
+            final = client.wait(sid, timeout=120, poll=0.1, progress=False)
+            took = time.monotonic() - t0
+            free = wait_for(lambda: not (block & {k for ks in dask.processing().values() for k in ks}) or None,
+                            30, "the worker free")
+            freed = time.monotonic() - t0
+            print(f"cancel of a chaotic block ({cells}-cell slices): cancelled after {took:.1f} s, worker free "
+                  f"after {freed:.1f} s")
+            assert final["state"] == "cancelled" and took < 15, (final["state"], took)
+            assert free and freed < 15, freed
+            assert set(dask.scheduler_info()["workers"]) == before  # cooperative: no worker restarted
+    finally:
+        svc.stop()
+        kill(worker)
+        kill(sched.proc)
+
+
 # -- 1 and 3: failed and damaged studies are resumed ------------------------------------------------
 def test_failed_study_resumes_through_the_api_and_a_damaged_store_is_409_then_repaired(svc):
     client = Client(svc.url, token=TOKEN)
