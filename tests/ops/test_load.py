@@ -1,6 +1,6 @@
 """Load isolation (issues 10 and 20): bench/load.py on a real service, short and bounded.
 Status must keep answering, without errors, while clients draw distinct PNGs and while
-they poll one cached PNG; the ratios to idle are printed (they depend on the machine and
+they poll one cached PNG (and revalidate it: 304s), on the status listener; the ratios to idle are printed (they depend on the machine and
 what else runs on it), an absolute bound is asserted."""
 
 import re
@@ -21,4 +21,4 @@ def test_status_stays_fast_under_png_load():
     print(out.stdout)
     assert out.returncode == 0, out.stdout + out.stderr
     p99 = [float(v) for v in re.findall(r"status, 40 clients.*?p99\s+([\d.]+) ms", out.stdout)]
-    assert len(p99) == 2 and max(p99) < 1000, out.stdout
+    assert len(p99) == 3 and max(p99) < 1000, out.stdout  # distinct PNGs, one cached PNG, If-None-Match
