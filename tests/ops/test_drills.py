@@ -13,6 +13,8 @@ import subprocess
 import sys
 import threading
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import httpx
@@ -181,6 +183,32 @@ def test_two_services_share_one_registry_and_take_over_only_expired_leases(tmp_p
 
 # -- 4. cancel stops a running block ---------------------------------------------------------------
 # one block of 256 cells, long by spec (~20 s on a free core): 16 slices of 16 cells, ~1 s each
+@contextmanager
+def service_on_external_cluster(tmp_path: Path, workers: int) -> Iterator[tuple]:
+    """(dask client, service): a service whose study cluster is an external scheduler with
+    `workers` worker processes, which the test can watch (what runs where, restarts)."""
+    from distributed import Client as DaskClient
+
+    sched = Scheduler().start()
+    procs = [sched.worker() for _ in range(workers)]
+    svc = Service(tmp_path, {"PGT_SCHEDULER": sched.address})
+    try:
+        with DaskClient(sched.address, timeout=30) as dask:
+            dask.wait_for_workers(workers, timeout=120)
+            svc.start()
+            yield dask, svc
+    finally:
+        svc.stop()
+        for w in procs:
+            kill(w)
+        kill(sched.proc)
+
+
+def running_keys(dask) -> set:
+    """The task keys processing on any worker now."""
+    return {k for ks in dask.processing().values() for k in ks}
+
+
 LONG = {**SMALL, "scan": {"name": "omega", "values": [4.4]}, "grid": {"x": {"coord": "x_s", "num": 16},
         "y": {"coord": "v_s", "num": 16}}, "integration": {"method": "fixed", "n_transient": 2000, "n_record": 16,
         "steps_per_period": 256}, "store": {"chunk_scan": 1, "chunk_x": 16, "chunk_y": 16}}
@@ -189,46 +217,33 @@ LONG = {**SMALL, "scan": {"name": "omega", "values": [4.4]}, "grid": {"x": {"coo
 def test_cancel_stops_a_long_running_block_within_seconds_and_disturbs_nobody(tmp_path):
     """Cooperative: the block sees the store's cancel flag between slices and returns; the
     workers are not restarted and the other study's blocks run on undisturbed."""
-    from distributed import Client as DaskClient
-
-    sched = Scheduler().start()
-    workers = [sched.worker(), sched.worker()]
-    svc = Service(tmp_path, {"PGT_SCHEDULER": sched.address})
-    try:
-        with DaskClient(sched.address, timeout=30) as dask:
-            dask.wait_for_workers(2, timeout=120)
-            svc.start()
-            before = set(dask.scheduler_info()["workers"])
-            client = Client(svc.url)
-            sid = client.submit(LONG)
-            wait_for(lambda: any(ks for ks in dask.processing().values()), 60, "the long block on a worker")
-            long_block = {k for ks in dask.processing().values() for k in ks}
-            other = client.submit(MEDIUM)
-            wait_for(lambda: blocks_done(client, other, 1), 120, "the other study's first block")
-            t0 = time.monotonic()
-            client.cancel(sid)
-            final = client.wait(sid, timeout=60, poll=0.1, progress=False)
-            took = time.monotonic() - t0  # cancelled is booked once the block has returned
-            assert final["state"] == "cancelled" and took < 8, (final["state"], took)
-            assert final["progress"]["blocks_done"] == 0
-            assert not (tmp_path / "studies" / f"{sid}.zarr" / "progress" / "0.0.0").exists()  # not done
-            # the cancelled block has left its worker (the other study's blocks may now use both)
-            idle = wait_for(lambda: not (long_block & {k for ks in dask.processing().values() for k in ks}) or None,
-                            10, "only the other study's blocks running")
-            assert idle and set(dask.scheduler_info()["workers"]) == before  # no worker was restarted
-            done = client.wait(other, timeout=300, progress=False)
-            assert done["state"] == "done" and done["runs"] == 1, done
-            same_as_direct(tmp_path / "studies" / f"{other}.zarr", MEDIUM)
-            assert set(dask.scheduler_info()["workers"]) == before
-            r = httpx.post(f"{svc.url}/studies/{sid}/resume")  # the cancelled study resumes from scratch
-            assert r.status_code == 202
-            assert client.wait(sid, timeout=300, progress=False)["state"] == "done"
-            print(f"cancel of a running ~20 s block: cancelled after {took:.2f} s, workers kept")
-    finally:
-        svc.stop()
-        for w in workers:
-            kill(w)
-        kill(sched.proc)
+    with service_on_external_cluster(tmp_path, 2) as (dask, svc):
+        before = set(dask.scheduler_info()["workers"])
+        client = Client(svc.url)
+        sid = client.submit(LONG)
+        wait_for(lambda: any(ks for ks in dask.processing().values()), 60, "the long block on a worker")
+        long_block = running_keys(dask)
+        other = client.submit(MEDIUM)
+        wait_for(lambda: blocks_done(client, other, 1), 120, "the other study's first block")
+        t0 = time.monotonic()
+        client.cancel(sid)
+        final = client.wait(sid, timeout=60, poll=0.1, progress=False)
+        took = time.monotonic() - t0  # cancelled is booked once the block has returned
+        assert final["state"] == "cancelled" and took < 8, (final["state"], took)
+        assert final["progress"]["blocks_done"] == 0
+        assert not (tmp_path / "studies" / f"{sid}.zarr" / "progress" / "0.0.0").exists()  # not done
+        # the cancelled block has left its worker (the other study's blocks may now use both)
+        idle = wait_for(lambda: not (long_block & running_keys(dask)) or None,
+                        10, "only the other study's blocks running")
+        assert idle and set(dask.scheduler_info()["workers"]) == before  # no worker was restarted
+        done = client.wait(other, timeout=300, progress=False)
+        assert done["state"] == "done" and done["runs"] == 1, done
+        same_as_direct(tmp_path / "studies" / f"{other}.zarr", MEDIUM)
+        assert set(dask.scheduler_info()["workers"]) == before
+        r = httpx.post(f"{svc.url}/studies/{sid}/resume")  # the cancelled study resumes from scratch
+        assert r.status_code == 202
+        assert client.wait(sid, timeout=300, progress=False)["state"] == "done"
+        print(f"cancel of a running ~20 s block: cancelled after {took:.2f} s, workers kept")
 
 
 # Table 1 at omega 2.7, eps 0.06: the paper's chaotic window (Fig. 11d), where cells wander to
@@ -247,47 +262,35 @@ def test_cancel_of_a_block_of_expensive_cells_takes_effect_within_one_slice(tmp_
     steps, tangents counted, here 5 cells of 3768 periods x 256 steps), in the first records
     and in every settle stage. One slice is ~1 s at the kernel's ~5e6 steps/s and one core,
     up to ~4 s with three engineers' jobs on two cores; the orchestrator books the returned
-    block within a few seconds more: 15 s. Before, the rest of a stage (up to 256 cells x
-    ~1500 periods x 256 steps, 1e8 steps) ran on: tens of seconds to minutes."""
-    from distributed import Client as DaskClient
-
+    block within a few seconds more: 15 s. With settle_batch's stages unsliced (measured once
+    by reverting worker/blocks.py) the cancel took 35.7 s; sliced, 0.3 s."""
     from worker.blocks import SLICE_STEPS, slice_cells
     from worker.study import Study
 
     study = Study.from_spec(CHAOTIC)
     cells = slice_cells(study)
     assert cells * study.worst_case_periods() * int(study.steps_per_period().max()) <= SLICE_STEPS < 256 * 3000 * 256
-    sched = Scheduler().start()
-    worker = sched.worker()
-    svc = Service(tmp_path, {"PGT_SCHEDULER": sched.address})
-    try:
-        with DaskClient(sched.address, timeout=30) as dask:
-            dask.wait_for_workers(1, timeout=120)
-            svc.start()
-            before = set(dask.scheduler_info()["workers"])
-            client = Client(svc.url)
-            sid = client.submit(CHAOTIC)
-            wait_for(lambda: any(ks for ks in dask.processing().values()), 120, "the block on the worker")
-            block = {k for ks in dask.processing().values() for k in ks}
-            time.sleep(20)  # past the first records (256 cells x ~320 periods): into the settle stages
-            assert block & {k for ks in dask.processing().values() for k in ks}, "the block ended before the cancel"
-            assert client.status(sid)["state"] == "running"
-            t0 = time.monotonic()
-            client.cancel(sid)
-            final = client.wait(sid, timeout=120, poll=0.1, progress=False)
-            took = time.monotonic() - t0
-            free = wait_for(lambda: not (block & {k for ks in dask.processing().values() for k in ks}) or None,
-                            30, "the worker free")
-            freed = time.monotonic() - t0
-            print(f"cancel of a chaotic block ({cells}-cell slices): cancelled after {took:.1f} s, worker free "
-                  f"after {freed:.1f} s")
-            assert final["state"] == "cancelled" and took < 15, (final["state"], took)
-            assert free and freed < 15, freed
-            assert set(dask.scheduler_info()["workers"]) == before  # cooperative: no worker restarted
-    finally:
-        svc.stop()
-        kill(worker)
-        kill(sched.proc)
+    with service_on_external_cluster(tmp_path, 1) as (dask, svc):
+        before = set(dask.scheduler_info()["workers"])
+        client = Client(svc.url)
+        sid = client.submit(CHAOTIC)
+        wait_for(lambda: any(ks for ks in dask.processing().values()), 120, "the block on the worker")
+        block = running_keys(dask)
+        time.sleep(20)  # past the first records (256 cells x ~320 periods): into the settle stages
+        assert block & running_keys(dask), "the block ended before the cancel"
+        assert client.status(sid)["state"] == "running"
+        t0 = time.monotonic()
+        client.cancel(sid)
+        final = client.wait(sid, timeout=120, poll=0.1, progress=False)
+        took = time.monotonic() - t0
+        free = wait_for(lambda: not (block & running_keys(dask)) or None,
+                        30, "the worker free")
+        freed = time.monotonic() - t0
+        print(f"cancel of a chaotic block ({cells}-cell slices): cancelled after {took:.1f} s, worker free "
+              f"after {freed:.1f} s")
+        assert final["state"] == "cancelled" and took < 15, (final["state"], took)
+        assert free and freed < 15, freed
+        assert set(dask.scheduler_info()["workers"]) == before  # cooperative: no worker restarted
 
 
 # -- 1 and 3: failed and damaged studies are resumed ------------------------------------------------
