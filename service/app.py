@@ -5,7 +5,8 @@ Faults map to status codes a client can act on: bad input 4xx naming the field, 
 that cannot be read 409, the registry (database) unavailable 503 with Retry-After, too many
 renders waiting 503. Status, list and ready run on threads of their own (deps.FastLane),
 health on the event loop, so none of them waits behind store reads (the request thread
-pool) or plots (their own processes, service.render).
+pool) or plots (their own processes, service.render); with PGT_STATUS_PORT they are also
+served on a port and event loop of their own (service.status_listener).
 """
 
 from __future__ import annotations
