@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import gc
 import socket
 import time
 from typing import Callable
@@ -53,20 +52,16 @@ def evaluate_sliced(params: pgtcore.Params, y0: np.ndarray, settings: dict, size
     shared by the calls: the same result as one call on all rows (later cells are offered
     the orbits earlier ones found, in the same order). `stop()` is asked before every slice;
     True raises Cancelled. Returns one Evaluation of all rows, the slices concatenated and
-    (with shooting) settled once by `pgtcore.settle_batch` over the whole of them."""
+    (with shooting) settled once by `pgtcore.settle_batch` over the whole of them, its stages
+    in slices of `size` cells too, with `stop()` asked before each."""
     cfg = pgtcore.Integration(**settings)
     known = pgtcore.KnownOrbits(params.n_planets, cfg.largest_period, KNOWN_ORBITS if cfg.share_orbits else 0)
     parts = []
     for i in range(0, len(y0), size):
         if stop is not None and stop():
             raise Cancelled()
-        started = time.perf_counter()
         parts.append(pgtcore.evaluate(params, y0[i:i + size], parallel=False, known_orbits=known, settle=False,
                                       **settings))
-        if time.perf_counter() - started > 0.5:
-            # each call's step tables (megabytes at high steps per period) are freed by the cyclic
-            # collector only, which counts objects, not bytes: collected here, at < 1 % of a slice
-            gc.collect()
     first = parts[0]
     out = {}
     for name in first.keys():
@@ -75,9 +70,13 @@ def evaluate_sliced(params: pgtcore.Params, y0: np.ndarray, settings: dict, size
     whole = pgtcore.Evaluation(**out)
     if cfg.method != "shooting":
         return whole
-    if stop is not None and stop():
-        raise Cancelled()
-    return pgtcore.settle_batch(params, whole, known_orbits=known, **settings)
+    def cancelled() -> None:
+        if stop is not None and stop():
+            raise Cancelled()
+
+    cancelled()
+    return pgtcore.settle_batch(params, whole, known_orbits=known, slice_cells=size, between_slices=cancelled,
+                                **settings)
 
 
 def evaluate_block(store_url: str, block: tuple[int, int, int], storage_options: dict | None = None) -> dict:
