@@ -21,16 +21,20 @@ orbit sharing off the scalar kernel gives bit for bit the same results."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import literally, prange
 
 from .cache import kernel
 from .cell import cell_after, cell_begin, cell_scratch
-from .layout import (C_COS, C_H2S, C_HPR, C_HPS, C_HR, C_HS, C_KR, C_KS, I_N_MAX, L_K, L_WORK, N_LANE_FLOAT,
-                     N_LANE_INT, N_WS, P_A1, P_A2, P_BOUND, P_D1, P_D2, P_F1, P_F2, P_OC, P_OP, P_OS, P_T, P_ZR, P_ZS,
+from .layout import (C_COS, C_H2S, C_HPR, C_HPS, C_HR, C_HS, C_KR, C_KS, I_N_MAX, L_K, L_WORK, MAX_EVENTS_PER_STEP,
+                     N_LANE_FLOAT, W_CROSS, W_FR, W_FS, W_K1, W_K2, W_K3, W_K4, W_TMP, W_YNEW,
+                     N_LANE_INT, N_WS, P_A1, P_A2, P_BOUND, P_D1, P_D2, P_F1, P_F2, P_MUR, P_MUS, P_OC, P_OP, P_OS, P_T, P_ZR, P_ZS,
                      n_coefficients)
 from .linalg import _bounded
-from .step import _advance_step
+from .events import _first_crossing, _regimes_from_state, _violation
+from .rhs import _rk4
 
 # lockstep workspace rows (each (4N, lanes)): RK4 stages, a stage argument, the step's end
 LW_K1, LW_K2, LW_K3, LW_K4, LW_TMP, LW_YNEW = range(6)
@@ -122,61 +126,170 @@ def rk4_lanes(n, w, y, h, c0, cm, c1, regime, model, lw, fs, fr, sums):
             out[q, lane] = y[q, lane] + h / 6.0 * (k1[q, lane] + 2.0 * k2[q, lane] + 2.0 * k3[q, lane] + k4[q, lane])
 
 
+@kernel(inline="always")
+def _coefficients_interleaved(n, tau, piece, wrap, breaks, coeffs, offsets, model, out):
+    """`coefficients_at`, its Chebyshev series of one mesh summed in one loop: the same
+    operations per series (the same bits), the recurrences side by side instead of one
+    latency-bound chain after another."""
+    mus = model[P_MUS]
+    mur = model[P_MUR]
+    for m in range(2 * n):
+        t = 0 if m < n else 1
+        j = piece[m]
+        lo = breaks[t, j]
+        hi = breaks[t, j + 1]
+        phase = tau + offsets[m] - wrap[m]
+        u = 2.0 * (phase - lo) / (hi - lo) - 1.0
+        u2 = 2.0 * u
+        cc = coeffs[t, j]
+        a0 = a1 = b0 = b1 = c0 = c1 = e0 = e1 = 0.0
+        for k in range(cc.shape[1] - 1, 0, -1):
+            a0, a1 = cc[0, k] + u2 * a0 - a1, a0
+            b0, b1 = cc[1, k] + u2 * b0 - b1, b0
+            c0, c1 = cc[2, k] + u2 * c0 - c1, c0
+            e0, e1 = cc[3, k] + u2 * e0 - e1, e0
+        if t == 0:
+            out[C_KS * n + m] = cc[0, 0] + u * a0 - a1
+            out[C_HS * n + m] = 1.0 + mus * (cc[1, 0] + u * b0 - b1)
+            out[C_HPS * n + m] = 1.0 + mus * (cc[2, 0] + u * c0 - c1)
+            out[C_H2S * n + m] = 1.0 + mus * (cc[3, 0] + u * e0 - e1)
+        else:
+            i = m - n
+            out[C_KR * n + i] = cc[0, 0] + u * a0 - a1
+            out[C_HR * n + i] = 1.0 + mur * (cc[1, 0] + u * b0 - b1)
+            out[C_HPR * n + i] = 1.0 + mur * (cc[2, 0] + u * c0 - c1)
+    out[C_COS * n] = math.cos(2.0 * math.pi * tau)
+
+
 @kernel
-def lockstep_period(n, w, Y, R, g, model, model_lin, lw, fs, fr, sums, crossed, y1, r1, ws, cw):
-    """One excitation period of lanes 0..w-1 (event location on): every grid step in lockstep,
-    a lane whose step leaves its regime redone alone by the scalar `_advance_step`."""
+def _redo_lane(n, y, ynew, regime, s, g, model, T, ws, cl, cross_to):
+    """The scalar `_advance_step` (event location on; no tangents, recording or dense
+    output) of a lane whose vector step y -> ynew over grid step s left its regime, without
+    the work that step already holds: the first RK4 step is the vector step itself, the
+    coefficients at the grid times come from the table, and those at a located event from
+    the partial step that reached it. The same operations on the same numbers as the scalar
+    step, so the same state and regimes bit for bit (the scalar step evaluates the
+    coefficients at the start, middle and end of every substep afresh: six evaluations per
+    event here cut to three)."""
     grid_tau0, grid_dtau, grid_piece, grid_wrap, table, breaks, coeffs, offsets = g
+    nd = 4 * n
+    d1 = model[P_D1]
+    d2 = model[P_D2]
+    cross_th = ws[W_CROSS]
+    tau_a = grid_tau0[s]
+    tau_b = tau_a + grid_dtau[s]
+    piece = grid_piece[s]
+    wrap = grid_wrap[s]
+    ca = table[s, 0]
+    cb = table[s, 2]
+    e_row = 1
+    events = 0
+    first = True
+    while True:
+        h = (tau_b - tau_a) * T
+        if not first:
+            if tau_a == grid_tau0[s]:
+                cmid = table[s, 1]
+            else:
+                _coefficients_interleaved(n, 0.5 * (tau_a + tau_b), piece, wrap, breaks, coeffs, offsets, model, cl[0])
+                cmid = cl[0]
+            _rk4(n, y, h, ca, cmid, cb, regime, model, ws[W_K1], ws[W_K2], ws[W_K3], ws[W_K4], ws[W_TMP], ws[W_FS],
+                 ws[W_FR], ynew)
+        first = False
+        th_min = 2.0
+        m_min = -1
+        for m in range(2 * n):
+            q = m if m < n else n + m
+            d = d1 if m < n else d2
+            r2, level = _violation(ynew[q], regime[m], d)
+            cross_th[m] = 2.0
+            cross_to[m] = r2
+            if r2 != regime[m]:
+                th = _first_crossing(y[q], y[q + n], ynew[q], ynew[q + n], h, level)
+                cross_th[m] = th
+                if th < th_min:
+                    th_min = th
+                    m_min = m
+        if m_min < 0 or events >= MAX_EVENTS_PER_STEP:
+            for q in range(nd):
+                y[q] = ynew[q]
+            if m_min >= 0:  # event budget spent (chattering): resynchronise regimes
+                _regimes_from_state(n, y, model, regime)
+            return
+        events += 1
+        if th_min * h > 1e-13 * T:  # the event moved the time on
+            if th_min < 1.0:
+                tau_e = tau_a + th_min * (tau_b - tau_a)
+                h_e = (tau_e - tau_a) * T
+                _coefficients_interleaved(n, 0.5 * (tau_a + tau_e), piece, wrap, breaks, coeffs, offsets, model, cl[0])
+                _coefficients_interleaved(n, tau_e, piece, wrap, breaks, coeffs, offsets, model, cl[e_row])
+                _rk4(n, y, h_e, ca, cl[0], cl[e_row], regime, model, ws[W_K1], ws[W_K2], ws[W_K3], ws[W_K4],
+                     ws[W_TMP], ws[W_FS], ws[W_FR], ynew)
+                ca = cl[e_row]
+                e_row = 3 - e_row
+            else:
+                tau_e = tau_b
+                ca = cb
+            for q in range(nd):
+                y[q] = ynew[q]
+            tau_a = tau_e
+        # meshes crossing at the same instant switch together (as in `_advance_step`)
+        for m in range(2 * n):
+            if cross_th[m] <= th_min + 1e-12:
+                regime[m] = cross_to[m]
+        if tau_b - tau_a <= 1e-15:
+            return
+
+
+@kernel
+def lockstep_period(n, w, Y, R, g, model, lw, fs, fr, sums, crossed, y1, r1, ws, cw):
+    """One excitation period of lanes 0..w-1 (event location on): every grid step in lockstep;
+    a lane whose step leaves its regime is redone alone from that step (`_redo_lane`)."""
+    grid_tau0 = g[0]
+    grid_dtau = g[1]
+    table = g[4]
     nd = 4 * n
     T = model[P_T]
     d1 = model[P_D1]
     d2 = model[P_D2]
     ynew = lw[LW_YNEW]
-    no_tan = np.empty((0, nd))
-    no_stats = np.empty(0)
-    no_sec = np.empty((0, 4))
-    no_dense = np.empty((0, nd + 1))
+    y2 = ws[W_YNEW]
+    cross_to = np.empty(2 * n, dtype=np.int64)
     for s in range(grid_tau0.shape[0]):
         h = grid_dtau[s] * T
         rk4_lanes(n, w, Y, h, table[s, 0], table[s, 1], table[s, 2], R, model, lw, fs, fr, sums)
+        # `_violation` as a mask, without branches: a mesh's new position outside its regime
         for lane in range(w):
             crossed[lane] = 0
         for i in range(n):
             for lane in range(w):
-                # `_violation` as a mask: the regime a mesh's new position no longer belongs to
                 x = ynew[i, lane]
                 r = R[i, lane]
-                out_s = (r == 1 and x < d1) or (r == -1 and x > -d1) or (r == 0 and (x > d1 or x < -d1))
+                out_s = ((r == 1) & (x < d1)) | ((r == -1) & (x > -d1)) | ((r == 0) & ((x > d1) | (x < -d1)))
                 x = ynew[2 * n + i, lane]
                 r = R[n + i, lane]
-                out_r = (r == 1 and x < d2) or (r == -1 and x > -d2) or (r == 0 and (x > d2 or x < -d2))
-                if out_s or out_r:
-                    crossed[lane] = 1
-        any_crossed = False
+                out_r = ((r == 1) & (x < d2)) | ((r == -1) & (x > -d2)) | ((r == 0) & ((x > d2) | (x < -d2)))
+                crossed[lane] |= out_s | out_r
+        any_crossed = 0
         for lane in range(w):
-            if crossed[lane] != 0:
-                any_crossed = True
-        if not any_crossed:
-            for q in range(nd):
-                for lane in range(w):
-                    Y[q, lane] = ynew[q, lane]
-            continue
+            any_crossed |= crossed[lane]
+        if any_crossed != 0:
+            for lane in range(w):
+                if crossed[lane] == 0:
+                    continue
+                for q in range(nd):
+                    y1[q] = Y[q, lane]
+                    y2[q] = ynew[q, lane]
+                for m in range(2 * n):
+                    r1[m] = R[m, lane]
+                _redo_lane(n, y1, y2, r1, s, g, model, T, ws, cw, cross_to)
+                for q in range(nd):
+                    ynew[q, lane] = y1[q]
+                for m in range(2 * n):
+                    R[m, lane] = r1[m]
         for q in range(nd):
             for lane in range(w):
-                Y[q, lane] = Y[q, lane] if crossed[lane] != 0 else ynew[q, lane]
-        for lane in range(w):
-            if crossed[lane] == 0:
-                continue
-            for q in range(nd):
-                y1[q] = Y[q, lane]
-            for m in range(2 * n):
-                r1[m] = R[m, lane]
-            _advance_step(n, y1, r1, s, g, model, model_lin, T, True, ws, cw, no_tan, no_tan, False, no_stats,
-                          no_sec, 0, no_dense, 0, 0.0)
-            for q in range(nd):
-                Y[q, lane] = y1[q]
-            for m in range(2 * n):
-                R[m, lane] = r1[m]
+                Y[q, lane] = ynew[q, lane]
 
 
 @kernel
@@ -235,7 +348,7 @@ def _lockstep_cells(n, y0, first, cells, lanes, icfg, fcfg, basis, g, model, mod
         for lane in range(w):
             lane_int[lane, L_K] += 1
             lane_float[lane, L_WORK] += 1.0
-        lockstep_period(n, w, Y, R, g, model, model_lin, lw, fs, fr, sums, crossed, y1, r1, ws, cw)
+        lockstep_period(n, w, Y, R, g, model, lw, fs, fr, sums, crossed, y1, r1, ws, cw)
         # each lane's own stages; downwards, so that a lane moved into a freed slot is done
         for lane in range(w - 1, -1, -1):
             for q in range(nd):

@@ -45,12 +45,32 @@ def test_a_lockstep_period_with_crossings_is_the_scalar_period_bit_for_bit(p):
     lw, fs, fr, sums, crossed, y1, r1, ws, cw = _lanes_workspace(n, w)
     periods = 3
     for _ in range(periods):
-        K.lockstep_period(n, w, Y, R, prep.g, prep.model, prep.model_lin, lw, fs, fr, sums, crossed, y1, r1, ws, cw)
+        K.lockstep_period(n, w, Y, R, prep.g, prep.model, lw, fs, fr, sums, crossed, y1, r1, ws, cw)
     for lane in range(w):
         out = np.empty((periods, 4 * n))
         K.poincare_periods(n, y0[lane], periods, prep.g, prep.model, prep.model_lin, True, 1e3, out)
         np.testing.assert_array_equal(Y[:, lane], out[-1])
     assert np.ptp(R, axis=1).max() > 0  # the lanes sit in different regimes: the selects matter
+
+
+@pytest.mark.parametrize("p", [CONTACT_LOSS, SECT42.replace(mu_s=0.05, mu_r=0.05)])
+def test_the_redo_coefficients_are_the_scalar_ones_bit_for_bit(p):
+    """The lockstep redo's coefficients (series summed side by side) at event-like times of
+    every grid step: the scalar coefficients_at's numbers exactly, friction terms included."""
+    from pgtcore._kernel.lockstep import _coefficients_interleaved
+
+    prep = prepare(p, Integration())
+    n = p.n_planets
+    tau0, dtau, piece, wrap, _, breaks, coeffs, offsets = prep.g
+    rng = np.random.default_rng(3)
+    ref = np.empty(K.n_coefficients(n))
+    got = np.empty_like(ref)
+    for s in range(len(tau0)):
+        for th in (0.0, rng.uniform(), rng.uniform(), 1.0):
+            tau = tau0[s] + th * dtau[s]
+            K.coefficients_at(n, tau, piece[s], wrap[s], breaks, coeffs, offsets, prep.model, ref)
+            _coefficients_interleaved(n, tau, piece[s], wrap[s], breaks, coeffs, offsets, prep.model, got)
+            np.testing.assert_array_equal(got, ref)
 
 
 SETTINGS = [dict(method="fixed", n_transient=120, n_record=32), dict(transient_budget=400, n_record=32),
