@@ -61,8 +61,9 @@ def test_a_lockstep_period_with_crossings_is_the_scalar_period_bit_for_bit(p):
 def test_the_redo_coefficients_are_the_scalar_ones_bit_for_bit(p):
     """The lockstep redo's coefficients (series summed side by side) at event-like times of
     every grid step: the scalar coefficients_at's numbers exactly, friction terms included."""
-    from pgtcore._kernel.lockstep import _coefficients_interleaved
+    from pgtcore._kernel import lockstep as L
 
+    scalar, interleaved = LiteralEntry(K.coefficients_at), LiteralEntry(L._coefficients_interleaved)
     prep = prepare(p, Integration())
     n = p.n_planets
     tau0, dtau, piece, wrap, _, breaks, coeffs, offsets = prep.g
@@ -72,8 +73,8 @@ def test_the_redo_coefficients_are_the_scalar_ones_bit_for_bit(p):
     for s in range(len(tau0)):
         for th in (0.0, rng.uniform(), rng.uniform(), 1.0):
             tau = tau0[s] + th * dtau[s]
-            K.coefficients_at(n, tau, piece[s], wrap[s], breaks, coeffs, offsets, prep.model, ref)
-            _coefficients_interleaved(n, tau, piece[s], wrap[s], breaks, coeffs, offsets, prep.model, got)
+            scalar(n, tau, piece[s], wrap[s], breaks, coeffs, offsets, prep.model, ref)
+            interleaved(n, tau, piece[s], wrap[s], breaks, coeffs, offsets, prep.model, got)
             np.testing.assert_array_equal(got, ref)
 
 
