@@ -54,8 +54,13 @@ def pytest_sessionstart(session: pytest.Session) -> None:
     if _is_xdist_worker(config) or config.option.collectonly or not config.getoption("numprocesses", None):
         return
     root = Path(__file__).resolve().parents[1]
-    subprocess.run([sys.executable, "-m", "worker.warmup"], cwd=root, check=True, stdout=subprocess.DEVNULL,
-                   env={**os.environ, "PYTHONPATH": str(root)})
+    # both cores: the lockstep kernels (tests/physics/test_lockstep.py) beside the scalar ones
+    parts = [subprocess.Popen([sys.executable, "-m", "worker.warmup", "--kernel", kernel], cwd=root,
+                              stdout=subprocess.DEVNULL, env={**os.environ, "PYTHONPATH": str(root)})
+             for kernel in ("scalar", "lockstep")]
+    failed = [part.args for part in parts if part.wait() != 0]
+    if failed:
+        raise pytest.UsageError(f"compiling the kernels failed: {failed}")
 
 
 @pytest.hookimpl(tryfirst=True)  # before `-m 'not slow'` deselects by marker
