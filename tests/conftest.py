@@ -20,8 +20,8 @@ from helpers import SMALL_SPEC
 from procs import Service
 
 # Fault drills and restarts with real processes that each take 30 s to 3 min (measured,
-# --durations, 2-core machine): they run in `make test-slow` (CI runs both targets), so that
-# `make test` on a fresh clone stays within 8 minutes (README). Tests marked
+# --durations, 2-core machine): they run in `make test-slow` (CI runs both targets), to keep
+# `make test` on a fresh clone near 8 minutes (README has the measured time). Tests marked
 # @pytest.mark.slow where they are defined join them.
 SLOW = {
     "tests/service/test_service.py::test_restart_mid_study_resumes_with_identical_results",
