@@ -226,6 +226,12 @@ def basin(labels: np.ndarray, x: np.ndarray, y: np.ndarray, catalogue: list[dict
             ax.plot(xa(pts[:, 0]), ya(pts[:, 1]), ".", ms=3, color=c, mec="black", mew=0.3, zorder=3)
     if points:
         handles += marker_keys()
+    return _finish_cell_map(fig, ax, out, x, y, xa, ya, handles, heading)
+
+
+def _finish_cell_map(fig, ax, out, x: np.ndarray, y: np.ndarray, xa, ya, handles: list, heading: str) -> bytes:
+    """The end of every map of cells over the grid: half a cell's margin around the end values,
+    the legend, the axes' labels, the heading, the ticks; the figure's bytes."""
     ax.set_xlim(xa.factor * (x.min() - 0.5 * _step(x)), xa.factor * (x.max() + 0.5 * _step(x)))
     ax.set_ylim(ya.factor * (y.min() - 0.5 * _step(y)), ya.factor * (y.max() + 0.5 * _step(y)))
     place_legend(ax, out, handles=handles)
@@ -843,14 +849,7 @@ def basin_difference(change: np.ndarray, response_a: np.ndarray, response_b: np.
         handles.append(Patch(facecolor="white", edgecolor="white", label=f"   {pair}: {n} cell{'s' if n != 1 else ''}"))
     if (change == -1).any():
         handles.append(Patch(facecolor=CHANGE_COLORS[-1], edgecolor="0.4", label="not computed in one"))
-    ax.set_xlim(xa.factor * (x.min() - 0.5 * _step(x)), xa.factor * (x.max() + 0.5 * _step(x)))
-    ax.set_ylim(ya.factor * (y.min() - 0.5 * _step(y)), ya.factor * (y.max() + 0.5 * _step(y)))
-    place_legend(ax, out, handles=handles)
-    ax.set_xlabel(xa.label)
-    ax.set_ylabel(ya.label)
-    set_heading(ax, heading, out)
-    _ticks(ax)
-    return _save(fig, out)
+    return _finish_cell_map(fig, ax, out, x, y, xa, ya, handles, heading)
 
 
 # -- two-parameter maps ------------------------------------------------------------------------

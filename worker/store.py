@@ -97,6 +97,15 @@ def _fs(url: str, storage_options: dict | None = None):
     return fs, path.rstrip("/")
 
 
+def _write_json_whole(fs: fsspec.AbstractFileSystem, final: str, value: object) -> None:
+    """`value` as JSON at `final`, written under a temporary name and then renamed: a killed
+    writer never leaves half a file, and readers see the old or the new one."""
+    partial = f"{final}.partial-{uuid.uuid4().hex}"
+    with fs.open(partial, "w") as f:
+        f.write(json.dumps(value))
+    fs.mv(partial, final)
+
+
 def _local(fs) -> bool:
     return isinstance(fs, fsspec.implementations.local.LocalFileSystem)
 
@@ -230,10 +239,7 @@ class StudyStore:
     def save_sampling_state(self, state: dict) -> None:
         """Written under a temporary name, then renamed (a killed client never leaves half a file)."""
         fs, path = _fs(self.url, self.storage_options)
-        partial = f"{path}/sampling.json.partial-{uuid.uuid4().hex}"
-        with fs.open(partial, "w") as f:
-            f.write(json.dumps(state))
-        fs.mv(partial, f"{path}/sampling.json")
+        _write_json_whole(fs, f"{path}/sampling.json", state)
 
     # -- cooperative cancellation ------------------------------------------------------------
     # The flag is an object in the store, not cluster state: every worker that can write the
@@ -287,11 +293,7 @@ class StudyStore:
             chunks[key] = [len(data), zlib.crc32(data)]
         info = {**info, "chunks": chunks}
         fs.makedirs(f"{path}/progress", exist_ok=True)  # a deleted progress/ must not fail the block
-        final = self._marker(block)
-        partial = f"{final}.partial-{uuid.uuid4().hex}"
-        with fs.open(partial, "w") as f:
-            f.write(json.dumps(info))
-        fs.mv(partial, final)
+        _write_json_whole(fs, self._marker(block), info)
 
     def _block_grid(self) -> tuple[int, ...] | None:
         try:
@@ -359,10 +361,7 @@ class StudyStore:
             data = fs.cat_file(f"{path}/{key}")
             chunks[key] = [len(data), zlib.crc32(data)]
         manifest = {"blocks": [list(b) for b in sorted(self.done_blocks())], "chunks": chunks}
-        partial = f"{path}/{CHECKSUMS}.partial-{uuid.uuid4().hex}"
-        with fs.open(partial, "w") as f:
-            f.write(json.dumps(manifest))
-        fs.mv(partial, f"{path}/{CHECKSUMS}")
+        _write_json_whole(fs, f"{path}/{CHECKSUMS}", manifest)
 
     def clear_checksums(self) -> None:
         """The study is being changed (resumed, relabelled): it is no longer sealed."""
