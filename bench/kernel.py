@@ -32,7 +32,7 @@ sys.path.insert(0, str(ROOT / "tests" / "physics"))
 import pgtcore  # noqa: E402
 from pgtcore import Params  # noqa: E402
 from pgtcore import _kernel as K  # noqa: E402
-from pgtcore.integration import Integration, prepare  # noqa: E402
+from pgtcore.integration import LANE_WIDTHS, Integration, prepare  # noqa: E402
 from test_reference import _rectangular  # noqa: E402  (the independent scipy model)
 
 
@@ -189,7 +189,7 @@ def nominal_clock_ghz() -> float:
 
 def lockstep_vs_scalar(quick: bool) -> None:
     print("\n== 4. SIMD lockstep kernel vs the scalar kernel, one thread (steps/s per core) ==")
-    grid = 4 if quick else 8
+    grid = 8 if quick else 16  # 64 / 256 cells: every width of lanes full
     xs, vs = np.meshgrid(np.linspace(-3, 3, grid), np.linspace(-3, 3, grid), indexing="ij")
     table1 = Params(omega=2.7, eps1=0.02, eps2=0.02)
     sect42 = Params(omega=4.4, eps1=0.14, eps2=0.14, F1=0.1, F2=0.1)
@@ -201,8 +201,7 @@ def lockstep_vs_scalar(quick: bool) -> None:
                                                                          n_record=2)),
         "Sect. 4.2, omega 4.4, shooting (tangents: Newton, probes)": (sect42, dict(transient_budget=4 * periods)),
     }
-    kernels = [("scalar", {}), ("lockstep 8", dict(lanes=8)), ("lockstep 16", dict(lanes=16)),
-               ("lockstep 32", dict(lanes=32))]
+    kernels = [("scalar", {})] + [(f"lockstep {w}", dict(lanes=w)) for w in LANE_WIDTHS]
     n = table1.n_planets
     fps = flops_per_step(n)
     peak = measured_peak()

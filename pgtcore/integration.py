@@ -22,7 +22,8 @@ KERNELS = ("lockstep", "scalar")
 # (bench/kernel.py section 4, README) and the only one sharing orbits; PGT_KERNEL=lockstep
 # switches every call (campaign workers inherit it), the `kernel` setting one call or spec
 DEFAULT_KERNEL = os.environ.get("PGT_KERNEL", "scalar")
-DEFAULT_LANES = 16  # lockstep cells per group: bench/kernel.py measures 8, 16, 32
+LANE_WIDTHS = (8, 16, 32, 64)  # the lockstep widths compiled (pgtcore/_kernel/lockstep.py WIDTHS)
+DEFAULT_LANES = 32  # lockstep cells per group: bench/kernel.py section 4 measures every width
 
 
 @dataclass(frozen=True)
@@ -110,7 +111,7 @@ class Integration:
         need("verify_factor", self.verify_factor < 1, "must be < 1")
         need("subspace", self.subspace in ("constraint", "symmetric"), "must be 'constraint' or 'symmetric'")
         need("kernel", self.kernel in KERNELS, "must be 'lockstep' or 'scalar'")
-        need("lanes", integer("lanes") and 1 <= self.lanes <= 256, "must be an integer in [1, 256]")
+        need("lanes", integer("lanes") and self.lanes in LANE_WIDTHS, f"must be one of {', '.join(map(str, LANE_WIDTHS))}")
 
     @property
     def largest_period(self) -> int:

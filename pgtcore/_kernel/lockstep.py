@@ -1,6 +1,13 @@
-"""Cells in SIMD lockstep: a group of `lanes` cells of one block advanced together, one
-grid step at a time, in structure-of-arrays layout (state row q of every lane side by side,
-Y[q, lane]), so that the lane loop is innermost and LLVM turns it into vector instructions.
+"""Cells in SIMD lockstep: a group of W cells of one block advanced together, one grid step
+at a time, in structure-of-arrays layout, so that the lane loop is innermost and LLVM turns
+it into vector instructions.
+
+The group's arrays live in one flat buffer of rows of W doubles (`lane_rows`: the state,
+the RK4 stages, the mesh forces, the regimes as -1.0 / 0.0 / 1.0, the crossing flags), and
+the planet count n and the width W are compile-time constants (`literally`): every index is
+then a constant offset from one base pointer, LLVM can prove that no store aliases another
+row's load, and the fixed-count lane loops unroll into packed instructions without runtime
+alias checks or remainder loops (the evidence: docs/kernel.md; W is one of `WIDTHS`).
 
 All cells of a block share one parameter set, hence one step grid and one coefficient
 table: only states and contact regimes differ between lanes. The regime logic of `_rhs` is
@@ -9,11 +16,13 @@ exactly the scalar kernel's, operation for operation (no fastmath, no FMA contra
 lane's state after a step is bit-identical to the scalar step's.
 
 A lane whose step leaves its regime (a mesh crosses x = +-D) is redone on its own from the
-step's start by the scalar `_advance_step` (events located, regimes switched), as the scalar
-`_advance_period` does; the other lanes keep their vector step. Between periods each lane's
-cell runs its own scalar stages (checks, Newton, probes, records: cell.cell_after); a lane
-whose cell is done takes the next cell of the block, and once none is left the group
-narrows (the last lane moves into the freed one), so no lane integrates a finished cell.
+step's start (`_redo_lane`: events located, regimes switched, as the scalar `_advance_step`);
+the other lanes keep their vector step. Between periods each lane's cell runs its own scalar
+stages (checks, Newton, probes, records: cell.cell_after); a lane whose cell is done takes the
+next cell of the block, and once none is left the group narrows (the last lane moves into
+the freed slot). The lanes past the live ones are computed and ignored (a vector instruction
+costs the same for fewer lanes); once a third of the width or less is live, the rest of the
+cells run one at a time through the scalar period, which is the same arithmetic.
 
 Cells are independent here: no stable orbit found by one cell is offered to another (the
 serial scalar path's `share_orbits`), which is what lets lanes finish in any order. With
@@ -29,22 +38,43 @@ from numba import literally, prange
 from .cache import kernel
 from .cell import cell_after, cell_begin, cell_scratch
 from .layout import (C_COS, C_H2S, C_HPR, C_HPS, C_HR, C_HS, C_KR, C_KS, I_N_MAX, L_K, L_WORK, MAX_EVENTS_PER_STEP,
-                     N_LANE_FLOAT, W_CROSS, W_FR, W_FS, W_K1, W_K2, W_K3, W_K4, W_TMP, W_YNEW,
-                     N_LANE_INT, N_WS, P_A1, P_A2, P_BOUND, P_D1, P_D2, P_F1, P_F2, P_MUR, P_MUS, P_OC, P_OP, P_OS, P_T, P_ZR, P_ZS,
-                     n_coefficients)
+                     N_LANE_FLOAT, N_LANE_INT, N_WS, P_A1, P_A2, P_BOUND, P_D1, P_D2, P_F1, P_F2, P_MUR, P_MUS, P_OC,
+                     P_OP, P_OS, P_T, P_ZR, P_ZS, W_CROSS, W_FR, W_FS, W_K1, W_K2, W_K3, W_K4, W_TMP, n_coefficients)
 from .linalg import _bounded
 from .events import _first_crossing, _regimes_from_state, _violation
 from .rhs import _rk4
+from .step import _advance_period
 
-# lockstep workspace rows (each (4N, lanes)): RK4 stages, a stage argument, the step's end
-LW_K1, LW_K2, LW_K3, LW_K4, LW_TMP, LW_YNEW = range(6)
-N_LW = 6
+# the vector widths compiled (cells in flight per group): bench/kernel.py section 4 measures them
+WIDTHS = (8, 16, 32, 64)
 
 
 @kernel(inline="always")
-def _rhs_lanes(n, w, y, c, regime, model, fs, fr, sums, out):
-    """`_rhs` for lanes 0..w-1 of y (4N, lanes): the same operations per lane, the regime
-    branches as selects."""
+def lane_rows(n):
+    """Row offsets (in rows of W doubles) of the lane buffer: the state, the four RK4
+    stages, a stage argument, the step's end state (4N rows each), the sun and ring mesh
+    forces (N each), three sums, the regimes (2N) and the crossing flags (1); and the count."""
+    nd = 4 * n
+    y = 0
+    k1 = nd
+    k2 = 2 * nd
+    k3 = 3 * nd
+    k4 = 4 * nd
+    tmp = 5 * nd
+    new = 6 * nd
+    fs = 7 * nd
+    fr = fs + n
+    sums = fr + n
+    reg = sums + 3
+    flag = reg + 2 * n
+    return y, k1, k2, k3, k4, tmp, new, fs, fr, sums, reg, flag, flag + 1
+
+
+@kernel(inline="always")
+def _rhs_lanes(n, W, B, yr, c, model, outr):
+    """`_rhs` for the W lanes of state rows yr.. of B into rows outr..: the same operations
+    per lane, the regime branches as selects."""
+    _, _, _, _, _, _, _, fsr, frr, sr, rr, _, _ = lane_rows(n)
     d1 = model[P_D1]
     d2 = model[P_D2]
     zs = model[P_ZS]
@@ -52,78 +82,73 @@ def _rhs_lanes(n, w, y, c, regime, model, fs, fr, sums, out):
     for i in range(n):
         ks = c[C_KS * n + i]
         kr = c[C_KR * n + i]
-        for lane in range(w):
-            r = regime[i, lane]
-            x = y[i, lane]
-            v = y[n + i, lane]
+        for lane in range(W):
+            r = B[(rr + i) * W + lane]
+            x = B[(yr + i) * W + lane]
+            v = B[(yr + n + i) * W + lane]
             drive = ks * (x - d1) + zs * v
             back = ks * (x + d1) + zs * v
-            fs[i, lane] = drive if r == 1 else (back if r == -1 else 0.0)
-            r = regime[n + i, lane]
-            x = y[2 * n + i, lane]
-            v = y[3 * n + i, lane]
+            B[(fsr + i) * W + lane] = drive if r == 1.0 else (back if r == -1.0 else 0.0)
+            r = B[(rr + n + i) * W + lane]
+            x = B[(yr + 2 * n + i) * W + lane]
+            v = B[(yr + 3 * n + i) * W + lane]
             drive = kr * (x - d2) + zr * v
             back = kr * (x + d2) + zr * v
-            fr[i, lane] = drive if r == 1 else (back if r == -1 else 0.0)
-    s1 = sums[0]
-    s2 = sums[1]
-    s3 = sums[2]
-    for lane in range(w):
-        s1[lane] = 0.0
-        s2[lane] = 0.0
-        s3[lane] = 0.0
+            B[(frr + i) * W + lane] = drive if r == 1.0 else (back if r == -1.0 else 0.0)
+    for lane in range(W):
+        B[sr * W + lane] = 0.0
+        B[(sr + 1) * W + lane] = 0.0
+        B[(sr + 2) * W + lane] = 0.0
     for i in range(n):
         hs = c[C_HS * n + i]
         h2s = c[C_H2S * n + i]
         hr = c[C_HR * n + i]
-        for lane in range(w):
-            s1[lane] += hs * fs[i, lane]
-            s3[lane] += h2s * fs[i, lane]
-            s2[lane] += hr * fr[i, lane]
+        for lane in range(W):
+            B[sr * W + lane] += hs * B[(fsr + i) * W + lane]
+            B[(sr + 2) * W + lane] += h2s * B[(fsr + i) * W + lane]
+            B[(sr + 1) * W + lane] += hr * B[(frr + i) * W + lane]
     cw = c[C_COS * n]
     load_s = model[P_F1] - model[P_A1] * cw
     load_r = model[P_F2] - model[P_A2] * cw
     o_s = model[P_OS]
     o_c = model[P_OC]
     o_p = model[P_OP]
-    for lane in range(w):
-        base_s = load_s - (o_s * s1[lane] + o_c * s2[lane])
-        base_r = load_r - (o_c * s3[lane] + o_c * s2[lane])
-        s1[lane] = base_s
-        s3[lane] = base_r
+    for lane in range(W):
+        s1 = B[sr * W + lane]
+        s2 = B[(sr + 1) * W + lane]
+        s3 = B[(sr + 2) * W + lane]
+        B[sr * W + lane] = load_s - (o_s * s1 + o_c * s2)
+        B[(sr + 2) * W + lane] = load_r - (o_c * s3 + o_c * s2)
     for i in range(n):
         hps = c[C_HPS * n + i]
         hpr = c[C_HPR * n + i]
-        for lane in range(w):
-            planet = o_p * (hps * fs[i, lane] - hpr * fr[i, lane])
-            out[i, lane] = y[n + i, lane]
-            out[n + i, lane] = s1[lane] - planet
-            out[2 * n + i, lane] = y[3 * n + i, lane]
-            out[3 * n + i, lane] = s3[lane] + planet
+        for lane in range(W):
+            planet = o_p * (hps * B[(fsr + i) * W + lane] - hpr * B[(frr + i) * W + lane])
+            B[(outr + i) * W + lane] = B[(yr + n + i) * W + lane]
+            B[(outr + n + i) * W + lane] = B[sr * W + lane] - planet
+            B[(outr + 2 * n + i) * W + lane] = B[(yr + 3 * n + i) * W + lane]
+            B[(outr + 3 * n + i) * W + lane] = B[(sr + 2) * W + lane] + planet
 
 
-@kernel
-def rk4_lanes(n, w, y, h, c0, cm, c1, regime, model, lw, fs, fr, sums):
-    """One RK4 step of lanes 0..w-1 (the scalar `_rk4`'s operations per lane); the end
-    state goes to lw[LW_YNEW]."""
-    nd = 4 * n
-    k1, k2, k3, k4, tmp, out = lw[LW_K1], lw[LW_K2], lw[LW_K3], lw[LW_K4], lw[LW_TMP], lw[LW_YNEW]
-    _rhs_lanes(n, w, y, c0, regime, model, fs, fr, sums, k1)
-    for q in range(nd):
-        for lane in range(w):
-            tmp[q, lane] = y[q, lane] + 0.5 * h * k1[q, lane]
-    _rhs_lanes(n, w, tmp, cm, regime, model, fs, fr, sums, k2)
-    for q in range(nd):
-        for lane in range(w):
-            tmp[q, lane] = y[q, lane] + 0.5 * h * k2[q, lane]
-    _rhs_lanes(n, w, tmp, cm, regime, model, fs, fr, sums, k3)
-    for q in range(nd):
-        for lane in range(w):
-            tmp[q, lane] = y[q, lane] + h * k3[q, lane]
-    _rhs_lanes(n, w, tmp, c1, regime, model, fs, fr, sums, k4)
-    for q in range(nd):
-        for lane in range(w):
-            out[q, lane] = y[q, lane] + h / 6.0 * (k1[q, lane] + 2.0 * k2[q, lane] + 2.0 * k3[q, lane] + k4[q, lane])
+@kernel(inline="always")
+def rk4_lanes(n, W, B, h, c0, cm, c1, model):
+    """One RK4 step of the W lanes of B (the scalar `_rk4`'s operations per lane): the state
+    rows to the end-state rows."""
+    yr, k1, k2, k3, k4, tmp, new, _, _, _, _, _, _ = lane_rows(n)
+    m = 4 * n * W
+    _rhs_lanes(n, W, B, yr, c0, model, k1)
+    for j in range(m):
+        B[tmp * W + j] = B[yr * W + j] + 0.5 * h * B[k1 * W + j]
+    _rhs_lanes(n, W, B, tmp, cm, model, k2)
+    for j in range(m):
+        B[tmp * W + j] = B[yr * W + j] + 0.5 * h * B[k2 * W + j]
+    _rhs_lanes(n, W, B, tmp, cm, model, k3)
+    for j in range(m):
+        B[tmp * W + j] = B[yr * W + j] + h * B[k3 * W + j]
+    _rhs_lanes(n, W, B, tmp, c1, model, k4)
+    for j in range(m):
+        B[new * W + j] = B[yr * W + j] + h / 6.0 * (B[k1 * W + j] + 2.0 * B[k2 * W + j] + 2.0 * B[k3 * W + j]
+                                                   + B[k4 * W + j])
 
 
 @kernel(inline="always")
@@ -242,9 +267,13 @@ def _redo_lane(n, y, ynew, regime, s, g, model, T, ws, cl, cross_to):
 
 
 @kernel
-def lockstep_period(n, w, Y, R, g, model, lw, fs, fr, sums, crossed, y1, r1, ws, cw):
-    """One excitation period of lanes 0..w-1 (event location on): every grid step in lockstep;
-    a lane whose step leaves its regime is redone alone from that step (`_redo_lane`)."""
+def lockstep_period(n, W, w, B, g, model, y1, y2, r1, ws, cw, cross_to):
+    """One excitation period of the W lanes of B (event location on): every grid step in
+    lockstep; a live lane (0..w-1) whose step leaves its regime is redone alone from that
+    step (`_redo_lane`)."""
+    literally(n)
+    literally(W)
+    yr, _, _, _, _, _, new, _, _, _, rr, fl, _ = lane_rows(n)
     grid_tau0 = g[0]
     grid_dtau = g[1]
     table = g[4]
@@ -252,52 +281,67 @@ def lockstep_period(n, w, Y, R, g, model, lw, fs, fr, sums, crossed, y1, r1, ws,
     T = model[P_T]
     d1 = model[P_D1]
     d2 = model[P_D2]
-    ynew = lw[LW_YNEW]
-    y2 = ws[W_YNEW]
-    cross_to = np.empty(2 * n, dtype=np.int64)
     for s in range(grid_tau0.shape[0]):
         h = grid_dtau[s] * T
-        rk4_lanes(n, w, Y, h, table[s, 0], table[s, 1], table[s, 2], R, model, lw, fs, fr, sums)
+        rk4_lanes(n, W, B, h, table[s, 0], table[s, 1], table[s, 2], model)
         # `_violation` as a mask, without branches: a mesh's new position outside its regime
-        for lane in range(w):
-            crossed[lane] = 0
+        for lane in range(W):
+            B[fl * W + lane] = 0.0
         for i in range(n):
-            for lane in range(w):
-                x = ynew[i, lane]
-                r = R[i, lane]
-                out_s = ((r == 1) & (x < d1)) | ((r == -1) & (x > -d1)) | ((r == 0) & ((x > d1) | (x < -d1)))
-                x = ynew[2 * n + i, lane]
-                r = R[n + i, lane]
-                out_r = ((r == 1) & (x < d2)) | ((r == -1) & (x > -d2)) | ((r == 0) & ((x > d2) | (x < -d2)))
-                crossed[lane] |= out_s | out_r
-        any_crossed = 0
+            for lane in range(W):
+                x = B[(new + i) * W + lane]
+                r = B[(rr + i) * W + lane]
+                out_s = ((r == 1.0) & (x < d1)) | ((r == -1.0) & (x > -d1)) | ((r == 0.0) & ((x > d1) | (x < -d1)))
+                x = B[(new + 2 * n + i) * W + lane]
+                r = B[(rr + n + i) * W + lane]
+                out_r = ((r == 1.0) & (x < d2)) | ((r == -1.0) & (x > -d2)) | ((r == 0.0) & ((x > d2) | (x < -d2)))
+                B[fl * W + lane] = 1.0 if (out_s | out_r) else B[fl * W + lane]
         for lane in range(w):
-            any_crossed |= crossed[lane]
-        if any_crossed != 0:
-            for lane in range(w):
-                if crossed[lane] == 0:
-                    continue
-                for q in range(nd):
-                    y1[q] = Y[q, lane]
-                    y2[q] = ynew[q, lane]
-                for m in range(2 * n):
-                    r1[m] = R[m, lane]
-                _redo_lane(n, y1, y2, r1, s, g, model, T, ws, cw, cross_to)
-                for q in range(nd):
-                    ynew[q, lane] = y1[q]
-                for m in range(2 * n):
-                    R[m, lane] = r1[m]
-        for q in range(nd):
-            for lane in range(w):
-                Y[q, lane] = ynew[q, lane]
+            if B[fl * W + lane] == 0.0:
+                continue
+            for q in range(nd):
+                y1[q] = B[(yr + q) * W + lane]
+                y2[q] = B[(new + q) * W + lane]
+            for m in range(2 * n):
+                r1[m] = int(B[(rr + m) * W + lane])
+            _redo_lane(n, y1, y2, r1, s, g, model, T, ws, cw, cross_to)
+            for q in range(nd):
+                B[(new + q) * W + lane] = y1[q]
+            for m in range(2 * n):
+                B[(rr + m) * W + lane] = float(r1[m])
+        for j in range(nd * W):
+            B[yr * W + j] = B[new * W + j]
+
+
+@kernel(inline="always")
+def _lane_to(n, W, B, lane, y, regime):
+    yr, _, _, _, _, _, _, _, _, _, rr, _, _ = lane_rows(n)
+    for q in range(4 * n):
+        y[q] = B[(yr + q) * W + lane]
+    for m in range(2 * n):
+        regime[m] = int(B[(rr + m) * W + lane])
+
+
+@kernel(inline="always")
+def _lane_from(n, W, B, lane, y, regime):
+    yr, _, _, _, _, _, _, _, _, _, rr, _, _ = lane_rows(n)
+    for q in range(4 * n):
+        B[(yr + q) * W + lane] = y[q]
+    for m in range(2 * n):
+        B[(rr + m) * W + lane] = float(regime[m])
 
 
 @kernel
-def _move_lane(n, src, dst, Y, R, hists, lane_int, lane_float, cell_of):
+def _move_lane(n, W, src, dst, B, hists, lane_int, lane_float, cell_of, y, regime):
+    """Lane src into slot dst; src is left at rest and separated (a dead lane's arithmetic
+    stays finite)."""
+    _lane_to(n, W, B, src, y, regime)
+    _lane_from(n, W, B, dst, y, regime)
     for q in range(4 * n):
-        Y[q, dst] = Y[q, src]
+        y[q] = 0.0
     for m in range(2 * n):
-        R[m, dst] = R[m, src]
+        regime[m] = 0
+    _lane_from(n, W, B, src, y, regime)
     hists[dst] = hists[src]
     lane_int[dst] = lane_int[src]
     lane_float[dst] = lane_float[src]
@@ -305,27 +349,25 @@ def _move_lane(n, src, dst, Y, R, hists, lane_int, lane_float, cell_of):
 
 
 @kernel
-def _lockstep_cells(n, y0, first, cells, lanes, icfg, fcfg, basis, g, model, model_lin, poincare, stats, sec, mult,
+def _lockstep_cells(n, W, y0, first, cells, icfg, fcfg, basis, g, model, model_lin, poincare, stats, sec, mult,
                     final, info):
-    """Cells first..cells-1 of y0 (rows), `lanes` at a time in lockstep (event location on)."""
+    """Cells first..cells-1 of y0 (rows), W at a time in lockstep (event location on)."""
+    literally(n)
+    literally(W)
     nd = 4 * n
-    width = max(1, min(lanes, cells - first))
     bound = model[P_BOUND]
-    Y = np.zeros((nd, width))
-    R = np.zeros((2 * n, width), dtype=np.int64)
-    lw = np.empty((N_LW, nd, width))
-    fs = np.empty((n, width))
-    fr = np.empty((n, width))
-    sums = np.empty((3, width))
-    crossed = np.zeros(width, dtype=np.int64)
-    hists = np.empty((width, 2 * icfg[I_N_MAX] + 2, nd))
-    lane_int = np.zeros((width, N_LANE_INT), dtype=np.int64)
-    lane_float = np.zeros((width, N_LANE_FLOAT))
-    cell_of = np.full(width, -1, dtype=np.int64)
+    B = np.zeros(lane_rows(n)[12] * W)
+    hists = np.empty((W, 2 * icfg[I_N_MAX] + 2, nd))
+    lane_int = np.zeros((W, N_LANE_INT), dtype=np.int64)
+    lane_float = np.zeros((W, N_LANE_FLOAT))
+    cell_of = np.full(W, -1, dtype=np.int64)
     y1 = np.empty(nd)
+    y2 = np.empty(nd)
     r1 = np.empty(2 * n, dtype=np.int64)
+    cross_to = np.empty(2 * n, dtype=np.int64)
     ws = np.empty((N_WS, nd))
     cw = np.empty((3, n_coefficients(n)))
+    no_tan = np.empty((0, nd))
     tmp = cell_scratch(n, icfg, basis.shape[0])
     known_pts = np.empty((0, 1, nd))
     known_p = np.zeros(0, dtype=np.int64)
@@ -333,28 +375,29 @@ def _lockstep_cells(n, y0, first, cells, lanes, icfg, fcfg, basis, g, model, mod
     w = 0
     next_cell = first
     # fill the lanes; a cell done at once (fixed method without transient) takes none
-    while w < width and next_cell < cells:
+    while w < W and next_cell < cells:
         c = next_cell
         next_cell += 1
         if not cell_begin(n, y0[c], y1, r1, icfg, fcfg, basis, g, model, model_lin, ws, cw, poincare[c], stats[c],
                           sec[c], mult[c], final[c], info[c], lane_int[w], lane_float[w], tmp):
-            for q in range(nd):
-                Y[q, w] = y1[q]
-            for m in range(2 * n):
-                R[m, w] = r1[m]
+            _lane_from(n, W, B, w, y1, r1)
             cell_of[w] = c
             w += 1
     while w > 0:
         for lane in range(w):
             lane_int[lane, L_K] += 1
             lane_float[lane, L_WORK] += 1.0
-        lockstep_period(n, w, Y, R, g, model, lw, fs, fr, sums, crossed, y1, r1, ws, cw)
+        if 3 * w > W:
+            lockstep_period(n, W, w, B, g, model, y1, y2, r1, ws, cw, cross_to)
+        else:  # few lanes live: the scalar period, lane by lane (the same arithmetic)
+            for lane in range(w):
+                _lane_to(n, W, B, lane, y1, r1)
+                _advance_period(n, y1, r1, g, model, model_lin, True, ws, cw, no_tan, no_tan, False, np.empty(0),
+                                np.empty((0, 4)), 0, np.empty((0, nd + 1)), 0, 0.0)
+                _lane_from(n, W, B, lane, y1, r1)
         # each lane's own stages; downwards, so that a lane moved into a freed slot is done
         for lane in range(w - 1, -1, -1):
-            for q in range(nd):
-                y1[q] = Y[q, lane]
-            for m in range(2 * n):
-                r1[m] = R[m, lane]
+            _lane_to(n, W, B, lane, y1, r1)
             k = lane_int[lane, L_K]
             hist = hists[lane]
             ok = _bounded(y1, bound)
@@ -373,20 +416,37 @@ def _lockstep_cells(n, y0, first, cells, lanes, icfg, fcfg, basis, g, model, mod
             if done:  # no cell left: the last lane takes this slot
                 w -= 1
                 if lane != w:
-                    _move_lane(n, w, lane, Y, R, hists, lane_int, lane_float, cell_of)
+                    _move_lane(n, W, w, lane, B, hists, lane_int, lane_float, cell_of, y1, r1)
                 continue
-            for q in range(nd):
-                Y[q, lane] = y1[q]
-            for m in range(2 * n):
-                R[m, lane] = r1[m]
+            _lane_from(n, W, B, lane, y1, r1)
+
+
+@kernel(inline="always")
+def _cells_at_width(n, lanes, y0, first, cells, icfg, fcfg, basis, g, model, model_lin, poincare, stats, sec, mult,
+                    final, info):
+    """`_lockstep_cells` at the compiled width `lanes` (one of WIDTHS)."""
+    if lanes == 8:
+        _lockstep_cells(n, 8, y0, first, cells, icfg, fcfg, basis, g, model, model_lin, poincare, stats, sec, mult,
+                        final, info)
+    elif lanes == 16:
+        _lockstep_cells(n, 16, y0, first, cells, icfg, fcfg, basis, g, model, model_lin, poincare, stats, sec, mult,
+                        final, info)
+    elif lanes == 32:
+        _lockstep_cells(n, 32, y0, first, cells, icfg, fcfg, basis, g, model, model_lin, poincare, stats, sec, mult,
+                        final, info)
+    else:
+        _lockstep_cells(n, 64, y0, first, cells, icfg, fcfg, basis, g, model, model_lin, poincare, stats, sec, mult,
+                        final, info)
 
 
 @kernel
 def integrate_lockstep(n, y0, lanes, icfg, fcfg, basis, g, model, model_lin, poincare, stats, sec, mult, final, info):
-    """The cells of y0 on the calling thread, `lanes` at a time in SIMD lockstep (see the
-    module's docstring); results as `integrate_batch_serial` without orbit sharing."""
+    """The cells of y0 on the calling thread, `lanes` (one of WIDTHS) at a time in SIMD
+    lockstep (see the module's docstring); results as `integrate_batch_serial` without orbit
+    sharing."""
     literally(n)
-    _lockstep_cells(n, y0, 0, y0.shape[0], lanes, icfg, fcfg, basis, g, model, model_lin, poincare, stats, sec, mult, final, info)
+    _cells_at_width(n, lanes, y0, 0, y0.shape[0], icfg, fcfg, basis, g, model, model_lin, poincare, stats, sec, mult,
+                    final, info)
 
 
 @kernel(parallel=True)
@@ -400,5 +460,5 @@ def integrate_lockstep_parallel(n, y0, lanes, groups, icfg, fcfg, basis, g, mode
         a = part * cells // groups
         b = (part + 1) * cells // groups
         if b > a:
-            _lockstep_cells(n, y0, a, b, lanes, icfg, fcfg, basis, g, model, model_lin, poincare, stats, sec, mult,
+            _cells_at_width(n, lanes, y0, a, b, icfg, fcfg, basis, g, model, model_lin, poincare, stats, sec, mult,
                             final, info)

@@ -13,22 +13,41 @@ import pytest
 
 import pgtcore
 from pgtcore import _kernel as K
+from pgtcore._kernel import lockstep as L
 from pgtcore._kernel.cache import LiteralEntry
 from pgtcore.errors import FieldError
 from pgtcore.integration import Integration, prepare
 
 CONTACT_LOSS = pgtcore.Params(omega=2.7, eps1=0.02, eps2=0.02)
 SECT42 = pgtcore.Params(omega=4.4, eps1=0.14, eps2=0.14, F1=0.1, F2=0.1)
+
+
+@numba.njit
+def _periods_of_16_lanes(n, w, B, g, model, periods):
+    """`periods` lockstep periods at width 16 (a compile-time constant, as in the kernel)."""
+    numba.literally(n)
+    nd = 4 * n
+    y1, y2 = np.empty(nd), np.empty(nd)
+    r1, cross_to = np.empty(2 * n, dtype=np.int64), np.empty(2 * n, dtype=np.int64)
+    ws, cw = np.empty((K.N_WS, nd)), np.empty((3, K.n_coefficients(n)))
+    for _ in range(periods):
+        L.lockstep_period(n, 16, w, B, g, model, y1, y2, r1, ws, cw, cross_to)
+
+
 # called from Python through its compiled overload: Numba's dispatcher would redo the type
 # inference of the whole period for the literal planet count on every call (15-40 s each)
-lockstep_period = LiteralEntry(K.lockstep_period)
+lockstep_periods = LiteralEntry(_periods_of_16_lanes)
 
 
-def _lanes_workspace(n: int, w: int) -> tuple:
-    nd = 4 * n
-    return (np.empty((6, nd, w)), np.empty((n, w)), np.empty((n, w)), np.empty((3, w)), np.zeros(w, dtype=np.int64),
-            np.empty(nd), np.empty(2 * n, dtype=np.int64), np.empty((K.N_WS, nd)),
-            np.empty((3, K.n_coefficients(n))))
+def _lane_buffer(prep, n: int, W: int, y: np.ndarray) -> np.ndarray:
+    """The lane buffer of W lanes holding the cells of y (rows) in its first lanes; the rest
+    at rest, separated."""
+    rows = L.lane_rows.py_func(n)
+    B = np.zeros(rows[-1] * W)
+    Y = B[:4 * n * W].reshape(4 * n, W)
+    Y[:, :len(y)] = y.T
+    B[rows[10] * W:(rows[10] + 2 * n) * W] = _regimes(prep, Y, n).ravel()
+    return B
 
 
 def _regimes(prep, y: np.ndarray, n: int) -> np.ndarray:
@@ -42,19 +61,18 @@ def test_a_lockstep_period_with_crossings_is_the_scalar_period_bit_for_bit(p):
     prep = prepare(p, Integration())
     n = p.n_planets
     rng = np.random.default_rng(7)
-    w = 11  # not a multiple of the vector width: the remainder loop too
+    w = 11  # live lanes of 16: the dead ones are computed and never redone
     y0 = pgtcore.initial_states(p, rng.uniform(-3, 3, w), rng.uniform(-3, 3, w))
-    Y = np.ascontiguousarray(y0.T)
-    R = _regimes(prep, Y, n)
-    lw, fs, fr, sums, crossed, y1, r1, ws, cw = _lanes_workspace(n, w)
+    B = _lane_buffer(prep, n, 16, y0)
     periods = 3
-    for _ in range(periods):
-        lockstep_period(n, w, Y, R, prep.g, prep.model, lw, fs, fr, sums, crossed, y1, r1, ws, cw)
+    lockstep_periods(n, w, B, prep.g, prep.model, periods)
+    Y = B[:4 * n * 16].reshape(4 * n, 16)
+    R = B[L.lane_rows.py_func(n)[10] * 16:][:2 * n * 16].reshape(2 * n, 16)
     for lane in range(w):
         out = np.empty((periods, 4 * n))
         K.poincare_periods(n, y0[lane], periods, prep.g, prep.model, prep.model_lin, True, 1e3, out)
         np.testing.assert_array_equal(Y[:, lane], out[-1])
-    assert np.ptp(R, axis=1).max() > 0  # the lanes sit in different regimes: the selects matter
+    assert np.ptp(R[:, :w], axis=1).max() > 0  # the lanes sit in different regimes: the selects matter
 
 
 @pytest.mark.parametrize("p", [CONTACT_LOSS, SECT42.replace(mu_s=0.05, mu_r=0.05)])
@@ -89,7 +107,7 @@ def test_lockstep_cells_equal_the_scalar_cells(p, settings):
     y0 = pgtcore.initial_states(p, xs.ravel(), vs.ravel())
     ref = pgtcore.evaluate(p, y0, parallel=False, kernel="scalar", share_orbits=False, **settings)
     kinds = set(ref.motion.tolist())
-    for parallel, lanes in ((False, 5), (False, 16), (True, 4)):
+    for parallel, lanes in ((False, 8), (False, 16), (True, 8)):  # 12 cells: a tail, narrowing
         got = pgtcore.evaluate(p, y0, parallel=parallel, kernel="lockstep", lanes=lanes, **settings)
         for name in ref.keys():
             if isinstance(ref[name], np.ndarray):
@@ -99,26 +117,34 @@ def test_lockstep_cells_equal_the_scalar_cells(p, settings):
 
 
 def test_the_lane_loop_is_vector_code():
-    """The lane loops of the RK4 step compile to packed double instructions (ymm or zmm)."""
+    """The lane loops of the RK4 step compile to packed double instructions (ymm or zmm), and
+    the only scalar arithmetic left is on the step's shared numbers (loads, h / 2, h / 6: 17
+    instructions here): constant widths leave no remainder loops and no fall-back behind
+    runtime alias checks (the old kernel, at a runtime width, had 152 scalar to 201 packed)."""
     p = CONTACT_LOSS
     prep = prepare(p, Integration())
-    n, w = p.n_planets, 16
-    lw, fs, fr, sums, *_ = _lanes_workspace(n, w)
-    Y = np.zeros((4 * n, w))
-    R = np.ones((2 * n, w), dtype=np.int64)
+    n = p.n_planets
     table = prep.g[4]
-    # the same function compiled afresh: Numba gives no assembly of code loaded from its cache
-    fresh = numba.njit(nogil=True, fastmath=False, error_model="numpy")(K.rk4_lanes.py_func)
-    fresh(n, w, Y, 0.01, table[0, 0], table[0, 1], table[0, 2], R, prep.model, lw, fs, fr, sums)
-    asm = fresh.inspect_asm(fresh.signatures[0])
+    # the same function compiled afresh (Numba gives no assembly of code loaded from its
+    # cache), at the kernel's constant planet count and width
+    fresh = numba.njit(inline="always", fastmath=False, error_model="numpy")(L.rk4_lanes.py_func)
+
+    @numba.njit(fastmath=False, error_model="numpy")
+    def one_step(B, h, c0, cm, c1, model):
+        fresh(3, 32, B, h, c0, cm, c1, model)
+
+    B = _lane_buffer(prep, n, 32, np.zeros((1, 4 * n)))
+    one_step(B, 0.01, table[0, 0], table[0, 1], table[0, 2], prep.model)
+    asm = one_step.inspect_asm(one_step.signatures[0])
     packed = re.findall(r"\bv(?:mul|add|sub)pd\s+[^\n]*%[yz]mm", asm)
     scalar = re.findall(r"\bv(?:mul|add|sub)sd\b", asm)
-    assert len(packed) >= 50, (len(packed), len(scalar))
+    assert len(packed) >= 1000 and len(scalar) <= 32, (len(packed), len(scalar))
 
 
 def test_kernel_and_lanes_are_checked():
     with pytest.raises(FieldError, match="kernel"):
         Integration(kernel="gpu")  # type: ignore[arg-type]
-    with pytest.raises(FieldError, match="lanes"):
-        Integration(lanes=0)
+    for lanes in (0, 5, 12, 128):  # the compiled widths only
+        with pytest.raises(FieldError, match="lanes"):
+            Integration(lanes=lanes)
     assert not Integration(event_location=False).lockstep  # the scalar kernel then

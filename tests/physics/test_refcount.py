@@ -24,7 +24,7 @@ CALLS = {
     "evaluate (fixed)": lambda y: pgtcore.evaluate(PARAMS, y, parallel=False, method="fixed", n_transient=2,
                                                     n_record=4, steps_per_period=512),
     "evaluate (lockstep)": lambda y: pgtcore.evaluate(PARAMS, np.repeat(y, 4, axis=0), parallel=False,
-                                                       kernel="lockstep", lanes=4, **SHOOTING),
+                                                       kernel="lockstep", lanes=8, **SHOOTING),
     "evaluate (parallel)": lambda y: pgtcore.evaluate(PARAMS, np.repeat(y, 2, axis=0), threads=2, **SHOOTING),
     "dense_series": lambda y: pgtcore.dense_series(PARAMS, y, 2, steps_per_period=512),
     "stroboscopic": lambda y: pgtcore.stroboscopic(PARAMS, y, 3, steps_per_period=512),
