@@ -17,7 +17,10 @@ defaults leave undetermined and why (TRANSIENT: still chaotic at the budget whil
 cell's set kept escaping, which brute force's 5000 periods also could not settle); RK4
 steps (tangents counted) and wall time of both; the projection to the full Fig. 14 study.
 
-    .venv/bin/python bench/orbits.py [--quick] [--grid N] [--save results.npz]
+    .venv/bin/python bench/orbits.py [--quick] [--grid N] [--kernel scalar|lockstep] [--save results.npz]
+
+`--kernel` runs both methods on that kernel (default: the process's, PGT_KERNEL); with
+`--kernel both` the defaults run on each kernel in turn and the wall times are compared.
 """
 
 from __future__ import annotations
@@ -88,31 +91,25 @@ def compare(name: str, new: list[dict], brute: list[dict], t_new: float, t_brute
             "steps_b": float(steps_b), "t": t_new, "t_b": t_brute}
 
 
-def main() -> None:
-    parser = argparse.ArgumentParser()
-    parser.add_argument("--quick", action="store_true", help="every 5th Fig. 14 omega, every 3rd panel omega")
-    parser.add_argument("--grid", type=int, default=8, help="initial values per axis of the Sect. 4.2 cases")
-    parser.add_argument("--save", help="write the per-cell results to this .npz")
-    args = parser.parse_args()
-    fig14 = tuple(np.round(np.arange(5.0, 0.05, -0.1), 4))
-    panels, eps = FIG16_OMEGAS, FIG10_EPS
-    if args.quick:
-        fig14, panels, eps = fig14[::5], panels[::3], eps[::3]
-    cases = {"reduced Fig. 14 (omega 5.0 -> 0.1)": ("omega", fig14), "Sect. 4.2 panel omegas": ("omega", panels),
-             "Sect. 4.1 eps scan at omega 2.7": ("eps", eps)}
-    totals, saved = [], {}
+def run(kernel: str | None, cases: dict, grid: int, saved: dict) -> tuple[float, float]:
+    """Both methods on every case with `kernel` (None: the process default); prints the
+    comparison and the Fig. 14 projection; returns the reduced Fig. 14 wall times."""
+    pick = {} if kernel is None else {"kernel": kernel}
+    print(f"\n#### kernel: {kernel or 'default'}")
+    totals = []
     with get_context("spawn").Pool(2) as pool:
-        pool.map(block, [("omega", 4.4, 2, {}), ("omega", 4.4, 2, dict(BRUTE, n_transient=2))])  # compile / load caches
+        pool.map(block, [("omega", 4.4, 2, pick), ("omega", 4.4, 2, dict(BRUTE, n_transient=2, **pick))])  # compile
         for name, (case, values) in cases.items():
             runs = []
-            for settings in ({}, BRUTE):
+            for settings in (pick, dict(BRUTE, **pick)):
                 started = time.perf_counter()
-                runs.append((pool.map(block, [(case, float(v), args.grid, settings) for v in values], chunksize=1),
+                runs.append((pool.map(block, [(case, float(v), grid, settings) for v in values], chunksize=1),
                              time.perf_counter() - started))
             (new, t_new), (brute, t_brute) = runs
             totals.append(compare(name, new, brute, t_new, t_brute))
-            saved.update({f"{case}{len(saved)}_{k}": stack(new, k) for k in ("motion", "period", "steps", "value")})
-            saved.update({f"{case}{len(saved)}_brute_{k}": stack(brute, k) for k in ("motion", "period", "steps")})
+            tag = f"{kernel or 'default'}_{case}{len(saved)}"
+            saved.update({f"{tag}_{k}": stack(new, k) for k in ("motion", "period", "steps", "value")})
+            saved.update({f"{tag}_brute_{k}": stack(brute, k) for k in ("motion", "period", "steps")})
     cells = sum(t["cells"] for t in totals)
     both = sum(t["both"] for t in totals)
     same = sum(t["same"] for t in totals)
@@ -124,6 +121,31 @@ def main() -> None:
     print(f"projection, full Fig. 14 (1.8 M cells) on this machine at {rate:.1f} cells/s: "
           f"{FIG14_CELLS / rate / 3600:.1f} h (brute force with early stop: "
           f"{FIG14_CELLS / (fig14_run['cells'] / fig14_run['t_b']) / 3600:.1f} h)")
+    return fig14_run["t"], fig14_run["t_b"]
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--quick", action="store_true", help="every 5th Fig. 14 omega, every 3rd panel omega")
+    parser.add_argument("--grid", type=int, default=8, help="initial values per axis of the Sect. 4.2 cases")
+    parser.add_argument("--save", help="write the per-cell results to this .npz")
+    parser.add_argument("--kernel", choices=("scalar", "lockstep", "both"), help="the kernel of both methods")
+    args = parser.parse_args()
+    kernels = ("scalar", "lockstep") if args.kernel == "both" else (args.kernel,)
+    fig14 = tuple(np.round(np.arange(5.0, 0.05, -0.1), 4))
+    panels, eps = FIG16_OMEGAS, FIG10_EPS
+    if args.quick:
+        fig14, panels, eps = fig14[::5], panels[::3], eps[::3]
+    cases = {"reduced Fig. 14 (omega 5.0 -> 0.1)": ("omega", fig14), "Sect. 4.2 panel omegas": ("omega", panels),
+             "Sect. 4.1 eps scan at omega 2.7": ("eps", eps)}
+    saved: dict = {}
+    walls = {}
+    for kernel in kernels:
+        walls[kernel] = run(kernel, cases, args.grid, saved)
+    if len(walls) == 2:
+        (k1, (t1, tb1)), (k2, (t2, tb2)) = walls.items()
+        print(f"\n== kernels: reduced Fig. 14 wall time, defaults {k1} {t1:.1f} s vs {k2} {t2:.1f} s ({t1 / t2:.2f}x); "
+              f"brute force {tb1:.1f} s vs {tb2:.1f} s ({tb1 / tb2:.2f}x)")
     if args.save:
         np.savez(args.save, **saved)
 

@@ -57,6 +57,39 @@ def _first_crossing(x0, v0, x1, v1, h, level):
     return 1.0
 
 
+@kernel(inline="always")
+def _earliest_crossing(n, y, ynew, regime, h, d1, d2, cross_th, cross_to):
+    """The step y -> ynew (size h) of every mesh checked against its regime: cross_to[m] the
+    regime it reaches, cross_th[m] its first crossing (2 if none). Returns (earliest theta,
+    its mesh or -1). A mesh whose step is bitwise that of an earlier mesh of its kind (in-phase
+    planets with equal states) takes that mesh's crossing: the same numbers, without the
+    root find again (it is most of an event's cost: 3 meshes crossing at once is the common
+    case of the symmetric initial values of the studies)."""
+    th_min = 2.0
+    m_min = -1
+    for m in range(2 * n):
+        q = m if m < n else n + m
+        d = d1 if m < n else d2
+        r2, level = _violation(ynew[q], regime[m], d)
+        cross_th[m] = 2.0
+        cross_to[m] = r2
+        if r2 != regime[m]:
+            th = -1.0
+            for m2 in range(0 if m < n else n, m):
+                q2 = m2 if m2 < n else n + m2
+                if (cross_to[m2] == r2 and regime[m2] == regime[m] and y[q2] == y[q] and y[q2 + n] == y[q + n]
+                        and ynew[q2] == ynew[q] and ynew[q2 + n] == ynew[q + n]):
+                    th = cross_th[m2]
+                    break
+            if th < 0.0:
+                th = _first_crossing(y[q], y[q + n], ynew[q], ynew[q + n], h, level)
+            cross_th[m] = th
+            if th < th_min:
+                th_min = th
+                m_min = m
+    return th_min, m_min
+
+
 @kernel
 def _regime_of(x, d):
     if x >= d:

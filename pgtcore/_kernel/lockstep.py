@@ -41,8 +41,8 @@ from .layout import (C_COS, C_H2S, C_HPR, C_HPS, C_HR, C_HS, C_KR, C_KS, I_N_MAX
                      N_LANE_FLOAT, N_LANE_INT, N_WS, P_A1, P_A2, P_BOUND, P_D1, P_D2, P_F1, P_F2, P_MUR, P_MUS, P_OC,
                      P_OP, P_OS, P_T, P_ZR, P_ZS, W_CROSS, W_FR, W_FS, W_K1, W_K2, W_K3, W_K4, W_TMP, n_coefficients)
 from .linalg import _bounded
-from .events import _first_crossing, _regimes_from_state, _violation
-from .rhs import _rk4
+from .events import _earliest_crossing, _regimes_from_state
+from .rhs import _copy_in_phase, _rk4
 from .step import _advance_period
 
 # the vector widths compiled (cells in flight per group): bench/kernel.py section 4 measures them
@@ -161,6 +161,8 @@ def _coefficients_interleaved(n, tau, piece, wrap, breaks, coeffs, offsets, mode
     for m in range(2 * n):
         t = 0 if m < n else 1
         j = piece[m]
+        if _copy_in_phase(n, m, piece, wrap, offsets, out):
+            continue
         lo = breaks[t, j]
         hi = breaks[t, j + 1]
         phase = tau + offsets[m] - wrap[m]
@@ -221,20 +223,7 @@ def _redo_lane(n, y, ynew, regime, s, g, model, T, ws, cl, cross_to):
             _rk4(n, y, h, ca, cmid, cb, regime, model, ws[W_K1], ws[W_K2], ws[W_K3], ws[W_K4], ws[W_TMP], ws[W_FS],
                  ws[W_FR], ynew)
         first = False
-        th_min = 2.0
-        m_min = -1
-        for m in range(2 * n):
-            q = m if m < n else n + m
-            d = d1 if m < n else d2
-            r2, level = _violation(ynew[q], regime[m], d)
-            cross_th[m] = 2.0
-            cross_to[m] = r2
-            if r2 != regime[m]:
-                th = _first_crossing(y[q], y[q + n], ynew[q], ynew[q + n], h, level)
-                cross_th[m] = th
-                if th < th_min:
-                    th_min = th
-                    m_min = m
+        th_min, m_min = _earliest_crossing(n, y, ynew, regime, h, d1, d2, cross_th, cross_to)
         if m_min < 0 or events >= MAX_EVENTS_PER_STEP:
             for q in range(nd):
                 y[q] = ynew[q]

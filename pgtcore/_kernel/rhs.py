@@ -29,6 +29,28 @@ def _chebval(u, c):
     return c[0] + u * b0 - b1
 
 
+@kernel(inline="always")
+def _copy_in_phase(n, m, piece, wrap, offsets, out):
+    """If an earlier mesh of m's kind sits on the same piece at the same phase (in-phase
+    planets), copy its coefficients to m's (the same numbers its series would give) and
+    return True."""
+    lo = 0 if m < n else n
+    for m2 in range(lo, m):
+        if piece[m2] == piece[m] and offsets[m2] == offsets[m] and wrap[m2] == wrap[m]:
+            i, i2 = m - lo, m2 - lo
+            if m < n:
+                out[C_KS * n + i] = out[C_KS * n + i2]
+                out[C_HS * n + i] = out[C_HS * n + i2]
+                out[C_HPS * n + i] = out[C_HPS * n + i2]
+                out[C_H2S * n + i] = out[C_H2S * n + i2]
+            else:
+                out[C_KR * n + i] = out[C_KR * n + i2]
+                out[C_HR * n + i] = out[C_HR * n + i2]
+                out[C_HPR * n + i] = out[C_HPR * n + i2]
+            return True
+    return False
+
+
 @kernel
 def coefficients_at(n, tau, piece, wrap, breaks, coeffs, offsets, model, out):
     """Fill c at period fraction `tau` for a step whose meshes sit on pieces `piece`."""
@@ -38,6 +60,8 @@ def coefficients_at(n, tau, piece, wrap, breaks, coeffs, offsets, model, out):
     for m in range(2 * n):
         t = 0 if m < n else 1
         j = piece[m]
+        if _copy_in_phase(n, m, piece, wrap, offsets, out):
+            continue
         lo = breaks[t, j]
         hi = breaks[t, j + 1]
         phase = tau + offsets[m] - wrap[m]

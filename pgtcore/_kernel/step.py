@@ -9,7 +9,7 @@ import numpy as np
 from numba import literally
 
 from .cache import kernel
-from .events import _first_crossing, _regimes_from_state, _saltation, _violation
+from .events import _earliest_crossing, _regimes_from_state, _saltation, _violation
 from .layout import (CW_END, CW_MID, CW_START, MAX_EVENTS_PER_STEP, N_WS, P_D1, P_D2, P_T, ST_PI_B, ST_PI_S,
                      ST_SECTIONS, W_CROSS, W_FR, W_FS, W_K1, W_K2, W_K3, W_K4, W_TMP, W_YNEW, n_coefficients, n_stats)
 from .linalg import _bounded
@@ -56,20 +56,7 @@ def _advance_step(n, y, regime, s, g, model, model_lin, T, locate, ws, cw, tan, 
                 y[q] = ynew[q]
             _regimes_from_state(n, y, model, regime)
             break
-        th_min = 2.0
-        m_min = -1
-        for m in range(2 * n):
-            q = m if m < n else n + m
-            d = model[P_D1] if m < n else model[P_D2]
-            r2, level = _violation(ynew[q], regime[m], d)
-            cross_th[m] = 2.0
-            cross_to[m] = r2
-            if r2 != regime[m]:
-                th = _first_crossing(y[q], y[q + n], ynew[q], ynew[q + n], h, level)
-                cross_th[m] = th
-                if th < th_min:
-                    th_min = th
-                    m_min = m
+        th_min, m_min = _earliest_crossing(n, y, ynew, regime, h, model[P_D1], model[P_D2], cross_th, cross_to)
         if m_min < 0 or events >= MAX_EVENTS_PER_STEP:
             if recording:
                 _record(n, y, ynew, h, regime, model, stats)
