@@ -58,7 +58,7 @@ def lanes_parts(width: int):
                 L.lockstep_period(n, W, W, B, g, model, y1, y2, r1, ws, cw, cross_to)
                 continue
             for s in range(grid_tau0.shape[0]):
-                L.rk4_lanes(n, W, B, grid_dtau[s] * T, table[s, 0], table[s, 1], table[s, 2], model)
+                L.rk4_lanes(n, W, B, grid_dtau[s] * T, table[s, 0], table[s, 1], table[s, 2], model, r1, False)
                 if mode == 1 or mode == 3:
                     for lane in range(W):
                         B[fl * W + lane] = 0.0

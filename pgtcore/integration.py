@@ -18,11 +18,11 @@ from .params import Params
 
 DEFAULT_BOUND = 1.0e3  # |state| beyond which a cell is labelled unbounded
 KERNELS = ("lockstep", "scalar")
-# the process-wide default kernel: scalar, as fast as lockstep on the measured workloads
-# (bench/kernel.py section 4, README) and the only one sharing orbits; PGT_KERNEL=lockstep
-# switches every call (campaign workers inherit it), the `kernel` setting one call or spec
-DEFAULT_KERNEL = os.environ.get("PGT_KERNEL", "scalar")
-LANE_WIDTHS = (8, 16, 32, 64)  # the lockstep widths compiled (pgtcore/_kernel/lockstep.py WIDTHS)
+# the process-wide default kernel: lockstep, the faster (bench/kernel.py section 4, README);
+# PGT_KERNEL=scalar switches every call to the reference kernel (campaign workers inherit it),
+# the `kernel` setting one call or spec
+DEFAULT_KERNEL = os.environ.get("PGT_KERNEL", "lockstep")
+LANE_WIDTHS = (8, 16, 32)  # the lockstep widths compiled (pgtcore/_kernel/lockstep.py WIDTHS)
 DEFAULT_LANES = 32  # lockstep cells per group: bench/kernel.py section 4 measures every width
 
 
@@ -47,11 +47,11 @@ class Integration:
     The step is at most T / `steps_per_period` and at most the fastest natural period
     divided by `steps_per_natural_period`, whatever omega is.
 
-    kernel "scalar" (default, PGT_KERNEL changes it): one cell at a time, the reference, the
-    only one that shares orbits between cells; "lockstep": `lanes` cells advanced together
-    in SIMD lockstep (pgtcore/_kernel/lockstep.py; docs/kernel.md), bit for bit the scalar
-    kernel's results with `share_orbits` off, which it implies (its cells are independent).
-    Without event location the scalar kernel runs.
+    kernel "lockstep" (default, PGT_KERNEL changes it): `lanes` cells advanced together in
+    SIMD lockstep (pgtcore/_kernel/lockstep.py; docs/kernel.md), bit for bit the scalar
+    kernel's results with `share_orbits` off, which it implies (its cells are independent);
+    "scalar": one cell at a time, the reference, the only one that shares orbits between
+    cells. Without event location the scalar kernel runs.
     """
 
     method: Literal["shooting", "fixed"] = "shooting"

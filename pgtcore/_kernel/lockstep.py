@@ -38,117 +38,15 @@ from numba import literally, prange
 from .cache import kernel
 from .cell import cell_after, cell_begin, cell_scratch
 from .layout import (C_COS, C_H2S, C_HPR, C_HPS, C_HR, C_HS, C_KR, C_KS, I_N_MAX, L_K, L_WORK, MAX_EVENTS_PER_STEP,
-                     N_LANE_FLOAT, N_LANE_INT, N_WS, P_A1, P_A2, P_BOUND, P_D1, P_D2, P_F1, P_F2, P_MUR, P_MUS, P_OC,
-                     P_OP, P_OS, P_T, P_ZR, P_ZS, W_CROSS, W_FR, W_FS, W_K1, W_K2, W_K3, W_K4, W_TMP, n_coefficients)
+                     N_LANE_FLOAT, N_LANE_INT, N_WS, P_BOUND, P_D1, P_D2, P_MUR, P_MUS, P_T, W_CROSS, W_FR, W_FS,
+                     W_K1, W_K2, W_K3, W_K4, W_TMP, n_coefficients)
 from .linalg import _bounded
 from .events import _earliest_crossing, _regimes_from_state
-from .rhs import _copy_in_phase, _rk4
+from .rhs import _copy_in_phase, _rk4, lane_rows, rk4_lanes
 from .step import _advance_period
 
 # the vector widths compiled (cells in flight per group): bench/kernel.py section 4 measures them
-WIDTHS = (8, 16, 32, 64)
-
-
-@kernel(inline="always")
-def lane_rows(n):
-    """Row offsets (in rows of W doubles) of the lane buffer: the state, the four RK4
-    stages, a stage argument, the step's end state (4N rows each), the sun and ring mesh
-    forces (N each), three sums, the regimes (2N) and the crossing flags (1); and the count."""
-    nd = 4 * n
-    y = 0
-    k1 = nd
-    k2 = 2 * nd
-    k3 = 3 * nd
-    k4 = 4 * nd
-    tmp = 5 * nd
-    new = 6 * nd
-    fs = 7 * nd
-    fr = fs + n
-    sums = fr + n
-    reg = sums + 3
-    flag = reg + 2 * n
-    return y, k1, k2, k3, k4, tmp, new, fs, fr, sums, reg, flag, flag + 1
-
-
-@kernel(inline="always")
-def _rhs_lanes(n, W, B, yr, c, model, outr):
-    """`_rhs` for the W lanes of state rows yr.. of B into rows outr..: the same operations
-    per lane, the regime branches as selects."""
-    _, _, _, _, _, _, _, fsr, frr, sr, rr, _, _ = lane_rows(n)
-    d1 = model[P_D1]
-    d2 = model[P_D2]
-    zs = model[P_ZS]
-    zr = model[P_ZR]
-    for i in range(n):
-        ks = c[C_KS * n + i]
-        kr = c[C_KR * n + i]
-        for lane in range(W):
-            r = B[(rr + i) * W + lane]
-            x = B[(yr + i) * W + lane]
-            v = B[(yr + n + i) * W + lane]
-            drive = ks * (x - d1) + zs * v
-            back = ks * (x + d1) + zs * v
-            B[(fsr + i) * W + lane] = drive if r == 1.0 else (back if r == -1.0 else 0.0)
-            r = B[(rr + n + i) * W + lane]
-            x = B[(yr + 2 * n + i) * W + lane]
-            v = B[(yr + 3 * n + i) * W + lane]
-            drive = kr * (x - d2) + zr * v
-            back = kr * (x + d2) + zr * v
-            B[(frr + i) * W + lane] = drive if r == 1.0 else (back if r == -1.0 else 0.0)
-    for lane in range(W):
-        B[sr * W + lane] = 0.0
-        B[(sr + 1) * W + lane] = 0.0
-        B[(sr + 2) * W + lane] = 0.0
-    for i in range(n):
-        hs = c[C_HS * n + i]
-        h2s = c[C_H2S * n + i]
-        hr = c[C_HR * n + i]
-        for lane in range(W):
-            B[sr * W + lane] += hs * B[(fsr + i) * W + lane]
-            B[(sr + 2) * W + lane] += h2s * B[(fsr + i) * W + lane]
-            B[(sr + 1) * W + lane] += hr * B[(frr + i) * W + lane]
-    cw = c[C_COS * n]
-    load_s = model[P_F1] - model[P_A1] * cw
-    load_r = model[P_F2] - model[P_A2] * cw
-    o_s = model[P_OS]
-    o_c = model[P_OC]
-    o_p = model[P_OP]
-    for lane in range(W):
-        s1 = B[sr * W + lane]
-        s2 = B[(sr + 1) * W + lane]
-        s3 = B[(sr + 2) * W + lane]
-        B[sr * W + lane] = load_s - (o_s * s1 + o_c * s2)
-        B[(sr + 2) * W + lane] = load_r - (o_c * s3 + o_c * s2)
-    for i in range(n):
-        hps = c[C_HPS * n + i]
-        hpr = c[C_HPR * n + i]
-        for lane in range(W):
-            planet = o_p * (hps * B[(fsr + i) * W + lane] - hpr * B[(frr + i) * W + lane])
-            B[(outr + i) * W + lane] = B[(yr + n + i) * W + lane]
-            B[(outr + n + i) * W + lane] = B[sr * W + lane] - planet
-            B[(outr + 2 * n + i) * W + lane] = B[(yr + 3 * n + i) * W + lane]
-            B[(outr + 3 * n + i) * W + lane] = B[(sr + 2) * W + lane] + planet
-
-
-@kernel(inline="always")
-def rk4_lanes(n, W, B, h, c0, cm, c1, model):
-    """One RK4 step of the W lanes of B (the scalar `_rk4`'s operations per lane): the state
-    rows to the end-state rows."""
-    yr, k1, k2, k3, k4, tmp, new, _, _, _, _, _, _ = lane_rows(n)
-    m = 4 * n * W
-    _rhs_lanes(n, W, B, yr, c0, model, k1)
-    for j in range(m):
-        B[tmp * W + j] = B[yr * W + j] + 0.5 * h * B[k1 * W + j]
-    _rhs_lanes(n, W, B, tmp, cm, model, k2)
-    for j in range(m):
-        B[tmp * W + j] = B[yr * W + j] + 0.5 * h * B[k2 * W + j]
-    _rhs_lanes(n, W, B, tmp, cm, model, k3)
-    for j in range(m):
-        B[tmp * W + j] = B[yr * W + j] + h * B[k3 * W + j]
-    _rhs_lanes(n, W, B, tmp, c1, model, k4)
-    for j in range(m):
-        B[new * W + j] = B[yr * W + j] + h / 6.0 * (B[k1 * W + j] + 2.0 * B[k2 * W + j] + 2.0 * B[k3 * W + j]
-                                                   + B[k4 * W + j])
+WIDTHS = (8, 16, 32)
 
 
 @kernel(inline="always")
@@ -272,7 +170,7 @@ def lockstep_period(n, W, w, B, g, model, y1, y2, r1, ws, cw, cross_to):
     d2 = model[P_D2]
     for s in range(grid_tau0.shape[0]):
         h = grid_dtau[s] * T
-        rk4_lanes(n, W, B, h, table[s, 0], table[s, 1], table[s, 2], model)
+        rk4_lanes(n, W, B, h, table[s, 0], table[s, 1], table[s, 2], model, r1, False)
         # `_violation` as a mask, without branches: a mesh's new position outside its regime
         for lane in range(W):
             B[fl * W + lane] = 0.0
@@ -420,11 +318,8 @@ def _cells_at_width(n, lanes, y0, first, cells, icfg, fcfg, basis, g, model, mod
     elif lanes == 16:
         _lockstep_cells(n, 16, y0, first, cells, icfg, fcfg, basis, g, model, model_lin, poincare, stats, sec, mult,
                         final, info)
-    elif lanes == 32:
-        _lockstep_cells(n, 32, y0, first, cells, icfg, fcfg, basis, g, model, model_lin, poincare, stats, sec, mult,
-                        final, info)
     else:
-        _lockstep_cells(n, 64, y0, first, cells, icfg, fcfg, basis, g, model, model_lin, poincare, stats, sec, mult,
+        _lockstep_cells(n, 32, y0, first, cells, icfg, fcfg, basis, g, model, model_lin, poincare, stats, sec, mult,
                         final, info)
 
 

@@ -152,9 +152,158 @@ def _rk4(n, y, h, c0, cm, c1, regime, model, k1, k2, k3, k4, tmp, fs, fr, out):
         out[q] = y[q] + h / 6.0 * (k1[q] + 2.0 * k2[q] + 2.0 * k3[q] + k4[q])
 
 
+@kernel(inline="always")
+def lane_rows(n):
+    """Row offsets (in rows of W doubles) of the lane buffer: the state, the four RK4
+    stages, a stage argument, the step's end state (4N rows each), the sun and ring mesh
+    forces (N each), three sums, the regimes (2N) and the crossing flags (1); and the count."""
+    nd = 4 * n
+    y = 0
+    k1 = nd
+    k2 = 2 * nd
+    k3 = 3 * nd
+    k4 = 4 * nd
+    tmp = 5 * nd
+    new = 6 * nd
+    fs = 7 * nd
+    fr = fs + n
+    sums = fr + n
+    reg = sums + 3
+    flag = reg + 2 * n
+    return y, k1, k2, k3, k4, tmp, new, fs, fr, sums, reg, flag, flag + 1
+
+
+@kernel(inline="always")
+def _forces_shared(W, B, xo, vo, fo, k, d, z, r):
+    """One mesh's force in all W lanes of B in regime r (the scalar `_rhs`'s branch)."""
+    if r == 1:
+        for lane in range(W):
+            B[fo + lane] = k * (B[xo + lane] - d) + z * B[vo + lane]
+    elif r == -1:
+        for lane in range(W):
+            B[fo + lane] = k * (B[xo + lane] + d) + z * B[vo + lane]
+    else:
+        for lane in range(W):
+            B[fo + lane] = 0.0
+
+
+@kernel(inline="always")
+def _rhs_lanes(n, W, B, yr, c, model, regime, shared, outr):
+    """`_rhs` for the W lanes of state rows yr.. of B into rows outr..: the same operations
+    per lane. Each lane's regimes from B's regime rows, the branches as selects; or, with
+    `shared` (a compile-time constant), one regime for every lane (the tangent rows of one
+    cell), the branch taken once."""
+    _, _, _, _, _, _, _, fsr, frr, sr, rr, _, _ = lane_rows(n)
+    d1 = model[P_D1]
+    d2 = model[P_D2]
+    zs = model[P_ZS]
+    zr = model[P_ZR]
+    for i in range(n):
+        ks = c[C_KS * n + i]
+        kr = c[C_KR * n + i]
+        if shared:
+            _forces_shared(W, B, (yr + i) * W, (yr + n + i) * W, (fsr + i) * W, ks, d1, zs, regime[i])
+            _forces_shared(W, B, (yr + 2 * n + i) * W, (yr + 3 * n + i) * W, (frr + i) * W, kr, d2, zr, regime[n + i])
+            continue
+        for lane in range(W):
+            r = B[(rr + i) * W + lane]
+            x = B[(yr + i) * W + lane]
+            v = B[(yr + n + i) * W + lane]
+            drive = ks * (x - d1) + zs * v
+            back = ks * (x + d1) + zs * v
+            B[(fsr + i) * W + lane] = drive if r == 1.0 else (back if r == -1.0 else 0.0)
+            r = B[(rr + n + i) * W + lane]
+            x = B[(yr + 2 * n + i) * W + lane]
+            v = B[(yr + 3 * n + i) * W + lane]
+            drive = kr * (x - d2) + zr * v
+            back = kr * (x + d2) + zr * v
+            B[(frr + i) * W + lane] = drive if r == 1.0 else (back if r == -1.0 else 0.0)
+    for lane in range(W):
+        B[sr * W + lane] = 0.0
+        B[(sr + 1) * W + lane] = 0.0
+        B[(sr + 2) * W + lane] = 0.0
+    for i in range(n):
+        hs = c[C_HS * n + i]
+        h2s = c[C_H2S * n + i]
+        hr = c[C_HR * n + i]
+        for lane in range(W):
+            B[sr * W + lane] += hs * B[(fsr + i) * W + lane]
+            B[(sr + 2) * W + lane] += h2s * B[(fsr + i) * W + lane]
+            B[(sr + 1) * W + lane] += hr * B[(frr + i) * W + lane]
+    cw = c[C_COS * n]
+    load_s = model[P_F1] - model[P_A1] * cw
+    load_r = model[P_F2] - model[P_A2] * cw
+    o_s = model[P_OS]
+    o_c = model[P_OC]
+    o_p = model[P_OP]
+    for lane in range(W):
+        s1 = B[sr * W + lane]
+        s2 = B[(sr + 1) * W + lane]
+        s3 = B[(sr + 2) * W + lane]
+        B[sr * W + lane] = load_s - (o_s * s1 + o_c * s2)
+        B[(sr + 2) * W + lane] = load_r - (o_c * s3 + o_c * s2)
+    for i in range(n):
+        hps = c[C_HPS * n + i]
+        hpr = c[C_HPR * n + i]
+        for lane in range(W):
+            planet = o_p * (hps * B[(fsr + i) * W + lane] - hpr * B[(frr + i) * W + lane])
+            B[(outr + i) * W + lane] = B[(yr + n + i) * W + lane]
+            B[(outr + n + i) * W + lane] = B[sr * W + lane] - planet
+            B[(outr + 2 * n + i) * W + lane] = B[(yr + 3 * n + i) * W + lane]
+            B[(outr + 3 * n + i) * W + lane] = B[(sr + 2) * W + lane] + planet
+
+
+@kernel(inline="always")
+def rk4_lanes(n, W, B, h, c0, cm, c1, model, regime, shared):
+    """One RK4 step of the W lanes of B (the scalar `_rk4`'s operations per lane): the state
+    rows to the end-state rows; regimes per lane from B, or `regime` for all (`shared`)."""
+    yr, k1, k2, k3, k4, tmp, new, _, _, _, _, _, _ = lane_rows(n)
+    m = 4 * n * W
+    _rhs_lanes(n, W, B, yr, c0, model, regime, shared, k1)
+    for j in range(m):
+        B[tmp * W + j] = B[yr * W + j] + 0.5 * h * B[k1 * W + j]
+    _rhs_lanes(n, W, B, tmp, cm, model, regime, shared, k2)
+    for j in range(m):
+        B[tmp * W + j] = B[yr * W + j] + 0.5 * h * B[k2 * W + j]
+    _rhs_lanes(n, W, B, tmp, cm, model, regime, shared, k3)
+    for j in range(m):
+        B[tmp * W + j] = B[yr * W + j] + h * B[k3 * W + j]
+    _rhs_lanes(n, W, B, tmp, c1, model, regime, shared, k4)
+    for j in range(m):
+        B[new * W + j] = B[yr * W + j] + h / 6.0 * (B[k1 * W + j] + 2.0 * B[k2 * W + j] + 2.0 * B[k3 * W + j]
+                                                   + B[k4 * W + j])
+
+
+TANGENT_LANES = 8  # tangent rows of one cell stepped together (Newton's 2N + 2 = 8 for N = 3)
+
+
+@kernel(inline="always")
+def tangent_buffer(n, rows):
+    """The lane buffer `_tangent_step` needs for `rows` tangent rows (empty if fewer than
+    TANGENT_LANES: they run one by one)."""
+    return np.empty(lane_rows(n)[12] * TANGENT_LANES if rows >= TANGENT_LANES else 0)
+
+
 @kernel
-def _tangent_step(n, tan, tan_out, h, c0, cm, c1, regime, model_lin, ws):
+def _tangent_step(n, tan, tan_out, h, c0, cm, c1, regime, model_lin, ws, lanes):
     """RK4 of the tangent rows with the stages of the state's step (exact derivative of
-    the step: the right-hand side is affine in the state within a regime)."""
-    for j in range(tan.shape[0]):
-        _rk4(n, tan[j], h, c0, cm, c1, regime, model_lin, ws[W_K1], ws[W_K2], ws[W_K3], ws[W_K4], ws[W_TMP], ws[W_FS], ws[W_FR], tan_out[j])
+    the step: the right-hand side is affine in the state within a regime). TANGENT_LANES
+    rows at a time as the lanes of one `rk4_lanes` (one regime for all: the cell's; `lanes`
+    from `tangent_buffer`), the rest one by one: per row the same operations either way."""
+    nd = 4 * n
+    yr, _, _, _, _, _, new, _, _, _, _, _, _ = lane_rows(n)
+    W = TANGENT_LANES
+    j0 = 0
+    if lanes.shape[0] > 0:
+        while j0 + W <= tan.shape[0]:
+            for q in range(nd):
+                for lane in range(W):
+                    lanes[(yr + q) * W + lane] = tan[j0 + lane, q]
+            rk4_lanes(n, W, lanes, h, c0, cm, c1, model_lin, regime, True)
+            for q in range(nd):
+                for lane in range(W):
+                    tan_out[j0 + lane, q] = lanes[(new + q) * W + lane]
+            j0 += W
+    for j in range(j0, tan.shape[0]):
+        _rk4(n, tan[j], h, c0, cm, c1, regime, model_lin, ws[W_K1], ws[W_K2], ws[W_K3], ws[W_K4], ws[W_TMP], ws[W_FS],
+             ws[W_FR], tan_out[j])

@@ -14,12 +14,12 @@ from .layout import (CW_END, CW_MID, CW_START, MAX_EVENTS_PER_STEP, N_WS, P_D1, 
                      ST_SECTIONS, W_CROSS, W_FR, W_FS, W_K1, W_K2, W_K3, W_K4, W_TMP, W_YNEW, n_coefficients, n_stats)
 from .linalg import _bounded
 from .record import _record
-from .rhs import _rk4, _tangent_step, coefficients_at
+from .rhs import _rk4, _tangent_step, coefficients_at, tangent_buffer
 
 
 @kernel
-def _advance_step(n, y, regime, s, g, model, model_lin, T, locate, ws, cw, tan, tan_new, recording, stats, sec,
-                  period_index, dense, n_dense, t_base):
+def _advance_step(n, y, regime, s, g, model, model_lin, T, locate, ws, cw, tan, tan_new, lanes, recording, stats,
+                  sec, period_index, dense, n_dense, t_base):
     """Advance `y` (and the tangent rows `tan`) over grid step `s`, locating every contact
     switch; returns the number of dense samples written."""
     literally(n)
@@ -50,7 +50,7 @@ def _advance_step(n, y, regime, s, g, model, model_lin, T, locate, ws, cw, tan, 
             if recording:
                 _record(n, y, ynew, h, regime, model, stats)
             if n_tan > 0:
-                _tangent_step(n, tan, tan_new, h, ca, cmid, cb, regime, model_lin, ws)
+                _tangent_step(n, tan, tan_new, h, ca, cmid, cb, regime, model_lin, ws, lanes)
                 tan[:, :] = tan_new
             for q in range(nd):
                 y[q] = ynew[q]
@@ -61,7 +61,7 @@ def _advance_step(n, y, regime, s, g, model, model_lin, T, locate, ws, cw, tan, 
             if recording:
                 _record(n, y, ynew, h, regime, model, stats)
             if n_tan > 0:
-                _tangent_step(n, tan, tan_new, h, ca, cmid, cb, regime, model_lin, ws)
+                _tangent_step(n, tan, tan_new, h, ca, cmid, cb, regime, model_lin, ws, lanes)
                 tan[:, :] = tan_new
             for q in range(nd):
                 y[q] = ynew[q]
@@ -87,7 +87,7 @@ def _advance_step(n, y, regime, s, g, model, model_lin, T, locate, ws, cw, tan, 
             if recording:
                 _record(n, y, ynew, h_e, regime, model, stats)
             if n_tan > 0:
-                _tangent_step(n, tan, tan_new, h_e, ca, cmid, cend, regime, model_lin, ws)
+                _tangent_step(n, tan, tan_new, h_e, ca, cmid, cend, regime, model_lin, ws, lanes)
                 tan[:, :] = tan_new
             for q in range(nd):
                 y[q] = ynew[q]
@@ -141,10 +141,11 @@ def _advance_period(n, y, regime, g, model, model_lin, locate, ws, cw, tan, tan_
     d2 = model[P_D2]
     ynew = ws[W_YNEW]
     n_tan = tan.shape[0]
+    lanes = tangent_buffer(n, n_tan)
     want_dense = dense.shape[0] > 0
     for s in range(grid_tau0.shape[0]):
         if not locate:
-            n_dense = _advance_step(n, y, regime, s, g, model, model_lin, T, locate, ws, cw, tan, tan_new, recording,
+            n_dense = _advance_step(n, y, regime, s, g, model, model_lin, T, locate, ws, cw, tan, tan_new, lanes, recording,
                                     stats, sec, period_index, dense, n_dense, t_base)
             continue
         h = grid_dtau[s] * T
@@ -157,13 +158,13 @@ def _advance_period(n, y, regime, g, model, model_lin, locate, ws, cw, tan, tan_
             if r != regime[i] or r2 != regime[n + i]:
                 crossed = True
         if crossed:
-            n_dense = _advance_step(n, y, regime, s, g, model, model_lin, T, locate, ws, cw, tan, tan_new, recording,
+            n_dense = _advance_step(n, y, regime, s, g, model, model_lin, T, locate, ws, cw, tan, tan_new, lanes, recording,
                                     stats, sec, period_index, dense, n_dense, t_base)
             continue
         if recording:
             _record(n, y, ynew, h, regime, model, stats)
         if n_tan > 0:
-            _tangent_step(n, tan, tan_new, h, table[s, 0], table[s, 1], table[s, 2], regime, model_lin, ws)
+            _tangent_step(n, tan, tan_new, h, table[s, 0], table[s, 1], table[s, 2], regime, model_lin, ws, lanes)
             tan[:, :] = tan_new
         for q in range(nd):
             y[q] = ynew[q]

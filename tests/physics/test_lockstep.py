@@ -130,11 +130,11 @@ def test_the_lane_loop_is_vector_code():
     fresh = numba.njit(inline="always", fastmath=False, error_model="numpy")(L.rk4_lanes.py_func)
 
     @numba.njit(fastmath=False, error_model="numpy")
-    def one_step(B, h, c0, cm, c1, model):
-        fresh(3, 32, B, h, c0, cm, c1, model)
+    def one_step(B, h, c0, cm, c1, model, regime):
+        fresh(3, 32, B, h, c0, cm, c1, model, regime, False)
 
     B = _lane_buffer(prep, n, 32, np.zeros((1, 4 * n)))
-    one_step(B, 0.01, table[0, 0], table[0, 1], table[0, 2], prep.model)
+    one_step(B, 0.01, table[0, 0], table[0, 1], table[0, 2], prep.model, np.ones(2 * n, dtype=np.int64))
     asm = one_step.inspect_asm(one_step.signatures[0])
     packed = re.findall(r"\bv(?:mul|add|sub)pd\s+[^\n]*%[yz]mm", asm)
     scalar = re.findall(r"\bv(?:mul|add|sub)sd\b", asm)
