@@ -38,6 +38,14 @@ SLOW = {
     "tests/ops/test_drills.py::test_failed_study_resumes_through_the_api_and_a_damaged_store_is_409_then_repaired",
     "tests/ops/test_drills.py::test_pgt_prints_one_line_and_exits_nonzero_on_every_bad_input",
     "tests/ops/test_s3.py::test_service_on_s3_survives_a_killed_worker_and_serves_the_local_results",
+    # the two flipped bits again through the service's resume (a study each, ~10 s): the same
+    # damages are found and repaired in the store by test_store_verify's finished-study test,
+    # and the HTTP resume by the other two damages here
+    "tests/ops/test_overnight.py::test_resume_repairs_what_verify_flags[a bit of a label chunk]",
+    "tests/ops/test_overnight.py::test_resume_repairs_what_verify_flags[a bit of attractor_fraction]",
+    # the contrast to the fourth order with event location (16 s of fixed steps, 3.5 s that
+    # one): without it the order collapses; test_event_location_keeps_fourth_order stays
+    "tests/physics/test_convergence.py::test_without_event_location_the_order_collapses",
 }
 
 

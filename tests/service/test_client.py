@@ -10,11 +10,13 @@ import os
 import subprocess
 import sys
 import threading
+from pathlib import Path
 
 import httpx
 import numpy as np
 import pytest
 import xarray as xr
+import yaml
 
 from api.client import Client, ServiceError
 from api.spec import SCAN_ALIASES, load_spec
@@ -24,6 +26,18 @@ from procs import ROOT, Service, free_port, spawn
 
 EXAMPLE = ROOT / "examples" / "basin_and_bifurcation.yaml"
 EXAMPLE_KEY = "example-basin-and-bifurcation"  # the notebook's key: it finds this study done
+# The client's tests need the example's names, grid and a scan through omega = 4.2, not all
+# of its 384 cells: three of its six mesh frequencies (192 cells, half the compute of a
+# module fixture on 2 cores); the notebook test submits the example itself (make test-slow)
+SCAN = [4.3, 4.2, 4.1]
+CELLS = len(SCAN) * 8 * 8
+KEY = "client-tests"
+
+
+def _client_spec() -> dict:
+    spec = yaml.safe_load(EXAMPLE.read_text())
+    spec["scan"] = {"name": "omega", "values": SCAN}
+    return spec
 
 
 @pytest.fixture(scope="module")
@@ -36,22 +50,30 @@ def service(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def study(service):
-    """The example study, submitted while the service is still starting."""
+def spec_file(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("spec") / "client.yaml"
+    path.write_text(yaml.safe_dump(_client_spec()))
+    return path
+
+
+@pytest.fixture(scope="module")
+def study(service, spec_file):
+    """The client study (the example at three frequencies), submitted while the service is
+    still starting."""
     c = Client(service.url, retries=60, backoff=0.25, max_backoff=1.0)
-    sid = c.submit(load_spec(EXAMPLE), key=EXAMPLE_KEY)
+    sid = c.submit(load_spec(spec_file), key=KEY)
     retried_at_start = c.retried
     final = c.wait(sid, timeout=240, progress=False)
     assert final["state"] == "done", final
     return sid, retried_at_start
 
 
-def test_submit_rides_out_a_starting_service_and_stays_one_study(service, study):
+def test_submit_rides_out_a_starting_service_and_stays_one_study(service, study, spec_file):
     sid, retried = study
     assert retried >= 1  # connection refused while the service imported and bound its port
     c = Client(service.url)
     assert [s["id"] for s in c.list()] == [sid]  # the retried POST created one study (its Idempotency-Key)
-    assert c.submit(load_spec(EXAMPLE), key=EXAMPLE_KEY) == sid
+    assert c.submit(load_spec(spec_file), key=KEY) == sid
 
 
 def test_refused_requests_are_not_repeated(service, study):
@@ -77,10 +99,10 @@ def test_wait_shows_progress_with_or_without_tqdm(service, study, monkeypatch, c
     sid, _ = study
     c = Client(service.url)
     assert c.wait(sid)["state"] == "done"
-    assert "384/384" in capsys.readouterr().err  # tqdm's bar (text here; a widget in notebooks)
+    assert f"{CELLS}/{CELLS}" in capsys.readouterr().err  # tqdm's bar (text here; a widget in notebooks)
     monkeypatch.setitem(sys.modules, "tqdm.auto", None)  # an environment without tqdm
     assert c.wait(sid)["state"] == "done"
-    assert capsys.readouterr().err.strip().startswith("done 100.0% 384/384 cells")
+    assert capsys.readouterr().err.strip().startswith(f"done 100.0% {CELLS}/{CELLS} cells")
 
 
 def test_data_in_the_studys_names_and_netcdf_round_trip(service, study, tmp_path):
@@ -114,7 +136,7 @@ def test_data_in_the_studys_names_and_netcdf_round_trip(service, study, tmp_path
     for name in kinds:
         np.testing.assert_array_equal(ds[name].values, nc[name].values, err_msg=name)
     assert {k: str(v) for k, v in nc.attrs.items()} == {k: str(v) for k, v in ds.attrs.items()}
-    assert load_spec(nc.attrs["spec_json"]) == load_spec(EXAMPLE)
+    assert load_spec(nc.attrs["spec_json"]) == load_spec(_client_spec())
     ds[kinds].to_netcdf(tmp_path / "opened.nc")  # the lazy view over HTTP writes as it is, attrs included
     xr.testing.assert_identical(xr.open_dataset(tmp_path / "opened.nc").load(), nc[kinds])
     part = c.export(sid, table="events", variables=["event_kind"])
@@ -146,10 +168,10 @@ def _pgt(*args: str, env: dict | None = None) -> subprocess.CompletedProcess:
                           timeout=120, env={**os.environ, **(env or {})})
 
 
-def test_pgt_drives_the_service(service, study, tmp_path, capsys):
+def test_pgt_drives_the_service(service, study, spec_file, tmp_path, capsys):
     sid, _ = study
     # in a shell: the URL from the environment, the id on stdout, the file's path on stdout
-    r = _pgt("submit", str(EXAMPLE), "--key", EXAMPLE_KEY, "--wait", env={"PGT_URL": service.url})
+    r = _pgt("submit", str(spec_file), "--key", KEY, "--wait", env={"PGT_URL": service.url})
     assert r.returncode == 0 and r.stdout.strip() == sid, r.stderr
     out = tmp_path / "study.nc"
     r = _pgt("fetch", sid, "--out", str(out), "--url", service.url)
@@ -193,6 +215,10 @@ def test_busy_renderer_503_is_retried_after_its_retry_after(service, study, tmp_
 def test_example_notebook_runs_against_the_service(service, study, monkeypatch):
     import nbclient
     import nbformat
+
+    c = Client(service.url)  # the example whole, under the notebook's key: the notebook finds it done
+    example = c.submit(load_spec(EXAMPLE), key=EXAMPLE_KEY)
+    assert c.wait(example, timeout=240, progress=False)["state"] == "done"
 
     monkeypatch.setenv("PGT_URL", service.url)  # the kernel inherits it
     nb = nbformat.read(ROOT / "examples" / "basin_and_bifurcation.ipynb", as_version=4)
