@@ -15,11 +15,12 @@ $(STAMP): pyproject.toml
 run: $(STAMP)
 	$(PY) -m service
 
-# one pytest-xdist worker per core; each test module stays on one worker (its service starts once)
+# one pytest-xdist worker per core; each test module stays on one worker (its service starts once),
+# handed out in tests/conftest.py's order (long modules first), not by their number of tests
 TEST_WORKERS ?= 2
 
 test: $(STAMP)
-	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadscope
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadscope --no-loadscope-reorder
 
 test-slow: $(STAMP)
 	$(PY) -m pytest -q -m slow
