@@ -15,12 +15,11 @@ $(STAMP): pyproject.toml
 run: $(STAMP)
 	$(PY) -m service
 
-# one pytest-xdist worker per core; each test module stays on one worker (its service starts once),
-# handed out in tests/conftest.py's order (long modules first), not by their number of tests
+# one pytest-xdist worker per core; each test module stays on one worker (its service starts once)
 TEST_WORKERS ?= 2
 
 test: $(STAMP)
-	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadscope --no-loadscope-reorder
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadscope
 
 test-slow: $(STAMP)
 	$(PY) -m pytest -q -m slow

@@ -49,8 +49,6 @@ SLOW = {
 }
 
 
-LAYERS_FIRST_ON_XDIST = ("ops", "service", "study", "physics")
-
 
 def _is_xdist_worker(config: pytest.Config) -> bool:
     return hasattr(config, "workerinput")
@@ -87,13 +85,6 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     twice = [nodeid for nodeid, count in Counter(item.nodeid for item in items).items() if count > 1]
     if twice:
         raise pytest.UsageError(f"tests with the same node id would be dropped by pytest-xdist: {twice}")
-    if _is_xdist_worker(config):
-        # `make test` hands out whole modules in this order (--no-loadscope-reorder): the
-        # layers whose modules start services and clusters (tens of seconds to minutes each)
-        # first, the physics' many short modules last, so that neither worker waits at the
-        # end for the other's last long module (the kernels are compiled: pytest_sessionstart)
-        items.sort(key=lambda item: LAYERS_FIRST_ON_XDIST.index(item.nodeid.split("/")[1])
-                   if item.nodeid.split("/")[1] in LAYERS_FIRST_ON_XDIST else len(LAYERS_FIRST_ON_XDIST))
 
 
 @pytest.fixture
