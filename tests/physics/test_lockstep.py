@@ -22,23 +22,6 @@ CONTACT_LOSS = pgtcore.Params(omega=2.7, eps1=0.02, eps2=0.02)
 SECT42 = pgtcore.Params(omega=4.4, eps1=0.14, eps2=0.14, F1=0.1, F2=0.1)
 
 
-@numba.njit
-def _periods_of_16_lanes(n, w, B, g, model, periods):
-    """`periods` lockstep periods at width 16 (a compile-time constant, as in the kernel)."""
-    numba.literally(n)
-    nd = 4 * n
-    y1, y2 = np.empty(nd), np.empty(nd)
-    r1, cross_to = np.empty(2 * n, dtype=np.int64), np.empty(2 * n, dtype=np.int64)
-    ws, cw = np.empty((K.N_WS, nd)), np.empty((3, K.n_coefficients(n)))
-    for _ in range(periods):
-        L.lockstep_period(n, 16, w, B, g, model, y1, y2, r1, ws, cw, cross_to)
-
-
-# called from Python through its compiled overload: Numba's dispatcher would redo the type
-# inference of the whole period for the literal planet count on every call (15-40 s each)
-lockstep_periods = LiteralEntry(_periods_of_16_lanes)
-
-
 def _lane_buffer(prep, n: int, W: int, y: np.ndarray) -> np.ndarray:
     """The lane buffer of W lanes holding the cells of y (rows) in its first lanes; the rest
     at rest, separated."""
@@ -57,22 +40,24 @@ def _regimes(prep, y: np.ndarray, n: int) -> np.ndarray:
 
 
 @pytest.mark.parametrize("p", [CONTACT_LOSS, SECT42])
-def test_a_lockstep_period_with_crossings_is_the_scalar_period_bit_for_bit(p):
+def test_lockstep_periods_with_crossings_are_the_scalar_periods_bit_for_bit(p):
+    """11 cells on 16 lanes (5 dead lanes computed, never redone), brute force: 3 transient
+    periods in lockstep, then the 2-period record (the cell's own scalar stage); each cell's
+    end state is the scalar kernel's stroboscopic state bit for bit."""
     prep = prepare(p, Integration())
     n = p.n_planets
     rng = np.random.default_rng(7)
-    w = 11  # live lanes of 16: the dead ones are computed and never redone
-    y0 = pgtcore.initial_states(p, rng.uniform(-3, 3, w), rng.uniform(-3, 3, w))
-    B = _lane_buffer(prep, n, 16, y0)
-    periods = 3
-    lockstep_periods(n, w, B, prep.g, prep.model, periods)
-    Y = B[:4 * n * 16].reshape(4 * n, 16)
-    R = B[L.lane_rows.py_func(n)[10] * 16:][:2 * n * 16].reshape(2 * n, 16)
-    for lane in range(w):
+    cells, periods = 11, 3 + 2
+    y0 = pgtcore.initial_states(p, rng.uniform(-3, 3, cells), rng.uniform(-3, 3, cells))
+    got = pgtcore.evaluate(p, y0, parallel=False, kernel="lockstep", lanes=16, method="fixed",
+                           n_transient=3, n_record=2, early_stop=False)
+    regimes = []
+    for c in range(cells):
         out = np.empty((periods, 4 * n))
-        K.poincare_periods(n, y0[lane], periods, prep.g, prep.model, prep.model_lin, True, 1e3, out)
-        np.testing.assert_array_equal(Y[:, lane], out[-1])
-    assert np.ptp(R[:, :w], axis=1).max() > 0  # the lanes sit in different regimes: the selects matter
+        K.poincare_periods(n, y0[c], periods, prep.g, prep.model, prep.model_lin, True, 1e3, out)
+        np.testing.assert_array_equal(got.final_state[c], out[-1])
+        regimes.append(_regimes(prep, out[-1][:, None], n)[:, 0])
+    assert np.ptp(np.array(regimes), axis=0).max() > 0  # the lanes sit in different regimes: the selects matter
 
 
 @pytest.mark.parametrize("p", [CONTACT_LOSS, SECT42.replace(mu_s=0.05, mu_r=0.05)])
