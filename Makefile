@@ -4,7 +4,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: run test test-slow test-lockstep lint bench reproduce clean
+.PHONY: run test test-slow test-scalar lint bench reproduce clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -24,8 +24,8 @@ test: $(STAMP)
 test-slow: $(STAMP)
 	$(PY) -m pytest -q -m slow
 
-test-lockstep: $(STAMP)  # the physics tests again, every evaluate on the lockstep kernel
-	PGT_KERNEL=lockstep $(PY) -m pytest -q tests/physics
+test-scalar: $(STAMP)  # the physics tests again, every evaluate on the scalar reference kernel
+	PGT_KERNEL=scalar $(PY) -m pytest -q tests/physics
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

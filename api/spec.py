@@ -349,9 +349,10 @@ class IntegrationSpec(_Strict):
         "symmetry sees. An orbit stable there but not in the whole space is an attractor only of the symmetric model")
 
     kernel: Literal["lockstep", "scalar"] | None = Field(
-        default=None, description="scalar: one cell at a time, the reference, stable orbits of earlier cells offered "
-        "to later ones (the default when unset, unless the workers run with PGT_KERNEL=lockstep); lockstep: cells in "
-        "SIMD lockstep, independent of each other, bit-identical to scalar without orbit sharing")
+        default=None, description="lockstep: cells in SIMD lockstep, independent of each other, bit-identical to "
+        "scalar without orbit sharing, about 2x faster (the default when unset, unless the workers run with "
+        "PGT_KERNEL=scalar); scalar: one cell at a time, the reference, stable orbits of earlier cells offered to "
+        "later ones")
 
     @model_validator(mode="after")
     def _budget(self) -> "IntegrationSpec":
