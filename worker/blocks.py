@@ -37,9 +37,15 @@ def slice_cells(study: Study) -> int:
     budget with shooting, at the most steps per period of its scan): a slice whose cells all
     run to the budget still ends within SLICE_STEPS, so a cancel is seen within ~1 s however
     the cells behave. Sizing from the minimum transient let one legal 16-cell slice of
-    chaotic cells run for 35 s after a cancel."""
+    chaotic cells run for 35 s after a cancel. On the lockstep kernel a slice holds at least
+    one group of lanes (32 cells: at the default budget 5000, 4.7e7 steps, ~2 s at its
+    ~2.4e7 steps/s), since a slice of a few cells runs the scalar period and loses the lanes."""
     steps = int(study.worst_case_periods()) * int(study.steps_per_period().max())
-    return int(min(MAX_SLICE, max(MIN_SLICE, SLICE_STEPS // max(steps, 1))))
+    cells = SLICE_STEPS // max(steps, 1)
+    cfg = pgtcore.Integration(**study.spec.integration.kernel_settings())
+    if cfg.lockstep:  # one full group of lanes: fewer cells would run the scalar period (~2 s at budget 5000)
+        cells = max(cells, cfg.lanes)
+    return int(min(MAX_SLICE, max(MIN_SLICE, cells)))
 
 
 class Cancelled(Exception):

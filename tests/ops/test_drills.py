@@ -21,6 +21,7 @@ import httpx
 import numpy as np
 import pytest
 
+import pgtcore
 from worker import queries
 from api.client import Client
 from service.registry import Registry
@@ -247,10 +248,12 @@ def test_cancel_stops_a_long_running_block_within_seconds_and_disturbs_nobody(tm
 
 
 # Table 1 at omega 2.7, eps 0.06: the paper's chaotic window (Fig. 11d), where cells wander to
-# the transient budget; one 16 x 16 block of them, with shooting (n_transient 32, budget 3000)
+# the transient budget; one 32 x 32 block of them, with shooting (n_transient 32, the default
+# budget 5000). A 16 x 16 block at budget 3000 ended within the test's 20 s once the lockstep
+# kernel became the default (issue 19: ~2x the scalar kernel's steps/s).
 CHAOTIC = {"params": {"eps1": 0.06, "eps2": 0.06}, "scan": {"name": "omega", "values": [2.7]},
-           "grid": {"x": {"coord": "x_s", "num": 16}, "y": {"coord": "v_s", "num": 16}},
-           "integration": {"transient_budget": 3000}, "store": {"chunk_scan": 1, "chunk_x": 16, "chunk_y": 16}}
+           "grid": {"x": {"coord": "x_s", "num": 32}, "y": {"coord": "v_s", "num": 32}},
+           "integration": {"transient_budget": 5000}, "store": {"chunk_scan": 1, "chunk_x": 32, "chunk_y": 32}}
 
 
 @pytest.mark.slow
@@ -259,17 +262,19 @@ def test_cancel_of_a_block_of_expensive_cells_takes_effect_within_one_slice(tmp_
     expensive (slices sized from n_transient), and the staged chaos verdict (settle_batch)
     advanced the whole block to the budget without looking at the flag. Slices are sized
     from the worst case per cell (worker.blocks.slice_cells: at most SLICE_STEPS = 5e6 RK4
-    steps, tangents counted, here 5 cells of 3768 periods x 256 steps), in the first records
-    and in every settle stage. One slice is ~1 s at the kernel's ~5e6 steps/s and one core,
-    up to ~4 s with three engineers' jobs on two cores; the orchestrator books the returned
-    block within a few seconds more: 15 s. With settle_batch's stages unsliced (measured once
+    steps, tangents counted; on the lockstep kernel one group of 32 lanes), in the first records
+    and in every settle stage. One slice of 32 cells at the worst case (5768 periods x 256
+    steps) is 4.7e7 steps, ~2 s at the lockstep kernel's ~2.4e7 steps/s on one core; the
+    orchestrator books the returned block within a few seconds more: 15 s. With settle_batch's stages unsliced (measured once
     by reverting worker/blocks.py) the cancel took 35.7 s; sliced, 0.3 s."""
     from worker.blocks import SLICE_STEPS, slice_cells
     from worker.study import Study
 
     study = Study.from_spec(CHAOTIC)
     cells = slice_cells(study)
-    assert cells * study.worst_case_periods() * int(study.steps_per_period().max()) <= SLICE_STEPS < 256 * 3000 * 256
+    worst = study.worst_case_periods() * int(study.steps_per_period().max())
+    # one group of lanes on the default lockstep kernel, else what fits SLICE_STEPS; far less than the block
+    assert cells == max(SLICE_STEPS // worst, pgtcore.Integration().lanes) and cells * worst < 1024 * 5000 * 256 / 16
     with service_on_external_cluster(tmp_path, 1) as (dask, svc):
         before = set(dask.scheduler_info()["workers"])
         client = Client(svc.url)

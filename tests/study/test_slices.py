@@ -70,7 +70,7 @@ def test_shooting_block_in_slices_is_bit_identical_to_one_evaluate_call(tmp_path
 
 def test_a_cancelled_block_stops_between_slices_without_a_marker(tmp_path):
     spec = {**SPEC, "scan": {"name": "omega", "values": [4.4]}, "grid": {"x": {"coord": "x_s", "num": 8},
-            "y": {"coord": "v_s", "num": 8}}, "integration": {"method": "fixed", "n_transient": 2000, "n_record": 16,
+            "y": {"coord": "v_s", "num": 8}}, "integration": {"method": "fixed", "n_transient": 8000, "n_record": 16,
             "steps_per_period": 256}, "store": {"chunk_scan": 1, "chunk_x": 8, "chunk_y": 8}}
     url = str(tmp_path / "c.zarr")
     store = StudyStore(url)
@@ -105,9 +105,13 @@ def test_slices_are_sized_from_the_transient_budget_not_the_minimum_transient():
     cheap = {**SPEC, "integration": {"n_transient": 32, "transient_budget": 64, "n_record": 16,
                                      "steps_per_period": 128}}
     costly = {**SPEC, "integration": {"n_transient": 32, "transient_budget": 20000, "n_record": 16,
-                                      "steps_per_period": 128}}
+                                      "steps_per_period": 128, "kernel": "scalar"}}
     study = Study.from_spec(costly)
     worst = study.worst_case_periods() * int(study.steps_per_period().max())
     assert blocks.slice_cells(study) == max(1, blocks.SLICE_STEPS // worst) <= 2
     assert blocks.slice_cells(study) * worst <= max(worst, blocks.SLICE_STEPS)  # a slice ends within SLICE_STEPS
     assert blocks.slice_cells(Study.from_spec(cheap)) > 16
+    # on the lockstep kernel a slice is at least one group of lanes (fewer would run the scalar period)
+    lanes = pgtcore.Integration().lanes
+    costly["integration"] = {**costly["integration"], "kernel": "lockstep"}
+    assert blocks.slice_cells(Study.from_spec(costly)) == lanes
