@@ -210,6 +210,13 @@ def running_keys(dask) -> set:
     return {k for ks in dask.processing().values() for k in ks}
 
 
+def submit_and_wait_for_its_block(client: Client, dask, spec: dict, timeout: float) -> tuple[str, set]:
+    """Submit `spec`; once a block of it runs on a worker, (study id, the running task keys)."""
+    sid = client.submit(spec)
+    wait_for(lambda: any(ks for ks in dask.processing().values()), timeout, "the block on a worker")
+    return sid, running_keys(dask)
+
+
 LONG = {**SMALL, "scan": {"name": "omega", "values": [4.4]}, "grid": {"x": {"coord": "x_s", "num": 16},
         "y": {"coord": "v_s", "num": 16}}, "integration": {"method": "fixed", "n_transient": 2000, "n_record": 16,
         "steps_per_period": 256}, "store": {"chunk_scan": 1, "chunk_x": 16, "chunk_y": 16}}
@@ -221,9 +228,7 @@ def test_cancel_stops_a_long_running_block_within_seconds_and_disturbs_nobody(tm
     with service_on_external_cluster(tmp_path, 2) as (dask, svc):
         before = set(dask.scheduler_info()["workers"])
         client = Client(svc.url)
-        sid = client.submit(LONG)
-        wait_for(lambda: any(ks for ks in dask.processing().values()), 60, "the long block on a worker")
-        long_block = running_keys(dask)
+        sid, long_block = submit_and_wait_for_its_block(client, dask, LONG, 60)
         other = client.submit(MEDIUM)
         wait_for(lambda: blocks_done(client, other, 1), 120, "the other study's first block")
         t0 = time.monotonic()
@@ -278,10 +283,8 @@ def test_cancel_of_a_block_of_expensive_cells_takes_effect_within_one_slice(tmp_
     with service_on_external_cluster(tmp_path, 1) as (dask, svc):
         before = set(dask.scheduler_info()["workers"])
         client = Client(svc.url)
-        sid = client.submit(CHAOTIC)
-        wait_for(lambda: any(ks for ks in dask.processing().values()), 120, "the block on the worker")
-        block = running_keys(dask)
-        time.sleep(20)  # past the first records (256 cells x ~320 periods): into the settle stages
+        sid, block = submit_and_wait_for_its_block(client, dask, CHAOTIC, 120)
+        time.sleep(20)  # past the first records (1024 cells x ~320 periods, ~4 s): into the settle stages
         assert block & running_keys(dask), "the block ended before the cancel"
         assert client.status(sid)["state"] == "running"
         t0 = time.monotonic()
