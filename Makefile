@@ -9,7 +9,7 @@ STAMP := $(VENV)/.installed
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e ".[service,test,lint]"  # the core alone: pip install .
+	$(PY) -m pip install -q --no-compile -e ".[service,test,lint]"  # the core alone: pip install .; byte-compiled on import
 	touch $(STAMP)
 
 run: $(STAMP)

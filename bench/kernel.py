@@ -158,23 +158,27 @@ def flops_per_step(n: int) -> int:
     return 4 * (20 * n + 12) + 3 * 4 * n * 2 + 4 * n * 7
 
 
-def measured_peak() -> dict[str, float]:
+def measured_peak() -> tuple[int, dict[str, float]]:
+    """Doubles per vector register of the host (8 with AVX-512, 4 with AVX2) and the FP64
+    rates of bench/peak.c's independent chains, measured now; (4, {}) without a C compiler."""
     cc = shutil.which("gcc") or shutil.which("cc")
     if cc is None:
-        return {}
+        return 4, {}
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
         lib_path = Path(tmp) / "peak.so"
-        subprocess.run([cc, "-O2", "-mavx512f", "-mfma", "-shared", "-fPIC", "-o", str(lib_path),
+        subprocess.run([cc, "-O2", "-march=native", "-shared", "-fPIC", "-o", str(lib_path),
                         str(ROOT / "bench" / "peak.c")], check=True)
         lib = ctypes.CDLL(str(lib_path))
         sink = ctypes.c_double()
-        for name in ("peak_zmm_fma", "peak_zmm_muladd", "peak_ymm_fma"):
+        doubles = int(lib.vector_doubles())
+        names = ("peak_zmm_fma", "peak_zmm_muladd", "peak_ymm_fma") if doubles == 8 else ("peak_ymm_fma",)
+        for name in names:
             fn = getattr(lib, name)
             fn.restype = ctypes.c_double
             fn.argtypes = [ctypes.c_long, ctypes.POINTER(ctypes.c_double)]
             out[name] = max(fn(20_000_000, ctypes.byref(sink)) for _ in range(3))
-    return out
+    return doubles, out
 
 
 def nominal_clock_ghz() -> float:
@@ -204,11 +208,12 @@ def lockstep_vs_scalar(quick: bool) -> None:
     kernels = [("scalar", {})] + [(f"lockstep {w}", dict(lanes=w)) for w in LANE_WIDTHS]
     n = table1.n_planets
     fps = flops_per_step(n)
-    peak = measured_peak()
+    doubles, peak = measured_peak()
     clock = nominal_clock_ghz()
-    print(f"flops per RK4 step (N = {n}, useful): {fps}; nominal peak 2 FMA units x 8 doubles x 2 flops x "
-          f"{clock:.2f} GHz (cpuinfo) = {2 * 8 * 2 * clock:.1f} GFLOP/s, without FMA (mul + add ports) "
-          f"{2 * 8 * clock:.1f}")
+    nominal = 2 * doubles * 2 * clock
+    print(f"flops per RK4 step (N = {n}, useful): {fps}; nominal peak 2 FMA units x {doubles} doubles x 2 flops x "
+          f"{clock:.2f} GHz (cpuinfo) = {nominal:.1f} GFLOP/s, without FMA (mul + add ports) "
+          f"{2 * doubles * clock:.1f}")
     if peak:
         print("measured now (bench/peak.c, 12 independent chains): " + ", ".join(
             f"{k[5:]} {v / 1e9:.1f}" for k, v in peak.items()) + " GFLOP/s")
@@ -236,9 +241,10 @@ def lockstep_vs_scalar(quick: bool) -> None:
         for label, _ in kernels:
             rate = best[label]
             gflops = rate * fps / 1e9
-            frac = f", {gflops / (peak['peak_zmm_fma'] / 1e9):5.1%} of the measured FMA peak" if peak else ""
+            fma = peak.get("peak_zmm_fma", peak.get("peak_ymm_fma"))
+            frac = f", {gflops / (fma / 1e9):5.1%} of the measured FMA peak" if fma else ""
             print(f"   {label:12s}: {rate:10.3e} steps/s  {best[label] / best['scalar']:5.2f}x  {gflops:5.2f} GFLOP/s "
-                  f"({gflops / (2 * 8 * 2 * clock):5.1%} of nominal{frac})")
+                  f"({gflops / nominal:5.1%} of nominal{frac})")
 
 
 def main() -> None:

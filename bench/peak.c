@@ -1,6 +1,7 @@
 /* FP64 throughput of one core: independent chains of vector FMAs (and of mul + add, what a
    kernel without FMA contraction can issue), zmm (8 doubles) and ymm (4 doubles).
-   Returns flops per second; bench/kernel.py calls it through ctypes. */
+   Returns flops per second; bench/kernel.py calls it through ctypes. Built with -march=native:
+   the zmm functions exist only where the host has AVX-512 (vector_doubles() says which). */
 #include <immintrin.h>
 #include <time.h>
 
@@ -11,6 +12,10 @@ static double now(void) {
 }
 
 #define CHAINS 12
+
+#ifdef __AVX512F__
+int vector_doubles(void) { return 8; }
+
 double peak_zmm_fma(long iters, double *sink) {
     __m512d a[CHAINS], b = _mm512_set1_pd(0.999999), c = _mm512_set1_pd(1e-7);
     for (int i = 0; i < CHAINS; i++) a[i] = _mm512_set1_pd(1.0 + i);
@@ -36,6 +41,10 @@ double peak_zmm_muladd(long iters, double *sink) {
     *sink = _mm512_reduce_add_pd(s);
     return (double)iters * CHAINS * 8 * 2 / t;
 }
+
+#else
+int vector_doubles(void) { return 4; }
+#endif
 
 double peak_ymm_fma(long iters, double *sink) {
     __m256d a[CHAINS], b = _mm256_set1_pd(0.999999), c = _mm256_set1_pd(1e-7);

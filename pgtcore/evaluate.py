@@ -136,14 +136,18 @@ def evaluate(
 
     def run(rows: np.ndarray, start: np.ndarray, icfg_run: np.ndarray) -> None:
         out = [a[rows] for a in (poincare, stats, sec, mult, final, info)]
-        if cfg.lockstep and parallel:
+        lanes = cfg.lockstep and K.runs_in_lanes(len(start), cfg.lanes)
+        if lanes and parallel:
             groups = min(numba.get_num_threads(), max(1, len(start) // cfg.lanes))
-            K.integrate_lockstep_parallel(n, start, cfg.lanes, groups, icfg_run, fcfg, basis, prep.g, prep.model,
-                                          prep.model_lin, *out)
-        elif cfg.lockstep:
-            K.integrate_lockstep(n, start, cfg.lanes, icfg_run, fcfg, basis, prep.g, prep.model, prep.model_lin, *out)
+            K.integrate_lockstep_parallel(n, start, groups, icfg_run, fcfg, basis, prep.g, prep.model, prep.model_lin,
+                                          *out)
+        elif lanes:
+            K.integrate_lockstep(n, start, icfg_run, fcfg, basis, prep.g, prep.model, prep.model_lin, *out)
         elif parallel:
             K.integrate_batch(n, start, icfg_run, fcfg, basis, prep.g, prep.model, prep.model_lin, *out)
+        elif cfg.lockstep:  # too few cells for the lanes: the scalar period they would run, no orbits offered
+            K.integrate_batch_serial(n, start, icfg_run, fcfg, basis, prep.g, prep.model, prep.model_lin,
+                                     known_pts[:0], known_p[:0], np.zeros_like(known_n), *out)
         else:
             K.integrate_batch_serial(n, start, icfg_run, fcfg, basis, prep.g, prep.model, prep.model_lin, known_pts,
                                      known_p, known_n, *out)

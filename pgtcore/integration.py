@@ -22,8 +22,8 @@ KERNELS = ("lockstep", "scalar")
 # PGT_KERNEL=scalar switches every call to the reference kernel (campaign workers inherit it),
 # the `kernel` setting one call or spec
 DEFAULT_KERNEL = os.environ.get("PGT_KERNEL", "lockstep")
-LANE_WIDTHS = (8, 16, 32)  # the lockstep widths compiled (pgtcore/_kernel/lockstep.py WIDTHS)
-DEFAULT_LANES = 32  # lockstep cells per group: bench/kernel.py section 4 measures every width
+LANE_WIDTHS = K.lockstep.WIDTHS  # the lockstep widths compiled
+DEFAULT_LANES = K.lockstep.WIDTH  # lockstep cells per group: bench/kernel.py section 4 measures it
 
 
 @dataclass(frozen=True)
@@ -50,7 +50,8 @@ class Integration:
     kernel "lockstep" (default, PGT_KERNEL changes it): `lanes` cells advanced together in
     SIMD lockstep (pgtcore/_kernel/lockstep.py; docs/kernel.md), bit for bit the scalar
     kernel's results with `share_orbits` off, which it implies (its cells are independent);
-    "scalar": one cell at a time, the reference, the only one that shares orbits between
+    a call of too few cells to fill a third of the lanes runs the scalar kernel without
+    sharing, which is what the lanes would run (`_kernel.runs_in_lanes`); "scalar": one cell at a time, the reference, the only one that shares orbits between
     cells. Without event location the scalar kernel runs.
     """
 

@@ -10,6 +10,7 @@ import copy
 import os
 import subprocess
 import sys
+import tempfile
 from collections import Counter
 from collections.abc import Iterator
 from pathlib import Path
@@ -62,11 +63,13 @@ def pytest_sessionstart(session: pytest.Session) -> None:
     if _is_xdist_worker(config) or config.option.collectonly or not config.getoption("numprocesses", None):
         return
     root = Path(__file__).resolve().parents[1]
-    # both cores: the lockstep kernels (tests/physics/test_lockstep.py) beside the scalar ones
-    parts = [subprocess.Popen([sys.executable, "-m", "worker.warmup", "--kernel", kernel], cwd=root,
-                              stdout=subprocess.DEVNULL, env={**os.environ, "PYTHONPATH": str(root)})
-             for kernel in ("scalar", "lockstep")]
-    failed = [part.args for part in parts if part.wait() != 0]
+    # both cores, each compiling what the other does not (worker/warmup.py, --part)
+    with tempfile.TemporaryDirectory() as tmp:
+        signal = Path(tmp) / "cell-stages-compiled"
+        parts = [subprocess.Popen([sys.executable, "-m", "worker.warmup", "--part", part, flag, str(signal)],
+                                  cwd=root, stdout=subprocess.DEVNULL, env={**os.environ, "PYTHONPATH": str(root)})
+                 for part, flag in (("cells", "--signal"), ("lanes", "--after"))]
+        failed = [part.args for part in parts if part.wait() != 0]
     if failed:
         raise pytest.UsageError(f"compiling the kernels failed: {failed}")
 

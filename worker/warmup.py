@@ -1,8 +1,16 @@
 """Compile (or load from Numba's on-disk cache) every kernel a study and a query use.
 
 `python -m worker.warmup` prints one line per step (`step i/n name`) so that the service
-can show how far the first compilation is; it takes ~2-4 minutes on 2 cores the first
-time and a few seconds once the cache next to the sources holds the machine code.
+can show how far the first compilation is; it takes minutes on 2 cores the first time
+(README, "Numbers") and a few seconds once the cache next to the sources holds the machine
+code.
+
+`python -m worker.warmup --part cells|lanes` compiles every kernel the test suite calls in
+two processes at once (tests/conftest.py starts both): "cells" the scalar kernel and the
+trajectory kernels, "lanes" the lockstep kernel and the one-planet kernels of the
+continuation tests. The lockstep kernel calls the scalar kernel's cell stages, so "lanes"
+compiles its own pieces and the one-planet kernels first and waits for "cells" to have put
+the cell stages in the cache (`--signal` / `--after`): otherwise both would compile them.
 """
 
 from __future__ import annotations
@@ -10,56 +18,141 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from typing import Callable, Literal
+from pathlib import Path
+from typing import Callable
 
 STEPS = ("kernel imports", "evaluate (fixed)", "evaluate (shooting)", "trajectory")
+WAIT_FOR_CELLS_S = 1800.0  # a "cells" part that died: compile the cell stages here after all
 
 
-def run(report: Callable[[int, str], None] | None = None, kernel: Literal["scalar", "lockstep"] | None = None) -> float:
-    """Without `kernel`: what the service uses (the default kernel's studies and the scalar
-    trajectory); with it, that kernel's studies only (and the trajectory for "scalar"), so
-    that two processes can compile the two kernels at once."""
-    trajectory = kernel in (None, "scalar")
-    return _compile(report, kernel, trajectory)
-
-
-def _compile(report: Callable[[int, str], None] | None, kernel: str | None, trajectory: bool) -> float:
-    """Compile every kernel a study of `kernel` uses; `report(i, name)` before step i
-    (0-based). Returns seconds. The lockstep kernels compile separately from the scalar
-    ones (another process may compile those at the same time: Numba's cache files are
-    written whole, by rename)."""
-    started = time.perf_counter()
-    say = report or (lambda i, name: None)
-    say(0, STEPS[0])
+def _cells_for(kernel: str | None):  # type: ignore[no-untyped-def]
+    """One state repeated as often as a call needs to run on `kernel` (the lockstep kernel runs
+    calls of too few cells on the scalar one)."""
     import numpy as np
 
     import pgtcore
-    from pgtcore.integration import DEFAULT_KERNEL
+    from pgtcore import _kernel as K
 
-    kernel = kernel or DEFAULT_KERNEL
+    cfg = pgtcore.Integration(**({"kernel": kernel} if kernel else {}))
     p = pgtcore.Params()
     y0 = pgtcore.initial_states(p, np.array([1.05]), np.array([0.0]))
+    cells = 1
+    if cfg.lockstep:
+        while not K.runs_in_lanes(cells, cfg.lanes):
+            cells += 1
+    return p, np.repeat(y0, cells, axis=0), cfg.kernel
+
+
+def _studies(kernel: str | None, parallel: bool, say: Callable[[int, str], None]) -> None:
+    import pgtcore
+
+    p, y0, kernel = _cells_for(kernel)
     say(1, STEPS[1])
-    pgtcore.evaluate(p, y0, method="fixed", n_transient=1, n_record=2, parallel=False, kernel=kernel)
+    pgtcore.evaluate(p, y0, method="fixed", n_transient=1, n_record=2, parallel=parallel, kernel=kernel)
     say(2, STEPS[2])
-    pgtcore.evaluate(p, y0, n_transient=1, transient_budget=2, n_record=2, parallel=False, kernel=kernel)
-    pgtcore.evaluate(p, np.repeat(y0, 2, axis=0), n_transient=1, transient_budget=2, n_record=2, parallel=True,
-                     kernel=kernel)
+    pgtcore.evaluate(p, y0, n_transient=1, transient_budget=2, n_record=2, parallel=parallel, kernel=kernel)
+
+
+def run(report: Callable[[int, str], None] | None = None) -> float:
+    """What the service uses: its blocks' evaluation on the default kernel, serially (a Dask
+    worker's thread), the scalar kernel for slices too small for the lanes and the
+    trajectory. Returns seconds."""
+    started = time.perf_counter()
+    say = report or (lambda i, name: None)
+    say(0, STEPS[0])
+    import pgtcore
+
+    _studies(None, False, say)
     say(3, STEPS[3])
-    if trajectory:  # a trajectory steps one cell, on the scalar kernel whatever the study's
-        pgtcore.trajectory(p, y0, n_periods=1, n_transient=1, transient_budget=2, n_record=2)
+    p, y0, _ = _cells_for("scalar")
+    _studies("scalar", False, lambda i, name: None)
+    pgtcore.trajectory(p, y0, n_periods=1, n_transient=1, transient_budget=2, n_record=2)
     return time.perf_counter() - started
+
+
+def _orbit_kernels(n_planets: int) -> None:
+    """shoot, monodromy, the stroboscopic and dense series (the continuation's kernels)."""
+    import numpy as np
+
+    import pgtcore
+
+    p = pgtcore.Params(n_planets=n_planets)
+    y0 = pgtcore.initial_states(p, np.array([1.05]), np.array([0.0]))
+    pgtcore.shoot(p, y0, 1)
+    pgtcore.monodromy(p, y0[0], 1)
+    pgtcore.stroboscopic(p, y0, 1)
+    pgtcore.dense_series(p, y0, 1)
+
+
+def _lockstep_pieces() -> None:
+    """The lockstep period at its width: what the lockstep kernel holds beside the cell stages."""
+    import numpy as np
+
+    import pgtcore
+    from pgtcore._kernel import layout
+    from pgtcore._kernel import lockstep as L
+    from pgtcore.integration import prepare
+
+    p = pgtcore.Params()
+    prep = prepare(p, pgtcore.Integration())
+    n, W = p.n_planets, L.WIDTH
+    nd = 4 * n
+    B = np.zeros(L.lane_rows.py_func(n)[12] * W)
+    L.lockstep_period(n, W, 0, B, prep.g, prep.model, np.empty(nd), np.empty(nd), np.zeros(2 * n, dtype=np.int64),
+                      np.empty((layout.N_WS, nd)), np.empty((3, layout.n_coefficients.py_func(n))),
+                      np.empty(2 * n, dtype=np.int64))
+
+
+def compile_part(part: str, signal: Path | None = None, after: Path | None = None) -> float:
+    """Compile one part of every kernel the tests call (see the module's docstring), printing
+    each phase's seconds."""
+    started = time.perf_counter()
+    quiet = lambda i, name: None  # noqa: E731
+    import pgtcore
+
+    def phase(name: str, compile_: Callable[[], None]) -> None:
+        t = time.perf_counter()
+        compile_()
+        print(f"{part}: {name} {time.perf_counter() - t:.1f} s", flush=True)
+
+    if part == "cells":
+        phase("scalar studies", lambda: _studies("scalar", False, quiet))
+        if signal is not None:
+            signal.touch()
+        p, y0, _ = _cells_for("scalar")
+        phase("trajectory", lambda: pgtcore.trajectory(p, y0, n_periods=1, n_transient=1, transient_budget=2,
+                                                       n_record=2))
+        phase("orbit kernels (3 planets)", lambda: _orbit_kernels(3))
+        phase("scalar studies on threads", lambda: _studies("scalar", True, quiet))
+    else:
+        phase("lockstep period", _lockstep_pieces)
+        phase("orbit kernels (1 planet)", lambda: _orbit_kernels(1))
+        deadline = time.monotonic() + WAIT_FOR_CELLS_S
+        phase("waiting for the cell stages", lambda: _wait(after, deadline))
+        phase("lockstep studies", lambda: _studies("lockstep", False, quiet))
+        phase("lockstep studies on threads", lambda: _studies("lockstep", True, quiet))
+    return time.perf_counter() - started
+
+
+def _wait(path: Path | None, deadline: float) -> None:
+    while path is not None and not path.exists() and time.monotonic() < deadline:
+        time.sleep(0.5)
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(prog="python -m worker.warmup", description=__doc__.splitlines()[0])
-    parser.add_argument("--kernel", choices=("scalar", "lockstep"), help="default: the process's (PGT_KERNEL)")
-    kernel = parser.parse_args().kernel
+    parser.add_argument("--part", choices=("cells", "lanes"), help="one half of the test suite's kernels")
+    parser.add_argument("--signal", type=Path, help="cells: a file created once the cell stages are compiled")
+    parser.add_argument("--after", type=Path, help="lanes: wait for this file before the lockstep studies")
+    args = parser.parse_args()
+    if args.part:
+        print(f"done {compile_part(args.part, args.signal, args.after):.1f}", flush=True)
+        sys.exit(0)
 
     def report(i: int, name: str) -> None:
         print(f"step {i + 1}/{len(STEPS)} {name}", flush=True)
 
-    seconds = run(report, kernel)
+    seconds = run(report)
     print(f"done {seconds:.1f}", flush=True)
     sys.exit(0)
 

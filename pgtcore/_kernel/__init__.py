@@ -24,7 +24,7 @@ are `LiteralEntry`s (no dispatch on every call, see cache.py)."""
 from . import cell, lockstep, newton, rhs, step
 from .cache import LiteralEntry
 from .classify import invariant_curve
-from .lockstep import lockstep_period, rk4_lanes
+from .lockstep import lockstep_period, rk4_lanes, runs_in_lanes
 from .layout import *  # every index of the layout is part of the interface
 from .rhs import coefficients_at
 

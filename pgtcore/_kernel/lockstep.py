@@ -7,7 +7,7 @@ the RK4 stages, the mesh forces, the regimes as -1.0 / 0.0 / 1.0, the crossing f
 the planet count n and the width W are compile-time constants (`literally`): every index is
 then a constant offset from one base pointer, LLVM can prove that no store aliases another
 row's load, and the fixed-count lane loops unroll into packed instructions without runtime
-alias checks or remainder loops (the evidence: docs/kernel.md; W is one of `WIDTHS`).
+alias checks or remainder loops (the evidence: docs/kernel.md; W is `WIDTH`).
 
 All cells of a block share one parameter set, hence one step grid and one coefficient
 table: only states and contact regimes differ between lanes. The regime logic of `_rhs` is
@@ -45,8 +45,20 @@ from .events import _earliest_crossing, _regimes_from_state
 from .rhs import _copy_in_phase, _rk4, lane_rows, rk4_lanes
 from .step import _advance_period
 
-# the vector widths compiled (cells in flight per group): bench/kernel.py section 4 measures them
-WIDTHS = (8, 16, 32)
+# the vector width compiled (cells in flight per group). bench/kernel.py section 4 measured 8
+# and 16 slower than 32 on AVX-512 and AVX2 hosts, and each width costs ~1 min of compiling
+WIDTH = 32
+WIDTHS = (WIDTH,)  # the kernels below write it as the literal 32: literally() needs a literal
+# the group runs the vector period while more than 1 / LIVE_SHARE of its lanes are live, and
+# its cells one by one through the scalar period after (the same arithmetic)
+LIVE_SHARE = 3
+
+
+def runs_in_lanes(cells: int, lanes: int) -> bool:
+    """Whether a call of `cells` cells on `lanes` lanes ever runs the vector period; if not,
+    the scalar kernel without orbit sharing gives the same results without compiling this
+    module's kernels."""
+    return LIVE_SHARE * cells > lanes
 
 
 @kernel(inline="always")
@@ -274,7 +286,7 @@ def _lockstep_cells(n, W, y0, first, cells, icfg, fcfg, basis, g, model, model_l
         for lane in range(w):
             lane_int[lane, L_K] += 1
             lane_float[lane, L_WORK] += 1.0
-        if 3 * w > W:
+        if LIVE_SHARE * w > W:
             lockstep_period(n, W, w, B, g, model, y1, y2, r1, ws, cw, cross_to)
         else:  # few lanes live: the scalar period, lane by lane (the same arithmetic)
             for lane in range(w):
@@ -308,33 +320,18 @@ def _lockstep_cells(n, W, y0, first, cells, icfg, fcfg, basis, g, model, model_l
             _lane_from(n, W, B, lane, y1, r1)
 
 
-@kernel(inline="always")
-def _cells_at_width(n, lanes, y0, first, cells, icfg, fcfg, basis, g, model, model_lin, poincare, stats, sec, mult,
-                    final, info):
-    """`_lockstep_cells` at the compiled width `lanes` (one of WIDTHS)."""
-    if lanes == 8:
-        _lockstep_cells(n, 8, y0, first, cells, icfg, fcfg, basis, g, model, model_lin, poincare, stats, sec, mult,
-                        final, info)
-    elif lanes == 16:
-        _lockstep_cells(n, 16, y0, first, cells, icfg, fcfg, basis, g, model, model_lin, poincare, stats, sec, mult,
-                        final, info)
-    else:
-        _lockstep_cells(n, 32, y0, first, cells, icfg, fcfg, basis, g, model, model_lin, poincare, stats, sec, mult,
-                        final, info)
-
-
 @kernel
-def integrate_lockstep(n, y0, lanes, icfg, fcfg, basis, g, model, model_lin, poincare, stats, sec, mult, final, info):
-    """The cells of y0 on the calling thread, `lanes` (one of WIDTHS) at a time in SIMD
+def integrate_lockstep(n, y0, icfg, fcfg, basis, g, model, model_lin, poincare, stats, sec, mult, final, info):
+    """The cells of y0 on the calling thread, WIDTH at a time in SIMD
     lockstep (see the module's docstring); results as `integrate_batch_serial` without orbit
     sharing."""
     literally(n)
-    _cells_at_width(n, lanes, y0, 0, y0.shape[0], icfg, fcfg, basis, g, model, model_lin, poincare, stats, sec, mult,
+    _lockstep_cells(n, 32, y0, 0, y0.shape[0], icfg, fcfg, basis, g, model, model_lin, poincare, stats, sec, mult,
                     final, info)
 
 
 @kernel(parallel=True)
-def integrate_lockstep_parallel(n, y0, lanes, groups, icfg, fcfg, basis, g, model, model_lin, poincare, stats, sec,
+def integrate_lockstep_parallel(n, y0, groups, icfg, fcfg, basis, g, model, model_lin, poincare, stats, sec,
                                 mult, final, info):
     """The cells of y0 in `groups` contiguous parts on Numba's threads, each part in lockstep
     (cells are independent: the parts change nothing in the results)."""
@@ -344,5 +341,5 @@ def integrate_lockstep_parallel(n, y0, lanes, groups, icfg, fcfg, basis, g, mode
         a = part * cells // groups
         b = (part + 1) * cells // groups
         if b > a:
-            _cells_at_width(n, lanes, y0, a, b, icfg, fcfg, basis, g, model, model_lin, poincare, stats, sec, mult,
+            _lockstep_cells(n, 32, y0, a, b, icfg, fcfg, basis, g, model, model_lin, poincare, stats, sec, mult,
                             final, info)

@@ -41,7 +41,7 @@ def _regimes(prep, y: np.ndarray, n: int) -> np.ndarray:
 
 @pytest.mark.parametrize("p", [CONTACT_LOSS, SECT42])
 def test_lockstep_periods_with_crossings_are_the_scalar_periods_bit_for_bit(p):
-    """11 cells on 16 lanes (5 dead lanes computed, never redone), brute force: 3 transient
+    """11 cells on 32 lanes (21 dead lanes computed, never redone), brute force: 3 transient
     periods in lockstep, then the 2-period record (the cell's own scalar stage); each cell's
     end state is the scalar kernel's stroboscopic state bit for bit."""
     prep = prepare(p, Integration())
@@ -49,7 +49,7 @@ def test_lockstep_periods_with_crossings_are_the_scalar_periods_bit_for_bit(p):
     rng = np.random.default_rng(7)
     cells, periods = 11, 3 + 2
     y0 = pgtcore.initial_states(p, rng.uniform(-3, 3, cells), rng.uniform(-3, 3, cells))
-    got = pgtcore.evaluate(p, y0, parallel=False, kernel="lockstep", lanes=16, method="fixed",
+    got = pgtcore.evaluate(p, y0, parallel=False, kernel="lockstep", method="fixed",
                            n_transient=3, n_record=2, early_stop=False)
     regimes = []
     for c in range(cells):
@@ -88,15 +88,19 @@ SETTINGS = [dict(method="fixed", n_transient=120, n_record=32), dict(transient_b
 @pytest.mark.parametrize("p", [CONTACT_LOSS, pytest.param(SECT42, marks=pytest.mark.slow)])
 @pytest.mark.parametrize("settings", SETTINGS)
 def test_lockstep_cells_equal_the_scalar_cells(p, settings):
-    xs, vs = np.meshgrid(np.linspace(-3, 3, 4), np.linspace(-3, 3, 3), indexing="ij")
+    """80 cells on 32 lanes: lanes refilled from the block, narrowing, the scalar tail; on two
+    threads, two groups of 40 cells; and 10 cells, too few for the lanes (the scalar kernel)."""
+    xs, vs = np.meshgrid(np.linspace(-3, 3, 10), np.linspace(-3, 3, 8), indexing="ij")
     y0 = pgtcore.initial_states(p, xs.ravel(), vs.ravel())
     ref = pgtcore.evaluate(p, y0, parallel=False, kernel="scalar", share_orbits=False, **settings)
     kinds = set(ref.motion.tolist())
-    for parallel, lanes in ((False, 8), (False, 16), (True, 8)):  # 12 cells: a tail, narrowing
-        got = pgtcore.evaluate(p, y0, parallel=parallel, kernel="lockstep", lanes=lanes, **settings)
+    assert pgtcore.Integration().lanes == 32 and not K.runs_in_lanes(10, 32) and K.runs_in_lanes(11, 32)
+    for parallel, cells in ((False, 80), (True, 80), (False, 10)):
+        got = pgtcore.evaluate(p, y0[:cells], parallel=parallel, kernel="lockstep", threads=2, **settings)
         for name in ref.keys():
             if isinstance(ref[name], np.ndarray):
-                np.testing.assert_array_equal(got[name], ref[name], err_msg=f"{name}, lanes {lanes}")
+                np.testing.assert_array_equal(got[name], ref[name][:cells], err_msg=f"{name}, {cells} cells, "
+                                              f"parallel {parallel}")
     if settings.get("n_transient", 1) > 0 and p is SECT42:
         assert len(kinds) >= 2, kinds  # more than one kind of cell
 
@@ -129,7 +133,7 @@ def test_the_lane_loop_is_vector_code():
 def test_kernel_and_lanes_are_checked():
     with pytest.raises(FieldError, match="kernel"):
         Integration(kernel="gpu")  # type: ignore[arg-type]
-    for lanes in (0, 5, 12, 128):  # the compiled widths only
+    for lanes in (0, 5, 8, 16, 128):  # the compiled width only
         with pytest.raises(FieldError, match="lanes"):
             Integration(lanes=lanes)
     assert not Integration(event_location=False).lockstep  # the scalar kernel then
