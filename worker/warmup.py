@@ -87,6 +87,7 @@ def _orbit_kernels(n_planets: int) -> None:
 def _lockstep_pieces() -> None:
     """The lockstep period at its width: what the lockstep kernel holds beside the cell stages."""
     import numpy as np
+    from numba import typeof, types
 
     import pgtcore
     from pgtcore._kernel import layout
@@ -98,9 +99,10 @@ def _lockstep_pieces() -> None:
     n, W = p.n_planets, L.WIDTH
     nd = 4 * n
     B = np.zeros(L.lane_rows.py_func(n)[12] * W)
-    L.lockstep_period(n, W, 0, B, prep.g, prep.model, np.empty(nd), np.empty(nd), np.zeros(2 * n, dtype=np.int64),
-                      np.empty((layout.N_WS, nd)), np.empty((3, layout.n_coefficients.py_func(n))),
-                      np.empty(2 * n, dtype=np.int64))
+    args = (0, B, prep.g, prep.model, np.empty(nd), np.empty(nd), np.zeros(2 * n, dtype=np.int64),
+            np.empty((layout.N_WS, nd)), np.empty((3, layout.n_coefficients.py_func(n))), np.empty(2 * n, dtype=np.int64))
+    # at the literal n and W at once (a call from Python would type them as int64 first: ~10 s)
+    L.lockstep_period.compile((types.literal(n), types.literal(W), *(typeof(a) for a in args)))
 
 
 def compile_part(part: str, signal: Path | None = None, after: Path | None = None) -> float:

@@ -48,8 +48,8 @@ def _orbit_record(n, x_star, p, g, model, model_lin, locate, ws, cw, stats, sec,
     for j in range(p):
         for q in range(nd):
             cycle[j, q] = y[q]
-        _advance_period(n, y, regime, g, model, model_lin, locate, ws, cw, tan, tan, True, stats, sec, j,
-                        empty_dense, 0, 0.0)
+        _advance_period(n, y, regime, g, model, model_lin, locate, ws, cw, tan, tan, np.bool_(True), stats, sec, j,
+                        empty_dense, np.int64(0), 0.0)
         if not _bounded(y, bound):
             return False
     for j in range(poincare.shape[0]):
@@ -138,7 +138,7 @@ def _brute_force_finish(n, y, regime, icfg, fcfg, basis, g, model, model_lin, ws
     n_max = icfg[I_N_MAX]
     tan1, tan1_new, logs = tmp[0], tmp[1], tmp[2]
     if not _window(n, y, regime, n_record, g, model, model_lin, icfg[I_LOCATE] != 0, ws, cw, tan1, tan1_new, stats,
-                   sec, poincare, logs, 0, model[P_BOUND], basis):
+                   sec, poincare, logs, np.int64(0), model[P_BOUND], basis):
         _mark_unbounded(poincare, final, info, k, work + 2.0 * n_record)
         return
     work += 2.0 * n_record
@@ -267,7 +267,7 @@ def _probe(n, y, regime, k, icfg, fcfg, basis, g, model, model_lin, ws, cw, hist
     tan1 = np.empty((1, nd))
     tan1_new = np.empty((1, nd))
     if not _window(n, y, regime, n_record, g, model, model_lin, icfg[I_LOCATE] != 0, ws, cw, tan1, tan1_new, stats,
-                   sec, poincare, logs, 0, model[P_BOUND], basis):
+                   sec, poincare, logs, np.int64(0), model[P_BOUND], basis):
         return UNBOUNDED_STAGE
     m = _classify_window(n, poincare, n_record, logs, model[P_T], fcfg[F_CHAOS_TOL], info)
     if m != M_UNDETERMINED and _period_of(poincare, n_record, min(n_max, n_record // 2), 1e-6) > 0:
@@ -362,7 +362,7 @@ def _shooting_after(ok, n, y, regime, icfg, fcfg, basis, g, model, model_lin, kn
     st[L_K] = k
     fst[L_WORK] = work
     if k >= budget:
-        _shooting_finish(n, y, regime, 0, k, work, st[L_FOUND_UNSTABLE] != 0, icfg, fcfg, basis, g, model,
+        _shooting_finish(n, y, regime, np.int64(0), k, work, st[L_FOUND_UNSTABLE] != 0, icfg, fcfg, basis, g, model,
                          model_lin, ws, cw, poincare, stats, sec, mult, final, info, tmp)
         return True
     return False
@@ -397,7 +397,7 @@ def _shooting_finish(n, y, regime, period, k, work, found_unstable, icfg, fcfg, 
         info[O_WORK] = work
         return
     ok = _window(n, y, regime, n_record, g, model, model_lin, locate, ws, cw, tan1, tan1_new, stats, sec, poincare,
-                 logs, 0, bound, basis)
+                 logs, np.int64(0), bound, basis)
     work += 2.0 * n_record
     if not ok:
         _mark_unbounded(poincare, final, info, k, work)
@@ -446,11 +446,11 @@ def cell_begin(n, y0, y, regime, icfg, fcfg, basis, g, model, model_lin, ws, cw,
     if icfg[I_METHOD] == METHOD_FIXED:
         if st[L_END] <= 0:
             _brute_force_finish(n, y, regime, icfg, fcfg, basis, g, model, model_lin, ws, cw, poincare, stats, sec,
-                                final, info, 0, 0.0, tmp)
+                                final, info, np.int64(0), 0.0, tmp)
             return True
     elif icfg[I_BUDGET] <= 0:
-        _shooting_finish(n, y, regime, 0, 0, 0.0, False, icfg, fcfg, basis, g, model, model_lin, ws, cw, poincare,
-                         stats, sec, mult, final, info, tmp)
+        _shooting_finish(n, y, regime, np.int64(0), np.int64(0), 0.0, np.bool_(False), icfg, fcfg, basis, g, model,
+                         model_lin, ws, cw, poincare, stats, sec, mult, final, info, tmp)
         return True
     return False
 

@@ -99,8 +99,8 @@ def _window(n, y, regime, count, g, model, model_lin, locate, ws, cw, tan1, tan1
     _project_on_basis(basis, direction)
     empty_dense = np.empty((0, nd + 1))
     for j in range(count):
-        _advance_period(n, y, regime, g, model, model_lin, locate, ws, cw, tan1, tan1_new, True, stats, sec,
-                        period0 + j, empty_dense, 0, 0.0)
+        _advance_period(n, y, regime, g, model, model_lin, locate, ws, cw, tan1, tan1_new, np.bool_(True), stats, sec,
+                        period0 + j, empty_dense, np.int64(0), 0.0)
         if not _bounded(y, bound):
             return False
         for q in range(nd):

@@ -291,8 +291,8 @@ def _lockstep_cells(n, W, y0, first, cells, icfg, fcfg, basis, g, model, model_l
         else:  # few lanes live: the scalar period, lane by lane (the same arithmetic)
             for lane in range(w):
                 _lane_to(n, W, B, lane, y1, r1)
-                _advance_period(n, y1, r1, g, model, model_lin, True, ws, cw, no_tan, no_tan, False, np.empty(0),
-                                np.empty((0, 4)), 0, np.empty((0, nd + 1)), 0, 0.0)
+                _advance_period(n, y1, r1, g, model, model_lin, np.bool_(True), ws, cw, no_tan, no_tan, np.bool_(False),
+                                np.empty(0), np.empty((0, 4)), np.int64(0), np.empty((0, nd + 1)), np.int64(0), 0.0)
                 _lane_from(n, W, B, lane, y1, r1)
         # each lane's own stages; downwards, so that a lane moved into a freed slot is done
         for lane in range(w - 1, -1, -1):
@@ -326,8 +326,8 @@ def integrate_lockstep(n, y0, icfg, fcfg, basis, g, model, model_lin, poincare, 
     lockstep (see the module's docstring); results as `integrate_batch_serial` without orbit
     sharing."""
     literally(n)
-    _lockstep_cells(n, 32, y0, 0, y0.shape[0], icfg, fcfg, basis, g, model, model_lin, poincare, stats, sec, mult,
-                    final, info)
+    _lockstep_cells(n, 32, y0, np.int64(0), y0.shape[0], icfg, fcfg, basis, g, model, model_lin, poincare, stats, sec,
+                    mult, final, info)
 
 
 @kernel(parallel=True)

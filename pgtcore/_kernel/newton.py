@@ -132,7 +132,7 @@ def _minimal_period(n, x_star, p, g, model, model_lin, locate, ws, cw, bound):
     tan = np.empty((0, nd))
     scale = _scale_of(x_star)
     for q in range(1, p):
-        if not _periods(n, y, regime, 1, g, model, model_lin, locate, ws, cw, tan, tan, bound):
+        if not _periods(n, y, regime, np.int64(1), g, model, model_lin, locate, ws, cw, tan, tan, bound):
             return p
         if p % q == 0 and _distance(y, x_star) <= 1e-8 * scale:
             return q

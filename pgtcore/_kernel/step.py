@@ -183,8 +183,8 @@ def _periods(n, y, regime, count, g, model, model_lin, locate, ws, cw, tan, tan_
     empty_dense = np.empty((0, 4 * n + 1))
     dummy = np.zeros(n_stats(n))
     for j in range(count):
-        _advance_period(n, y, regime, g, model, model_lin, locate, ws, cw, tan, tan_new, False, dummy, empty_sec,
-                        j, empty_dense, 0, 0.0)
+        _advance_period(n, y, regime, g, model, model_lin, locate, ws, cw, tan, tan_new, np.bool_(False), dummy,
+                        empty_sec, j, empty_dense, np.int64(0), 0.0)
         if not _bounded(y, bound):
             return False
     return True
@@ -196,8 +196,8 @@ def _transient_period(n, y, regime, g, model, model_lin, locate, ws, cw, hist, k
     history. False if the state left the bound."""
     nd = 4 * n
     no_tan = np.empty((0, nd))
-    _advance_period(n, y, regime, g, model, model_lin, locate, ws, cw, no_tan, no_tan, False, np.empty(0),
-                    np.empty((0, 4)), k, np.empty((0, nd + 1)), 0, 0.0)
+    _advance_period(n, y, regime, g, model, model_lin, locate, ws, cw, no_tan, no_tan, np.bool_(False), np.empty(0),
+                    np.empty((0, 4)), k, np.empty((0, nd + 1)), np.int64(0), 0.0)
     if not _bounded(y, bound):
         return False
     hist[k % hist.shape[0]] = y
@@ -225,8 +225,8 @@ def dense_periods(n, y0, count, g, model, model_lin, locate, bound, dense, t0):
         n_dense = 1
     T = model[P_T]
     for j in range(count):
-        n_dense = _advance_period(n, y, regime, g, model, model_lin, locate, ws, cw, tan, tan, False, stats, sec, j,
-                                  dense, n_dense, t0 + j * T)
+        n_dense = _advance_period(n, y, regime, g, model, model_lin, locate, ws, cw, tan, tan, np.bool_(False), stats,
+                                  sec, j, dense, n_dense, t0 + j * T)
         if not _bounded(y, bound):
             break
     return n_dense
@@ -246,8 +246,8 @@ def poincare_periods(n, y0, count, g, model, model_lin, locate, bound, out):
     regime = np.empty(2 * n, dtype=np.int64)
     _regimes_from_state(n, y, model, regime)
     for k in range(count):
-        _advance_period(n, y, regime, g, model, model_lin, locate, ws, cw, no_tan, no_tan, False, np.empty(0),
-                        np.empty((0, 4)), k, np.empty((0, nd + 1)), 0, 0.0)
+        _advance_period(n, y, regime, g, model, model_lin, locate, ws, cw, no_tan, no_tan, np.bool_(False), np.empty(0),
+                        np.empty((0, 4)), k, np.empty((0, nd + 1)), np.int64(0), 0.0)
         for q in range(nd):
             out[k, q] = y[q]
         if not _bounded(y, bound):

@@ -95,3 +95,30 @@ def test_entry_points_skip_dispatch_per_planet_count():
         np.testing.assert_array_equal(K.coefficient_table(n, *args), direct)
         assert direct.shape == (len(grid.tau0), 3, 7 * n + 1)
     assert {key[0] for key in K.coefficient_table._compiled} >= {2, 3}
+
+
+def test_no_kernel_call_passes_a_literal_int_or_bool():
+    """Numba types a constant argument as a literal (`Literal[bool](False)`, `Literal[int](0)`)
+    and compiles the callee once per distinct literal: `_advance_step` was compiled four times
+    and `_advance_period` three (True / False recording, 0 / a count of dense samples), ~85 s
+    of a fresh clone's compile. Calls between kernels pass np.int64(...) / np.bool_(...)
+    instead; only the planet count and the lane width are literals on purpose (`literally`),
+    and inlined kernels are typed at their call site anyway."""
+    import ast
+
+    files = sorted((ROOT / "pgtcore" / "_kernel").glob("*.py"))
+    trees = {f: ast.parse(f.read_text()) for f in files}
+    inline: dict[str, bool] = {}
+    for tree in trees.values():
+        for node in ast.walk(tree):
+            if isinstance(node, ast.FunctionDef) and any("kernel" in ast.unparse(d) for d in node.decorator_list):
+                inline[node.name] = any("inline" in ast.unparse(d) for d in node.decorator_list)
+    assert len(inline) > 60
+    literal_width = {("_lockstep_cells", 1)}
+    found = [f"{f.name}:{call.lineno} {call.func.id} argument {i}: {ast.unparse(arg)}"
+             for f, tree in trees.items() for call in ast.walk(tree)
+             if isinstance(call, ast.Call) and isinstance(call.func, ast.Name) and inline.get(call.func.id) is False
+             for i, arg in enumerate(call.args)
+             if i > 0 and (call.func.id, i) not in literal_width and isinstance(arg, ast.Constant)
+             and isinstance(arg.value, (bool, int))]
+    assert not found, found
