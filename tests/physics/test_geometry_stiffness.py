@@ -214,11 +214,13 @@ def test_internal_mesh_is_stiffer_than_the_external_one():
 
 def test_external_equivalent_reproduces_the_earlier_tables():
     """Regression pin: means of the tables built before the internal tooth model (commit
-    8cb1ec8, Table 1, temperature on); "external-equivalent" must reproduce them bit for
-    bit (the whole tables were compared at that commit too)."""
+    8cb1ec8, Table 1, temperature on); "external-equivalent" must reproduce them (the whole
+    tables were compared at that commit too) to 2 ulp: the pin was taken on an AVX-512 host,
+    and numpy's reductions sum in an order set by the host's vector width (an AVX2 host gives
+    543776.0277830604, 1 ulp = 2.1e-16 relative)."""
     tables = mesh_tables(Params(ring_tooth="external-equivalent"))
-    assert tables.mean_sun_stiffness == 543776.0277830603
-    assert tables.mean_ring_stiffness == 421268.3223829954
+    assert tables.mean_sun_stiffness == pytest.approx(543776.0277830603, rel=5e-16, abs=0)
+    assert tables.mean_ring_stiffness == pytest.approx(421268.3223829954, rel=5e-16, abs=0)
 
 
 def test_ring_mesh_stiffness_sun_copies_the_sun_waveform_in_time():

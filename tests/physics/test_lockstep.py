@@ -89,17 +89,21 @@ SETTINGS = [dict(method="fixed", n_transient=120, n_record=32), dict(transient_b
 @pytest.mark.parametrize("settings", SETTINGS)
 def test_lockstep_cells_equal_the_scalar_cells(p, settings):
     """80 cells on 32 lanes: lanes refilled from the block, narrowing, the scalar tail; on two
-    threads, two groups of 40 cells; and 10 cells, too few for the lanes (the scalar kernel)."""
+    threads, two groups of 40 cells; and 10 cells, too few for the lanes (the scalar kernel).
+    Each against the scalar kernel on the same cells: the staged chaos verdict (settle) is
+    taken over the call's cells together."""
     xs, vs = np.meshgrid(np.linspace(-3, 3, 10), np.linspace(-3, 3, 8), indexing="ij")
     y0 = pgtcore.initial_states(p, xs.ravel(), vs.ravel())
-    ref = pgtcore.evaluate(p, y0, parallel=False, kernel="scalar", share_orbits=False, **settings)
-    kinds = set(ref.motion.tolist())
+    refs = {cells: pgtcore.evaluate(p, y0[:cells], parallel=False, kernel="scalar", share_orbits=False, **settings)
+            for cells in (80, 10)}
+    kinds = set(refs[80].motion.tolist())
     assert pgtcore.Integration().lanes == 32 and not K.runs_in_lanes(10, 32) and K.runs_in_lanes(11, 32)
     for parallel, cells in ((False, 80), (True, 80), (False, 10)):
+        ref = refs[cells]
         got = pgtcore.evaluate(p, y0[:cells], parallel=parallel, kernel="lockstep", threads=2, **settings)
         for name in ref.keys():
             if isinstance(ref[name], np.ndarray):
-                np.testing.assert_array_equal(got[name], ref[name][:cells], err_msg=f"{name}, {cells} cells, "
+                np.testing.assert_array_equal(got[name], ref[name], err_msg=f"{name}, {cells} cells, "
                                               f"parallel {parallel}")
     if settings.get("n_transient", 1) > 0 and p is SECT42:
         assert len(kinds) >= 2, kinds  # more than one kind of cell

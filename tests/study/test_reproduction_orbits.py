@@ -21,7 +21,11 @@ def _at(eps: float) -> pgtcore.Params:
 def test_newton_from_near_returns_finds_the_doubled_orbit_brute_force_settles_on():
     p = _at(0.031)
     start = pgtcore.initial_states(p, np.array([1.1]), np.array([0.0]))
-    cells = pgtcore.stroboscopic(p, start, 50)[[-1]]  # a transient still on its way: seeds from its record
+    # seeds from the record of a transient near its attractor: the stable period-2 orbit is
+    # weakly stable here (|mu| 0.93), and after 50 periods the state may still pass the
+    # period-1 saddle, whose near-returns seed only unstable orbits (3.59, 4.42: an AVX2 host,
+    # where the P2 appears from 150 periods on)
+    cells = pgtcore.stroboscopic(p, start, 200)[[-1]]
     seeds, dist = orbits.seeds(p, cells, 2, 32, {})
     assert len(seeds) and np.all(np.diff(dist) >= 0)  # ranked by their 2-return
     found, converged = orbits.newton_search(p, seeds, 2, {}, enough=4)
