@@ -148,6 +148,12 @@ class Orchestrator:
                     rec = self.registry.claim_next(self.owner, self.settings.lease_seconds)
                     if rec is None:
                         break
+                    if rec.id in self.running():
+                        # its lease ran out while the registry could not be written and it was
+                        # requeued; the claim made it ours again, and the thread that runs it goes
+                        # on (a second run would write the same store at once)
+                        log.warning("study %s: re-claimed while still running here; one run goes on", rec.id)
+                        continue
                     t = threading.Thread(target=self._run_one, args=(rec.id,), name=f"study-{rec.id}", daemon=True)
                     self._threads[rec.id] = t
                     t.start()

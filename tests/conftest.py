@@ -47,12 +47,11 @@ SLOW = {
     # the contrast to the fourth order with event location (16 s of fixed steps, 3.5 s that
     # one): without it the order collapses; test_event_location_keeps_fourth_order stays
     "tests/physics/test_convergence.py::test_without_event_location_the_order_collapses",
-    # fault and load drills of 17-47 s each (--durations on a fresh clone, 2026-12-18): a
-    # scheduler killed under /ready, an unwritable registry, a long trajectory under status
-    # polls, a cancel resumed through the CLI, the processes a service leaves, a format-3
-    # store migrated (test_store_verify's rebuild from the spec stays in the default suite)
+    # fault and load drills of 21-47 s each (--durations on a fresh clone, 2026-12-18): a
+    # scheduler killed under /ready, a long trajectory under status polls, a cancel resumed
+    # through the CLI, the processes a service leaves, a format-3 store migrated
+    # (test_store_verify's rebuild from the spec stays in the default suite)
     "tests/ops/test_overnight.py::test_ready_never_500_while_the_scheduler_dies",
-    "tests/ops/test_overnight.py::test_status_says_stale_while_the_registry_cannot_be_written",
     "tests/ops/test_overnight.py::test_a_long_trajectory_is_decimated_and_status_keeps_answering",
     "tests/ops/test_drills.py::test_cancelled_study_resumes_through_the_cli",
     "tests/service/test_service.py::test_the_processes_the_service_starts_end_with_it",
