@@ -136,12 +136,12 @@ def evaluate(
 
     def run(rows: np.ndarray, start: np.ndarray, icfg_run: np.ndarray) -> None:
         out = [a[rows] for a in (poincare, stats, sec, mult, final, info)]
-        lanes = cfg.lockstep and K.runs_in_lanes(len(start), cfg.lanes)
-        if lanes and parallel:
+        in_lanes = cfg.lockstep and K.runs_in_lanes(len(start), cfg.lanes)
+        if in_lanes and parallel:
             groups = min(numba.get_num_threads(), max(1, len(start) // cfg.lanes))
             K.integrate_lockstep_parallel(n, start, groups, icfg_run, fcfg, basis, prep.g, prep.model, prep.model_lin,
                                           *out)
-        elif lanes:
+        elif in_lanes:
             K.integrate_lockstep(n, start, icfg_run, fcfg, basis, prep.g, prep.model, prep.model_lin, *out)
         elif parallel:
             K.integrate_batch(n, start, icfg_run, fcfg, basis, prep.g, prep.model, prep.model_lin, *out)
