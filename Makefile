@@ -6,10 +6,16 @@ STAMP := $(VENV)/.installed
 
 .PHONY: run test test-slow test-scalar lint bench reproduce clean
 
+# Python then caches the bytecode of what it imports (in the venv and the checkout): with
+# PYTHONDONTWRITEBYTECODE=1, as on these machines, and an install without byte-compiling,
+# every process (the service, each Dask worker, each test worker) compiled pandas, distributed
+# and the rest from source again: `import service.app` 8.8 s against 3.1 s (README)
+unexport PYTHONDONTWRITEBYTECODE
+
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q --no-compile -e ".[service,test,lint]"  # the core alone: pip install .; byte-compiled on import
+	$(PY) -m pip install -q --no-compile -e ".[service,test,lint]"  # the core alone: pip install .; bytecode cached on first import
 	touch $(STAMP)
 
 run: $(STAMP)
