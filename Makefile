@@ -14,8 +14,8 @@ unexport PYTHONDONTWRITEBYTECODE
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q --no-compile -e ".[service,test,lint]"  # the core alone: pip install .; bytecode cached on first import
+	$(PY) -m pip install -q uv  # uv's resolver and installer: 12 s for the 47 s of pip's (README)
+	$(VENV)/bin/uv pip install -q --python $(PY) -e ".[service,test,lint]"  # the core alone: pip install .
 	touch $(STAMP)
 
 run: $(STAMP)
