@@ -56,7 +56,19 @@ SLOW = {
     "tests/ops/test_drills.py::test_cancelled_study_resumes_through_the_cli",
     "tests/service/test_service.py::test_the_processes_the_service_starts_end_with_it",
     "tests/study/test_campaign.py::test_the_store_is_in_the_studys_names_and_a_format_3_store_migrates",
+    # the RK4 lane loop compiled afresh for its assembly (23 s of LLVM, Numba keeps no assembly
+    # of cached code): a property of the kernel's source and of the LLVM version, which a
+    # change to either is checked against in CI
+    "tests/physics/test_lockstep.py::test_the_lane_loop_is_vector_code",
 }
+
+# what the test processes and the services they start import, byte-compiled in the idle
+# moments of the kernels' compile (at the lowest priority): the first processes of the test
+# phase, several at once, would each compile the same sources (the Makefile lets Python cache
+# bytecode; the install does not byte-compile)
+_IMPORTED_BY_THE_TESTS = ("service.app", "service.cli", "service.__main__", "api.client", "worker.blocks",
+                          "distributed.nanny", "matplotlib.pyplot", "schemathesis", "hypothesis", "selenium.webdriver",
+                          "httpx", "yaml", "psutil", "moto", "nbclient")
 
 
 
@@ -73,12 +85,18 @@ def pytest_sessionstart(session: pytest.Session) -> None:
         return
     root = Path(__file__).resolve().parents[1]
     # both cores, each compiling what the other does not (worker/warmup.py, --part)
+    env = {**os.environ, "PYTHONPATH": str(root)}
+    imports = "import importlib\nfor m in %r:\n    try: importlib.import_module(m)\n    except Exception: pass" % (
+        _IMPORTED_BY_THE_TESTS,)
+    byte_compile = subprocess.Popen([sys.executable, "-c", imports], cwd=root, env=env, stdout=subprocess.DEVNULL,
+                                    stderr=subprocess.DEVNULL, preexec_fn=lambda: os.nice(19))
     with tempfile.TemporaryDirectory() as tmp:
         signal = Path(tmp) / "cell-stages-compiled"
         parts = [subprocess.Popen([sys.executable, "-m", "worker.warmup", "--part", part, flag, str(signal)],
-                                  cwd=root, stdout=subprocess.DEVNULL, env={**os.environ, "PYTHONPATH": str(root)})
+                                  cwd=root, stdout=subprocess.DEVNULL, env=env)
                  for part, flag in (("cells", "--signal"), ("lanes", "--after"))]
         failed = [part.args for part in parts if part.wait() != 0]
+    byte_compile.wait()  # an import that failed is the tests' to report
     if failed:
         raise pytest.UsageError(f"compiling the kernels failed: {failed}")
 
