@@ -98,7 +98,10 @@ def run(kernel: str | None, cases: dict, grid: int, saved: dict) -> tuple[float,
     print(f"\n#### kernel: {kernel or 'default'}")
     totals = []
     with get_context("spawn").Pool(2) as pool:
-        pool.map(block, [("omega", 4.4, 2, pick), ("omega", 4.4, 2, dict(BRUTE, n_transient=2, **pick))])  # compile
+        # compile first, at the blocks' size: the lockstep kernel runs calls of a few cells on the
+        # scalar one (pgtcore._kernel.lockstep.runs_in_lanes), so 2 x 2 cells left it to the timed runs
+        quick = dict(n_transient=1, transient_budget=2, n_record=2)
+        pool.map(block, [("omega", 4.4, grid, dict(quick, **pick)), ("omega", 4.4, grid, dict(BRUTE, n_transient=2, **pick))])
         for name, (case, values) in cases.items():
             runs = []
             for settings in (pick, dict(BRUTE, **pick)):
