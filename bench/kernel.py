@@ -219,9 +219,9 @@ def lockstep_vs_scalar(quick: bool) -> None:
             f"{k[5:]} {v / 1e9:.1f}" for k, v in peak.items()) + " GFLOP/s")
     for name, (p, kw) in workloads.items():
         y0 = pgtcore.initial_states(p, xs.ravel(), vs.ravel())
-        for label, extra in kernels:  # compile / load caches
+        for label, extra in kernels:  # compile / load caches; all cells (a few would run on the scalar kernel)
             kern = "scalar" if label == "scalar" else "lockstep"
-            pgtcore.evaluate(p, y0[:2], parallel=False, kernel=kern, **dict(kw, n_transient=2,
+            pgtcore.evaluate(p, y0, parallel=False, kernel=kern, **dict(kw, n_transient=2,
                              transient_budget=4), **extra)
         best: dict[str, float] = {}
         steps: dict[str, int] = {}
