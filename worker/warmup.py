@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import threading
 import time
 from pathlib import Path
 from typing import Callable
@@ -118,7 +119,12 @@ def compile_part(part: str, signal: Path | None = None, after: Path | None = Non
         print(f"{part}: {name} {time.perf_counter() - t:.1f} s", flush=True)
 
     if part == "cells":
+        done = threading.Event()
+        if signal is not None:
+            watcher = threading.Thread(target=_signal_once_cached, args=(signal, done, time.time()), daemon=True)
+            watcher.start()
         phase("scalar studies", lambda: _studies("scalar", False, quiet))
+        done.set()
         if signal is not None:
             signal.touch()
         p, y0, _ = _cells_for("scalar")
@@ -134,6 +140,21 @@ def compile_part(part: str, signal: Path | None = None, after: Path | None = Non
         phase("lockstep studies", lambda: _studies("lockstep", False, quiet))
         phase("lockstep studies on threads", lambda: _studies("lockstep", True, quiet))
     return time.perf_counter() - started
+
+
+def _signal_once_cached(signal: Path, done: threading.Event, since: float) -> None:
+    """Touch `signal` as soon as the cell stages that the lockstep kernel calls are in Numba's
+    cache, while the scalar studies' entry points still compile (~10 s before the phase ends);
+    the phase's end touches it anyway (an index this process did not write is not taken)."""
+    from pgtcore._kernel.cell import cell_after, cell_begin
+
+    # Numba writes a function's index after its machine code: once the index is there, it loads
+    indexes = [Path(getattr(getattr(getattr(d, "_cache", None), "_cache_file", None), "_index_path", ""))
+               for d in (cell_begin, cell_after)]
+    while not done.wait(0.25):
+        if all(i.name and i.exists() and i.stat().st_mtime >= since for i in indexes):
+            signal.touch()
+            return
 
 
 def _wait(path: Path | None, deadline: float) -> None:
