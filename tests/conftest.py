@@ -39,9 +39,9 @@ SLOW = {
     "tests/ops/test_drills.py::test_failed_study_resumes_through_the_api_and_a_damaged_store_is_409_then_repaired",
     "tests/ops/test_drills.py::test_pgt_prints_one_line_and_exits_nonzero_on_every_bad_input",
     "tests/ops/test_s3.py::test_service_on_s3_survives_a_killed_worker_and_serves_the_local_results",
-    # the two flipped bits again through the service's resume (a study each, ~10 s): the same
-    # damages are found and repaired in the store by test_store_verify's finished-study test,
-    # and the HTTP resume by the other two damages here
+    # the two flipped bits through the service's resume (a study each, ~10 s; the HTTP resume
+    # stays in make test with the other two damages there), and in the store itself with a
+    # deleted block (23-40 s): flipped bits are found and repaired in make test-slow only
     "tests/ops/test_overnight.py::test_resume_repairs_what_verify_flags[a bit of a label chunk]",
     "tests/ops/test_overnight.py::test_resume_repairs_what_verify_flags[a bit of attractor_fraction]",
     # the contrast to the fourth order with event location (16 s of fixed steps, 3.5 s that
@@ -60,6 +60,10 @@ SLOW = {
     # of cached code): a property of the kernel's source and of the LLVM version, which a
     # change to either is checked against in CI
     "tests/physics/test_lockstep.py::test_the_lane_loop_is_vector_code",
+    "tests/study/test_store_verify.py::test_a_finished_study_accounts_for_every_block_and_checksums_its_labels_and_tables",
+    # a drill of 20-23 s (the registry's write lock held past a study's lease): a fresh clone's
+    # make test measured 467-500 s with it, the 8 minutes at the edge
+    "tests/ops/test_overnight.py::test_status_says_stale_while_the_registry_cannot_be_written",
 }
 
 # what the test processes and the services they start import, byte-compiled in the idle
