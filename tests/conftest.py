@@ -44,6 +44,7 @@ SLOW = {
     # deleted block (23-40 s): flipped bits are found and repaired in make test-slow only
     "tests/ops/test_overnight.py::test_resume_repairs_what_verify_flags[a bit of a label chunk]",
     "tests/ops/test_overnight.py::test_resume_repairs_what_verify_flags[a bit of attractor_fraction]",
+    "tests/study/test_store_verify.py::test_a_finished_study_accounts_for_every_block_and_checksums_its_labels_and_tables",
     # the contrast to the fourth order with event location (16 s of fixed steps, 3.5 s that
     # one): without it the order collapses; test_event_location_keeps_fourth_order stays
     "tests/physics/test_convergence.py::test_without_event_location_the_order_collapses",
@@ -60,7 +61,6 @@ SLOW = {
     # of cached code): a property of the kernel's source and of the LLVM version, which a
     # change to either is checked against in CI
     "tests/physics/test_lockstep.py::test_the_lane_loop_is_vector_code",
-    "tests/study/test_store_verify.py::test_a_finished_study_accounts_for_every_block_and_checksums_its_labels_and_tables",
     # a drill of 20-23 s (the registry's write lock held past a study's lease): a fresh clone's
     # make test measured 467-500 s with it, the 8 minutes at the edge
     "tests/ops/test_overnight.py::test_status_says_stale_while_the_registry_cannot_be_written",

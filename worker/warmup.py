@@ -144,7 +144,7 @@ def compile_part(part: str, signal: Path | None = None, after: Path | None = Non
 
 def _signal_once_cached(signal: Path, done: threading.Event, since: float) -> None:
     """Touch `signal` as soon as the cell stages that the lockstep kernel calls are in Numba's
-    cache, while the scalar studies' entry points still compile (~10 s before the phase ends);
+    cache, while the scalar studies' entry points still compile (~5 s before the phase ends);
     the phase's end touches it anyway (an index this process did not write is not taken)."""
     from pgtcore._kernel.cell import cell_after, cell_begin
 
