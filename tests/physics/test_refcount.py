@@ -41,8 +41,37 @@ def _rss() -> int:
         return int(f.read().split()[1]) * 4096
 
 
+# an event loop that an earlier test module left running on a thread of this xdist worker (a
+# Dask client's, tornado's) makes cycles of its own while the calls run: a group of garbage
+# holding one of its objects is that loop's, not the call's
+_EVENT_LOOP_MODULES = ("asyncio", "_asyncio", "tornado", "distributed", "concurrent")
+
+
+def _not_an_event_loops(found: list) -> list:
+    """The objects of `found` outside every connected group (by references among them) that
+    holds an object of an event loop's module."""
+    index = {id(o): i for i, o in enumerate(found)}
+    parent = list(range(len(found)))
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    for i, o in enumerate(found):
+        for r in gc.get_referents(o):
+            j = index.get(id(r))
+            if j is not None:
+                parent[root(i)] = root(j)
+    loops = {root(i) for i, o in enumerate(found)
+             if (type(o).__module__ or "").split(".")[0] in _EVENT_LOOP_MODULES}
+    return [o for i, o in enumerate(found) if root(i) not in loops]
+
+
 def _cyclic_garbage(call) -> list:
-    """What the cyclic collector would find after three calls (with automatic collection off)."""
+    """What the cyclic collector would find after three calls (with automatic collection off),
+    less an event loop's own (`_not_an_event_loops`)."""
     y = _state()
     call(y)  # the first call per argument types may compile and look up the overload
     gc.collect()
@@ -52,7 +81,7 @@ def _cyclic_garbage(call) -> list:
             call(y)
         gc.set_debug(gc.DEBUG_SAVEALL)
         gc.collect()
-        found = list(gc.garbage)
+        found = _not_an_event_loops(list(gc.garbage))
     finally:
         gc.set_debug(0)
         gc.garbage.clear()
