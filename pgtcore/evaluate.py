@@ -3,6 +3,7 @@ their evidence; `settle_batch`, the staged chaos verdict over a batch."""
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, fields
 from typing import Callable, Iterator
 
@@ -16,6 +17,25 @@ from .states import check_states, state_basis
 
 KNOWN_ORBITS = 16  # stable orbits a serial batch offers to its later cells
 MAX_SECTIONS = K.MAX_SECTIONS  # Pi_s / Pi_b crossings kept per cell
+
+
+# a thread's share of a parallel call, in parts: the cells' costs are heavy-tailed (a
+# transient can take 100x a periodic cell), so many parts per thread keep the threads busy
+PARTS_PER_THREAD = 8
+
+
+def _threads(threads: int | None) -> int:
+    return max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)) if threads else numba.config.NUMBA_NUM_THREADS
+
+
+def _parts(cells: int, threads: int, lanes: int) -> list[tuple[int, int]]:
+    """Contiguous row ranges of a call on `threads` threads: one per thread where each fills
+    the lockstep kernel's lanes (its cells keep refilling them), else PARTS_PER_THREAD per
+    thread (parts too small for the lanes run the scalar period: the same arithmetic)."""
+    if threads <= 1 or cells <= 1:
+        return [(0, cells)]
+    count = threads if lanes and cells // lanes >= threads else min(cells, threads * PARTS_PER_THREAD)
+    return [(p * cells // count, (p + 1) * cells // count) for p in range(count)]
 
 
 @dataclass(frozen=True)
@@ -100,8 +120,9 @@ def evaluate(
     """Integrate, resolve and classify a batch of cells (rows of `y0`) at one parameter set.
 
     Keyword settings are fields of `Integration` (method, n_transient, transient_budget,
-    n_record, steps_per_period, tolerances, ...). `parallel`: cells run on Numba's threads
-    (`threads` of them, GIL released); with `parallel=False` they run serially on the
+    n_record, steps_per_period, tolerances, ...). `parallel`: cells run on `threads` threads
+    (default: Numba's thread count) in contiguous parts, each a serial kernel call with the
+    GIL released (cells are independent there); with `parallel=False` they run serially on the
     calling thread, which is what a Dask worker thread wants, and (scalar kernel) stable
     orbits found by earlier cells are offered to later ones (`share_orbits`). `kernel="lockstep"`
     runs `lanes` cells at a time in SIMD lockstep (its cells are independent).
@@ -130,34 +151,32 @@ def evaluate(
     elif known_orbits.points.shape[1:] != (cfg.largest_period, nd):
         raise ValueError("known_orbits: made for another number of planets or largest period")
     known_pts, known_p, known_n = known_orbits.points, known_orbits.periods, known_orbits.count
-    previous = numba.get_num_threads()
-    if threads is not None and parallel:
-        numba.set_num_threads(max(1, min(int(threads), numba.config.NUMBA_NUM_THREADS)))
+    no_pts, no_p, no_n = known_pts[:0], known_p[:0], np.zeros_like(known_n)  # no orbits offered
+
+    def run_part(start: np.ndarray, out: list[np.ndarray], icfg_run: np.ndarray, share: bool) -> None:
+        if cfg.lockstep and K.runs_in_lanes(len(start), cfg.lanes):
+            K.integrate_lockstep(n, start, icfg_run, fcfg, basis, prep.g, prep.model, prep.model_lin, *out)
+        elif share:
+            K.integrate_batch_serial(n, start, icfg_run, fcfg, basis, prep.g, prep.model, prep.model_lin, known_pts,
+                                     known_p, known_n, *out)
+        else:  # on threads, or too few cells for the lanes: the scalar period they would run
+            K.integrate_batch_serial(n, start, icfg_run, fcfg, basis, prep.g, prep.model, prep.model_lin, no_pts,
+                                     no_p, no_n, *out)
 
     def run(rows: np.ndarray, start: np.ndarray, icfg_run: np.ndarray) -> None:
         out = [a[rows] for a in (poincare, stats, sec, mult, final, info)]
-        in_lanes = cfg.lockstep and K.runs_in_lanes(len(start), cfg.lanes)
-        if in_lanes and parallel:
-            groups = min(numba.get_num_threads(), max(1, len(start) // cfg.lanes))
-            K.integrate_lockstep_parallel(n, start, groups, icfg_run, fcfg, basis, prep.g, prep.model, prep.model_lin,
-                                          *out)
-        elif in_lanes:
-            K.integrate_lockstep(n, start, icfg_run, fcfg, basis, prep.g, prep.model, prep.model_lin, *out)
-        elif parallel:
-            K.integrate_batch(n, start, icfg_run, fcfg, basis, prep.g, prep.model, prep.model_lin, *out)
-        elif cfg.lockstep:  # too few cells for the lanes: the scalar period they would run, no orbits offered
-            K.integrate_batch_serial(n, start, icfg_run, fcfg, basis, prep.g, prep.model, prep.model_lin,
-                                     known_pts[:0], known_p[:0], np.zeros_like(known_n), *out)
-        else:
-            K.integrate_batch_serial(n, start, icfg_run, fcfg, basis, prep.g, prep.model, prep.model_lin, known_pts,
-                                     known_p, known_n, *out)
+        parts = _parts(len(start), _threads(threads) if parallel else 1, cfg.lanes if cfg.lockstep else 0)
+        if len(parts) == 1:
+            run_part(start, out, icfg_run, not parallel and not cfg.lockstep)
+        else:  # the kernels release the GIL: the parts run at once, each on its own rows
+            with ThreadPoolExecutor(min(len(parts), _threads(threads))) as pool:
+                for done in [pool.submit(run_part, start[a:b], [o[a:b] for o in out], icfg_run, False)
+                             for a, b in parts]:
+                    done.result()
         for a, b in zip((poincare, stats, sec, mult, final, info), out):
             a[rows] = b
 
-    try:
-        run(np.arange(cells), y0, icfg)
-    finally:
-        numba.set_num_threads(previous)
+    run(np.arange(cells), y0, icfg)
     if d < 2 * n + 2:  # the symmetric subspace: its 4 multipliers, the rest unknown
         mult = np.concatenate([mult, np.full((cells, 2 * n + 2 - d, 2), np.nan)], axis=1)
     ev = _assemble(n, cfg, prep, poincare, stats, sec, mult, final, info)

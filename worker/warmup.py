@@ -44,14 +44,15 @@ def _cells_for(kernel: str | None):  # type: ignore[no-untyped-def]
     return p, np.repeat(y0, cells, axis=0), cfg.kernel
 
 
-def _studies(kernel: str | None, parallel: bool, say: Callable[[int, str], None]) -> None:
+def _studies(kernel: str | None, say: Callable[[int, str], None]) -> None:
+    """Both methods' kernels (a parallel call runs the same kernels on threads)."""
     import pgtcore
 
     p, y0, kernel = _cells_for(kernel)
     say(1, STEPS[1])
-    pgtcore.evaluate(p, y0, method="fixed", n_transient=1, n_record=2, parallel=parallel, kernel=kernel)
+    pgtcore.evaluate(p, y0, method="fixed", n_transient=1, n_record=2, parallel=False, kernel=kernel)
     say(2, STEPS[2])
-    pgtcore.evaluate(p, y0, n_transient=1, transient_budget=2, n_record=2, parallel=parallel, kernel=kernel)
+    pgtcore.evaluate(p, y0, n_transient=1, transient_budget=2, n_record=2, parallel=False, kernel=kernel)
 
 
 def run(report: Callable[[int, str], None] | None = None) -> float:
@@ -63,10 +64,10 @@ def run(report: Callable[[int, str], None] | None = None) -> float:
     say(0, STEPS[0])
     import pgtcore
 
-    _studies(None, False, say)
+    _studies(None, say)
     say(3, STEPS[3])
     p, y0, _ = _cells_for("scalar")
-    _studies("scalar", False, lambda i, name: None)
+    _studies("scalar", lambda i, name: None)
     pgtcore.trajectory(p, y0, n_periods=1, n_transient=1, transient_budget=2, n_record=2)
     return time.perf_counter() - started
 
@@ -123,7 +124,7 @@ def compile_part(part: str, signal: Path | None = None, after: Path | None = Non
         if signal is not None:
             watcher = threading.Thread(target=_signal_once_cached, args=(signal, done, time.time()), daemon=True)
             watcher.start()
-        phase("scalar studies", lambda: _studies("scalar", False, quiet))
+        phase("scalar studies", lambda: _studies("scalar", quiet))
         done.set()
         if signal is not None:
             signal.touch()
@@ -131,14 +132,12 @@ def compile_part(part: str, signal: Path | None = None, after: Path | None = Non
         phase("trajectory", lambda: pgtcore.trajectory(p, y0, n_periods=1, n_transient=1, transient_budget=2,
                                                        n_record=2))
         phase("orbit kernels (3 planets)", lambda: _orbit_kernels(3))
-        phase("scalar studies on threads", lambda: _studies("scalar", True, quiet))
     else:
         phase("lockstep period", _lockstep_pieces)
         phase("orbit kernels (1 planet)", lambda: _orbit_kernels(1))
         deadline = time.monotonic() + WAIT_FOR_CELLS_S
         phase("waiting for the cell stages", lambda: _wait(after, deadline))
-        phase("lockstep studies", lambda: _studies("lockstep", False, quiet))
-        phase("lockstep studies on threads", lambda: _studies("lockstep", True, quiet))
+        phase("lockstep studies", lambda: _studies("lockstep", quiet))
     return time.perf_counter() - started
 
 

@@ -28,7 +28,6 @@ from .lockstep import lockstep_period, rk4_lanes, runs_in_lanes
 from .layout import *  # every index of the layout is part of the interface
 from .rhs import coefficients_at
 
-integrate_batch = LiteralEntry(cell.integrate_batch)
 integrate_batch_serial = LiteralEntry(cell.integrate_batch_serial)
 shoot_one = LiteralEntry(newton.shoot_one)
 monodromy_one = LiteralEntry(newton.monodromy_one)
@@ -36,4 +35,3 @@ dense_periods = LiteralEntry(step.dense_periods)
 poincare_periods = LiteralEntry(step.poincare_periods)
 coefficient_table = LiteralEntry(rhs.coefficient_table)
 integrate_lockstep = LiteralEntry(lockstep.integrate_lockstep)
-integrate_lockstep_parallel = LiteralEntry(lockstep.integrate_lockstep_parallel)

@@ -19,7 +19,12 @@ from numba import njit, typeof, types
 from numba.core.caching import (CompileResultCacheImpl, FunctionCache, InTreeCacheLocator, UserProvidedCacheLocator,
                                 UserWideCacheLocator)
 
+from . import inlining
+
 _VOCABULARY = Path(__file__).resolve().parents[1] / "vocabulary.py"
+
+# before anything compiles: Numba's inliner without its deep copies (the same code, minutes less)
+inlining.install()
 
 
 def _stamps_of(directory: Path) -> tuple[tuple[str, int, int], ...]:
@@ -70,12 +75,12 @@ class PackageCache(FunctionCache):
     _impl_class = _PackageCacheImpl
 
 
-def kernel(func: Callable[..., Any] | None = None, *, inline: str = "never", parallel: bool = False) -> Any:
-    """`@kernel` / `@kernel(inline="always")` / `@kernel(parallel=True)`: njit without
+def kernel(func: Callable[..., Any] | None = None, *, inline: str = "never") -> Any:
+    """`@kernel` / `@kernel(inline="always")`: njit without
     fastmath (results are compared bit for bit), NumPy's error model, the GIL released."""
 
     def wrap(f: Callable[..., Any]) -> Any:
-        dispatcher = njit(nogil=True, fastmath=False, error_model="numpy", inline=inline, parallel=parallel)(f)
+        dispatcher = njit(nogil=True, fastmath=False, error_model="numpy", inline=inline)(f)
         dispatcher._cache = PackageCache(dispatcher.py_func)
         return dispatcher
 

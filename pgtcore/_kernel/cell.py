@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import literally, prange
+from numba import literally
 
 from .cache import kernel
 from .classify import _classify_window, _lyapunov_of, _period_of, _recent_period, _window
@@ -496,18 +496,6 @@ def integrate_cell(n, y0, icfg, fcfg, basis, g, model, model_lin, known_pts, kno
         ok = _transient_period(n, y, regime, g, model, model_lin, locate, ws, cw, hist, st[L_K], bound)
         done = cell_after(ok, n, y, regime, icfg, fcfg, basis, g, model, model_lin, known_pts, known_p, known_n, ws,
                           cw, hist, poincare, stats, sec, mult, final, info, st, fst, tmp)
-
-
-@kernel(parallel=True)
-def integrate_batch(n, y0, icfg, fcfg, basis, g, model, model_lin, poincare, stats, sec, mult, final, info):
-    """Cells in parallel on Numba's threads (no orbit sharing between cells)."""
-    literally(n)
-    known_pts = np.empty((0, 1, 4 * n))
-    known_p = np.zeros(0, dtype=np.int64)
-    known_n = np.zeros(1, dtype=np.int64)
-    for c in prange(y0.shape[0]):
-        integrate_cell(n, y0[c], icfg, fcfg, basis, g, model, model_lin, known_pts, known_p, known_n,
-                       poincare[c], stats[c], sec[c], mult[c], final[c], info[c])
 
 
 @kernel

@@ -33,7 +33,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import literally, prange
+from numba import literally
 
 from .cache import kernel
 from .cell import cell_after, cell_begin, cell_scratch
@@ -328,18 +328,3 @@ def integrate_lockstep(n, y0, icfg, fcfg, basis, g, model, model_lin, poincare, 
     literally(n)
     _lockstep_cells(n, 32, y0, np.int64(0), y0.shape[0], icfg, fcfg, basis, g, model, model_lin, poincare, stats, sec,
                     mult, final, info)
-
-
-@kernel(parallel=True)
-def integrate_lockstep_parallel(n, y0, groups, icfg, fcfg, basis, g, model, model_lin, poincare, stats, sec,
-                                mult, final, info):
-    """The cells of y0 in `groups` contiguous parts on Numba's threads, each part in lockstep
-    (cells are independent: the parts change nothing in the results)."""
-    literally(n)
-    cells = y0.shape[0]
-    for part in prange(groups):
-        a = part * cells // groups
-        b = (part + 1) * cells // groups
-        if b > a:
-            _lockstep_cells(n, 32, y0, a, b, icfg, fcfg, basis, g, model, model_lin, poincare, stats, sec, mult,
-                            final, info)

@@ -5,11 +5,13 @@ file would leave its caller's stale machine code in place)."""
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import textwrap
 from pathlib import Path
 
+import pytest
 from numba.core.registry import CPUDispatcher
 
 from pgtcore import _kernel
@@ -122,3 +124,39 @@ def test_no_kernel_call_passes_a_literal_int_or_bool():
              if i > 0 and (call.func.id, i) not in literal_width and isinstance(arg, ast.Constant)
              and isinstance(arg.value, (bool, int))]
     assert not found, found
+
+
+_INLINED_NEST = """
+    import hashlib, sys
+    import numpy as np
+    from numba import njit, typeof, types
+    from pgtcore._kernel import inlining, layout, rhs
+    print(inlining.install(sys.argv[1] == "on"))
+
+    @njit
+    def step(y, h, c0, cm, c1, regime, model, ws, out):  # _rk4 inlines _rhs four times
+        rhs._rk4(3, y, h, c0, cm, c1, regime, model, ws[0], ws[1], ws[2], ws[3], ws[4], ws[5], ws[6], out)
+
+    v = np.empty(12)
+    sig = (typeof(v), types.float64, typeof(v), typeof(v), typeof(v), typeof(np.empty(6, dtype=np.int64)),
+           typeof(v), typeof(np.empty((layout.N_WS, 12))), typeof(v))
+    step.compile(sig)
+    print(hashlib.sha256(step.inspect_llvm(sig).encode()).hexdigest())
+"""
+
+
+def test_the_inliner_without_copies_gives_the_same_llvm_ir():
+    """pgtcore/_kernel/inlining.py: an inline="always" nest of the kernel (`_rk4` and its
+    four `_rhs`) compiles to the same LLVM IR with Numba's deep copies and without them."""
+    from pgtcore._kernel import inlining
+
+    if not inlining.applies():
+        pytest.skip("this Numba's inliner is not the one the fix was read against: Numba's own is used")
+    runs = {}
+    for mode in ("off", "on"):
+        out = subprocess.run([sys.executable, "-c", textwrap.dedent(_INLINED_NEST), mode], cwd=ROOT, check=True,
+                             capture_output=True, text=True, env={**os.environ, "NUMBA_DISABLE_CACHE": "1"})
+        installed, digest = out.stdout.split()
+        runs[mode] = (installed, digest)
+    assert runs["off"][0] == "False" and runs["on"][0] == "True"
+    assert runs["on"][1] == runs["off"][1]
