@@ -61,6 +61,9 @@ SLOW = {
     # of cached code): a property of the kernel's source and of the LLVM version, which a
     # change to either is checked against in CI
     "tests/physics/test_lockstep.py::test_the_lane_loop_is_vector_code",
+    # the same property of the inliner's fix (pgtcore/_kernel/inlining.py): two processes that
+    # compile an inlined nest without the cache, 11 s
+    "tests/physics/test_kernel_cache.py::test_the_inliner_without_copies_gives_the_same_llvm_ir",
     # a drill of 20-23 s (the registry's write lock held past a study's lease): a fresh clone's
     # make test measured 467-500 s with it, the 8 minutes at the edge
     "tests/ops/test_overnight.py::test_status_says_stale_while_the_registry_cannot_be_written",

@@ -89,8 +89,9 @@ SETTINGS = [dict(method="fixed", n_transient=120, n_record=32), dict(transient_b
 @pytest.mark.parametrize("settings", SETTINGS)
 def test_lockstep_cells_equal_the_scalar_cells(p, settings):
     """80 cells on 32 lanes: lanes refilled from the block, narrowing, the scalar tail; on two
-    threads, two groups of 40 cells; and 10 cells, too few for the lanes (the scalar kernel).
-    Each against the scalar kernel on the same cells: the staged chaos verdict (settle) is
+    threads, two groups of 40 cells; and 10 cells, too few for the lanes (the scalar kernel);
+    the scalar kernel on two threads (16 parts of 5 cells). Each against the serial scalar
+    kernel without orbit sharing on the same cells: the staged chaos verdict (settle) is
     taken over the call's cells together."""
     xs, vs = np.meshgrid(np.linspace(-3, 3, 10), np.linspace(-3, 3, 8), indexing="ij")
     y0 = pgtcore.initial_states(p, xs.ravel(), vs.ravel())
@@ -98,13 +99,14 @@ def test_lockstep_cells_equal_the_scalar_cells(p, settings):
             for cells in (80, 10)}
     kinds = set(refs[80].motion.tolist())
     assert pgtcore.Integration().lanes == 32 and not K.runs_in_lanes(10, 32) and K.runs_in_lanes(11, 32)
-    for parallel, cells in ((False, 80), (True, 80), (False, 10)):
+    for kernel, parallel, cells in (("lockstep", False, 80), ("lockstep", True, 80), ("lockstep", False, 10),
+                                    ("scalar", True, 80)):
         ref = refs[cells]
-        got = pgtcore.evaluate(p, y0[:cells], parallel=parallel, kernel="lockstep", threads=2, **settings)
+        got = pgtcore.evaluate(p, y0[:cells], parallel=parallel, kernel=kernel, threads=2, **settings)
         for name in ref.keys():
             if isinstance(ref[name], np.ndarray):
                 np.testing.assert_array_equal(got[name], ref[name], err_msg=f"{name}, {cells} cells, "
-                                              f"parallel {parallel}")
+                                              f"{kernel}, parallel {parallel}")
     if settings.get("n_transient", 1) > 0 and p is SECT42:
         assert len(kinds) >= 2, kinds  # more than one kind of cell
 
