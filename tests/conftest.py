@@ -83,14 +83,13 @@ def _is_xdist_worker(config: pytest.Config) -> bool:
     return hasattr(config, "workerinput")
 
 
-_WARMUP = pytest.StashKey[tuple]()
-
-
 def pytest_sessionstart(session: pytest.Session) -> None:
-    """Start compiling the kernels once, before any test: otherwise each xdist worker, and
-    each Dask worker of each service a test starts, compiles the same kernels at once on a
-    fresh clone (minutes each, on 2 cores). The xdist workers start and collect meanwhile
-    (in the compile's idle moments); the tests wait for it in `pytest_runtestloop`."""
+    """Compile the kernels once, before any test and before `make test`'s xdist workers start:
+    otherwise each worker, and each Dask worker of each service a test starts, compiles the
+    same kernels at once on a fresh clone (minutes each, on 2 cores). The xdist workers start
+    after it: started during it (to collect in its idle moments, the tests waiting in
+    pytest_runtestloop), a fresh clone's make test took 568-580 s against 409 s, every test
+    of the run slower (README)."""
     config = session.config
     if _is_xdist_worker(config) or config.option.collectonly or not config.getoption("numprocesses", None):
         return
@@ -101,23 +100,13 @@ def pytest_sessionstart(session: pytest.Session) -> None:
         _IMPORTED_BY_THE_TESTS,)
     byte_compile = subprocess.Popen([sys.executable, "-c", imports], cwd=root, env=env, stdout=subprocess.DEVNULL,
                                     stderr=subprocess.DEVNULL, preexec_fn=lambda: os.nice(19))
-    tmp = tempfile.TemporaryDirectory()
-    signal = Path(tmp.name) / "cell-stages-compiled"
-    parts = [subprocess.Popen([sys.executable, "-m", "worker.warmup", "--part", part, flag, str(signal)],
-                              cwd=root, stdout=subprocess.DEVNULL, env=env)
-             for part, flag in (("cells", "--signal"), ("lanes", "--after"))]
-    config.stash[_WARMUP] = (parts, byte_compile, tmp)
-
-
-@pytest.hookimpl(tryfirst=True)  # before pytest-xdist hands out the first test
-def pytest_runtestloop(session: pytest.Session) -> None:
-    started = session.config.stash.get(_WARMUP, None)
-    if started is None:
-        return
-    parts, byte_compile, tmp = started
-    failed = [part.args for part in parts if part.wait() != 0]
+    with tempfile.TemporaryDirectory() as tmp:
+        signal = Path(tmp) / "cell-stages-compiled"
+        parts = [subprocess.Popen([sys.executable, "-m", "worker.warmup", "--part", part, flag, str(signal)],
+                                  cwd=root, stdout=subprocess.DEVNULL, env=env)
+                 for part, flag in (("cells", "--signal"), ("lanes", "--after"))]
+        failed = [part.args for part in parts if part.wait() != 0]
     byte_compile.wait()  # an import that failed is the tests' to report
-    tmp.cleanup()
     if failed:
         raise pytest.UsageError(f"compiling the kernels failed: {failed}")
 
