@@ -76,7 +76,8 @@ def pending_blocks(study: Study, store: StudyStore) -> list[tuple[int, int, int]
 def connect(scheduler: str | None = None, n_workers: int | None = None, *, dashboard_host: str = "127.0.0.1",
             timeout: float = 10.0) -> Iterator[Client]:
     """A client to `scheduler`, or to a LocalCluster of worker processes with one thread
-    each (Numba's threads stay at one per task; parallelism comes from the processes).
+    each (a block's kernel calls run serially on its task's thread; parallelism comes from the
+    processes).
     The local dashboard listens on loopback only: it has no authentication of its own."""
     if scheduler:
         with Client(scheduler, timeout=timeout) as client:
