@@ -163,20 +163,14 @@ def evaluate(
             K.integrate_batch_serial(n, start, icfg_run, fcfg, basis, prep.g, prep.model, prep.model_lin, no_pts,
                                      no_p, no_n, *out)
 
-    def run(rows: np.ndarray, start: np.ndarray, icfg_run: np.ndarray) -> None:
-        out = [a[rows] for a in (poincare, stats, sec, mult, final, info)]
-        parts = _parts(len(start), _threads(threads) if parallel else 1, cfg.lanes if cfg.lockstep else 0)
-        if len(parts) == 1:
-            run_part(start, out, icfg_run, not parallel and not cfg.lockstep)
-        else:  # the kernels release the GIL: the parts run at once, each on its own rows
-            with ThreadPoolExecutor(min(len(parts), _threads(threads))) as pool:
-                for done in [pool.submit(run_part, start[a:b], [o[a:b] for o in out], icfg_run, False)
-                             for a, b in parts]:
-                    done.result()
-        for a, b in zip((poincare, stats, sec, mult, final, info), out):
-            a[rows] = b
-
-    run(np.arange(cells), y0, icfg)
+    out = [poincare, stats, sec, mult, final, info]
+    parts = _parts(cells, _threads(threads) if parallel else 1, cfg.lanes if cfg.lockstep else 0)
+    if len(parts) == 1:
+        run_part(y0, out, icfg, not parallel and not cfg.lockstep)
+    else:  # the kernels release the GIL: the parts run at once, each on its own rows
+        with ThreadPoolExecutor(min(len(parts), _threads(threads))) as pool:
+            for done in [pool.submit(run_part, y0[a:b], [o[a:b] for o in out], icfg, False) for a, b in parts]:
+                done.result()
     if d < 2 * n + 2:  # the symmetric subspace: its 4 multipliers, the rest unknown
         mult = np.concatenate([mult, np.full((cells, 2 * n + 2 - d, 2), np.nan)], axis=1)
     ev = _assemble(n, cfg, prep, poincare, stats, sec, mult, final, info)
