@@ -153,23 +153,24 @@ def evaluate(
     known_pts, known_p, known_n = known_orbits.points, known_orbits.periods, known_orbits.count
     no_pts, no_p, no_n = known_pts[:0], known_p[:0], np.zeros_like(known_n)  # no orbits offered
 
-    def run_part(start: np.ndarray, out: list[np.ndarray], icfg_run: np.ndarray, share: bool) -> None:
+    def run_part(start: np.ndarray, out: list[np.ndarray], share: bool) -> None:
         if cfg.lockstep and K.runs_in_lanes(len(start), cfg.lanes):
-            K.integrate_lockstep(n, start, icfg_run, fcfg, basis, prep.g, prep.model, prep.model_lin, *out)
+            K.integrate_lockstep(n, start, icfg, fcfg, basis, prep.g, prep.model, prep.model_lin, *out)
         elif share:
-            K.integrate_batch_serial(n, start, icfg_run, fcfg, basis, prep.g, prep.model, prep.model_lin, known_pts,
+            K.integrate_batch_serial(n, start, icfg, fcfg, basis, prep.g, prep.model, prep.model_lin, known_pts,
                                      known_p, known_n, *out)
         else:  # on threads, or too few cells for the lanes: the scalar period they would run
-            K.integrate_batch_serial(n, start, icfg_run, fcfg, basis, prep.g, prep.model, prep.model_lin, no_pts,
+            K.integrate_batch_serial(n, start, icfg, fcfg, basis, prep.g, prep.model, prep.model_lin, no_pts,
                                      no_p, no_n, *out)
 
     out = [poincare, stats, sec, mult, final, info]
-    parts = _parts(cells, _threads(threads) if parallel else 1, cfg.lanes if cfg.lockstep else 0)
+    workers = _threads(threads) if parallel else 1
+    parts = _parts(cells, workers, cfg.lanes if cfg.lockstep else 0)
     if len(parts) == 1:
-        run_part(y0, out, icfg, not parallel and not cfg.lockstep)
+        run_part(y0, out, not parallel and not cfg.lockstep)
     else:  # the kernels release the GIL: the parts run at once, each on its own rows
-        with ThreadPoolExecutor(min(len(parts), _threads(threads))) as pool:
-            for done in [pool.submit(run_part, y0[a:b], [o[a:b] for o in out], icfg, False) for a, b in parts]:
+        with ThreadPoolExecutor(min(len(parts), workers)) as pool:
+            for done in [pool.submit(run_part, y0[a:b], [o[a:b] for o in out], False) for a, b in parts]:
                 done.result()
     if d < 2 * n + 2:  # the symmetric subspace: its 4 multipliers, the rest unknown
         mult = np.concatenate([mult, np.full((cells, 2 * n + 2 - d, 2), np.nan)], axis=1)

@@ -30,20 +30,16 @@ from typing import Any
 
 from numba.core import inline_closurecall
 
-# sha256 of the sources of InlineWorker.inline_function and InlineWorker.inline_ir as read
-# (numba 0.68.1); `inline_ir` copies through the module's name `copy` only in its `copy_ir`
-_VERIFIED = {
-    ("inline_function", "1b53f183"),
-    ("inline_ir", "26fd2b76"),
-}
+# sha256 (first 8 hex digits) of the sources of InlineWorker.inline_function and
+# InlineWorker.inline_ir as read (numba 0.68.1); `inline_ir` copies through the module's name
+# `copy` only in its `copy_ir`
+_VERIFIED = {"inline_function": "1b53f183", "inline_ir": "26fd2b76"}
+_NUMBAS_OWN = inline_closurecall.InlineWorker.inline_function
 
 
 def _hash_of(name: str) -> str:
     numbas = _NUMBAS_OWN if name == "inline_function" else getattr(inline_closurecall.InlineWorker, name)
     return hashlib.sha256(inspect.getsource(numbas).encode()).hexdigest()[:8]
-
-
-_NUMBAS_OWN = inline_closurecall.InlineWorker.inline_function
 
 
 class _NoCopy:
@@ -75,7 +71,7 @@ def _inline_function(self: Any, caller_ir: Any, block: Any, i: int, function: An
 
 def applies() -> bool:
     """Whether Numba's inliner is the one this fix was read against."""
-    return {(name, _hash_of(name)) for name, _ in _VERIFIED} == _VERIFIED
+    return all(_hash_of(name) == digest for name, digest in _VERIFIED.items())
 
 
 def install(on: bool = True) -> bool:

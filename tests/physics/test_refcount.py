@@ -44,7 +44,7 @@ def _rss() -> int:
 # an event loop that an earlier test module left running on a thread of this xdist worker (a
 # Dask client's, tornado's) makes cycles of its own while the calls run: a group of garbage
 # holding one of its objects is that loop's, not the call's
-_EVENT_LOOP_MODULES = ("asyncio", "_asyncio", "tornado", "distributed", "concurrent")
+_EVENT_LOOP_MODULES = ("asyncio", "_asyncio", "tornado", "distributed")  # not concurrent: evaluate's own pool
 
 
 def _not_an_event_loops(found: list) -> list:
