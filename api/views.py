@@ -136,7 +136,8 @@ def named(ds: xr.Dataset) -> xr.Dataset:
     if "attractor_label" in ds:
         ds = ds.set_coords("attractor_label")
     plain = decoded_attrs(ds.attrs)
-    for table, variables in (("motion_codes", ("motion", "attractor_motion")), ("reason_codes", ("reason",))):
+    for table, variables in (("motion_codes", ("motion", "attractor_motion")), ("reason_codes", ("reason",)),
+                             ("fate_codes", ("fate",))):
         codes = plain.get(table)
         for var in variables:
             if isinstance(codes, dict) and var in ds:

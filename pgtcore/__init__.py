@@ -10,9 +10,9 @@ from .mesh import MeshTables, geometry_of, mesh_tables, reference_load_effect, s
 from .orbits import Orbit, monodromy, period_map, shoot
 from .params import RING_MESH_STIFFNESS, RING_TOOTH_MODELS, STIFFNESS_MODELS, ParameterError, Params
 from .presets import DEFAULT_PRESET, PRESETS, Preset, preset_fields
-from .survival import EscapeRate, escape_rate, escapes_stopped, survival_curve
-from .vocabulary import (LABEL_NAMES, MOTION_NAMES, NOT_COMPUTED_LABEL, STATE_COORDS, STATE_INDEX, UNBOUNDED_LABEL,
-                         UNDETERMINED_LABEL, Motion, Reason, attractor_name, constraint_violation, state_index,
+from .survival import EscapeRate, chaotic_sets, escape_rate, escapes_stopped, horizon_periods, survival_curve
+from .vocabulary import (LABEL_NAMES, MOTION_NAMES, NOT_COMPUTED_LABEL, STATE_COORDS, STATE_INDEX, TRANSIENT_LABEL,
+                         UNBOUNDED_LABEL, UNDETERMINED_LABEL, Fate, Motion, Reason, attractor_name, constraint_violation, state_index,
                          state_names)
 
 __all__ = [
@@ -21,6 +21,7 @@ __all__ = [
     "NOT_COMPUTED_LABEL",
     "STATE_COORDS",
     "STATE_INDEX",
+    "TRANSIENT_LABEL",
     "UNBOUNDED_LABEL",
     "UNDETERMINED_LABEL",
     "attractor_name",
@@ -38,6 +39,7 @@ __all__ = [
     "Integration",
     "KnownOrbits",
     "MeshTables",
+    "Fate",
     "Motion",
     "Orbit",
     "Reason",
@@ -53,7 +55,9 @@ __all__ = [
     "dense_series",
     "effective_steps_per_period",
     "fastest_natural_frequency",
+    "chaotic_sets",
     "escape_rate",
+    "horizon_periods",
     "escapes_stopped",
     "evaluate",
     "geometry_of",

@@ -79,6 +79,19 @@ class Evaluation:
     work: np.ndarray  # (cells,) integration work in state-period equivalents (tangents count)
     steps: np.ndarray  # (cells,) RK4 steps, work x grid steps per period (event redos not counted)
     steps_per_period: int  # grid steps per period actually used (after the natural-period bound)
+    # set by settle_batch (defaults otherwise): how the cell's asymptotic fate is known
+    fate: np.ndarray | None = None  # (cells,) int8 vocabulary.Fate
+    horizon: np.ndarray | None = None  # (cells,) predictability horizon in periods (NaN: never chaotic)
+    chaos_onset: np.ndarray | None = None  # (cells,) start of the first chaotic record (-1: none)
+    chaos_box: np.ndarray | None = None  # (cells, 4) the record's box in (x_s1, v_s1) past the horizon
+
+    def __post_init__(self) -> None:
+        cells = len(self.period)
+        defaults = {"fate": np.zeros(cells, dtype=np.int8), "horizon": np.full(cells, np.nan),
+                    "chaos_onset": np.full(cells, -1, dtype=np.int64), "chaos_box": np.full((cells, 4), np.nan)}
+        for name, value in defaults.items():
+            if getattr(self, name) is None:
+                object.__setattr__(self, name, value)
 
     def __getitem__(self, key: str) -> np.ndarray:
         return getattr(self, key)
@@ -182,7 +195,8 @@ def evaluate(
 
 def settle_batch(params: Params, ev: Evaluation, *, known_orbits: KnownOrbits | None = None, parallel: bool = False,
                  threads: int | None = None, slice_cells: int | None = None,
-                 between_slices: Callable[[], None] | None = None, **settings: object) -> Evaluation:
+                 between_slices: Callable[[], None] | None = None, follow_share: float | None = None,
+                 **settings: object) -> Evaluation:
     """Chaos verdicts that hold: the staged rule over a whole batch of cells at one parameter set.
 
     Where Sect. 4.2's main study lives most cells wander chaotically for hundreds to
@@ -209,8 +223,15 @@ def settle_batch(params: Params, ev: Evaluation, *, known_orbits: KnownOrbits | 
     `slice_cells`: a stage advances its cells at most this many per evaluate call (the same
     result: the cells are independent but for the orbits offered, in the same order), with
     `between_slices()` called before each call; it may raise to abandon the batch (a
-    cancelled study: most of a chaotic block's work is here, after its first records)."""
-    from .survival import settle_verdicts
+    cancelled study: most of a chaotic block's work is here, after its first records).
+
+    Past its predictability horizon (`survival.horizon_periods`: ln(1 / eps_machine) /
+    lambda periods on the chaotic set, lambda from the cell's own record) a chaotic cell's
+    fate no longer depends on its initial value at double precision. Of such cells a share
+    `follow_share` of each chaotic set (default fate_samples / cells, at least one per set;
+    all with fate_samples = 0) is followed on as the set's samples, the rest stop there
+    (`survival.FateRule`); `fate`, `horizon`, `chaos_onset` and `chaos_box` say which."""
+    from .survival import FateRule, settle_verdicts
 
     cfg = Integration(**settings)  # type: ignore[arg-type]
     if cfg.method != "shooting":
@@ -237,8 +258,17 @@ def settle_batch(params: Params, ev: Evaluation, *, known_orbits: KnownOrbits | 
         for name, value in before.items():
             fields_[name][rows] += value
 
+    cells = len(fields_["period"])
+    if follow_share is None:
+        follow_share = 1.0 if cfg.fate_samples == 0 else min(1.0, cfg.fate_samples / max(cells, 1))
+    n = params.n_planets
+    poincare = fields_["poincare"]  # updated in place by every stage: the record the rule reads
+    fates = FateRule(lyapunov=fields_["lyapunov"], lyapunov_err=fields_["lyapunov_err"], x=poincare[:, :, 0],
+                     v=poincare[:, :, n], period_length=2.0 * np.pi / params.omega, record=cfg.n_record,
+                     share=float(follow_share))
     settle_verdicts(fields_["motion"], fields_["reason"], fields_["period"], fields_["transient_periods"],
-                    cfg.transient_budget, float(min(cfg.probe_start, cfg.transient_budget)), advance)
+                    cfg.transient_budget, float(min(cfg.probe_start, cfg.transient_budget)), advance, fates)
+    fields_.update(fate=fates.fate, horizon=fates.horizon, chaos_onset=fates.onset, chaos_box=fates.boxes)
     return Evaluation(**fields_)
 
 

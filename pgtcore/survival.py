@@ -14,6 +14,7 @@ se(kappa) = p / sqrt(d (1 - p)). Without an escape, kappa < -ln(0.05) / E at 95 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Callable
@@ -21,11 +22,25 @@ from typing import Callable
 import numpy as np
 
 from . import _kernel as K
+from .vocabulary import Fate, Reason
 
 # -ln(0.05): the 95 % upper bound of a Poisson rate after zero events per unit exposure
 ZERO_ESCAPE_BOUND = -math.log(0.05)
 # significance of the plateau test (a survival curve that stopped decaying)
 PLATEAU_LEVEL = 0.05
+# ln(1 / eps_machine) = 52 ln 2: e-folds that grow a double's rounding (2^-52 relative) to the
+# size of the state itself; a trajectory that has spent this many e-folds on a chaotic set no
+# longer depends on its initial value at double precision (Hammel, Yorke and Grebogi 1988)
+PRECISION_EFOLDS = -math.log(float(np.finfo(np.float64).eps))
+# the exponent a horizon is taken from: the record's estimate less this many standard errors
+# (a lower bound on lambda, so a longer horizon: a cell is called unpredictable later, never sooner)
+HORIZON_SIGMAS = 2.0
+# two cells' records lie on one chaotic set when their boxes in the section overlap by at least
+# this share of the smaller box (cells sampling one natural measure give nearly the same box)
+SET_OVERLAP = 0.25
+# the golden ratio's fractional part: i * GOLDEN mod 1 spreads the followed cells evenly over a
+# block's cells, whatever their number (a low-discrepancy, deterministic choice)
+GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 
 
 @dataclass(frozen=True)
@@ -148,9 +163,157 @@ def cells_escape_rate(motion: np.ndarray, times: np.ndarray, start: float) -> Es
     return escape_rate(np.asarray(times).ravel()[computed], escaped_cells(motion[computed]), start)
 
 
+def horizon_periods(lam_T: np.ndarray, err_T: np.ndarray) -> np.ndarray:
+    """The predictability horizon in periods, ln(1 / eps_machine) / lambda_lo, of cells whose
+    record has the exponent `lam_T` per period with standard error `err_T`: lambda_lo is the
+    estimate less HORIZON_SIGMAS standard errors; inf where lambda_lo <= 0 (no horizon)."""
+    err = np.asarray(err_T, dtype=float)
+    lam = np.asarray(lam_T, dtype=float) - HORIZON_SIGMAS * np.where(np.isnan(err), np.inf, err)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(np.isfinite(lam) & (lam > 0), PRECISION_EFOLDS / np.where(lam > 0, lam, 1.0), np.inf)
+
+
+def record_boxes(x: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """(cells, 4) boxes [x_min, x_max, v_min, v_max] of records (cells, points) in a section."""
+    x, v = np.asarray(x, dtype=float), np.asarray(v, dtype=float)
+    return np.stack([x.min(axis=1), x.max(axis=1), v.min(axis=1), v.max(axis=1)], axis=1)
+
+
+def chaotic_sets(boxes: np.ndarray, overlap: float = SET_OVERLAP) -> np.ndarray:
+    """Which chaotic set each record lies on: records whose boxes (record_boxes) overlap by at
+    least `overlap` of the smaller box are on one set (and so, transitively, are their
+    partners). Returns set ids 0, 1, ... in the order of each set's first record. A box of
+    zero width in one coordinate counts that coordinate as overlapping when the intervals
+    touch. Separated sets are told apart; sets whose boxes interleave are not (docs/model.md)."""
+    b = np.asarray(boxes, dtype=float).reshape(-1, 4)
+    count = len(b)
+    parent = np.arange(count)
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    def share(lo1: np.ndarray, hi1: np.ndarray, lo2: float, hi2: float) -> np.ndarray:
+        inter = np.clip(np.minimum(hi1, hi2) - np.maximum(lo1, lo2), 0.0, None)
+        width = np.minimum(hi1 - lo1, hi2 - lo2)
+        touch = np.minimum(hi1, hi2) >= np.maximum(lo1, lo2)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return np.where(width > 0, inter / np.where(width > 0, width, 1.0), touch.astype(float))
+
+    for i in range(count):
+        if not np.isfinite(b[i]).all():
+            continue
+        j = np.arange(i + 1, count)
+        together = (share(b[j, 0], b[j, 1], b[i, 0], b[i, 1]) * share(b[j, 2], b[j, 3], b[i, 2], b[i, 3])
+                    >= overlap) & np.isfinite(b[j]).all(axis=1)
+        for k in j[together]:
+            ri, rk = root(i), root(int(k))
+            if ri != rk:
+                parent[max(ri, rk)] = min(ri, rk)
+    roots = np.array([root(i) for i in range(count)], dtype=np.int64)
+    _, ids = np.unique(roots, return_inverse=True)
+    return ids.astype(np.int64)
+
+
+def follow_mask(indices: np.ndarray, share: float) -> np.ndarray:
+    """Which of the cells `indices` (positions in their batch) are followed when a share
+    `share` of a set's unpredictable cells is: frac((i + 1) GOLDEN) < share, an even,
+    deterministic spread over the batch that a resume reproduces."""
+    i = np.asarray(indices, dtype=float)
+    return np.mod((i + 1.0) * GOLDEN, 1.0) < share
+
+
+@dataclass
+class FateRule:
+    """What settle_verdicts needs to stop following cells past their predictability horizon.
+
+    The arrays are the batch's (cells,) and are read as the stages update them: `lyapunov`
+    and `lyapunov_err` per unit time over each cell's last record, `x` and `v` its record's
+    points in the section (cells, points). `share` of each chaotic set's unpredictable cells
+    is followed on (at least one per set); the others stop. Filled in: `fate`
+    (vocabulary.Fate), `horizon` (periods), `onset` (start of the first chaotic record,
+    -1 if none) and `boxes` (the record's box when the cell passed its horizon)."""
+
+    lyapunov: np.ndarray
+    lyapunov_err: np.ndarray
+    x: np.ndarray
+    v: np.ndarray
+    period_length: float  # T, so that lambda T is the exponent per period
+    record: int  # periods of a record (the chaotic record starts this long before its end)
+    share: float
+    fate: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, dtype=np.int8))
+    horizon: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
+    onset: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    boxes: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 4)))
+
+    def start(self, cells: int) -> None:
+        self.fate = np.zeros(cells, dtype=np.int8)
+        self.horizon = np.full(cells, np.nan)
+        self.onset = np.full(cells, -1, dtype=np.int64)
+        self.boxes = np.full((cells, 4), np.nan)
+
+    def sort(self, chaotic: np.ndarray, times: np.ndarray, now: int) -> np.ndarray:
+        """At a stage `now` of the provisional chaotic cells `chaotic` (batch positions): note
+        their onsets and horizons, and decide for those newly past their horizon which are
+        followed. Returns the cells that stop here."""
+        first = chaotic[self.onset[chaotic] < 0]
+        self.onset[first] = np.maximum(times[first] - self.record, 0)
+        h = horizon_periods(self.lyapunov[chaotic] * self.period_length,
+                            self.lyapunov_err[chaotic] * self.period_length)
+        self.horizon[chaotic] = h
+        past = chaotic[(self.fate[chaotic] == Fate.PREDICTABLE) & (now - self.onset[chaotic] >= h)]
+        if not past.size:
+            return past
+        self.boxes[past] = record_boxes(self.x[past], self.v[past])
+        sorted_ = np.flatnonzero(self.fate != Fate.PREDICTABLE)
+        pool = np.concatenate([sorted_, past])
+        ids = chaotic_sets(self.boxes[pool])
+        new_ids = ids[len(sorted_):]
+        for s in np.unique(new_ids):
+            members = past[new_ids == s]
+            chosen = follow_mask(members, self.share)
+            already = (self.fate[sorted_[ids[:len(sorted_)] == s]] == Fate.FOLLOWED).any()
+            if not chosen.any() and not already:
+                chosen[0] = True  # every set has a sample to tell where it leads
+            self.fate[members[chosen]] = Fate.FOLLOWED
+            self.fate[members[~chosen]] = Fate.STOPPED
+        return past[self.fate[past] == Fate.STOPPED]
+
+    def finish(self, motion: np.ndarray, reason: np.ndarray, period: np.ndarray) -> None:
+        """The stopped cells' verdict once every followed cell is decided: a set all of whose
+        followed cells stood as chaotic (or quasi-periodic) is an attractor as far as the
+        budget shows, and its stopped cells share that verdict; a set any of whose followed
+        cells escaped, or stayed a transient at the budget, is a transient chaotic set, and
+        its stopped cells are UNDETERMINED with Reason.PAST_HORIZON: their fate is the set's
+        exit distribution."""
+        sorted_ = np.flatnonzero(self.fate != Fate.PREDICTABLE)
+        if not sorted_.size:
+            return
+        ids = chaotic_sets(self.boxes[sorted_])
+        for s in np.unique(ids):
+            members = sorted_[ids == s]
+            followed = members[self.fate[members] == Fate.FOLLOWED]
+            stopped = members[self.fate[members] == Fate.STOPPED]
+            stood = ((motion[followed] == K.M_CHAOTIC) | (motion[followed] == K.M_QUASIPERIODIC)).all()
+            if followed.size and stood:
+                continue
+            motion[stopped] = K.M_UNDETERMINED
+            reason[stopped] = Reason.PAST_HORIZON
+            period[stopped] = 0
+
+
 def settle_verdicts(motion: np.ndarray, reason: np.ndarray, period: np.ndarray, times: np.ndarray, budget: int,
-                    start: float, advance: Callable[[np.ndarray, int, int], None]) -> None:
+                    start: float, advance: Callable[[np.ndarray, int, int], None],
+                    fates: FateRule | None = None) -> None:
     """The staged chaos verdict (pgtcore.settle_batch) on a batch's arrays, in place.
+
+    With `fates`, a provisional chaotic cell past its predictability horizon (FateRule.sort)
+    is either followed on as its set's sample or stops where it is: following it further
+    would only add one draw of where the set's escapes lead. Stopped cells are censored at
+    their stop (the choice does not depend on their future, so the escape statistics stay
+    unbiased) and get their verdict from their set's followed cells (FateRule.finish).
 
     `times[i]` is how far cell i has been integrated (its escape time once captured);
     chaotic and quasi-periodic cells are provisional. `advance(rows, now, target)` goes on
@@ -160,6 +323,9 @@ def settle_verdicts(motion: np.ndarray, reason: np.ndarray, period: np.ndarray, 
     least as far when they are."""
     confirmed = np.zeros(motion.shape, dtype=bool)
     judged = np.zeros(motion.shape, dtype=bool)  # had a provisional verdict at some stage
+    parked = np.zeros(motion.shape, dtype=bool)  # stopped past the horizon, verdict at the end
+    if fates is not None:
+        fates.start(len(motion))
 
     def verdict() -> np.ndarray:
         return (motion == K.M_CHAOTIC) | (motion == K.M_QUASIPERIODIC)
@@ -172,8 +338,10 @@ def settle_verdicts(motion: np.ndarray, reason: np.ndarray, period: np.ndarray, 
 
     while True:
         judged |= verdict()
-        pending = np.flatnonzero((verdict() & ~confirmed) | stalled())
+        pending = np.flatnonzero((verdict() & ~confirmed & ~parked) | stalled())
         if not pending.size:
+            if fates is not None:
+                fates.finish(motion, reason, period)
             return
         now = int(times[pending].min())
         group = pending[times[pending] == now]
@@ -191,6 +359,10 @@ def settle_verdicts(motion: np.ndarray, reason: np.ndarray, period: np.ndarray, 
             confirmed[chaotic] = True
         else:
             rows = group
+            if fates is not None and chaotic.size:
+                stop = fates.sort(chaotic[motion[chaotic] == K.M_CHAOTIC], times, now)
+                parked[stop] = True
+                rows = rows[~parked[rows]]
         if rows.size:
             advance(rows, now, min(2 * now, budget))
             if (times[rows] <= now).any():

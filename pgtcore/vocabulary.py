@@ -45,6 +45,22 @@ class Reason(IntEnum):
     # still chaotic at the budget while other cells of its parameter value kept escaping from
     # chaos in the last stage: a chaotic transient the budget cannot tell from an attractor
     TRANSIENT = 6
+    # chaotic past its predictability horizon (ln(1/eps_machine) / lambda periods on the chaotic
+    # set): its fate at double precision is a sample, so it is not followed; its asymptotic fate
+    # is the exit distribution of its chaotic set, measured on the cells followed to escape
+    PAST_HORIZON = 7
+
+
+class Fate(IntEnum):
+    """How a cell's asymptotic fate is known. PREDICTABLE: the cell settled (or stood) before
+    its predictability horizon, or never wandered on a chaotic set: its own label is exact.
+    FOLLOWED: past its horizon on a chaotic set and followed on as one of the set's samples:
+    where it went is one draw of the set's exit distribution. STOPPED: past its horizon and
+    not followed: its fate is the set's exit distribution."""
+
+    PREDICTABLE = 0
+    FOLLOWED = 1
+    STOPPED = 2
 
 
 MOTION_NAMES = {Motion.UNDETERMINED: "undetermined", Motion.PERIODIC: "periodic",
@@ -55,9 +71,15 @@ REASON_NAMES = {r: r.name.lower().replace("_", " ") for r in Reason}
 NOT_COMPUTED_LABEL = -1  # cell not computed yet
 UNBOUNDED_LABEL = -2  # diverged
 UNDETERMINED_LABEL = -3  # not an attractor: the cell's motion was not resolved (see its reason)
-LABEL_NAMES = {NOT_COMPUTED_LABEL: "not computed", UNBOUNDED_LABEL: "unbounded", UNDETERMINED_LABEL: "undetermined"}
+# past its predictability horizon on a transient chaotic set: no individual fate, the set's
+# exit distribution instead (the store's fate_exit_* tables)
+TRANSIENT_LABEL = -4
+LABEL_NAMES = {NOT_COMPUTED_LABEL: "not computed", UNBOUNDED_LABEL: "unbounded", UNDETERMINED_LABEL: "undetermined",
+               TRANSIENT_LABEL: "chaotic transient"}
+RESERVED_OFFSET = -TRANSIENT_LABEL  # label + RESERVED_OFFSET >= 0 for every label, reserved ones first
 # in figures and on the page an undetermined cell is said to be what it is for a reader of a basin map
-LABEL_DISPLAY = {**LABEL_NAMES, UNDETERMINED_LABEL: "not converged (undetermined)"}
+LABEL_DISPLAY = {**LABEL_NAMES, UNDETERMINED_LABEL: "not converged (undetermined)",
+                 TRANSIENT_LABEL: "transient chaotic set (fate: its exit distribution)"}
 
 
 def stored_codes(codes: type[IntEnum]) -> dict[str, str]:
@@ -101,11 +123,14 @@ def constraint_violation(y: np.ndarray, n_planets: int, atol: float = 1e-9) -> n
 
 
 __all__ = [
+    "Fate",
     "LABEL_DISPLAY",
     "LABEL_NAMES",
     "MOTION_NAMES",
     "NOT_COMPUTED_LABEL",
     "REASON_NAMES",
+    "RESERVED_OFFSET",
+    "TRANSIENT_LABEL",
     "STATE_COORDS",
     "STATE_INDEX",
     "UNBOUNDED_LABEL",

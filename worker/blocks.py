@@ -11,7 +11,7 @@ import numpy as np
 import pgtcore
 from pgtcore.evaluate import KNOWN_ORBITS
 
-from .store import CELL_VARIABLES, StudyStore
+from .store import CELL_VARIABLES, POSTPROCESSED, StudyStore
 from .study import Study
 
 # A slice is one pgtcore.evaluate call: the cancel flag is checked between slices, so its
@@ -25,7 +25,7 @@ MIN_SLICE, MAX_SLICE = 1, 64
 
 def cell_outputs(r: pgtcore.Evaluation, poincare_index: list[int]) -> dict[str, np.ndarray]:
     """The store's per-cell variables from one evaluation (cells first)."""
-    out = {name: r[name] for name in CELL_VARIABLES if name not in ("label", "poincare", "multiplier_re", "multiplier_im")}
+    out = {name: r[name] for name in CELL_VARIABLES if name not in POSTPROCESSED | {"poincare", "multiplier_re", "multiplier_im"}}
     out["poincare"] = r.poincare[:, :, poincare_index]
     out["multiplier_re"] = r.multipliers.real
     out["multiplier_im"] = r.multipliers.imag
@@ -52,8 +52,22 @@ class Cancelled(Exception):
     """The study's cancel flag was seen between two slices."""
 
 
+def follow_share(study: Study) -> float:
+    """The share of a chaotic set's unpredictable cells a block follows on (pgtcore.settle_batch):
+    fate_samples of the cells of one scan value, split over its blocks by their cells, so that
+    a scan value follows ~fate_samples cells (at least one per set and block) however it is
+    chunked. A sampled study counts one round's cells (its first round is judged alone)."""
+    samples = int(study.spec.integration.fate_samples)
+    if samples == 0:
+        return 1.0
+    cells = study.shape[1] * study.shape[2]
+    if study.spec.samples is not None:
+        cells = min(cells, study.spec.samples.round_size)
+    return min(1.0, samples / max(cells, 1))
+
+
 def evaluate_sliced(params: pgtcore.Params, y0: np.ndarray, settings: dict, size: int,
-                    stop: Callable[[], bool] | None = None) -> pgtcore.Evaluation:
+                    stop: Callable[[], bool] | None = None, share: float | None = None) -> pgtcore.Evaluation:
     """pgtcore.evaluate on all rows of `y0`, `size` cells per call, with one KnownOrbits
     shared by the calls: the same result as one call on all rows (later cells are offered
     the orbits earlier ones found, in the same order). `stop()` is asked before every slice;
@@ -82,7 +96,7 @@ def evaluate_sliced(params: pgtcore.Params, y0: np.ndarray, settings: dict, size
 
     cancelled()
     return pgtcore.settle_batch(params, whole, known_orbits=known, slice_cells=size, between_slices=cancelled,
-                                **settings)
+                                follow_share=share, **settings)
 
 
 def evaluate_block(store_url: str, block: tuple[int, int, int], storage_options: dict | None = None) -> dict:
@@ -105,6 +119,7 @@ def evaluate_block(store_url: str, block: tuple[int, int, int], storage_options:
     spec = study.spec
     settings = spec.integration.kernel_settings()
     size = slice_cells(study)
+    share = follow_share(study)
     _, bx, by = block
     scan_blocks = range(study.block_grid[0]) if spec.mode == "continuation" else [block[0]]
     idx = study.poincare_index()
@@ -121,10 +136,10 @@ def evaluate_block(store_url: str, block: tuple[int, int, int], storage_options:
                 bad = ~np.isfinite(final).all(axis=1)
                 state = np.where(bad[:, None], start_states, final)
                 continue
-            out = {name: [] for name in CELL_VARIABLES if name != "label"}
+            out = {name: [] for name in CELL_VARIABLES if name not in POSTPROCESSED}
             for k in range(ss.start, ss.stop):
                 y0 = start_states if (spec.mode == "grid" or state is None) else state
-                r = evaluate_sliced(study.params_at(k), y0, settings, size, store.cancel_requested)
+                r = evaluate_sliced(study.params_at(k), y0, settings, size, store.cancel_requested, share)
                 final = r.final_state
                 if spec.mode == "continuation":
                     bad = ~np.isfinite(final).all(axis=1)

@@ -13,24 +13,32 @@ import numpy as np
 import zarr
 
 import pgtcore
+from pgtcore.vocabulary import TRANSIENT_LABEL
 from pgtcore.survival import cells_escape_rate, escaped_cells, survival_curve
 
-from .attractors import (NOT_COMPUTED_LABEL, UNBOUNDED_LABEL, UNDETERMINED_LABEL, Attractor, Continuation, Event,
-                         basin_entropy, continue_orbit, label_cells, link_scan, match_continuations)
+from .attractors import (NOT_COMPUTED_LABEL, UNBOUNDED_LABEL, UNDETERMINED_LABEL, Attractor, ChaoticSet, Continuation,
+                         Event, asymptotic_fractions, basin_entropy, continue_orbit, label_cells, link_scan,
+                         match_continuations, resolve_fates, wilson)
 from .sampling import fraction_error
 from .store import INDEX_COORDS, StudyStore, zarr_attrs, variable_attrs
 
-ChunkResult = tuple[list[list[Attractor]], list[dict[int, object]]]  # catalogues, continued orbits
+# catalogues, continued orbits, chaotic sets (per scan value of the chunk)
+ChunkResult = tuple[list[list[Attractor]], list[dict[int, object]], list[list[ChaoticSet]]]
 
 
-def label_slice(root: zarr.Group, k: int) -> tuple[np.ndarray, list[Attractor]]:
-    """Labels and catalogue of scan value k from the stored cells."""
+def label_slice(root: zarr.Group, k: int) -> tuple[np.ndarray, list[Attractor], np.ndarray, list[ChaoticSet]]:
+    """Labels, catalogue, exit labels and chaotic sets of scan value k from the stored cells:
+    the cells past their predictability horizon get their set's fate (attractors.resolve_fates),
+    and each attractor counts the cells that keep its label."""
     cut = {name: root[name][k] for name in ("poincare", "period", "motion", "dsr", "final_state", "multiplier_re",
-                                            "multiplier_im", "grazing", "lyapunov")}
+                                            "multiplier_im", "grazing", "lyapunov", "fate", "chaos_box")}
     nx, ny = cut["period"].shape
     flat = {name: v.reshape((nx * ny,) + v.shape[2:]) for name, v in cut.items()}
     labels, catalogue = label_computed(flat)
-    return labels.reshape(nx, ny), catalogue
+    labels, exits, sets = resolve_fates(labels, flat["fate"], flat["chaos_box"].astype(float), flat["motion"], k)
+    for a in catalogue:
+        a.cells = int((labels == a.label).sum())
+    return labels.reshape(nx, ny), catalogue, exits.reshape(nx, ny), sets
 
 
 def label_computed(flat: dict[str, np.ndarray]) -> tuple[np.ndarray, list[Attractor]]:
@@ -73,11 +81,14 @@ def label_chunk(store_url: str, scan_chunk: int, storage_options: dict | None = 
     s = ss.stop - ss.start
     nx, ny = study.shape[1], study.shape[2]
     labels = np.empty((s, nx, ny), dtype=np.int32)
-    catalogues = []
+    exits = np.empty((s, nx, ny), dtype=np.int32)
+    catalogues, sets = [], []
     for j, k in enumerate(range(ss.start, ss.stop)):
-        labels[j], cat = label_slice(root, k)
+        labels[j], cat, exits[j], found = label_slice(root, k)
         catalogues.append(cat)
+        sets.append(found)
     root["label"][ss] = labels
+    root["exit_label"][ss] = exits
     settings = study.spec.integration.kernel_settings()
     orbits = []
     for j, k in enumerate(range(ss.start, ss.stop)):
@@ -86,7 +97,7 @@ def label_chunk(store_url: str, scan_chunk: int, storage_options: dict | None = 
             orbits.append({a.label: continue_orbit(a, nxt, settings) for a in catalogues[j]})
         else:
             orbits.append({})
-    return catalogues, orbits
+    return catalogues, orbits, sets
 
 
 def label_store(store_url: str, client=None, storage_options: dict | None = None) -> None:
@@ -101,12 +112,14 @@ def label_store(store_url: str, client=None, storage_options: dict | None = None
         per_chunk = client.gather(futures)
     else:
         per_chunk = [label_chunk(store_url, c, storage_options) for c in chunks]
-    catalogues = [cat for cats, _ in per_chunk for cat in cats]
-    orbits = [orb for _, orbs in per_chunk for orb in orbs]
+    catalogues = [cat for cats, _, _ in per_chunk for cat in cats]
+    orbits = [orb for _, orbs, _ in per_chunk for orb in orbs]
+    sets = [found for _, _, per_value in per_chunk for found in per_value]
     root = store.group("r+")
     labels = [root["label"][k].ravel() for k in range(study.shape[0])]
     events, continuations = link_slices(study, catalogues, labels, orbits)
     _write_tables(root, study, catalogues, labels, events, continuations, store.sampling_state())
+    _write_fate_tables(root, study, catalogues, labels, sets)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", category=UserWarning)
         zarr.consolidate_metadata(store._mapper())
@@ -293,3 +306,93 @@ def escape_tables(root: zarr.Group, study) -> dict[str, tuple[np.ndarray, tuple[
         "survival": (survival, ("scan", "survival_time")),
         "survival_time": (times_grid, ("survival_time",)),
     }
+
+
+FATE_DOCS = {
+    "attractor_fraction_asymptotic": {"description": "basin fraction as t -> infinity: the attractor's predictable "
+                                      "cells plus the cells of every transient chaotic set times the set's exit "
+                                      "share to it (docs/model.md, fates)"},
+    "attractor_fraction_asymptotic_err": {"description": "standard error of attractor_fraction_asymptotic: the "
+                                          "initial values' binomial error and the exit shares' sampling error"},
+    "n_past_horizon": {"description": "cells past their predictability horizon on a transient chaotic set "
+                       "(label -4): their fate is their set's exit distribution"},
+    "n_followed": {"description": "cells followed on past their horizon as their sets' samples"},
+    "unbounded_fraction_asymptotic": {"description": "share of the cells that diverge, as t -> infinity"},
+    "unbounded_fraction_asymptotic_err": {"description": "its standard error"},
+    "undetermined_fraction_asymptotic": {"description": "share of the cells whose fate is not known as t -> "
+                                         "infinity: undetermined cells and transient sets whose followed cells "
+                                         "never escaped"},
+    "undetermined_fraction_asymptotic_err": {"description": "its standard error"},
+    "fate_set_scan": {"description": "scan index of the chaotic set"},
+    "fate_set_cells": {"description": "past-horizon cells on the set (followed and stopped)"},
+    "fate_set_followed": {"description": "cells of the set followed on to their escape or the budget"},
+    "fate_set_escapes": {"description": "followed cells that escaped (the exit shares' sample size)"},
+    "fate_set_censored": {"description": "followed cells still on the set at the budget"},
+    "fate_set_attractor": {"description": "label of the chaotic attractor the set is (its followed cells all stood "
+                           "on it), -1 for a transient set"},
+    "fate_set_box": {"description": "the set's box [x_min, x_max, v_min, v_max] in the section (x_s1, v_s1)"},
+    "fate_exit_set": {"description": "row of the chaotic set (fate_set) the exit is of"},
+    "fate_exit_scan": {"description": "scan index of the exit's set"},
+    "fate_exit_label": {"description": "where the escapes lead: attractor label at the scan value, -2 unbounded"},
+    "fate_exit_count": {"description": "followed cells of the set that escaped there"},
+    "fate_exit_share": {"description": "exit share: fate_exit_count / fate_set_escapes"},
+    "fate_exit_share_low": {"description": "95 % Wilson interval of the exit share, lower end"},
+    "fate_exit_share_high": {"description": "95 % Wilson interval of the exit share, upper end"},
+}
+
+
+def _write_fate_tables(root: zarr.Group, study, catalogues: list[list[Attractor]], labels: list[np.ndarray],
+                       sets: list[list[ChaoticSet]]) -> None:
+    """The chaotic sets, their exit distributions and the basin fractions as t -> infinity."""
+    s = study.shape[0]
+    asym, asym_err = [], []
+    reserved = {UNBOUNDED_LABEL: (np.full(s, np.nan), np.full(s, np.nan)),
+                UNDETERMINED_LABEL: (np.full(s, np.nan), np.full(s, np.nan))}
+    for k in range(s):
+        targets = [a.label for a in catalogues[k]] + list(reserved)
+        f, err = asymptotic_fractions(labels[k], sets[k], targets)
+        asym += list(f[: len(catalogues[k])])
+        asym_err += list(err[: len(catalogues[k])])
+        for i, label in enumerate(reserved):
+            reserved[label][0][k], reserved[label][1][k] = f[len(catalogues[k]) + i], err[len(catalogues[k]) + i]
+    rows = [c for per in sets for c in per]
+    exits = [(i, c, label, count) for i, c in enumerate(rows) for label, count in sorted(c.exits.items())]
+    bounds = np.array([wilson(count, c.escapes) for _, c, _, count in exits]).reshape(-1, 2)
+    arrays = {
+        "attractor_fraction_asymptotic": (np.array(asym, dtype=np.float64), ("attractor",)),
+        "attractor_fraction_asymptotic_err": (np.array(asym_err, dtype=np.float64), ("attractor",)),
+        "n_past_horizon": (np.array([int((lab == TRANSIENT_LABEL).sum()) for lab in labels], dtype=np.int32),
+                           ("scan",)),
+        "n_followed": (np.array([sum(c.followed for c in per) for per in sets], dtype=np.int32), ("scan",)),
+        "unbounded_fraction_asymptotic": (reserved[UNBOUNDED_LABEL][0], ("scan",)),
+        "unbounded_fraction_asymptotic_err": (reserved[UNBOUNDED_LABEL][1], ("scan",)),
+        "undetermined_fraction_asymptotic": (reserved[UNDETERMINED_LABEL][0], ("scan",)),
+        "undetermined_fraction_asymptotic_err": (reserved[UNDETERMINED_LABEL][1], ("scan",)),
+        "fate_set_scan": (np.array([c.scan for c in rows], dtype=np.int32), ("fate_set",)),
+        "fate_set_cells": (np.array([c.cells for c in rows], dtype=np.int32), ("fate_set",)),
+        "fate_set_followed": (np.array([c.followed for c in rows], dtype=np.int32), ("fate_set",)),
+        "fate_set_escapes": (np.array([c.escapes for c in rows], dtype=np.int32), ("fate_set",)),
+        "fate_set_censored": (np.array([c.censored for c in rows], dtype=np.int32), ("fate_set",)),
+        "fate_set_attractor": (np.array([-1 if c.attractor is None else c.attractor for c in rows], dtype=np.int32),
+                               ("fate_set",)),
+        "fate_set_box": (np.array([c.box for c in rows], dtype=np.float64).reshape(-1, 4), ("fate_set", "box")),
+        "fate_exit_set": (np.array([i for i, _, _, _ in exits], dtype=np.int32), ("fate_exit",)),
+        "fate_exit_scan": (np.array([c.scan for _, c, _, _ in exits], dtype=np.int32), ("fate_exit",)),
+        "fate_exit_label": (np.array([label for _, _, label, _ in exits], dtype=np.int32), ("fate_exit",)),
+        "fate_exit_count": (np.array([count for _, _, _, count in exits], dtype=np.int32), ("fate_exit",)),
+        "fate_exit_share": (np.array([count / c.escapes for _, c, _, count in exits], dtype=np.float64),
+                            ("fate_exit",)),
+        "fate_exit_share_low": (bounds[:, 0].astype(np.float64), ("fate_exit",)),
+        "fate_exit_share_high": (bounds[:, 1].astype(np.float64), ("fate_exit",)),
+        "fate_set": (np.arange(len(rows), dtype=np.int32), ("fate_set",)),
+        "fate_exit": (np.arange(len(exits), dtype=np.int32), ("fate_exit",)),
+    }
+    names = study.spec.dimension_names()
+    for name, (values_, dims) in arrays.items():
+        arr = root.create_array(name, shape=values_.shape, chunks=tuple(max(1, n) for n in values_.shape),
+                                dtype=values_.dtype, dimension_names=tuple(names.get(d, d) for d in dims),
+                                overwrite=True)
+        if values_.size:
+            arr[...] = values_
+        if name in FATE_DOCS:
+            arr.attrs.update(FATE_DOCS[name])

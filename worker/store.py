@@ -40,13 +40,14 @@ from api.spec import SCAN_POINT, StudySpec
 from .study import Study
 
 CELL_DIMS = ("scan", "x", "y")
+# 5: fates past the predictability horizon (fate, horizon, chaos_box, exit_label, fate tables);
 # 4: the store in the study's names with CF attrs (cells as in 3); 3: staged chaos verdicts, escape rates;
 # 2: shooting classification, multipliers, sections; 1: fixed transient
-FORMAT_VERSION = 4
-SAME_CELLS = {3: "names"}  # older formats whose cells are computed as now: `pgt migrate` renames them
-FLAGGED = {"motion": "motion_codes", "reason": "reason_codes"}  # cell variables with a code table
+FORMAT_VERSION = 5
+SAME_CELLS: dict[int, str] = {}  # older formats whose cells are computed as now: `pgt migrate` renames them
+FLAGGED = {"motion": "motion_codes", "reason": "reason_codes", "fate": "fate_codes"}  # cell variables with a code table
 SECTION_FIELDS = ("section", "period", "phase", "v_s1")
-POSTPROCESSED = {"label"}  # cell variables written after the blocks, not by them
+POSTPROCESSED = {"label", "exit_label"}  # cell variables written after the blocks, not by them
 CHECKSUMS = "checksums.json"  # the seal of a finished study: its blocks and its other objects' checksums
 
 # name: (dtype, extra dims, fill value, description)
@@ -84,7 +85,17 @@ CELL_VARIABLES: dict[str, tuple[str, tuple[str, ...], object, str]] = {
     "transient_periods": ("i4", (), -1, "periods integrated: the capture time of a periodic cell (its transient), else the time of final_state (the end of the last record)"),
     "record_periods": ("i4", (), -1, "periods the rates are taken over (the cycle if periodic)"),
     "steps": ("i8", (), -1, "RK4 steps spent on the cell (tangent integrations included)"),
-    "label": ("i4", (), -1, "attractor label within the scan value, -1 before labelling"),
+    "fate": ("i1", (), -1, "how the cell's asymptotic fate is known (fate_codes): predictable, its own label; "
+             "followed or stopped past its predictability horizon on a chaotic set, the set's exit distribution"),
+    "horizon": ("f4", (), np.nan, "predictability horizon ln(1/eps_machine) / lambda_lo on the chaotic set, from the "
+                "cell's record (NaN: never chaotic)"),
+    "chaos_onset": ("i4", (), -1, "start of the cell's first chaotic record (-1: none)"),
+    "chaos_box": ("f4", ("box",), np.nan, "box [x_min, x_max, v_min, v_max] of the cell's chaotic record in the "
+                  "section (x_s1, v_s1) when it passed its horizon: tells the chaotic sets apart"),
+    "label": ("i4", (), -1, "attractor label within the scan value, -4 a chaotic transient past its horizon "
+              "(fate: its set's exit distribution), -1 before labelling"),
+    "exit_label": ("i4", (), -1, "where a cell followed past its horizon went (one draw of its set's exit "
+                   "distribution): the attractor label, -2 unbounded, -3 still on the set at the budget; -1 otherwise"),
 }
 
 
@@ -139,7 +150,7 @@ class StudyStore:
         cs, cx, cy = study.chunks
         extra = {"record": study.spec.integration.n_record, "coord": len(study.spec.store.poincare_coords),
                  "state": 4 * n, "mesh": 2 * n, "multiplier": 2 * n + 2, "section": pgtcore.MAX_SECTIONS,
-                 "section_field": len(SECTION_FIELDS)}
+                 "section_field": len(SECTION_FIELDS), "box": 4}
         compressor = BloscCodec(cname="zstd", clevel=5, shuffle="shuffle")
         for name, (dtype, dims, fill, doc) in CELL_VARIABLES.items():
             shape = (s, x, y) + tuple(extra[d] for d in dims)
@@ -587,6 +598,7 @@ def root_attributes(study: Study) -> dict:
                  f"stiffness={study.base.stiffness}, temperature_effect={study.base.temperature_effect}",
         "motion_codes": stored_codes(pgtcore.Motion),
         "reason_codes": stored_codes(pgtcore.Reason),
+        "fate_codes": stored_codes(pgtcore.Fate),
         "scan_targets": list(spec.scan.targets),
         "block_grid": list(study.block_grid),
         # a two-parameter map: the parameters along scan_point are coordinates to xarray (CF

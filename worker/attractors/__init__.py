@@ -6,7 +6,9 @@
   (Newton from the previous fixed point for periodic orbits, set overlap for clouds);
 * `events`: bifurcations along the scan as the paper defines them (complete, incomplete)
   and basin changes, with their types from the Floquet multipliers;
-* `basins`: basin entropy and boundary entropy.
+* `basins`: basin entropy and boundary entropy;
+* `fates`: the chaotic sets of the cells past their predictability horizon, their exit
+  distributions and the basin fractions as t -> infinity.
 
 Pure numpy and pgtcore (no I/O); `worker.postprocess` applies them to a store.
 """
@@ -16,6 +18,7 @@ from .catalogue import (LABEL_DISPLAY, LABEL_NAMES, MOTION_NAMES, NOT_COMPUTED_L
                         UNDETERMINED_LABEL, Attractor, Motion, attractor_name)
 from .continuation import Continuation, bifurcation_type, continue_orbit, match_continuations
 from .events import Event, link_scan
+from .fates import ChaoticSet, asymptotic_fractions, resolve_fates, wilson
 from .matching import PERIODIC_TOL, label_cells, same_attractor
 
 __all__ = [
@@ -27,8 +30,10 @@ __all__ = [
     "UNBOUNDED_LABEL",
     "UNDETERMINED_LABEL",
     "Attractor",
+    "ChaoticSet",
     "Continuation",
     "Motion",
+    "asymptotic_fractions",
     "attractor_name",
     "Event",
     "basin_entropy",
@@ -37,5 +42,7 @@ __all__ = [
     "label_cells",
     "link_scan",
     "match_continuations",
+    "resolve_fates",
     "same_attractor",
+    "wilson",
 ]

@@ -1,0 +1,136 @@
+"""Fates of the cells past their predictability horizon: the chaotic sets of one scan value,
+where their escapes lead (exit distributions), and the basin fractions as t -> infinity.
+
+A cell that has wandered on a chaotic set for longer than its predictability horizon
+(pgtcore.horizon_periods) has no individual fate at double precision: where it lands is one
+draw of the set's exit distribution. The blocks follow a share of such cells on to their
+escape (vocabulary.Fate.FOLLOWED) and stop the rest (STOPPED). Here, per scan value:
+
+* the past-horizon cells are grouped into chaotic sets by where their records lie in the
+  section (pgtcore.chaotic_sets on the stored `chaos_box`, across all blocks of the value);
+* a set's exit distribution is counted on its followed cells: the attractor each one was
+  captured by (or unbounded); followed cells still on the set at the budget are censored and
+  counted apart. Under one constant escape rate and an exit distribution that does not
+  change with the time of escape (a chaotic saddle's, Lai and Tel 2011, ch. 2) the censored
+  cells leave the set the same way, so they are left out of the shares, not counted as
+  undetermined;
+* a set whose followed cells all stayed on one chaotic attractor to the budget is that
+  attractor: its cells keep the attractor's label. Every other past-horizon cell is labelled
+  TRANSIENT_LABEL (a chaotic transient) and its fate is its set's distribution; a set with
+  no escape seen (all followed cells censored) leaves its cells' fate undetermined;
+* fraction_A (t -> infinity) = (n_A + sum_s n_s p_sA) / N, n_A the predictable cells on A,
+  n_s the set's cells, p_sA = c_sA / m_s its exit share over its m_s escapes; variance
+  f (1 - f) / N (the initial values, binomial as for any basin fraction) plus
+  sum_s (n_s / N)^2 p_sA (1 - p_sA) / m_s (the exit shares' sampling, independent draws).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pgtcore import chaotic_sets
+from pgtcore.vocabulary import TRANSIENT_LABEL, UNDETERMINED_LABEL, Fate, Motion
+
+# 95 % two-sided normal quantile: the Wilson interval of an exit share
+Z95 = 1.959963984540054
+
+
+@dataclass
+class ChaoticSet:
+    """One chaotic set of one scan value, with where its followed cells went."""
+
+    scan: int
+    cells: int  # past-horizon cells on it (followed and stopped)
+    followed: int
+    censored: int  # followed cells still on the set at the budget
+    box: np.ndarray  # (4,) union of its cells' boxes in (x_s1, v_s1)
+    exits: dict[int, int] = field(default_factory=dict)  # destination label -> followed cells that went there
+    attractor: int | None = None  # the label of the chaotic attractor it is, if its followed cells all stood
+
+    @property
+    def escapes(self) -> int:
+        return int(sum(self.exits.values()))
+
+    def share(self, label: int) -> float:
+        return self.exits.get(label, 0) / self.escapes if self.escapes else math.nan
+
+
+def wilson(count: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """The Wilson score interval of a binomial share count / n (NaN for n = 0): it keeps its
+    coverage at shares near 0 and 1, where the plain normal interval collapses to a point."""
+    if n <= 0:
+        return math.nan, math.nan
+    p = count / n
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def resolve_fates(labels: np.ndarray, fate: np.ndarray, boxes: np.ndarray, motion: np.ndarray, scan: int = 0
+                  ) -> tuple[np.ndarray, np.ndarray, list[ChaoticSet]]:
+    """One scan value's labels with every past-horizon cell's fate made a distribution.
+
+    `labels` (cells,) as label_cells gives them, `fate` the stored vocabulary.Fate codes,
+    `boxes` (cells, 4) the stored chaos_box, `motion` the stored motion codes. Returns the
+    new labels (TRANSIENT_LABEL for the cells of transient sets), `exit_label` (cells,):
+    where each followed cell of a transient set went (-1 for the others), and the sets."""
+    labels = np.asarray(labels).copy()
+    exit_label = np.full(labels.shape, -1, dtype=np.int32)
+    past = np.flatnonzero((fate == Fate.FOLLOWED) | (fate == Fate.STOPPED))
+    if not past.size:
+        return labels, exit_label, []
+    ids = chaotic_sets(boxes[past])
+    sets = []
+    for s in np.unique(ids):
+        members = past[ids == s]
+        followed = members[fate[members] == Fate.FOLLOWED]
+        went = labels[followed]
+        on_set = (went == UNDETERMINED_LABEL) | (motion[followed] == Motion.UNDETERMINED)
+        destinations = went[~on_set]
+        box = np.array([np.nanmin(boxes[members, 0]), np.nanmax(boxes[members, 1]),
+                        np.nanmin(boxes[members, 2]), np.nanmax(boxes[members, 3])])
+        found = ChaoticSet(scan, len(members), len(followed), int(on_set.sum()), box,
+                           {int(a): int(c) for a, c in zip(*np.unique(destinations, return_counts=True))})
+        stood = followed.size and not on_set.any() and np.isin(motion[followed], (Motion.CHAOTIC,
+                                                                                  Motion.QUASIPERIODIC)).all()
+        if stood and len(found.exits) == 1:  # a chaotic attractor: its cells are on it, no transient
+            found.attractor = int(destinations[0])
+            found.exits = {}
+        else:
+            exit_label[followed] = np.where(on_set, UNDETERMINED_LABEL, went)
+            labels[members] = TRANSIENT_LABEL
+        sets.append(found)
+    return labels, exit_label, sets
+
+
+def asymptotic_fractions(labels: np.ndarray, sets: list[ChaoticSet], targets: list[int]
+                         ) -> tuple[np.ndarray, np.ndarray]:
+    """Fractions as t -> infinity of the destinations `targets` (attractor labels, or
+    UNBOUNDED_LABEL / UNDETERMINED_LABEL) over the computed cells (`labels` >= -4 but not
+    not-computed), with their standard errors (module docstring)."""
+    computed = labels != -1
+    n = int(computed.sum())
+    f = np.full(len(targets), np.nan)
+    err = np.full(len(targets), np.nan)
+    if n == 0:
+        return f, err
+    transient_sets = [s for s in sets if s.attractor is None]
+    for i, target in enumerate(targets):
+        mass = float((labels == target).sum())
+        var_exit = 0.0
+        for s in transient_sets:
+            if s.escapes:
+                p = s.share(target)
+                mass += s.cells * p
+                var_exit += (s.cells / n) ** 2 * p * (1 - p) / s.escapes
+            elif target == UNDETERMINED_LABEL:  # no escape seen: where it leads is not known
+                mass += s.cells
+        f[i] = mass / n
+        err[i] = math.sqrt(max(f[i] * (1 - f[i]), 0.0) / n + var_exit)
+    return f, err
+
+
+__all__ = ["ChaoticSet", "asymptotic_fractions", "resolve_fates", "wilson"]
