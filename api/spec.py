@@ -342,6 +342,7 @@ class IntegrationSpec(_Strict):
     chaos_tol: float = Field(default=0.01, ge=0, le=10, description="largest Lyapunov exponent per period (lambda T) above which, beyond 3 standard errors, a response is chaotic")
     probe_start: int = Field(default=256, ge=0, le=1_000_000, description="first period a chaotic or quasi-periodic record is taken at; such a verdict is provisional and stands only once the escapes of its block's cells from chaos have stopped, or at the budget (docs/model.md, transient chaos); escape rates count from here")
     verify_factor: float = Field(default=0.1, gt=0, lt=1, description="a cell's distance to its periodic orbit must fall by this factor before the orbit is its attractor")
+    resolve_budget: int = Field(default=20000, ge=1, le=1_000_000, description="periods a cell still undetermined at transient_budget for a reason other than chaos (contracting, inconclusive, only unstable orbits found) goes on to: a slow approach to a stable orbit that a longer run settles")
     fate_samples: int = Field(default=64, ge=0, le=1_000_000, description="cells per scan value followed on past their predictability horizon on a chaotic set, to measure where its escapes lead (its exit distribution); the other cells past their horizon stop there and get that distribution as their fate (docs/model.md, fates). 0 follows every cell to its escape or the budget")
     subspace: Literal["constraint", "symmetric"] = Field(
         default="constraint", description="where stability and Lyapunov exponents are judged: constraint, the whole "

@@ -3,6 +3,8 @@ their evidence; `settle_batch`, the staged chaos verdict over a batch."""
 
 from __future__ import annotations
 
+import dataclasses
+import math
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, fields
 from typing import Callable, Iterator
@@ -84,11 +86,15 @@ class Evaluation:
     horizon: np.ndarray | None = None  # (cells,) predictability horizon in periods (NaN: never chaotic)
     chaos_onset: np.ndarray | None = None  # (cells,) start of the first chaotic record (-1: none)
     chaos_box: np.ndarray | None = None  # (cells, 4) the record's box in (x_s1, v_s1) past the horizon
+    # (cells,) int8: 1 for a periodic cell on the planet-symmetric invariant subspace, stable
+    # within it but not to planet-asymmetric perturbations (its multipliers say how unstable)
+    invariant: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         cells = len(self.period)
         defaults = {"fate": np.zeros(cells, dtype=np.int8), "horizon": np.full(cells, np.nan),
-                    "chaos_onset": np.full(cells, -1, dtype=np.int64), "chaos_box": np.full((cells, 4), np.nan)}
+                    "chaos_onset": np.full(cells, -1, dtype=np.int64), "chaos_box": np.full((cells, 4), np.nan),
+                    "invariant": np.zeros(cells, dtype=np.int8)}
         for name, value in defaults.items():
             if getattr(self, name) is None:
                 object.__setattr__(self, name, value)
@@ -268,8 +274,92 @@ def settle_batch(params: Params, ev: Evaluation, *, known_orbits: KnownOrbits | 
                      share=float(follow_share))
     settle_verdicts(fields_["motion"], fields_["reason"], fields_["period"], fields_["transient_periods"],
                     cfg.transient_budget, float(min(cfg.probe_start, cfg.transient_budget)), advance, fates)
-    fields_.update(fate=fates.fate, horizon=fates.horizon, chaos_onset=fates.onset, chaos_box=fates.boxes)
+    invariant = _on_invariant_subspace(params, cfg, fields_)
+    _resolve_on(cfg, fields_, advance, invariant)
+    fields_.update(fate=fates.fate, horizon=fates.horizon, chaos_onset=fates.onset, chaos_box=fates.boxes,
+                   invariant=invariant)
     return Evaluation(**fields_)
+
+
+# the record of a cell sitting on an orbit repeats to this (the kernel's test of a repeating record)
+REPEAT_TOL = 1e-6
+# reasons of an undetermined cell that a longer run may settle on a stable orbit
+SLOW = (K.R_CONTRACTING, K.R_INCONCLUSIVE, K.R_UNSTABLE_ONLY, K.R_EARLY)
+
+
+def _record_period(points: np.ndarray, largest: int, tol: float = REPEAT_TOL) -> int:
+    """Smallest p <= largest with |P[k + p] - P[k]| <= tol max(1, |P|) over the record; 0 if none."""
+    scale = max(1.0, float(np.abs(points).max()))
+    for p in range(1, min(largest, len(points) // 2) + 1):
+        if np.abs(points[p:] - points[:-p]).max() <= tol * scale:
+            return p
+    return 0
+
+
+def _on_invariant_subspace(params: Params, cfg: Integration, f: dict) -> np.ndarray:
+    """Undetermined cells that sit on a periodic orbit of the planet-symmetric invariant
+    subspace (their record repeats, their state has every planet alike bit for bit, the meshes
+    are in phase) and whose orbit is stable within the subspace: the kernel's shooting judged
+    the orbit in the whole constraint space, found it unstable to planet-asymmetric
+    perturbations (UNSTABLE_ONLY) and the cell stopped on it. Such a cell is resolved: periodic,
+    on the subspace (`invariant` 1), with the orbit's multipliers in the whole space (the
+    transverse ones > 1 say that any asymmetry leaves it). Brute force, which keeps the
+    symmetry as bitwise as the kernel, settles the same cells on the same orbit."""
+    from .orbits import shoot
+
+    n = params.n_planets
+    invariant = np.zeros(len(f["motion"]), dtype=np.int8)
+    candidates = np.flatnonzero((f["motion"] == K.M_UNDETERMINED)
+                                & np.isin(f["reason"], (K.R_UNSTABLE_ONLY, K.R_INCONCLUSIVE)))
+    if n < 2 or not candidates.size or cfg.subspace == "symmetric":
+        return invariant
+    try:
+        state_basis(params, dataclasses.replace(cfg, subspace="symmetric"))
+    except Exception:  # meshes not in phase: no symmetric subspace is invariant
+        return invariant
+    settings = {k: getattr(cfg, k) for k in ("steps_per_period", "steps_per_natural_period", "newton_tol",
+                                            "newton_iters", "event_location", "bound", "kernel")}
+    for i in candidates:
+        y = f["final_state"][i]
+        if np.ptp(y.reshape(4, n), axis=1).max() != 0.0:
+            continue
+        p = _record_period(f["poincare"][i], cfg.largest_period)
+        if p == 0:
+            continue
+        inside = shoot(params, y, p, subspace="symmetric", **settings)
+        if not inside.stable:
+            continue
+        whole = shoot(params, inside.fixed_point, p, **settings)
+        if not whole.converged:
+            continue
+        d = f["multipliers"].shape[1]
+        f["motion"][i], f["reason"][i], f["period"][i] = K.M_PERIODIC, K.R_NONE, p
+        f["multipliers"][i] = np.concatenate([whole.multipliers, np.full(d - len(whole.multipliers), np.nan)])[:d]
+        f["spectral_radius"][i] = whole.spectral_radius
+        f["residual"][i] = inside.residual
+        f["lyapunov"][i] = math.log(whole.spectral_radius) / (p * 2.0 * np.pi / params.omega)
+        f["lyapunov_err"][i] = np.nan
+        invariant[i] = 1
+    return invariant
+
+
+def _resolve_on(cfg: Integration, f: dict, advance: Callable[[np.ndarray, int, int], None],
+                invariant: np.ndarray) -> None:
+    """Cells undetermined at transient_budget for a reason other than chaos go on, once, to
+    resolve_budget (a slow approach to a stable orbit, or shooting that found only an unstable
+    orbit beside the stable one the cell approaches). A cell still undetermined then keeps its
+    reason; one whose record turned chaotic meanwhile is a chaotic transient (Reason.TRANSIENT),
+    never a chaos verdict: no stage watched its set."""
+    budget = max(cfg.resolve_budget, cfg.transient_budget)
+    slow = (f["motion"] == K.M_UNDETERMINED) & np.isin(f["reason"], SLOW) & (invariant == 0)
+    slow &= (f["transient_periods"] >= cfg.transient_budget) & (f["transient_periods"] < budget)
+    for now in np.unique(f["transient_periods"][slow]):
+        rows = np.flatnonzero(slow & (f["transient_periods"] == now))
+        advance(rows, int(now), budget)
+        turned = rows[(f["motion"][rows] == K.M_CHAOTIC) | (f["motion"][rows] == K.M_QUASIPERIODIC)]
+        f["motion"][turned] = K.M_UNDETERMINED
+        f["reason"][turned] = K.R_TRANSIENT
+        f["period"][turned] = 0
 
 
 def _assemble(n: int, cfg: Integration, prep: Prepared, poincare: np.ndarray, stats: np.ndarray, sec: np.ndarray,

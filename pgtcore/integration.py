@@ -89,6 +89,10 @@ class Integration:
     # (settle_batch; the rest stop there: their fate is the set's exit distribution); 0
     # follows every one to its escape or the budget (the cost of a brute force)
     fate_samples: int = 64
+    # periods a cell still undetermined at transient_budget for a reason other than chaos
+    # (contracting, inconclusive, only unstable orbits found) goes on to: a slow approach to a
+    # stable orbit, which a longer run settles (settle_batch)
+    resolve_budget: int = 20000
 
     def __post_init__(self) -> None:
         def need(name: str, ok: bool, what: str) -> None:
@@ -103,7 +107,7 @@ class Integration:
         for name, low in (("n_transient", 0), ("transient_budget", 1), ("n_record", 2), ("check_every", 1),
                           ("newton_iters", 1), ("probe_start", 0), ("probe_every", 1),
                           ("early_stop_min", 0), ("max_period", 1), ("steps_per_natural_period", 8),
-                          ("fate_samples", 0)):
+                          ("fate_samples", 0), ("resolve_budget", 1)):
             need(name, integer(name) and getattr(self, name) >= low, f"must be an integer >= {low}")
         need("steps_per_period", integer("steps_per_period") and 8 <= self.steps_per_period <= 100000,
              "must be an integer in [8, 100000]")

@@ -26,10 +26,12 @@ from matplotlib.ticker import MaxNLocator  # noqa: E402
 from worker.study import FieldError  # noqa: E402
 from worker.attractors import (LABEL_DISPLAY, MOTION_NAMES, NOT_COMPUTED_LABEL, UNBOUNDED_LABEL,  # noqa: E402
                                UNDETERMINED_LABEL, Motion, attractor_name)
+from pgtcore.vocabulary import TRANSIENT_LABEL  # noqa: E402
 
 PALETTE = ("#CC6677", "#332288", "#DDCC77", "#117733", "#88CCEE", "#882255", "#44AA99", "#999933", "#AA4499")
 RESERVED = {label: (LABEL_DISPLAY[label], color) for label, color in
-            ((NOT_COMPUTED_LABEL, "#EEEEEE"), (UNBOUNDED_LABEL, "#000000"), (UNDETERMINED_LABEL, "#8C8C8C"))}
+            ((NOT_COMPUTED_LABEL, "#EEEEEE"), (UNBOUNDED_LABEL, "#000000"), (UNDETERMINED_LABEL, "#8C8C8C"),
+             (TRANSIENT_LABEL, "#C2A5CF"))}
 UNLABELLED = "#BBBBBB"  # computed, not yet matched to a branch (a running study)
 MOTION = {int(m): name for m, name in MOTION_NAMES.items()}
 MOTION_COLOR = {Motion.UNDETERMINED: "#8C8C8C", Motion.PERIODIC: "#4477AA", Motion.QUASIPERIODIC: "#228833",
@@ -198,11 +200,15 @@ def title(what: str, scan_name: str, value: float | None = None, others: dict | 
 
 
 def basin(labels: np.ndarray, x: np.ndarray, y: np.ndarray, catalogue: list[dict], points: dict[int, np.ndarray],
-          x_axis: "Axis | str", y_axis: "Axis | str", heading: str, out: Output = Output()) -> bytes:
+          x_axis: "Axis | str", y_axis: "Axis | str", heading: str, out: Output = Output(),
+          fates: list[dict] | None = None) -> bytes:
     """Basin map: cells coloured by the branch of their attractor, each attractor's Poincare
     points marked in its branch's colour (periodic orbits large, clouds small) so that a
     small basin's orbit is seen next to a large chaotic set; the legend names branch,
-    response and basin share, the same words as every other figure."""
+    response and basin share, the same words as every other figure. Cells past their
+    predictability horizon on a transient chaotic set have their own colour: they have no
+    individual fate, and the legend gives their set's exit distribution (`fates`,
+    queries.fate_sets)."""
     xa, ya = _axis(x_axis), _axis(y_axis)
     by_label = {int(a["label"]): a for a in catalogue}
     present = sorted(set(np.unique(labels).tolist()))
@@ -211,7 +217,8 @@ def basin(labels: np.ndarray, x: np.ndarray, y: np.ndarray, catalogue: list[dict
     fig, ax = figure(out, (5.8, 4.2))
     ax.pcolormesh(xa(x), ya(y), index.T, cmap=ListedColormap(colors), vmin=-0.5, vmax=len(present) - 0.5,
                   shading="nearest", rasterized=True)  # one image in svg/pdf, not a path per cell
-    handles = [Patch(facecolor=c, edgecolor="0.4", label=legend_name(v, by_label.get(v))) for v, c in zip(present, colors)]
+    handles = [Patch(facecolor=c, edgecolor="0.4", label=legend_name(v, by_label.get(v)) if v != TRANSIENT_LABEL
+                     else transient_legend(fates or [])) for v, c in zip(present, colors)]
     order = sorted(points, key=lambda v: by_label.get(v, {}).get("motion", 0) == Motion.PERIODIC)  # orbits on top
     for v in order:
         pts = points[v]
@@ -247,6 +254,21 @@ def color_of_label(label: int, by_label: dict[int, dict]) -> str:
     if label < 0:
         return branch_color(label)
     return branch_color(int(a["branch"])) if a and a.get("branch", -1) >= 0 else UNLABELLED
+
+
+def transient_legend(fates: list[dict]) -> str:
+    """The legend entry of the cells past their horizon: what their sets' escapes lead to,
+    with the 95 % intervals, e.g. `past the predictability horizon: fate P1 93 % (86-97)`."""
+    sets = [f for f in fates if f.get("attractor", -1) < 0]
+    if not sets:
+        return "past the predictability horizon (transient chaotic set)"
+    parts = []
+    for f in sets[:2]:
+        exits = sorted(f["exits"], key=lambda e: -e["share"])[:3]
+        told = ", ".join(f"{e['name']} {100 * e['share']:.0f} % ({100 * e['low']:.0f}-{100 * e['high']:.0f})"
+                         for e in exits) or "no escape seen"
+        parts.append(f"{told} of {f['escapes']} escapes")
+    return "past the predictability horizon: fate " + "; ".join(parts)
 
 
 def legend_name(label: int, a: dict | None) -> str:

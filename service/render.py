@@ -9,6 +9,7 @@ per study version, so a dashboard polling a done study renders each plot once.
 
 from __future__ import annotations
 
+import json
 import asyncio
 import multiprocessing
 import os
@@ -67,7 +68,7 @@ def basin_plot(store: str, spec: dict, value: float, out: plots.Output) -> bytes
     return plots.basin(labels.values, labels[xd].values, labels[yd].values, queries.basin_catalogue(labels), points,
                        axis(spec, xn, out), axis(spec, yn, out),
                        _heading(spec, "basins of attraction" + (" (running: partial)" if labels.attrs.get(
-                           "partial") else ""), at), out)
+                           "partial") else ""), at), out, fates=json.loads(labels.attrs.get("fates_json", "[]")))
 
 
 MAX_MAP_PANELS = 12  # initial values drawn side by side on one map figure (more: pick one with x and y)
@@ -124,12 +125,20 @@ def bifurcation_plot(store: str, spec: dict, coord: str, x: float | None, y: flo
 
 
 def fractions_plot(store: str, spec: dict, out: plots.Output) -> bytes:
+    """Basin fractions as t -> infinity where the study has them (the cells past their
+    predictability horizon counted through their sets' exit distributions), else the
+    stored labels' fractions."""
     f = queries.fractions(store)
-    reserved = {r: v for r, v in f["reserved"].items() if v.any()}
+    asymptotic = "branches_asymptotic" in f
+    if asymptotic:
+        f = {**f, "branches": f["branches_asymptotic"], "branches_err": f["branches_asymptotic_err"],
+             "reserved": f["reserved_asymptotic"], "reserved_err": f["reserved_asymptotic_err"]}
+    reserved = {r: v for r, v in f["reserved"].items() if np.nan_to_num(v).any()}
     names = {int(n["branch"]): plots.response_name(n) for n in sorted(queries.branch_nodes(store),
                                                                        key=lambda n: -n["scan"]) if n["branch"] >= 0}
     return plots.fractions(f["scan"], f["branches"], reserved, axis(spec, spec["scan"]["name"], out),
                            _heading(spec, "basin fractions along the scan"
+                                    + (" as t -> infinity" if asymptotic else "")
                                     + ("" if has_map(spec) else " (basin stability, sampled)")), out,
                            errors=f["branches_err"], reserved_errors=f["reserved_err"], names=names)
 

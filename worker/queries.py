@@ -17,6 +17,12 @@ from pgtcore.errors import FieldError
 
 from .sampling import fraction_error
 
+# labels + RESERVED_OFFSET >= 0 for every label, the reserved ones (-4..-1, api's copy of
+# pgtcore.vocabulary's: a query needs no Numba) first
+RESERVED_OFFSET = -min(views.RESERVED_LABELS)
+NO_BRANCH = -RESERVED_OFFSET - 1  # a computed label without a branch
+TRANSIENT_LABEL = -RESERVED_OFFSET  # a chaotic transient past its horizon (pgtcore.vocabulary)
+
 
 class OutOfGrid(FieldError, LookupError):
     """A query value outside the study's grid (the service answers 422 naming `field`)."""
@@ -70,8 +76,54 @@ def basin(store: str | xr.Dataset, value: float) -> xr.DataArray:
     else:
         records, partial = catalogue(ds, k).to_dict("records"), 0
     labels.attrs = {**labels.attrs, **views.flags(views.RESERVED_LABELS)}
-    labels.attrs.update({"catalogue_json": json.dumps(views.jsonable(records)), "partial": partial})
+    labels.attrs.update({"catalogue_json": json.dumps(views.jsonable(records)), "partial": partial,
+                         "fates_json": json.dumps(views.jsonable(fate_sets(ds, k)))})
     return views.named_array(labels, views.axis_names(ds))
+
+
+def fate_sets(store: str | xr.Dataset, scan_index: int | None = None) -> list[dict]:
+    """The chaotic sets of the cells past their predictability horizon (one scan value, or
+    all), each with its cells, followed cells, escapes, the chaotic attractor it is (or -1:
+    transient) and its exit distribution: one record per destination with `label`, `name`
+    (P1, unbounded, ...), `count`, `share` and its 95 % Wilson interval `low`, `high`."""
+    ds = open_study(store)
+    if "fate_set_scan" not in ds:
+        return []
+    names = _attractor_names(ds)
+    out = []
+    for i in np.flatnonzero(ds.fate_set_scan.values == scan_index if scan_index is not None
+                            else np.ones(ds.sizes.get("fate_set", 0), dtype=bool)):
+        k = int(ds.fate_set_scan.values[i])
+        rows = np.flatnonzero(ds.fate_exit_set.values == i)
+        out.append({"set": int(i), "scan_index": k, "scan": float(ds.scan.values[k]),
+                    "cells": int(ds.fate_set_cells.values[i]), "followed": int(ds.fate_set_followed.values[i]),
+                    "escapes": int(ds.fate_set_escapes.values[i]), "censored": int(ds.fate_set_censored.values[i]),
+                    "attractor": int(ds.fate_set_attractor.values[i]),
+                    "exits": [{"label": int(ds.fate_exit_label.values[r]),
+                               "name": names.get((k, int(ds.fate_exit_label.values[r])),
+                                                 views.RESERVED_LABELS.get(int(ds.fate_exit_label.values[r]), "?")),
+                               "count": int(ds.fate_exit_count.values[r]), "share": float(ds.fate_exit_share.values[r]),
+                               "low": float(ds.fate_exit_share_low.values[r]),
+                               "high": float(ds.fate_exit_share_high.values[r])} for r in rows]})
+    return out
+
+
+def fate_exits(store: str | xr.Dataset) -> pd.DataFrame:
+    """The exit distributions of every chaotic set, one row per (set, destination)."""
+    rows = [{"set": s["set"], "scan_index": s["scan_index"], "scan": s["scan"], "set_cells": s["cells"],
+             "escapes": s["escapes"], **e} for s in fate_sets(store) for e in s["exits"]]
+    return pd.DataFrame(rows, columns=["set", "scan_index", "scan", "set_cells", "escapes", "label", "name", "count",
+                                       "share", "low", "high"])
+
+
+def _attractor_names(ds: xr.Dataset) -> dict[tuple[int, int], str]:
+    if "attractor_scan" not in ds:
+        return {}
+    from pgtcore.vocabulary import attractor_name
+
+    return {(int(k), int(lab)): attractor_name(int(m), int(p)) for k, lab, m, p in
+            zip(ds.attractor_scan.values, ds.attractor_label.values, ds.attractor_motion.values,
+                ds.attractor_period.values)}
 
 
 def basin_catalogue(labels: xr.DataArray) -> list[dict]:
@@ -362,14 +414,21 @@ def attractor_points(store: str | xr.Dataset, k: int, x_coord: str, y_coord: str
 
 
 def branch_of_labels(ds: xr.Dataset) -> np.ndarray:
-    """(scan, label + 3) -> branch lookup: column 0..2 are the reserved labels -3..-1."""
+    """(scan, label + RESERVED_OFFSET) -> branch lookup: columns 0..3 are the reserved labels
+    -4..-1 (their own codes); NO_BRANCH where a computed label has no branch."""
     labels = ds.attractor_label.values if "attractor_label" in ds else np.zeros(0, int)
     top = int(labels.max()) + 1 if len(labels) else 0
-    table = np.full((ds.sizes["scan"], top + 3), -4, dtype=np.int32)  # -4: computed, no branch
-    table[:, :3] = [-3, -2, -1]
+    table = np.full((ds.sizes["scan"], top + RESERVED_OFFSET), NO_BRANCH, dtype=np.int32)
+    table[:, :RESERVED_OFFSET] = np.arange(-RESERVED_OFFSET, 0)
     if len(labels):
-        table[ds.attractor_scan.values, labels + 3] = ds.attractor_branch.values
+        table[ds.attractor_scan.values, labels + RESERVED_OFFSET] = ds.attractor_branch.values
     return table
+
+
+def branch_at(table: np.ndarray, k: int, labels: np.ndarray | int) -> np.ndarray:
+    """The branches of `labels` at scan index k (reserved labels map to themselves)."""
+    col = np.asarray(labels) + RESERVED_OFFSET
+    return np.where(col < table.shape[1], table[k, np.clip(col, 0, table.shape[1] - 1)], NO_BRANCH)
 
 
 def attractor_diagram(store: str | xr.Dataset, coord: str = "x_s1") -> list[dict]:
@@ -416,7 +475,7 @@ def coloured_bifurcation(store: str | xr.Dataset, coord: str = "x_s1", per_respo
         pick = np.array(sorted(pick))
         nx, ny = labels_all.shape[1:]
         pts = ds.poincare.isel(scan=k).sel(coord=coord).values.reshape(nx * ny, -1)[pick]
-        branch = np.where(lab[pick] + 3 < table.shape[1], table[k, np.clip(lab[pick] + 3, 0, None)], -4)
+        branch = branch_at(table, k, lab[pick])
         n = pts.shape[1]
         xs.append(np.full(pts.size, scan[k]))
         ys.append(pts.ravel())
@@ -440,11 +499,12 @@ def fractions(store: str | xr.Dataset) -> dict:
     cells, counted = _study_of(ds).initial_values.counted(labels)
     per = np.maximum(cells, 1)
     branches: dict[int, np.ndarray] = {}
+    counted = tuple(counted) + ((TRANSIENT_LABEL,) if (labels == TRANSIENT_LABEL).any() else ())
     reserved = {r: (labels == r).sum(axis=1) / per for r in counted}
     for k in range(s):
         counts = np.bincount(labels[k][labels[k] >= 0])
         for lab in np.nonzero(counts)[0]:
-            b = int(table[k, lab + 3]) if lab + 3 < table.shape[1] else -4
+            b = int(branch_at(table, k, lab))
             if b < 0:
                 continue
             branches.setdefault(b, np.zeros(s))[k] += counts[lab] / per[k]
@@ -453,9 +513,34 @@ def fractions(store: str | xr.Dataset) -> dict:
     def err(f: np.ndarray) -> np.ndarray:
         return fraction_error(f * n, n)
 
-    return {"scan": ds.scan.values, "branches": dict(sorted(branches.items())), "reserved": reserved, "n": n,
-            "branches_err": {b: err(f) for b, f in sorted(branches.items())},
-            "reserved_err": {r: err(f) for r, f in reserved.items()}}
+    out = {"scan": ds.scan.values, "branches": dict(sorted(branches.items())), "reserved": reserved, "n": n,
+           "branches_err": {b: err(f) for b, f in sorted(branches.items())},
+           "reserved_err": {r: err(f) for r, f in reserved.items()}}
+    out.update(asymptotic_fractions(ds))
+    return out
+
+
+def asymptotic_fractions(ds: xr.Dataset) -> dict:
+    """Basin fractions as t -> infinity per branch and reserved class (unbounded,
+    undetermined), with standard errors: each branch's predictable cells plus the cells of
+    every transient chaotic set times the set's exit share to it (docs/model.md, fates).
+    Empty for a study not labelled yet."""
+    if "attractor_fraction_asymptotic" not in ds:
+        return {}
+    s = ds.sizes["scan"]
+    branches: dict[int, np.ndarray] = {}
+    variance: dict[int, np.ndarray] = {}
+    for k, b, f, e in zip(ds.attractor_scan.values, ds.attractor_branch.values,
+                          ds.attractor_fraction_asymptotic.values, ds.attractor_fraction_asymptotic_err.values):
+        if b < 0 or not np.isfinite(f):
+            continue
+        branches.setdefault(int(b), np.zeros(s))[k] += f
+        variance.setdefault(int(b), np.zeros(s))[k] += e * e  # attractors of one branch at one value: rare
+    reserved = {-2: ds.unbounded_fraction_asymptotic.values, -3: ds.undetermined_fraction_asymptotic.values}
+    reserved_err = {-2: ds.unbounded_fraction_asymptotic_err.values, -3: ds.undetermined_fraction_asymptotic_err.values}
+    return {"branches_asymptotic": dict(sorted(branches.items())),
+            "branches_asymptotic_err": {b: np.sqrt(v) for b, v in sorted(variance.items())},
+            "reserved_asymptotic": reserved, "reserved_asymptotic_err": reserved_err}
 
 
 def _study_of(ds: xr.Dataset):
@@ -470,7 +555,8 @@ def basin_stability(store: str | xr.Dataset) -> pd.DataFrame:
     sqrt(S (1 - S) / N) and N, and the reserved classes (unbounded, undetermined); for a
     sampled study also why it stopped (n, target, budget)."""
     ds = open_study(store)
-    columns = ["scan_index", "scan", "label", "branch", "response", "motion", "period", "fraction", "fraction_err", "n"]
+    columns = ["scan_index", "scan", "label", "branch", "response", "motion", "period", "fraction", "fraction_err", "n",
+               "fraction_asymptotic", "fraction_asymptotic_err"]
     if "attractor_scan" not in ds or "n_computed" not in ds:
         return pd.DataFrame(columns=columns)
     k = ds.attractor_scan.values
@@ -481,16 +567,27 @@ def basin_stability(store: str | xr.Dataset) -> pd.DataFrame:
                           "fraction": ds.attractor_fraction.values,
                           "fraction_err": ds.attractor_fraction_err.values if "attractor_fraction_err" in ds
                           else fraction_error(ds.attractor_fraction.values * n[k], n[k]), "n": n[k]})
+    asymptotic = "attractor_fraction_asymptotic" in ds
+    if asymptotic:
+        frame["fraction_asymptotic"] = ds.attractor_fraction_asymptotic.values
+        frame["fraction_asymptotic_err"] = ds.attractor_fraction_asymptotic_err.values
     rows = [frame]
-    for label, var, motion in ((-2, "n_unbounded", 4), (-3, "n_undetermined", 0)):
+    for label, var, motion, after in ((-2, "n_unbounded", 4, "unbounded_fraction_asymptotic"),
+                                      (-3, "n_undetermined", 0, "undetermined_fraction_asymptotic"),
+                                      (TRANSIENT_LABEL, "n_past_horizon", 0, None)):
         if var in ds:
             c = ds[var].values
-            keep = c > 0
+            later = ds[after].values if after and after in ds else np.zeros(len(c))
+            keep = (c > 0) | (np.nan_to_num(later) > 0)
             idx = np.nonzero(keep)[0]
-            rows.append(pd.DataFrame({"scan_index": idx, "scan": ds.scan.values[idx], "label": label, "branch": -1,
-                                      "response": -1, "motion": motion, "period": 0,
-                                      "fraction": c[idx] / np.maximum(n[idx], 1),
-                                      "fraction_err": fraction_error(c[idx], n[idx]), "n": n[idx]}))
+            part = pd.DataFrame({"scan_index": idx, "scan": ds.scan.values[idx], "label": label, "branch": -1,
+                                 "response": -1, "motion": motion, "period": 0,
+                                 "fraction": c[idx] / np.maximum(n[idx], 1),
+                                 "fraction_err": fraction_error(c[idx], n[idx]), "n": n[idx]})
+            if asymptotic:  # a transient's cells all leave it: none is on it as t -> infinity
+                part["fraction_asymptotic"] = later[idx]
+                part["fraction_asymptotic_err"] = ds[f"{after}_err"].values[idx] if after else 0.0
+            rows.append(part)
     out = pd.concat(rows, ignore_index=True).sort_values(["scan_index", "label"], kind="stable").reset_index(drop=True)
     if "sample_stop" in ds:
         out["stop"] = ds.sample_stop.values[out.scan_index.values]
@@ -524,7 +621,7 @@ def sampled_states(store: str | xr.Dataset, value: float, coords: list[str] | No
     if (labels == -1).all():
         raise NotComputed(f"no initial value at scan value {float(ds.scan.values[k]):g} is labelled yet")
     table = branch_of_labels(ds)
-    branches = np.where(labels >= 0, table[k, np.clip(labels + 3, 0, table.shape[1] - 1)], labels)
+    branches = np.where(labels >= 0, branch_at(table, k, labels), labels)
     keep = labels != -1
     if label is not None:
         keep &= labels == label
@@ -552,7 +649,7 @@ def rate_curves(store: str | xr.Dataset) -> dict:
         curves: dict[int, np.ndarray] = {}
         for k in range(s):
             for lab in np.unique(labels[k][labels[k] >= 0]):
-                b = int(table[k, lab + 3]) if lab + 3 < table.shape[1] else -4
+                b = int(branch_at(table, k, lab))
                 if b >= 0:
                     row = values[k][labels[k] == lab]
                     curves.setdefault(b, np.full(s, np.nan))[k] = np.nanmean(row) if np.isfinite(row).any() else np.nan
@@ -595,6 +692,17 @@ def catalogue_table(store: str | xr.Dataset) -> pd.DataFrame:
         return frame
     import pgtcore
 
+    if "fate_set_scan" in ds:  # one row per transient chaotic set, its cells' share (label -4)
+        transient = np.flatnonzero(ds.fate_set_attractor.values < 0)
+        at = ds.fate_set_scan.values[transient]
+        saddles = pd.DataFrame({"scan_index": at, name: ds.scan.values[at], "kind": "transient chaotic set",
+                                "label": TRANSIENT_LABEL, "branch": -1, "response": -1,
+                                "motion": int(pgtcore.Motion.CHAOTIC), "period": 0,
+                                "fraction": ds.fate_set_cells.values[transient] / np.maximum(ds.n_computed.values[at], 1),
+                                "escape_rate": ds.escape_rate.values[at], "escape_rate_err": ds.escape_rate_err.values[at],
+                                "set": transient, "escapes": ds.fate_set_escapes.values[transient]})
+        return pd.concat([frame, saddles], ignore_index=True).sort_values(["scan_index", "kind"], kind="stable") \
+            .reset_index(drop=True)
     leaking = np.flatnonzero(ds.escapes.values > 0)
     computed = np.maximum(ds.n_computed.values[leaking], 1)
     saddles = pd.DataFrame({"scan_index": leaking, name: ds.scan.values[leaking], "kind": "transient chaotic set",

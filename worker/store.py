@@ -89,6 +89,8 @@ CELL_VARIABLES: dict[str, tuple[str, tuple[str, ...], object, str]] = {
              "followed or stopped past its predictability horizon on a chaotic set, the set's exit distribution"),
     "horizon": ("f4", (), np.nan, "predictability horizon ln(1/eps_machine) / lambda_lo on the chaotic set, from the "
                 "cell's record (NaN: never chaotic)"),
+    "invariant": ("i1", (), -1, "1: a periodic cell on the planet-symmetric invariant subspace, stable within it "
+                  "but not to planet-asymmetric perturbations (its multipliers, in the whole space, say how unstable)"),
     "chaos_onset": ("i4", (), -1, "start of the cell's first chaotic record (-1: none)"),
     "chaos_box": ("f4", ("box",), np.nan, "box [x_min, x_max, v_min, v_max] of the cell's chaotic record in the "
                   "section (x_s1, v_s1) when it passed its horizon: tells the chaotic sets apart"),

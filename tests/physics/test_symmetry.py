@@ -5,10 +5,11 @@ the states with all planets equal form an invariant subspace: a trajectory start
 never leaves it (the kernel keeps it bitwise symmetric). An orbit can be stable within it
 and unstable across it. Measured in Sect. 4.2 (eps 0.14, F 0.1) at omega 1.4: a period-2
 orbit, the paper's q2, with transverse multipliers 1.75 (double: the two asymmetric planet
-modes). Such a cell must not be called chaotic because its tangent grows, nor periodic
-because its points repeat: in the physical state space it is an unstable orbit
-(UNDETERMINED, UNSTABLE_ONLY); `subspace="symmetric"` judges it among symmetric states
-only, where it is a stable period-2 attractor."""
+modes). Such a cell must not be called chaotic because its tangent grows: it is stored as
+what it is, a period-2 orbit on the invariant subspace (`invariant` 1), stable within it,
+with its multipliers in the whole space (the transverse 1.75 says that any asymmetry leaves
+it); `subspace="symmetric"` judges it among symmetric states only, where it is a stable
+period-2 attractor."""
 
 import numpy as np
 import pgtcore
@@ -50,11 +51,19 @@ def test_the_symmetric_multipliers_are_the_monodromy_restricted_to_the_subspace(
     assert np.abs(S @ M @ (np.eye(12) - S.T @ S) @ S.T).max() < 1e-9  # the subspace is invariant
 
 
-def test_a_cell_on_it_is_not_chaotic_but_unstable_only(orbit):
+def test_a_cell_on_it_is_a_periodic_orbit_of_the_subspace_with_its_transverse_multipliers(orbit):
     y0 = orbit.fixed_point[None, :]
     physical = pgtcore.evaluate(P, y0)
-    assert pgtcore.Motion(int(physical.motion[0])) == pgtcore.Motion.UNDETERMINED
-    assert pgtcore.Reason(int(physical.reason[0])) == pgtcore.Reason.UNSTABLE_ONLY
+    assert pgtcore.Motion(int(physical.motion[0])) == pgtcore.Motion.PERIODIC and physical.period[0] == 2
+    assert physical.invariant[0] == 1
+    full = pgtcore.shoot(P, orbit.fixed_point[None, :], 2)
+    assert physical.spectral_radius[0] == pytest.approx(full.spectral_radius, rel=1e-6) and full.spectral_radius > 1.5
+    # off the subspace (planet 1 pushed by 1e-6) nothing holds the cell there: not on the subspace
+    pushed = y0.copy()
+    pushed[0, 0] += 1e-6
+    pushed[0, 6] -= 1e-6  # x_r1 opposite: the kinematic constraint still holds
+    off = pgtcore.evaluate(P, pushed, transient_budget=600, resolve_budget=600)
+    assert off.invariant[0] == 0
     symmetric = pgtcore.evaluate(P, y0, subspace="symmetric")
     assert pgtcore.Motion(int(symmetric.motion[0])) == pgtcore.Motion.PERIODIC and symmetric.period[0] == 2
     assert symmetric.spectral_radius[0] == pytest.approx(orbit.spectral_radius, rel=1e-6)

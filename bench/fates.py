@@ -1,0 +1,203 @@
+"""Every cell decided: the defaults (shooting, fates past the predictability horizon) against a
+20,000-period brute force with early stop, and that brute force against itself.
+
+At each point (one parameter set, a grid over (-3, 3)^2 in (x_s, x_s') for every planet
+alike, its cells evaluated serially as a Dask worker does, the points on a pool of 2
+processes):
+
+* brute force A: 20,000 transient periods at most, stopped once the Poincare points repeat
+  to 1e-8 (early_stop), then a 256-period record classified by a strict repeat or by the
+  exponent: what a careful user runs to settle every transient;
+* brute force B, the noise floor: the same with 257 steps per period instead of 256 and a
+  1e-12 kick to every initial x_s. Two honest brute forces agree per cell only where the
+  dynamics determines the fate at double precision: their agreement is the ceiling any
+  method can be held to per cell;
+* the defaults: cells past their horizon on a transient chaotic set stopped but for
+  `fate_samples` of them per point, followed to escape; fractions as t -> infinity.
+
+Printed per point and in total: cells left undetermined; cells stored chaotic that brute
+force A settles; per-cell agreement (class and period) on the cells the defaults call
+predictable, beside the noise floor (A vs B) on the same cells and on all; every basin
+fraction (by class and period) against A's with both standard errors; RK4 steps (tangents
+counted) of the defaults against A's; and a projection of the full Fig. 14 study (500 omegas
+x 60 x 60 cells) from a measured sample at the full study's follow share.
+
+    .venv/bin/python bench/fates.py [--grid 16] [--quick] [--save results.npz]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from multiprocessing import get_context
+
+import numpy as np
+
+import pgtcore
+from pgtcore.vocabulary import TRANSIENT_LABEL, UNDETERMINED_LABEL, Fate, Motion
+from worker.attractors import asymptotic_fractions, label_cells, resolve_fates
+
+SECT42 = dict(eps1=0.14, eps2=0.14, F1=0.1, F2=0.1)
+POINTS = {  # name: params; the multistable window of Sect. 4.2 and two points near Table 1's eps 0.035
+    "omega 4.4": dict(omega=4.4, **SECT42),
+    "omega 4.14": dict(omega=4.14, **SECT42),
+    "omega 4.02": dict(omega=4.02, **SECT42),
+    "omega 3.9": dict(omega=3.9, **SECT42),
+    "T1 eps 0.035": dict(omega=2.7, eps1=0.035, eps2=0.035),
+    "T1 eps 0.0465": dict(omega=2.7, eps1=0.0465, eps2=0.0465),
+}
+BRUTE = dict(method="fixed", n_transient=20_000, early_stop=True, early_stop_tol=1e-8, n_record=256)
+FLOOR = dict(BRUTE, steps_per_period=257)
+KICK = 1e-12
+FIG14_OMEGAS, FIG14_SIDE = 500, 60
+FATE_SAMPLES = pgtcore.Integration().fate_samples
+
+
+def states(params: pgtcore.Params, num: int, kick: float = 0.0) -> np.ndarray:
+    xs, vs = np.meshgrid(np.linspace(-3, 3, num), np.linspace(-3, 3, num), indexing="ij")
+    return pgtcore.initial_states(params, xs.ravel() + kick, vs.ravel())
+
+
+def run_point(args: tuple[str, dict, int, str]) -> dict:
+    name, kw, num, which = args
+    p = pgtcore.Params(**kw)
+    started = time.perf_counter()
+    if which == "defaults":
+        r = pgtcore.evaluate(p, states(p, num), parallel=False)
+    elif which == "brute":
+        r = pgtcore.evaluate(p, states(p, num), parallel=False, **BRUTE)
+    else:
+        r = pgtcore.evaluate(p, states(p, num, KICK), parallel=False, **FLOOR)
+    out = {k: r[k] for k in ("motion", "period", "reason", "steps", "fate", "transient_periods", "lyapunov")}
+    n = p.n_planets
+    out["poincare"] = r.poincare[:, :, [0, n]]
+    out["chaos_box"] = r.chaos_box
+    out["seconds"] = time.perf_counter() - started
+    return out
+
+
+def classes(motion: np.ndarray, period: np.ndarray) -> np.ndarray:
+    """A cell's class as brute force can tell it: P<n>, chaotic, or '?' (not resolved)."""
+    return np.array([f"P{q}" if m == Motion.PERIODIC else "chaos" if m == Motion.CHAOTIC else "?"
+                     for m, q in zip(motion, period)])
+
+
+def fate_fractions(r: dict) -> tuple[dict[str, tuple[float, float]], np.ndarray, np.ndarray]:
+    """The defaults' fractions as t -> infinity by class, with standard errors, and the labels."""
+    labels, catalogue = label_cells(r["poincare"], r["period"], r["motion"])
+    labels, _, sets = resolve_fates(labels, r["fate"], r["chaos_box"], r["motion"])
+    names = {a.label: ("P%d" % a.period if a.motion == Motion.PERIODIC else "chaos" if a.motion == Motion.CHAOTIC
+                       else "?") for a in catalogue}
+    targets = list(names) + [UNDETERMINED_LABEL]
+    f, err = asymptotic_fractions(labels, sets, targets)
+    out: dict[str, list[float]] = {}
+    for t, fi, ei in zip(targets, f, err):
+        key = names.get(t, "?")
+        acc = out.setdefault(key, [0.0, 0.0])
+        acc[0] += fi
+        acc[1] += ei * ei
+    return {k: (v[0], math.sqrt(v[1])) for k, v in out.items()}, labels, np.array([len(sets)])
+
+
+def compare(name: str, d: dict, a: dict, b: dict) -> dict:
+    ca, cb, cd = classes(a["motion"], a["period"]), classes(b["motion"], b["period"]), classes(d["motion"], d["period"])
+    cells = len(ca)
+    fr, labels, _ = fate_fractions(d)
+    predictable = (d["fate"] == Fate.PREDICTABLE) & (cd != "?")
+    resolved_a = ca != "?"
+    both = predictable & resolved_a
+    agree = (cd == ca)[both].mean() if both.any() else math.nan
+    floor_same = (ca == cb)[both].mean() if both.any() else math.nan
+    floor_all = (ca == cb)[resolved_a & (cb != "?")].mean()
+    false_chaos = int(((d["motion"] == Motion.CHAOTIC) & (a["motion"] == Motion.PERIODIC)).sum())
+    other_class = int((both & (cd != ca) & (cd != "chaos")).sum())
+    undetermined = float((labels == UNDETERMINED_LABEL).mean())
+    undetermined_asym = fr.get("?", (0.0, 0.0))[0]
+    keys = sorted(set(fr) | set(np.unique(ca)) - {"?"})
+    worst = 0.0
+    rows = []
+    for k in keys:
+        fa = float((ca == k).mean())
+        sa = math.sqrt(fa * (1 - fa) / cells)
+        fd, sd = fr.get(k, (0.0, 0.0))
+        z = abs(fd - fa) / math.sqrt(sa * sa + sd * sd) if sa + sd > 0 else (0.0 if fd == fa else math.inf)
+        worst = max(worst, z)
+        rows.append(f"{k}: {fd:.3f}+-{sd:.3f} vs {fa:.3f}+-{sa:.3f} (z {z:.1f})")
+    steps_d, steps_a = int(d["steps"].sum()), int(a["steps"].sum())
+    print(f"\n== {name}: {cells} cells; past horizon {(labels == TRANSIENT_LABEL).sum()} "
+          f"(followed {(d['fate'] == Fate.FOLLOWED).sum()}), predictable and resolved {predictable.sum()}")
+    print(f"undetermined: {undetermined:.1%} of cells, {undetermined_asym:.1%} as t -> inf; brute force A leaves "
+          f"{(~resolved_a).mean():.1%} unresolved ({(ca == 'chaos').mean():.1%} chaotic at 20,000)")
+    print(f"stored chaotic that A settles: {false_chaos}; predictable cells in another class than A: {other_class}")
+    print(f"per-cell agreement on predictable cells: {agree:.2%} of {both.sum()} | noise floor A vs B on them "
+          f"{floor_same:.2%}, on all A-resolved {floor_all:.2%}")
+    print("fractions (t -> inf) vs A: " + "; ".join(rows))
+    print(f"RK4 steps: defaults {steps_d:.3e}, A {steps_a:.3e}: {steps_a / max(steps_d, 1):.2f}x fewer; "
+          f"wall {d['seconds']:.1f} s vs {a['seconds']:.1f} s")
+    return {"cells": cells, "undetermined": undetermined, "undetermined_asym": undetermined_asym,
+            "false_chaos": false_chaos, "other_class": other_class, "agree": agree, "both": int(both.sum()),
+            "floor_same": floor_same, "floor_all": floor_all, "worst_z": worst, "steps_d": steps_d,
+            "steps_a": steps_a, "agree_n": int((cd == ca)[both].sum())}
+
+
+def fig14_sample(args: tuple[float, int]) -> dict:
+    """One omega of Fig. 14 at the full study's follow share (fate_samples of 60 x 60 cells)."""
+    omega, num = args
+    p = pgtcore.Params(omega=omega, **SECT42)
+    y0 = states(p, num)
+    started = time.perf_counter()
+    ev = pgtcore.evaluate(p, y0, parallel=False, settle=False)
+    ev = pgtcore.settle_batch(p, ev, follow_share=min(1.0, FATE_SAMPLES / FIG14_SIDE ** 2))
+    return {"seconds": time.perf_counter() - started, "cells": len(y0), "steps": int(ev.steps.sum())}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--grid", type=int, default=16, help="cells per side of each point's grid")
+    ap.add_argument("--quick", action="store_true", help="4 points, a 12 x 12 grid, 6 omegas of Fig. 14")
+    ap.add_argument("--save", help="npz of the per-point results")
+    args = ap.parse_args()
+    points = dict(list(POINTS.items())[:2] + list(POINTS.items())[4:5] + list(POINTS.items())[2:3]) \
+        if args.quick else POINTS
+    num = 12 if args.quick else args.grid
+    ctx = get_context("spawn")
+    with ctx.Pool(2) as pool:
+        pool.map(run_point, [(n, kw, 2, w) for n, kw in list(points.items())[:2] for w in ("defaults", "brute")])
+        jobs = [(n, kw, num, w) for n, kw in points.items() for w in ("brute", "floor", "defaults")]
+        started = time.perf_counter()
+        results = pool.map(run_point, jobs, chunksize=1)
+        wall = time.perf_counter() - started
+        by = {(j[0], j[3]): r for j, r in zip(jobs, results)}
+        print(f"points: {', '.join(points)}; {num} x {num} cells each; all runs {wall:.0f} s on 2 processes")
+        summary = [compare(n, by[(n, "defaults")], by[(n, "brute")], by[(n, "floor")]) for n in points]
+        omegas = np.linspace(5.0, 0.1, 6 if args.quick else 12)
+        started = time.perf_counter()
+        sample = pool.map(fig14_sample, [(float(w), 12) for w in omegas], chunksize=1)
+        sample_wall = time.perf_counter() - started
+    cells = sum(s["cells"] for s in sample)
+    per_cell = sum(s["seconds"] for s in sample) / cells
+    hours = per_cell * FIG14_OMEGAS * FIG14_SIDE ** 2 / 2 / 3600
+    total = {k: sum(s[k] for s in summary) for k in ("cells", "false_chaos", "other_class", "steps_d", "steps_a",
+                                                      "both", "agree_n")}
+    und = sum(s["undetermined"] * s["cells"] for s in summary) / total["cells"]
+    und_asym = sum(s["undetermined_asym"] * s["cells"] for s in summary) / total["cells"]
+    print(f"\n== all {len(points)} points, {total['cells']} cells")
+    print(f"undetermined cells {und:.2%} (goal <= 1 %), as t -> inf {und_asym:.2%}; stored chaotic that settle "
+          f"{total['false_chaos']}; predictable in another class {total['other_class']} (goals 0)")
+    print(f"per-cell agreement on predictable cells {total['agree_n'] / max(total['both'], 1):.2%} of {total['both']} "
+          f"(goal >= 99.5 %); noise floor per point: "
+          + ", ".join(f"{s['floor_same']:.1%}/{s['floor_all']:.1%}" for s in summary) + " (predictable / all)")
+    print("largest |fraction - A's| in combined standard errors per point: "
+          + ", ".join(f"{s['worst_z']:.1f}" for s in summary) + " (goal <= 2)")
+    print(f"RK4 steps: {total['steps_a'] / max(total['steps_d'], 1):.2f}x fewer than brute force A (goal >= 5x)")
+    print(f"Fig. 14 sample: {len(omegas)} omegas x 12 x 12 at follow share {FATE_SAMPLES}/{FIG14_SIDE ** 2}: "
+          f"{per_cell * 1e3:.1f} ms per cell on one process ({sample_wall:.0f} s wall); the full study "
+          f"({FIG14_OMEGAS} x {FIG14_SIDE} x {FIG14_SIDE}) projected at {hours:.1f} h on 2 processes (goal <= 8 h)")
+    if args.save:
+        np.savez(args.save, **{f"{n}|{w}|{k}": v for (n, w), r in by.items() for k, v in r.items()
+                              if isinstance(v, np.ndarray)})
+
+
+if __name__ == "__main__":
+    main()
