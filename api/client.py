@@ -292,6 +292,18 @@ class Client:
         r = self._call("GET", f"/studies/{study_id}/escape-rates")
         return pd.DataFrame(r["rows"], columns=r["columns"])
 
+    def fates(self, study_id: str) -> pd.DataFrame:
+        """Where the chaotic sets' escapes lead, one row per (set, destination): the scan
+        value, the set's past-horizon cells and escapes, the destination's label and name,
+        its count, share and 95 % Wilson interval (low, high). Cells past their
+        predictability horizon (label -4) have their set's distribution as their fate."""
+        r = self._call("GET", f"/studies/{study_id}/fates")
+        rows = [{"set": s["set"], "scan_index": s["scan_index"], r["scan_name"]: s["scan"], "set_cells": s["cells"],
+                 "followed": s["followed"], "escapes": s["escapes"], "censored": s["censored"], **e}
+                for s in r["sets"] for e in s["exits"]]
+        return pd.DataFrame(rows, columns=["set", "scan_index", r["scan_name"], "set_cells", "followed", "escapes",
+                                           "censored", "label", "name", "count", "share", "low", "high"])
+
     def survival(self, study_id: str) -> xr.DataArray:
         """The stored survival curves S(t): share of each scan value's cells not yet captured."""
         r = self._call("GET", f"/studies/{study_id}/escape-rates")

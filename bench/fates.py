@@ -78,17 +78,16 @@ def run_point(args: tuple[str, dict, int, str]) -> dict:
 
 
 def classes(motion: np.ndarray, period: np.ndarray) -> np.ndarray:
-    """A cell's class as brute force can tell it: P<n>, chaotic, or '?' (not resolved)."""
-    return np.array([f"P{q}" if m == Motion.PERIODIC else "chaos" if m == Motion.CHAOTIC else "?"
-                     for m, q in zip(motion, period)])
+    """A cell's class as brute force can tell it: P<n>, chaotic, quasi-periodic, or '?' (not resolved)."""
+    return np.array([f"P{q}" if m == Motion.PERIODIC else "chaos" if m == Motion.CHAOTIC else
+                     "QP" if m == Motion.QUASIPERIODIC else "?" for m, q in zip(motion, period)])
 
 
 def fate_fractions(r: dict) -> tuple[dict[str, tuple[float, float]], np.ndarray, np.ndarray]:
     """The defaults' fractions as t -> infinity by class, with standard errors, and the labels."""
     labels, catalogue = label_cells(r["poincare"], r["period"], r["motion"])
     labels, _, sets = resolve_fates(labels, r["fate"], r["chaos_box"], r["motion"])
-    names = {a.label: ("P%d" % a.period if a.motion == Motion.PERIODIC else "chaos" if a.motion == Motion.CHAOTIC
-                       else "?") for a in catalogue}
+    names = {a.label: str(classes(np.array([a.motion]), np.array([a.period]))[0]) for a in catalogue}
     targets = list(names) + [UNDETERMINED_LABEL]
     f, err = asymptotic_fractions(labels, sets, targets)
     out: dict[str, list[float]] = {}
@@ -128,7 +127,10 @@ def compare(name: str, d: dict, a: dict, b: dict) -> dict:
     print(f"\n== {name}: {cells} cells; past horizon {(labels == TRANSIENT_LABEL).sum()} "
           f"(followed {(d['fate'] == Fate.FOLLOWED).sum()}), predictable and resolved {predictable.sum()}")
     print(f"undetermined: {undetermined:.1%} of cells, {undetermined_asym:.1%} as t -> inf; brute force A leaves "
-          f"{(~resolved_a).mean():.1%} unresolved ({(ca == 'chaos').mean():.1%} chaotic at 20,000)")
+          f"{(~resolved_a).mean():.1%} unresolved ({(ca == 'chaos').mean():.1%} chaotic, {(ca == 'QP').mean():.1%} "
+          f"quasi-periodic at 20,000)")
+    print("defaults' classes: " + ", ".join(f"{k} {v}" for k, v in zip(*np.unique(cd, return_counts=True)))
+          + " | A's: " + ", ".join(f"{k} {v}" for k, v in zip(*np.unique(ca, return_counts=True))))
     print(f"stored chaotic that A settles: {false_chaos}; predictable cells in another class than A: {other_class}")
     print(f"per-cell agreement on predictable cells: {agree:.2%} of {both.sum()} | noise floor A vs B on them "
           f"{floor_same:.2%}, on all A-resolved {floor_all:.2%}")

@@ -275,7 +275,7 @@ def settle_batch(params: Params, ev: Evaluation, *, known_orbits: KnownOrbits | 
     settle_verdicts(fields_["motion"], fields_["reason"], fields_["period"], fields_["transient_periods"],
                     cfg.transient_budget, float(min(cfg.probe_start, cfg.transient_budget)), advance, fates)
     invariant = _on_invariant_subspace(params, cfg, fields_)
-    _resolve_on(cfg, fields_, advance, invariant)
+    _resolve_on(params, cfg, fields_, advance, invariant)
     fields_.update(fate=fates.fate, horizon=fates.horizon, chaos_onset=fates.onset, chaos_box=fates.boxes,
                    invariant=invariant)
     return Evaluation(**fields_)
@@ -343,16 +343,20 @@ def _on_invariant_subspace(params: Params, cfg: Integration, f: dict) -> np.ndar
     return invariant
 
 
-def _resolve_on(cfg: Integration, f: dict, advance: Callable[[np.ndarray, int, int], None],
+def _resolve_on(params: Params, cfg: Integration, f: dict, advance: Callable[[np.ndarray, int, int], None],
                 invariant: np.ndarray) -> None:
-    """Cells undetermined at transient_budget for a reason other than chaos go on, once, to
-    resolve_budget (a slow approach to a stable orbit, or shooting that found only an unstable
-    orbit beside the stable one the cell approaches). A cell still undetermined then keeps its
-    reason; one whose record turned chaotic meanwhile is a chaotic transient (Reason.TRANSIENT),
-    never a chaos verdict: no stage watched its set."""
+    """Cells undetermined at transient_budget for a reason other than chaos whose last record
+    contracts (lambda T < -chaos_tol: a slow approach to a stable orbit, or shooting that
+    found only an unstable orbit beside the stable one the cell approaches) go on, once, to
+    resolve_budget. A record with lambda ~ 0 is not approaching anything (a torus, measured at
+    eps 0.035 on Table 1: 20,000 periods changed nothing), so it is left as it is. A cell still
+    undetermined then keeps its reason; one whose record turned chaotic meanwhile is a chaotic
+    transient (Reason.TRANSIENT), never a chaos verdict: no stage watched its set."""
     budget = max(cfg.resolve_budget, cfg.transient_budget)
+    lam_t = f["lyapunov"] * 2.0 * np.pi / params.omega
     slow = (f["motion"] == K.M_UNDETERMINED) & np.isin(f["reason"], SLOW) & (invariant == 0)
     slow &= (f["transient_periods"] >= cfg.transient_budget) & (f["transient_periods"] < budget)
+    slow &= np.nan_to_num(lam_t, nan=0.0) < -cfg.chaos_tol
     for now in np.unique(f["transient_periods"][slow]):
         rows = np.flatnonzero(slow & (f["transient_periods"] == now))
         advance(rows, int(now), budget)

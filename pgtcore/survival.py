@@ -281,6 +281,18 @@ class FateRule:
             self.fate[members[~chosen]] = Fate.STOPPED
         return past[self.fate[past] == Fate.STOPPED]
 
+    def next_look(self, rows: np.ndarray, now: int) -> np.ndarray:
+        """When each of `rows` should be judged next for its horizon: at onset + horizon,
+        rounded up to whole records after `now` (at least one: the stage ends with a record; and
+        few distinct times, so that the cells of a stage still fill the lockstep kernel's lanes
+        together); never for cells without a horizon or already sorted (int64 max: the stage's
+        own end applies)."""
+        later = np.full(len(rows), np.iinfo(np.int64).max, dtype=np.int64)
+        open_ = (self.fate[rows] == Fate.PREDICTABLE) & (self.onset[rows] >= 0) & np.isfinite(self.horizon[rows])
+        wait = self.onset[rows[open_]] + self.horizon[rows[open_]] - now
+        later[open_] = now + self.record * np.maximum(1, np.ceil(wait / self.record)).astype(np.int64)
+        return later
+
     def finish(self, motion: np.ndarray, reason: np.ndarray, period: np.ndarray) -> None:
         """The stopped cells' verdict once every followed cell is decided: a set all of whose
         followed cells stood as chaotic (or quasi-periodic) is an attractor as far as the
@@ -364,6 +376,10 @@ def settle_verdicts(motion: np.ndarray, reason: np.ndarray, period: np.ndarray, 
                 parked[stop] = True
                 rows = rows[~parked[rows]]
         if rows.size:
-            advance(rows, now, min(2 * now, budget))
+            targets = np.full(len(rows), min(2 * now, budget), dtype=np.int64)
+            if fates is not None:  # a cell not yet past its horizon stops at it, not a whole stage later
+                targets = np.minimum(targets, fates.next_look(rows, now))
+            for target in np.unique(targets):
+                advance(rows[targets == target], now, int(target))
             if (times[rows] <= now).any():
                 raise RuntimeError("advance: a cell did not move past its stage")

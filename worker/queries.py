@@ -21,7 +21,8 @@ from .sampling import fraction_error
 # pgtcore.vocabulary's: a query needs no Numba) first
 RESERVED_OFFSET = -min(views.RESERVED_LABELS)
 NO_BRANCH = -RESERVED_OFFSET - 1  # a computed label without a branch
-TRANSIENT_LABEL = -RESERVED_OFFSET  # a chaotic transient past its horizon (pgtcore.vocabulary)
+# pgtcore.vocabulary's TRANSIENT_LABEL (a chaotic transient past its horizon), from api's copy
+TRANSIENT = min(views.RESERVED_LABELS)
 
 
 class OutOfGrid(FieldError, LookupError):
@@ -499,7 +500,7 @@ def fractions(store: str | xr.Dataset) -> dict:
     cells, counted = _study_of(ds).initial_values.counted(labels)
     per = np.maximum(cells, 1)
     branches: dict[int, np.ndarray] = {}
-    counted = tuple(counted) + ((TRANSIENT_LABEL,) if (labels == TRANSIENT_LABEL).any() else ())
+    counted = tuple(counted) + ((TRANSIENT,) if (labels == TRANSIENT).any() else ())
     reserved = {r: (labels == r).sum(axis=1) / per for r in counted}
     for k in range(s):
         counts = np.bincount(labels[k][labels[k] >= 0])
@@ -574,7 +575,7 @@ def basin_stability(store: str | xr.Dataset) -> pd.DataFrame:
     rows = [frame]
     for label, var, motion, after in ((-2, "n_unbounded", 4, "unbounded_fraction_asymptotic"),
                                       (-3, "n_undetermined", 0, "undetermined_fraction_asymptotic"),
-                                      (TRANSIENT_LABEL, "n_past_horizon", 0, None)):
+                                      (TRANSIENT, "n_past_horizon", 0, None)):
         if var in ds:
             c = ds[var].values
             later = ds[after].values if after and after in ds else np.zeros(len(c))
@@ -696,7 +697,7 @@ def catalogue_table(store: str | xr.Dataset) -> pd.DataFrame:
         transient = np.flatnonzero(ds.fate_set_attractor.values < 0)
         at = ds.fate_set_scan.values[transient]
         saddles = pd.DataFrame({"scan_index": at, name: ds.scan.values[at], "kind": "transient chaotic set",
-                                "label": TRANSIENT_LABEL, "branch": -1, "response": -1,
+                                "label": TRANSIENT, "branch": -1, "response": -1,
                                 "motion": int(pgtcore.Motion.CHAOTIC), "period": 0,
                                 "fraction": ds.fate_set_cells.values[transient] / np.maximum(ds.n_computed.values[at], 1),
                                 "escape_rate": ds.escape_rate.values[at], "escape_rate_err": ds.escape_rate_err.values[at],

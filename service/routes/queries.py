@@ -210,11 +210,14 @@ async def basin(study_id: str, request: Request, value: Finite, registry: Regist
         k = int(np.abs(ds.scan.values - scan_value).argmin())
         return {str(lab): p[np.isfinite(p).all(axis=1)] for lab, p in queries.attractor_points(ds, k, xn, yn).items()}
 
+    fates = json.loads(labels.attrs.get("fates_json", "[]"))
+    reserved = {str(k): n for k, (n, _) in plots.RESERVED.items()}
+    reserved[str(plots.TRANSIENT_LABEL)] = plots.transient_legend(fates)  # their fate: the sets' exit distributions
     return await run_in_threadpool(json_response, {
         "scan_name": spec["scan"]["name"], "scan": scan_value, "x_name": xn, "y_name": yn,
         "x": labels[xd].values, "y": labels[yd].values, "labels": labels.values, "catalogue": cat,
         "partial": bool(labels.attrs.get("partial", 0)), "colors": {str(k): v for k, v in colors.items()},
-        "reserved": {str(k): n for k, (n, _) in plots.RESERVED.items()},
+        "reserved": reserved, "fates": fates,
         "points": await run_in_threadpool(reading, points)})
 
 
@@ -271,7 +274,22 @@ def basin_stability(study_id: str, registry: RegistryDep, settings: SettingsDep)
     store, spec = _context(registry, settings, study_id)
     frame = reading(queries.basin_stability, store)
     return clean({"scan_name": spec["scan"]["name"], "sampled": not has_map(spec),
-                  "error": "binomial standard error sqrt(S (1 - S) / N)", "rows": frame.to_dict("records")})
+                  "error": "binomial standard error sqrt(S (1 - S) / N); fraction_asymptotic: as t -> infinity, the "
+                  "cells past their predictability horizon through their sets' exit distributions, its error with "
+                  "the exit shares' sampling", "rows": frame.to_dict("records")})
+
+
+@router.get("/fates", summary="Where the chaotic sets' escapes lead: per set its cells past the predictability "
+            "horizon, the followed ones, and the exit distribution with 95 % intervals")
+def fates(study_id: str, registry: RegistryDep, settings: SettingsDep) -> dict:
+    """The cells past their predictability horizon have no individual fate: each chaotic set
+    of each scan value with its exit distribution (docs/model.md, fates); 409 before the
+    study is labelled."""
+    store, spec = _context(registry, settings, study_id)
+    ds = reading(queries.open_study, store)
+    if "fate_set_scan" not in ds:
+        raise HTTPException(status_code=409, detail="the study is not labelled yet: its fates come with the labels")
+    return clean({"scan_name": spec["scan"]["name"], "sets": reading(queries.fate_sets, ds)})
 
 
 @router.get("/samples", summary="The initial states at one scan value by the attractor they reach (a projection "

@@ -140,8 +140,9 @@ def test_an_open_tent_map_gives_its_escape_rate_and_exit_distribution(slope, cut
 
 def test_a_persistent_set_keeps_its_chaos_and_its_stopped_cells_share_it():
     """A chaotic attractor: nothing escapes. The followed cells run to the budget and stand;
-    the stopped ones (at 640: their horizon 36 / 0.28 ~ 129 periods is passed 384 periods after
-    their onset at 256) share their verdict (chaotic) and postprocessing keeps them on it."""
+    the stopped ones share their verdict (chaotic) and postprocessing keeps them on it. They
+    stop at 448: judged at 320 (onset 256, horizon 36.04 / 0.28 = 129 periods), they are looked
+    at again once onset + horizon = 385 has passed, in whole records (320 + 2 x 64)."""
     cells = 400
     motion = np.full(cells, K.M_CHAOTIC, dtype=np.int8)
     reason = np.zeros(cells, dtype=np.int8)
@@ -159,7 +160,7 @@ def test_a_persistent_set_keeps_its_chaos_and_its_stopped_cells_share_it():
     settle_verdicts(motion, reason, period, times, 3000, 256.0, advance, rule)
     assert (motion == K.M_CHAOTIC).all()
     followed = rule.fate == Fate.FOLLOWED
-    assert 10 <= followed.sum() <= 30 and (times[followed] == 3000).all() and (times[~followed] == 640).all()
+    assert 10 <= followed.sum() <= 30 and (times[followed] == 3000).all() and (times[~followed] == 448).all()
     labels = np.zeros(cells, dtype=np.int32)  # one chaotic attractor, label 0
     new, exit_label, sets = resolve_fates(labels, rule.fate, rule.boxes, motion)
     assert np.array_equal(new, labels) and sets[0].attractor == 0 and (exit_label == -1).all()

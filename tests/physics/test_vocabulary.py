@@ -30,7 +30,8 @@ def test_stores_already_written_stay_readable():
     assert V.stored_codes(V.Motion) == {"0": "undetermined", "1": "periodic", "2": "quasiperiodic", "3": "chaotic",
                                         "4": "unbounded"}
     assert V.stored_codes(V.Reason) == {"0": "none", "1": "contracting", "2": "inconclusive", "3": "unstable_only",
-                                        "5": "early", "6": "transient"}
+                                        "5": "early", "6": "transient", "7": "past_horizon"}
+    assert V.stored_codes(V.Fate) == {"0": "predictable", "1": "followed", "2": "stopped"}
 
 
 def test_api_keeps_an_equal_copy():

@@ -269,7 +269,7 @@ def as_format_3(url: str) -> None:
     zarr.consolidate_metadata(zarr.storage.LocalStore(url))
 
 
-def test_the_store_is_in_the_studys_names_and_a_format_3_store_migrates(client, tmp_path):
+def test_the_store_is_in_the_studys_names_and_a_format_3_store_is_read_only(client, tmp_path):
     url = str(tmp_path / "named.zarr")
     run_study(url, SMALL, client=client)
     raw = xr.open_zarr(url)  # any zarr reader: the study's names, CF attrs NetCDF stores
@@ -291,13 +291,13 @@ def test_the_store_is_in_the_studys_names_and_a_format_3_store_migrates(client, 
     same = queries.dataset(old)  # read as before: the same view
     assert set(same.dims) == set(view.dims)
     np.testing.assert_array_equal(same.label.values, view.label.values)
-    with pytest.raises(ValueError, match="store format 3.*pgt migrate"):
+    # its cells were judged without fates past the predictability horizon (format 5): it is read,
+    # never resumed or migrated into this format
+    with pytest.raises(ValueError, match="store format 3.*recompute"):
         StudyStore(old).study()
     from service.cli import main
 
-    assert main(["migrate", old]) == 0
-    migrated = xr.open_zarr(old)
-    assert set(migrated.dims) == set(raw.dims) and migrated.attrs["pgt_study_format"] == 4
+    assert main(["migrate", old]) != 0
     xr.testing.assert_equal(migrated.poincare, raw.poincare)
     migrated.to_netcdf(tmp_path / "migrated.nc", engine="h5netcdf")
     assert StudyStore(old).study().spec == StudyStore(url).study().spec  # resumable again
