@@ -396,7 +396,7 @@ def _is_state_coord(name: str) -> bool:
 class PhysicalSpec(_Strict):
     """The physical quantities the paper leaves unstated, from which dimensionless parameters
     are derived and in which figures, exports and /parameters give physical units
-    (worker/units.py, docs/model.md "Physical units"). The model is dimensionless in
+    (worker/study/units.py, docs/model.md "Physical units"). The model is dimensionless in
     t = w_n tau (w_n^2 = k_sp / m_eq) and x = X / D0: D0 and w_n fix every unit. Give D0 and
     either omega_n_hz or mesh_stiffness_N_per_um with equivalent_mass_kg (w_n = sqrt(k/m)).
     Optional, each deriving model parameters (which `params` and the scan must then leave
@@ -792,7 +792,7 @@ def _safe_yaml(text: str) -> Any:
         raise SpecFileError(f"not valid YAML{where}: {problem}") from None
 
 
-# the spec fields that define a study's initial values, one kind each (worker/initial_values.py
+# the spec fields that define a study's initial values, one kind each (worker/study/initial_values.py
 # holds the strategy of each kind)
 INITIAL_VALUES: dict[str, type[GridSpec] | type[SampleSpec]] = {"grid": GridSpec, "samples": SampleSpec}
 

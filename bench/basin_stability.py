@@ -27,9 +27,9 @@ sys.path.insert(0, str(ROOT))
 import xarray as xr  # noqa: E402
 from pgtcore.vocabulary import LABEL_NAMES, attractor_name  # noqa: E402
 
-from worker.campaign import connect, run_study  # noqa: E402
+from worker.run.campaign import connect, run_study  # noqa: E402
 from worker import queries  # noqa: E402
-from worker.postprocess import sample_counts  # noqa: E402
+from worker.run.postprocess import sample_counts  # noqa: E402
 from worker.store import StudyStore  # noqa: E402
 
 BASE = {

@@ -18,7 +18,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 import pgtcore  # noqa: E402
-from worker.campaign import connect, run_study  # noqa: E402
+from worker.run.campaign import connect, run_study  # noqa: E402
 from worker.study import Study  # noqa: E402
 
 

@@ -11,11 +11,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from .experiments import EXPERIMENT, EXPERIMENTS, LEVELS, ROOT, VARIANTS
+from .experiments import DEFAULT_DATA, EXPERIMENT, EXPERIMENTS, LEVELS, ROOT, VARIANTS
 from .report import write
 from .run import Say, run_all
 
-DEFAULT_DATA = ROOT / "data" / "reproduction"
 DOCS = ROOT / "docs"
 
 

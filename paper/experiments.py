@@ -10,6 +10,7 @@ import yaml
 
 ROOT = Path(__file__).resolve().parents[1]  # the checkout: paper/ sits beside examples/
 SPECS = ROOT / "examples" / "paper"
+DEFAULT_DATA = ROOT / "data" / "reproduction"  # the reproduction's stores, unless told otherwise
 LEVELS = ("quick", "full", "smoke")  # smoke: the smallest slice, for the tests
 
 

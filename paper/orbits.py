@@ -392,7 +392,7 @@ def fig10_onsets(variant: Variant, grid: dict[str, float | None] | None, max_poi
 def compute(data: Path, level: str, *, n_seeds: int = SEEDS, variants: tuple[str, ...] | None = None,
             max_points: int = 120, say: Say = print) -> dict[str, Any]:
     from .claims import onsets
-    from .report import contexts, judge
+    from .verdicts import contexts, judge
 
     started = time.perf_counter()
     ctx = contexts(data, level)
@@ -562,7 +562,7 @@ def section(data: Path, level: str) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from . import DEFAULT_DATA
+    from .experiments import DEFAULT_DATA
 
     ap = argparse.ArgumentParser(prog="python -m paper.orbits", description=__doc__.split("\n\n")[0])
     ap.add_argument("--level", choices=("quick", "full", "smoke"), default="quick")

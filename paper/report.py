@@ -8,57 +8,18 @@ import subprocess
 from collections import Counter
 from pathlib import Path
 
-from .model import linear_contact, orbit_portrait, stiffness_summary
+from .model import linear_contact, stiffness_summary
 
 from . import figures
-from .claims import CLAIMS, NA, NOT, PARTLY, PANELS, REPRODUCED, Context, Verdict, onsets
-from .evidence import StudyView
+from .claims import CLAIMS, NA, NOT, PARTLY, PANELS, REPRODUCED, Verdict, onsets
 from .experiments import EXPERIMENTS, SPECS, VARIANT, VARIANTS
 from .run import store_path
+from .verdicts import contexts, judge
 
 MARK = {REPRODUCED: "yes", PARTLY: "partly", NOT: "no", NA: "n/a"}
 FIG11 = [(0.005, "a"), (0.02, "b"), (0.035, "c"), (0.06, "d"), (0.16, "e"), (0.24, "f"), (0.287, "g"), (0.31, "h"),
          (0.37, "i"), (0.39, "j"), (0.414, "k"), (0.42, "l"), (0.435, "m"), (0.465, "n"), (0.495, "o")]
 FIG13 = [(0.28, "a"), (0.245, "b"), (0.22, "c"), (0.16, "d"), (0.025, "e"), (0.0465, "f"), (0.033, "g"), (0.03, "h")]
-
-
-def _portrait(view: StudyView, value: float, a) -> dict:
-    return orbit_portrait(view.spec, value, a.state, figures.portrait_periods(a))
-
-
-def _linear(view: StudyView, value: float):
-    return linear_contact(view.spec, value)
-
-
-def contexts(data: Path, level: str, alias: dict[str, str] | None = None) -> dict[str, Context]:
-    """One Context per variant with the stores that exist; `alias` reads one experiment's
-    claims from another's store (the sensitivity table takes Sect. 4.2 from the equal-size
-    grids of every variant)."""
-    out = {}
-    for v in VARIANTS:
-        views = {}
-        for e in EXPERIMENTS:
-            path = store_path(data, level, e.key, v.key)
-            if path.exists() and v.key in e.variants_at(level):
-                try:
-                    views[e.key] = StudyView(path)
-                except KeyError:  # not labelled yet (interrupted): its claims are not checkable
-                    pass
-        for target, source in (alias or {}).items():
-            if source in views:
-                views[target] = views[source]
-        if views:
-            out[v.key] = Context(views, _portrait, _linear)
-    return out
-
-
-def judge(ctx: Context, claim) -> Verdict:
-    if claim.experiment not in ctx.views:
-        return Verdict(NA, "study not computed")
-    try:
-        return claim.check(ctx)
-    except KeyError as err:
-        return Verdict(NA, str(err).strip("'\""))
 
 
 def _git() -> str:

@@ -12,7 +12,7 @@ from api.spec import load_spec
 from worker.store import StudyStore
 from worker.study import Study
 
-from worker.campaign import connect, run_study
+from worker.run.campaign import connect, run_study
 from .experiments import EXPERIMENTS, Experiment
 
 Say = Callable[[str], None]

@@ -1,3 +1,3 @@
 """The FastAPI service (`app`, `routes/`), its job registry (SQLAlchemy), the orchestrator
-that runs queued studies through the campaign engine (`worker.campaign`), the figures
+that runs queued studies through the campaign engine (`worker.run.campaign`), the figures
 (`plots`, `render`), settings, and the `pgt` command line (`cli/`)."""

@@ -42,7 +42,7 @@ class KernelWarmup:
 
     def _run(self) -> None:
         try:
-            self._proc = subprocess.Popen([sys.executable, "-m", "worker.warmup"], stdout=subprocess.PIPE,
+            self._proc = subprocess.Popen([sys.executable, "-m", "worker.run.warmup"], stdout=subprocess.PIPE,
                                           stderr=subprocess.STDOUT, text=True)
             tail = []
             for line in self._proc.stdout:  # type: ignore[union-attr]

@@ -29,7 +29,7 @@ from typing import Callable
 from distributed import Client
 from sqlalchemy.exc import SQLAlchemyError
 
-from worker.campaign import BlockFailed, Interrupted, Progress, connect, run_study
+from worker.run.campaign import BlockFailed, Interrupted, Progress, connect, run_study
 from .registry import CANCELLED, DONE, FAILED, Registry, now
 from .settings import Settings
 

@@ -20,7 +20,8 @@ from typing import Any
 import numpy as np
 
 from api.spec import StudySpec, has_map
-from worker import queries, units
+from worker import queries
+from worker.study import units
 from worker.study import FieldError
 
 from . import plots

@@ -1,9 +1,11 @@
-"""The study domain on top of pgtcore: `study` (a spec made a Study: parameters, initial
-values, blocks), `store` (the Zarr store), `sampling`, `attractors` (labelling, continuation,
-events), `postprocess` and `queries` (read by the API and render processes too) and
-`campaign` (the engine that runs a study's blocks on a Dask cluster, resumably).
+"""The study domain on top of pgtcore, in floors that import downwards only
+(tests/ops/test_architecture.py holds them):
 
-What runs on the Dask workers themselves: `blocks` (evaluate and write one block),
-`plugins` and `warmup` (compile the kernels once per worker). `python -m worker.demo` runs a
-small study without the service.
+- `study/`: a spec made a Study (parameters, initial-value layout, units, cost, blocks); no
+  I/O, no Dask. `attractors/` beside it: labelling, matching along the scan, events.
+- `store/`: the Zarr store of a study (layout, progress, integrity, migration).
+- `run/`: the campaign that runs a study's blocks on a Dask cluster, resumably, what runs on
+  the workers (blocks, plugins, warm-up), the sampling rounds, the post-processing and the
+  orbit continuation. `python -m worker.run.demo` runs a small study without the service.
+- `queries/`: what the API and render processes ask of a store; reads it only.
 """

@@ -10,7 +10,7 @@ from typing import TYPE_CHECKING
 from pydantic import ValidationError
 
 if TYPE_CHECKING:
-    from worker.campaign import Progress
+    from worker.run.campaign import Progress
 
 # exit codes (service/cli/__init__.py maps every failure to one of them in one table)
 OK, FAILED, BAD_INPUT, UNREACHABLE, INTERRUPTED = 0, 1, 2, 3, 130

@@ -44,7 +44,7 @@ def info(args: argparse.Namespace) -> int:
     total = len(study.blocks())
     spec = study.spec
     print(f"store       {url}")
-    initial = study.initial_values.describe(store)
+    initial = study.initial_values.describe(store.sampling_state())
     print(f"mode        {spec.mode}; scan {spec.scan.name} x {len(study.scan_values)} values "
           f"[{study.scan_values[0]:g} .. {study.scan_values[-1]:g}]; {initial}")
     print(f"cells       {spec.n_cells}; blocks {n_done}/{total} done; chunks {study.chunks}")
@@ -74,7 +74,7 @@ def verify(args: argparse.Namespace) -> int:
         return FAILED
     if not store.root_readable():
         raise CliError(f"{args.store}: the root metadata cannot be read; give the study's spec with --spec FILE")
-    from worker.campaign import run_study
+    from worker.run.campaign import run_study
 
     progress = run_study(args.store, spec, resume=True, scheduler=args.scheduler, n_workers=args.workers,
                          on_progress=bar)
@@ -103,7 +103,7 @@ def run(args: argparse.Namespace) -> int:
         raise CliError(f"{args.study}: no such file")
     elif not os.path.isfile(args.study):
         raise CliError(f"{args.study}: not a file")
-    from worker.campaign import run_study
+    from worker.run.campaign import run_study
 
     started = time.perf_counter()
     progress = run_study(args.store, args.study, resume=args.resume, scheduler=args.scheduler,

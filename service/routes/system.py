@@ -9,7 +9,7 @@ from fastapi import APIRouter, Header, Request
 from fastapi.responses import JSONResponse
 
 from worker.study import parameter_table
-from worker.units import physical_table
+from worker.study.units import physical_table
 
 from ..deps import FastLaneDep, KernelsDep, OrchestratorDep, RegistryDep, SettingsDep, clean, token_ok
 from ..schemas import Health, Parameters

@@ -63,6 +63,7 @@ def svc(tmp_path_factory):
 
 
 # -- 1. stops and restarts --------------------------------------------------------------------
+@pytest.mark.slow  # real processes (20 s-3 min on 2 cores): `make test-slow`
 def test_sigterm_drains_requeues_and_the_next_start_resumes(tmp_path):
     svc = Service(tmp_path).start()
     client = Client(svc.url)
@@ -85,7 +86,8 @@ def test_sigterm_drains_requeues_and_the_next_start_resumes(tmp_path):
     print(f"SIGTERM drain took {drained:.1f} s")
 
 
-@pytest.mark.parametrize("outage", [3, pytest.param(35, marks=pytest.mark.slow)])
+@pytest.mark.slow  # real processes (20 s-3 min on 2 cores): `make test-slow`
+@pytest.mark.parametrize("outage", [3, 35])
 def test_scheduler_outage_interrupts_reconnects_and_resumes(tmp_path, outage):
     sched = Scheduler().start()
     workers = [sched.worker()]
@@ -132,6 +134,7 @@ def postgres():
     pg.destroy()
 
 
+@pytest.mark.slow  # real processes (20 s-3 min on 2 cores): `make test-slow`
 def test_database_outage_gives_503_and_the_study_continues(tmp_path, postgres):
     svc = Service(tmp_path, {"PGT_DATABASE_URL": postgres.url}).start()
     try:
@@ -157,6 +160,7 @@ def test_database_outage_gives_503_and_the_study_continues(tmp_path, postgres):
 
 
 # -- 2. one owner per study -------------------------------------------------------------------
+@pytest.mark.slow  # real processes (20 s-3 min on 2 cores): `make test-slow`
 def test_two_services_share_one_registry_and_take_over_only_expired_leases(tmp_path, postgres):
     env = {"PGT_DATABASE_URL": postgres.url, "PGT_WORKERS": "1", "PGT_LEASE_SECONDS": "4"}
     a = Service(tmp_path, env).start()
@@ -222,6 +226,7 @@ LONG = {**SMALL, "scan": {"name": "omega", "values": [4.4]}, "grid": {"x": {"coo
         "steps_per_period": 256}, "store": {"chunk_scan": 1, "chunk_x": 16, "chunk_y": 16}}
 
 
+@pytest.mark.slow  # real processes (20 s-3 min on 2 cores): `make test-slow`
 def test_cancel_stops_a_long_running_block_within_seconds_and_disturbs_nobody(tmp_path):
     """Cooperative: the block sees the store's cancel flag between slices and returns; the
     workers are not restarted and the other study's blocks run on undisturbed."""
@@ -266,13 +271,13 @@ def test_cancel_of_a_block_of_expensive_cells_takes_effect_within_one_slice(tmp_
     """Issue 20: a cancel took 35 s when one legal 16-cell slice of chaotic cells was
     expensive (slices sized from n_transient), and the staged chaos verdict (settle_batch)
     advanced the whole block to the budget without looking at the flag. Slices are sized
-    from the worst case per cell (worker.blocks.slice_cells: at most SLICE_STEPS = 5e6 RK4
+    from the worst case per cell (worker.run.blocks.slice_cells: at most SLICE_STEPS = 5e6 RK4
     steps, tangents counted; on the lockstep kernel one group of 32 lanes), in the first records
     and in every settle stage. One slice of 32 cells at the worst case (5768 periods x 256
     steps) is 4.7e7 steps, ~2 s at the lockstep kernel's ~2.4e7 steps/s on one core; the
     orchestrator books the returned block within a few seconds more: 15 s. With settle_batch's stages unsliced (measured once
-    by reverting worker/blocks.py) the cancel took 35.7 s; sliced, 0.3 s."""
-    from worker.blocks import SLICE_STEPS, slice_cells
+    by reverting worker/run/blocks.py) the cancel took 35.7 s; sliced, 0.3 s."""
+    from worker.run.blocks import SLICE_STEPS, slice_cells
     from worker.study import Study
 
     study = Study.from_spec(CHAOTIC)
@@ -302,6 +307,7 @@ def test_cancel_of_a_block_of_expensive_cells_takes_effect_within_one_slice(tmp_
 
 
 # -- 1 and 3: failed and damaged studies are resumed ------------------------------------------------
+@pytest.mark.slow  # real processes (20 s-3 min on 2 cores): `make test-slow`
 def test_failed_study_resumes_through_the_api_and_a_damaged_store_is_409_then_repaired(svc):
     client = Client(svc.url, token=TOKEN)
     auth = {"Authorization": f"Bearer {TOKEN}"}
@@ -336,6 +342,7 @@ def test_failed_study_resumes_through_the_api_and_a_damaged_store_is_409_then_re
     same_as_direct(store, MEDIUM)
 
 
+@pytest.mark.slow  # real processes (20 s-3 min on 2 cores): `make test-slow`
 def test_cancelled_study_resumes_through_the_cli(svc):
     client = Client(svc.url, token=TOKEN)
     sid = client.submit({**SMALL, "scan": {"name": "omega", "values": [4.0]}}, priority=-1000)
@@ -402,6 +409,7 @@ def test_auth_401_with_challenge_and_the_dashboard_only_for_token_holders(svc):
     assert link.startswith("http://127.0.0.1:")  # loopback only: the dashboard has no auth
 
 
+@pytest.mark.slow  # real processes (20 s-3 min on 2 cores): `make test-slow`
 def test_pgt_prints_one_line_and_exits_nonzero_on_every_bad_input(tmp_path):
     store = str(tmp_path / "s.zarr")
     cases = [["run", str(f), "--store", store] for f in sorted(DATA.glob("*.yaml")) + sorted(DATA.glob("*.json"))

@@ -51,6 +51,7 @@ def variant(k: int) -> dict:
 
 
 # -- 1. bounded outputs ----------------------------------------------------------------------------
+@pytest.mark.slow  # real processes (20 s-3 min on 2 cores): `make test-slow`
 def test_a_long_trajectory_is_decimated_and_status_keeps_answering(svc):
     client = Client(svc.url)
     sid = done(client, DENSE)
@@ -191,9 +192,12 @@ def _flip(key: str):
 DAMAGE = {"block and marker deleted": _drop_block, "a bit of a label chunk": _flip("label/c/2/0/0"),
           "a bit of attractor_fraction": _flip("attractor_fraction/c/0"), "root zarr.json truncated": _truncate_root}
 DAMAGES = list(DAMAGE)
+# the two flipped bits through the service's resume (a study each, ~10 s): `make test-slow`;
+# the HTTP resume stays in make test with the other two damages
+SLOW_DAMAGES = {"a bit of a label chunk", "a bit of attractor_fraction"}
 
 
-@pytest.mark.parametrize("name", DAMAGES)
+@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.slow) if n in SLOW_DAMAGES else n for n in DAMAGES])
 def test_resume_repairs_what_verify_flags(svc, name):
     client = Client(svc.url)
     sid = done(client, variant(3 + DAMAGES.index(name)))
@@ -249,6 +253,7 @@ def test_the_same_idempotency_key_with_another_priority_is_409(svc):
 
 
 # -- 5. the registry cannot be written: status says it is stale --------------------------------------------
+@pytest.mark.slow  # a drill of 20-23 s (the registry's write lock held past a study's lease)
 def test_status_says_stale_while_the_registry_cannot_be_written(svc):
     client = Client(svc.url)
     spec = {**variant(10), "integration": {"n_transient": 600, "n_record": 16, "steps_per_period": 256,
@@ -272,6 +277,7 @@ def test_status_says_stale_while_the_registry_cannot_be_written(svc):
 
 
 # -- /ready while an external scheduler dies --------------------------------------------------------------
+@pytest.mark.slow  # real processes (20 s-3 min on 2 cores): `make test-slow`
 def test_ready_never_500_while_the_scheduler_dies(tmp_path):
     sched = Scheduler().start()
     worker = sched.worker()

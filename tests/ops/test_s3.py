@@ -19,7 +19,7 @@ pytest.importorskip("moto")
 s3fs = pytest.importorskip("s3fs")
 
 from api.client import Client  # noqa: E402
-from worker.campaign import run_study  # noqa: E402
+from worker.run.campaign import run_study  # noqa: E402
 
 from procs import ROOT, Scheduler, Service, free_port, kill, spawn, wait_for  # noqa: E402
 
@@ -100,6 +100,7 @@ def test_pgt_run_on_s3_resumes_after_a_kill_and_equals_local_disk(tmp_path, s3, 
     print(f"pgt on S3: killed after {killed_after:.1f} s with {done_before}/8 blocks, resume took {resumed:.1f} s")
 
 
+@pytest.mark.slow  # real processes (20 s-3 min on 2 cores): `make test-slow`
 def test_service_on_s3_survives_a_killed_worker_and_serves_the_local_results(tmp_path, s3, local):
     sched = Scheduler().start()
     workers = [sched.worker(), sched.worker()]

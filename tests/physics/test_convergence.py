@@ -34,6 +34,7 @@ def test_event_location_keeps_fourth_order(orbit):
     assert np.all((orders > 3.7) & (orders < 4.3)), (errors, orders)  # measured 3.99, 4.00, 3.99
 
 
+@pytest.mark.slow  # the contrast to the fourth order (16 s of fixed steps); test_event_location_keeps_fourth_order stays in make test
 def test_without_event_location_the_order_collapses(orbit):
     p, start = orbit
     errors, orders = _orders(p, start, False, [32, 64, 128, 256])

@@ -145,6 +145,7 @@ _INLINED_NEST = """
 """
 
 
+@pytest.mark.slow  # two processes that compile an inlined nest without the cache, 11 s
 def test_the_inliner_without_copies_gives_the_same_llvm_ir():
     """pgtcore/_kernel/inlining.py: an inline="always" nest of the kernel (`_rk4` and its
     four `_rhs`) compiles to the same LLVM IR with Numba's deep copies and without them."""

@@ -111,6 +111,7 @@ def test_lockstep_cells_equal_the_scalar_cells(p, settings):
         assert len(kinds) >= 2, kinds  # more than one kind of cell
 
 
+@pytest.mark.slow  # the lane loop compiled afresh for its assembly (23 s of LLVM; Numba keeps no assembly of cached code)
 def test_the_lane_loop_is_vector_code():
     """The lane loops of the RK4 step compile to packed double instructions (ymm or zmm), and
     the only scalar arithmetic left is on the step's shared numbers (loads, h / 2, h / 6: 17

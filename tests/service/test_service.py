@@ -162,6 +162,7 @@ def test_cancel_and_delete(service):
     assert httpx.get(f"{service.url}/studies/{sid}").status_code == 404
 
 
+@pytest.mark.slow  # real processes (20 s-3 min on 2 cores): `make test-slow`
 def test_two_studies_run_at_once_and_both_complete(service):
     client = Client(service.url)
     specs = [{**SPEC, "scan": {"name": "omega", "values": list(np.linspace(4.4, 3.6, 6))},
@@ -183,6 +184,7 @@ def test_two_studies_run_at_once_and_both_complete(service):
         np.testing.assert_array_equal(ds.poincare.values[5].reshape(24, 16, 2), direct(spec, 5).poincare[:, :, [0, 3]])
 
 
+@pytest.mark.slow  # real processes (20 s-3 min on 2 cores): `make test-slow`
 def test_restart_mid_study_resumes_with_identical_results(tmp_path):
     svc = Service(tmp_path).start()
     spec = {**SPEC, "scan": {"name": "omega", "values": list(np.linspace(4.4, 3.3, 12))},
@@ -206,6 +208,7 @@ def test_restart_mid_study_resumes_with_identical_results(tmp_path):
         svc2.stop()
 
 
+@pytest.mark.slow  # real processes (20 s-3 min on 2 cores): `make test-slow`
 def test_the_processes_the_service_starts_end_with_it(tmp_path):
     """SIGTERM to the service process alone (as `docker stop` and systemd send it): its
     cluster, the render pool and multiprocessing's resource tracker end with it, checked

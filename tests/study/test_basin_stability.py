@@ -20,9 +20,10 @@ from pydantic import ValidationError
 
 import pgtcore
 from api.spec import load_spec
-from worker.campaign import run_study
-from worker import queries, sampling
-from worker.postprocess import sample_counts
+from worker.run.campaign import run_study
+from worker import queries
+from worker.study import sampling
+from worker.run.postprocess import sample_counts
 from worker.store import StudyStore
 from worker.study import SpecError, Study
 
@@ -185,7 +186,7 @@ def test_the_standard_error_covers_the_true_fraction_at_its_nominal_rate(sampler
 
 
 def test_the_target_error_rule_stops_below_the_target_and_keeps_coverage():
-    """The campaign's rule (worker.sampling.stop_reason on the largest error of a scan value)
+    """The campaign's rule (worker.study.sampling.stop_reason on the largest error of a scan value)
     applied round by round to the synthetic labelling: it stops at the first look whose
     every fraction's error is below the target, or at the budget; stopping on an estimated
     error (optional stopping) still covers at the nominal rate within binomial limits."""

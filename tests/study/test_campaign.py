@@ -17,7 +17,7 @@ from distributed import Client, LocalCluster
 
 import pgtcore
 from api.spec import load_spec
-from worker.campaign import pending_blocks, run_study
+from worker.run.campaign import pending_blocks, run_study
 from worker import queries
 from worker.store import StudyStore
 from worker.study import SpecError, Study
@@ -127,6 +127,7 @@ def _pgt(*args: str) -> subprocess.Popen:
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
 
 
+@pytest.mark.slow  # real processes (20 s-3 min on 2 cores): `make test-slow`
 def test_resume_after_killing_the_client_process(tmp_path):
     spec_file = tmp_path / "study.json"
     spec = {**SMALL, "scan": {"name": "omega", "values": [4.4, 4.3, 4.2, 4.1]},
@@ -158,6 +159,7 @@ def test_resume_after_killing_the_client_process(tmp_path):
         np.testing.assert_array_equal(ds.poincare.values[k].reshape(30, 16, 2), r.poincare[:, :, [0, 3]])
 
 
+@pytest.mark.slow  # real processes (20 s-3 min on 2 cores): `make test-slow`
 def test_a_killed_worker_loses_nothing(tmp_path):
     spec = {**SMALL, "scan": {"name": "omega", "values": [4.4, 4.3, 4.2, 4.1]},
             "integration": {"n_transient": 150, "n_record": 16, "steps_per_period": 128, "early_stop": False}}
@@ -269,6 +271,7 @@ def as_format_3(url: str) -> None:
     zarr.consolidate_metadata(zarr.storage.LocalStore(url))
 
 
+@pytest.mark.slow  # a format-3 store migrated, 21-47 s
 def test_the_store_is_in_the_studys_names_and_a_format_3_store_migrates(client, tmp_path):
     url = str(tmp_path / "named.zarr")
     run_study(url, SMALL, client=client)

@@ -12,7 +12,7 @@ import pgtcore
 from api.spec import load_spec
 from pgtcore.continuation import continue_orbit
 from worker import queries
-from worker.campaign import run_study
+from worker.run.campaign import run_study
 from worker.study import SpecError, Study
 
 SPEC = {

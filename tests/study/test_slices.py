@@ -11,8 +11,8 @@ import time
 import numpy as np
 
 import pgtcore
-from worker import blocks
-from worker.blocks import evaluate_block
+from worker.run import blocks
+from worker.run.blocks import evaluate_block
 from worker.store import StudyStore
 from worker.study import Study
 

@@ -11,9 +11,10 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from worker import queries
-from worker.campaign import run_study
+from worker.run.campaign import run_study
 from worker.store import StudyStore
 
 from helpers import direct
@@ -40,6 +41,7 @@ def assert_direct(url: str) -> None:
         np.testing.assert_array_equal(ds.dsr.values[k].ravel(), direct(SPEC, k).dsr)
 
 
+@pytest.mark.slow  # real processes (20 s-3 min on 2 cores): `make test-slow`
 def test_damage_is_found_by_verify_and_repaired(tmp_path):
     url = str(tmp_path / "s.zarr")
     run_study(url, SPEC, n_workers=1)
@@ -69,6 +71,7 @@ def test_damage_is_found_by_verify_and_repaired(tmp_path):
     assert_direct(url)
 
 
+@pytest.mark.slow  # real processes (20 s-3 min on 2 cores): `make test-slow`
 def test_resume_recomputes_missing_chunks_and_survives_a_deleted_progress_directory(tmp_path):
     url = str(tmp_path / "s.zarr")
     run_study(url, SPEC, n_workers=1)
@@ -90,6 +93,7 @@ def flip_bit(path: Path, at: float = 0.5) -> None:
     path.write_bytes(bytes(data))
 
 
+@pytest.mark.slow  # a deleted block repaired in the store itself, 23-40 s
 def test_a_finished_study_accounts_for_every_block_and_checksums_its_labels_and_tables(tmp_path):
     """Issue 20: a block whose chunks and marker are gone, one flipped bit in a label chunk
     and one in attractor_fraction were all 'clean'; now each is damage and the repair puts

@@ -9,7 +9,7 @@ from distributed import Client, LocalCluster
 
 import pgtcore
 from pgtcore.survival import cells_escape_rate
-from worker.campaign import run_study
+from worker.run.campaign import run_study
 from worker import queries
 
 SECT_4_2 = {  # where most cells wander before a periodic orbit captures them

@@ -14,7 +14,7 @@ from pydantic import ValidationError
 
 from api.spec import load_spec
 from worker import queries
-from worker.campaign import run_study
+from worker.run.campaign import run_study
 from worker.study import SpecError, Study
 
 OMEGA = [4.4, 4.2, 3.0, 2.2]

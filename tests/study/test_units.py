@@ -1,4 +1,4 @@
-"""Physical units (worker/units.py): parameters derived from a spec's physical section by the
+"""Physical units (worker/study/units.py): parameters derived from a spec's physical section by the
 scaling of the paper's Sect. 2.4 (t = w_n tau, x = X / D0), checked by hand arithmetic; every
 model parameter documented with a unit; errors at the physical field."""
 
@@ -10,7 +10,7 @@ import pytest
 from pydantic import ValidationError
 
 from api.spec import load_spec
-from worker import units
+from worker.study import units
 from worker.study import SpecError, Study, parameter_table
 
 BASE = {"scan": {"name": "eps", "values": [0.1, 0.14]}, "grid": {"x": {"coord": "x_s", "num": 3},

@@ -8,7 +8,7 @@
   and basin changes, with their types from the Floquet multipliers;
 * `basins`: basin entropy and boundary entropy.
 
-Pure numpy and pgtcore (no I/O); `worker.postprocess` applies them to a store.
+Pure numpy and pgtcore (no I/O); `worker.run.postprocess` applies them to a store.
 """
 
 from .basins import basin_entropy

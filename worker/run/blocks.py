@@ -11,8 +11,8 @@ import numpy as np
 import pgtcore
 from pgtcore.evaluate import KNOWN_ORBITS
 
-from .store import CELL_VARIABLES, StudyStore
-from .study import Study
+from ..store import CELL_VARIABLES, StudyStore
+from ..study import Study
 
 # A slice is one pgtcore.evaluate call: the cancel flag is checked between slices, so its
 # cost bounds how long a cancelled block keeps its worker busy (~1 s at ~5e6 RK4 steps/s

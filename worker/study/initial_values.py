@@ -1,9 +1,9 @@
 """A study's initial values, one strategy per kind: a regular grid of two state coordinates,
 or samples drawn in any state subspace. Everything that depends on the kind asks its
-strategy: the names of the store's x and y axes, the states a tile starts from, the rounds
-in which the campaign computes them and when it stops, which cells a basin fraction counts,
-and whether there is a basin map over (x, y). A new kind of initial values is a spec class
-in api/spec.py and a class here (`KINDS`), nothing else.
+strategy: the names of the store's x and y axes, the states a tile starts from, which cells
+a basin fraction counts, and whether there is a basin map over (x, y). A new kind of initial
+values is a spec class in api/spec.py and a class here (`KINDS`), and, if the campaign
+computes it in rounds, its rounds in worker/run/rounds.py (`ROUNDS`).
 
 Both kinds lay their values out along the store's (x, y): a grid as its two axes, samples
 along x (the sample index) with y of size 1, so blocks, labels, events and queries treat
@@ -12,7 +12,6 @@ them alike."""
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Callable
 from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
@@ -21,15 +20,12 @@ from api.spec import INITIAL_VALUES, GridSpec, SampleSpec, StudySpec, initial_va
 from pgtcore.vocabulary import NOT_COMPUTED_LABEL, STATE_INDEX, constraint_violation
 
 from . import sampling
+from .errors import SpecError
 
 if TYPE_CHECKING:
     import zarr
-    from distributed import Client
 
-    from .store import StudyStore
     from .study import Study
-
-Block = tuple[int, int, int]
 
 
 class InitialValues(ABC):
@@ -42,8 +38,8 @@ class InitialValues(ABC):
         self.n_planets = n_planets
 
     @abstractmethod
-    def describe(self, store: StudyStore) -> str:
-        """One line for `pgt status`."""
+    def describe(self, sampling_state: dict) -> str:
+        """One line for `pgt info` (`sampling_state`: the store's, StudyStore.sampling_state)."""
 
     # -- layout ---------------------------------------------------------------------------
     @abstractmethod
@@ -72,17 +68,6 @@ class InitialValues(ABC):
         raises SpecError at the field at fault."""
         return None
 
-    # -- campaign -------------------------------------------------------------------------
-    def pending(self, store: StudyStore, todo: list[Block]) -> list[Block]:
-        """The blocks of `todo` the campaign may run now."""
-        return todo
-
-    def further_rounds(self, study: Study, store: StudyStore, client: Client, run_pending: Callable[[], None],
-                       check_stop: Callable[[], None]) -> None:
-        """After the first wave: more rounds until the stopping rule holds (`run_pending()`
-        computes the pending blocks, `check_stop()` raises when the campaign must stop)."""
-        return None
-
     # -- fractions ------------------------------------------------------------------------
     def counted(self, labels: np.ndarray) -> tuple[np.ndarray, tuple[int, ...]]:
         """For labels (scan, cells): the cells each scan value's fractions are over, and the
@@ -108,7 +93,7 @@ class Grid(InitialValues):
         assert self.spec.grid is not None  # chosen by KINDS
         return self.spec.grid
 
-    def describe(self, store: StudyStore) -> str:
+    def describe(self, sampling_state: dict) -> str:
         g = self.grid
         return f"grid {g.x.coord} x {g.y.coord} {g.x.num} x {g.y.num} ({g.planets})"
 
@@ -150,15 +135,13 @@ class Grid(InitialValues):
         return y
 
     def validate(self, study: Study) -> None:
-        from .study import SpecError
-
         if self.spec.integration.subspace == "symmetric" and self.grid.planets != "all":
             raise SpecError("integration.subspace", "'symmetric' needs grid.planets: all (every planet alike)")
 
 
 class Samples(InitialValues):
     """Samples drawn deterministically from (seed, index) in any state subspace and projected
-    onto the kinematic constraint (worker.sampling), stored in the store's `initial_state`
+    onto the kinematic constraint (worker.study.sampling), stored in the store's `initial_state`
     as they are drawn; computed in rounds until every basin fraction's standard error is
     below the target or the budget is spent (or all n in one round)."""
 
@@ -169,11 +152,11 @@ class Samples(InitialValues):
         assert self.spec.samples is not None  # chosen by KINDS
         return self.spec.samples
 
-    def describe(self, store: StudyStore) -> str:
+    def describe(self, sampling_state: dict) -> str:
         smp = self.samples
         size = f"n {smp.n}" if smp.n is not None else f"target error {smp.target_error:g}, budget {smp.max_samples}"
         return (f"samples {smp.sampler} in {', '.join(smp.coords)} ({smp.planets}), seed {smp.seed}, {size}; "
-                f"drawn {store.sampling_state().get('drawn', 0)}")
+                f"drawn {sampling_state.get('drawn', 0)}")
 
     def axis_names(self) -> tuple[tuple[str, str], tuple[str, str]]:
         return (("sample", "index of the sampled initial value (its state: initial_state)"),
@@ -208,8 +191,6 @@ class Samples(InitialValues):
     def validate(self, study: Study) -> None:
         """Planet numbers against the model's N; table rows on the kinematic constraint (a
         row is never changed: a state the user gave is computed as given or refused)."""
-        from .study import SpecError
-
         smp = self.samples
         if self.spec.integration.subspace == "symmetric" and (
                 smp.planets != "all" or any(c not in STATE_INDEX for c in [*smp.coords, *smp.fixed])):
@@ -230,78 +211,6 @@ class Samples(InitialValues):
                 raise SpecError(f"samples.rows[{int(bad[0])}]",
                                 "violates the kinematic constraint x_s,i + x_r,i = x_s,j + x_r,j (and for the "
                                 "velocities) with the fixed values; such a state never converges (docs/model.md)")
-
-    # -- rounds -----------------------------------------------------------------------------
-    def group(self, scan_block: int) -> int:
-        """The stopping rule's unit: a scan chunk (its blocks add samples together), or the
-        whole scan in continuation mode (a block is a column through every scan value)."""
-        return 0 if self.spec.mode == "continuation" else scan_block
-
-    def pending(self, store: StudyStore, todo: list[Block]) -> list[Block]:
-        # only the rounds assigned so far; later ones are decided by the stopping rule
-        assigned = store.sampling_state().get("assigned", {})
-        cx = min(self.spec.store.chunk_x, self.samples.capacity)
-        return [b for b in todo if b[1] * cx < int(assigned.get(str(self.group(b[0])), 0))]
-
-    def further_rounds(self, study: Study, store: StudyStore, client: Client, run_pending: Callable[[], None],
-                       check_stop: Callable[[], None]) -> None:
-        """Add rounds of samples until every scan group has stopped.
-
-        Between rounds the fractions of every scan value still running are recomputed over
-        its computed samples (a labelling task per value on the cluster); a group stops when
-        every fraction of every one of its values has a standard error below the target, or
-        when its next round would exceed the budget. Every decision and every drawn sample is
-        persisted in the store before the blocks that use it are submitted, so a killed client
-        resumes where it was: finishing the round in flight, never redrawing."""
-        from .postprocess import sample_counts
-
-        smp = self.samples
-        cap = study.shape[1]
-        cs, cx, _ = study.chunks
-        per_round = cap if smp.target_error is None else smp.round_size  # n: one round of everything
-        groups: dict[int, list[int]] = {}
-        for bs in range(study.block_grid[0]):
-            groups.setdefault(self.group(bs), []).extend(range(bs * cs, min((bs + 1) * cs, study.shape[0])))
-        state = store.sampling_state() or {"drawn": 0, "assigned": {}, "stopped": {}, "errors": {}}
-        state["group_of"] = [self.group(k // cs) for k in range(study.shape[0])]
-        state.setdefault("errors", {})
-        while True:
-            check_stop()
-            active = [g for g in groups if str(g) not in state["stopped"]]
-            assigned = {g: int(state["assigned"].get(str(g), 0)) for g in groups}
-            looked = [g for g in active if assigned[g] > 0 and smp.target_error is not None]
-            if looked:  # the stopping rule over what is computed
-                ks = [k for g in looked for k in groups[g]]
-                results = client.gather(client.map(sample_counts, [store.url] * len(ks), ks,
-                                                   [assigned[self.group(k // cs)] for k in ks],
-                                                   [store.storage_options] * len(ks), pure=False))
-                errors = {k: sampling.largest_error(np.array(c), n) for k, (c, n) in zip(ks, results)}
-                state["errors"].update({str(k): e for k, e in errors.items()})
-                for g in looked:
-                    reason = sampling.stop_reason(max(errors[k] for k in groups[g]), assigned[g], smp.target_error,
-                                                  cap)
-                    if reason is not None:
-                        state["stopped"][str(g)] = reason
-            elif smp.target_error is None:
-                for g in active:
-                    if assigned[g] >= cap:
-                        state["stopped"][str(g)] = "n"
-            active = [g for g in groups if str(g) not in state["stopped"]]
-            if not active:
-                store.save_sampling_state(state)
-                return
-            new = {g: min(cap, assigned[g] + per_round) for g in active}
-            need = max(new.values())
-            drawn = int(state.get("drawn", 0))
-            for start in range(drawn, need, max(per_round, cx)):  # draw and store before any block reads them
-                stop = min(need, start + max(per_round, cx))
-                store.write_samples(start, self.states(slice(start, stop), slice(0, 1)))
-                state["drawn"] = stop
-                store.save_sampling_state(state)
-            for g in active:
-                state["assigned"][str(g)] = new[g]
-            store.save_sampling_state(state)
-            run_pending()
 
     # -- fractions --------------------------------------------------------------------------
     def counted(self, labels: np.ndarray) -> tuple[np.ndarray, tuple[int, ...]]:

@@ -22,8 +22,9 @@ from .blocks import evaluate_block
 from .plugins import WarmKernels
 from . import orbit_continuation
 from .postprocess import label_store
-from .store import StudyStore
-from .study import Study
+from .rounds import rounds
+from ..store import StudyStore
+from ..study import Study
 
 
 @dataclass
@@ -69,7 +70,7 @@ def pending_blocks(study: Study, store: StudyStore) -> list[tuple[int, int, int]
         todo = [c for c in columns if any((bs, c[1], c[2]) not in done for bs in range(n_scan))]
     else:
         todo = [b for b in study.blocks() if b not in done]
-    return study.initial_values.pending(store, todo)
+    return rounds(study).pending(store, todo)
 
 
 @contextmanager
@@ -148,8 +149,7 @@ def _run(study: Study, store: StudyStore, client: Client, on_progress, should_st
     progress = Progress(done_before, total_blocks, cells_before, cells_total, 0.0)
     wave = _Wave(study, store, client, progress, on_progress, should_stop, cancel_timeout)
     wave.run(todo)  # a resumed sampled study first finishes the round it was in
-    study.initial_values.further_rounds(study, store, client, lambda: wave.run(pending_blocks(study, store)),
-                                        wave.check_stop)
+    rounds(study).further_rounds(study, store, client, lambda: wave.run(pending_blocks(study, store)), wave.check_stop)
     label_store(store.url, client=client, storage_options=store.storage_options)
     if study.spec.orbit_continuation is not None and not orbit_continuation.done(store):
         # one task on a worker: a branch is sequential along its arclength

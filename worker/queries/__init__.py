@@ -15,7 +15,7 @@ import xarray as xr
 from api import views
 from pgtcore.errors import FieldError
 
-from .sampling import fraction_error
+from ..study.sampling import fraction_error
 
 
 class OutOfGrid(FieldError, LookupError):
@@ -80,7 +80,7 @@ def basin_catalogue(labels: xr.DataArray) -> list[dict]:
 
 
 def _label_on_the_fly(ds: xr.Dataset, k: int) -> tuple[xr.DataArray, list[dict]]:
-    from .attractors import label_cells
+    from ..attractors import label_cells
 
     cut = ds.isel(scan=k)[["poincare", "period", "motion", "dsr"]].load()
     nx, ny = cut.sizes["x"], cut.sizes["y"]
@@ -276,7 +276,7 @@ def cell_trajectory(store: str | xr.Dataset, scan: float, x: float, y: float, pe
     period of its own; the Poincare points are kept whole."""
     import pgtcore
 
-    from .study import Study
+    from ..study import Study
 
     ds = open_study(store)
     study = Study.from_spec(ds.attrs["spec"])
@@ -459,7 +459,7 @@ def fractions(store: str | xr.Dataset) -> dict:
 
 
 def _study_of(ds: xr.Dataset):
-    from .study import Study
+    from ..study import Study
 
     return Study.from_spec(ds.attrs["spec"])
 
@@ -508,7 +508,7 @@ def sampled_states(store: str | xr.Dataset, value: float, coords: list[str] | No
     if "initial_state" in ds:
         states = ds.initial_state.values
     else:
-        from .study import Study
+        from ..study import Study
 
         study = Study.from_spec(ds.attrs["spec"])
         _, nx, ny = study.shape
@@ -612,7 +612,7 @@ ESCAPE_COLUMNS = ("escape_rate", "escape_rate_err", "escape_rate_bound", "escape
 
 def escape_rates(store: str | xr.Dataset) -> pd.DataFrame:
     """Per scan value, the escape rate of its cells from the chaotic set, as stored by the
-    labelling (worker.postprocess.escape_tables): kappa per period with its standard error,
+    labelling (worker.run.postprocess.escape_tables): kappa per period with its standard error,
     or without an escape the 95 % bound; the mean lifetime 1 / kappa; the escapes and
     cell-periods it rests on; the cells left chaotic transients (reason transient)."""
     ds = open_study(store)

@@ -15,10 +15,10 @@ import zarr
 import pgtcore
 from pgtcore.survival import cells_escape_rate, escaped_cells, survival_curve
 
-from .attractors import (NOT_COMPUTED_LABEL, UNBOUNDED_LABEL, UNDETERMINED_LABEL, Attractor, Continuation, Event,
+from ..attractors import (NOT_COMPUTED_LABEL, UNBOUNDED_LABEL, UNDETERMINED_LABEL, Attractor, Continuation, Event,
                          basin_entropy, continue_orbit, label_cells, link_scan, match_continuations)
-from .sampling import fraction_error
-from .store import INDEX_COORDS, StudyStore, zarr_attrs, variable_attrs
+from ..study.sampling import fraction_error
+from ..store import INDEX_COORDS, StudyStore, zarr_attrs, variable_attrs
 
 ChunkResult = tuple[list[list[Attractor]], list[dict[int, object]]]  # catalogues, continued orbits
 

@@ -1,11 +1,11 @@
 """Compile (or load from Numba's on-disk cache) every kernel a study and a query use.
 
-`python -m worker.warmup` prints one line per step (`step i/n name`) so that the service
+`python -m worker.run.warmup` prints one line per step (`step i/n name`) so that the service
 can show how far the first compilation is; it takes minutes on 2 cores the first time
 (README, "Numbers") and a few seconds once the cache next to the sources holds the machine
 code.
 
-`python -m worker.warmup --part cells|lanes` compiles every kernel the test suite calls in
+`python -m worker.run.warmup --part cells|lanes` compiles every kernel the test suite calls in
 two processes at once (tests/conftest.py starts both): "cells" the scalar kernel and the
 trajectory kernels, "lanes" the lockstep kernel and the one-planet kernels of the
 continuation tests. The lockstep kernel calls the scalar kernel's cell stages, so "lanes"
@@ -162,7 +162,7 @@ def _wait(path: Path | None, deadline: float) -> None:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(prog="python -m worker.warmup", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m worker.run.warmup", description=__doc__.splitlines()[0])
     parser.add_argument("--part", choices=("cells", "lanes"), help="one half of the test suite's kernels")
     parser.add_argument("--signal", type=Path, help="cells: a file created once the cell stages are compiled")
     parser.add_argument("--after", type=Path, help="lanes: wait for this file before the lockstep studies")

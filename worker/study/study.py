@@ -7,6 +7,7 @@ import dataclasses
 import difflib
 import itertools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -17,6 +18,8 @@ from pgtcore.errors import FieldError
 from pgtcore.vocabulary import state_index
 from api.spec import MAX_MAGNITUDE, SCAN_ALIASES, StudySpec, load_spec
 
+from . import units
+from .errors import SpecError
 from .initial_values import InitialValues, initial_values
 
 _PERIOD_ONLY = {"omega", "eps1", "eps2", "F1", "F2", "D1", "D2"}  # leave the natural frequencies alone
@@ -54,11 +57,17 @@ def _kind_ok(kind: str, value: object) -> bool:
     return {"int": int, "str": str}.get(kind) is not None and isinstance(value, {"int": int, "str": str}[kind])
 
 
-class SpecError(FieldError):
-    """A study spec that is structurally valid but wrong for the model; `field` is its path
-    in the spec, `errors` every (field, message) found (the first is `field`'s)."""
+# Model-level checks of a spec section whose code lives with its computation on a floor above
+# this one: `orbit_continuation` (worker/run/orbit_continuation.py's `validate`, registered
+# when worker.run is imported: the service, the CLI and the campaign import it before they
+# validate a spec). This floor imports nothing above it; a process that never imports
+# worker.run (a reader of stores, whose specs were validated when submitted) skips them.
+SECTION_CHECKS: dict[str, Callable[["Study"], None]] = {}
 
-    location = ("body", "spec")
+
+def register_section_check(section: str, check: Callable[["Study"], None]) -> None:
+    """`check(study)` raises SpecError where the spec's `section` is wrong for the model."""
+    SECTION_CHECKS[section] = check
 
 
 def _suggest(name: str, known: list[str]) -> str:
@@ -130,10 +139,8 @@ class Study:
             raise SpecError("params", f"{type(err).__name__}: {err}") from None
 
     def _derived(self, preset: dict, errors: list[tuple[str, str]]) -> dict:
-        """The parameters the physical section derives (worker.units); a derived parameter
+        """The parameters the physical section derives (worker/study/units.py); a derived parameter
         that params or the scan also sets is an error at the physical field."""
-        from . import units
-
         if self.spec.physical is None:
             return {}
         sources = units.derived_fields(self.spec.physical)
@@ -223,10 +230,9 @@ class Study:
                 raise SpecError(f"integration.{err.field}", err.message) from None
         if integ.n_record < 2:
             raise SpecError("integration.n_record", "must be >= 2")
-        if self.spec.orbit_continuation is not None:
-            from .orbit_continuation import validate
-
-            validate(self)
+        for section, check in SECTION_CHECKS.items():
+            if getattr(self.spec, section) is not None:
+                check(self)
 
     # -- cost -----------------------------------------------------------------------------
     def worst_case_periods(self) -> int:
@@ -309,8 +315,6 @@ def parameter_table() -> list[dict]:
     model enforces (the message pgtcore gives for a value far outside it), its unit (D0, w_n:
     the scales of the dimensionless model; mm, K, ...) and a one-line description, for the
     API docs and GET /parameters."""
-    from . import units
-
     kinds = _kinds()
     defaults = pgtcore.Params()
     rows = []

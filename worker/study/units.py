@@ -113,10 +113,13 @@ def speed_rpm(spec: StudySpec, omega: float) -> float | None:
     spec has a time scale."""
     if spec.physical is None:
         return None
-    from .study import Study
+    return omega * spec.physical.omega_n / (2 * math.pi) / mesh_per_rev(geometry(spec)) * 60
 
-    base = Study.from_spec(spec).base
-    return omega * spec.physical.omega_n / (2 * math.pi) / mesh_per_rev(base) * 60
+
+def geometry(spec: StudySpec) -> pgtcore.Params:
+    """The gears of a spec: its model's preset with its parameters (a Study's base without
+    what the physical section derives from them: omega, the loads, the backlashes)."""
+    return pgtcore.Params(**{**pgtcore.preset_fields(spec.model), **spec.params})
 
 
 # every model parameter: (unit, one-line description); units of the dimensionless model are

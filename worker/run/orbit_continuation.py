@@ -19,8 +19,8 @@ from pgtcore.continuation import (CURVE_KINDS, KINDS, Bifurcation, Branch, Curve
 from pgtcore.errors import FieldError
 from pgtcore.vocabulary import Motion
 
-from .store import StudyStore
-from .study import SpecError, Study
+from ..store import StudyStore
+from ..study import SpecError, Study
 
 GROUP = "orbit_continuation"
 

@@ -37,7 +37,7 @@ from pgtcore.vocabulary import STATE_COORDS, stored_codes
 from api import views
 from api.spec import SCAN_POINT, StudySpec
 
-from .study import Study
+from ..study import Study
 
 CELL_DIMS = ("scan", "x", "y")
 # 4: the store in the study's names with CF attrs (cells as in 3); 3: staged chaos verdicts, escape rates;
