@@ -9,12 +9,12 @@ STAMP := $(VENV)/.installed
 # Python then caches the bytecode of what it imports (in the venv and the checkout): with
 # PYTHONDONTWRITEBYTECODE=1, as on these machines, and an install without byte-compiling,
 # every process (the service, each Dask worker, each test worker) compiled pandas, distributed
-# and the rest from source again: `import service.app` 8.8 s against 3.1 s (README)
+# and the rest from source again: `import service.app` 8.8 s against 3.1 s (docs/performance.md)
 unexport PYTHONDONTWRITEBYTECODE
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install -q uv  # uv's resolver and installer: 12 s for the 47 s of pip's (README)
+	$(PY) -m pip install -q uv  # uv's resolver and installer: 12 s for the 47 s of pip's (docs/performance.md)
 	$(VENV)/bin/uv pip install -q --python $(PY) -e ".[service,test,lint]"  # the core alone: pip install .
 	touch $(STAMP)
 

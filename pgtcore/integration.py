@@ -18,7 +18,7 @@ from .params import Params
 
 DEFAULT_BOUND = 1.0e3  # |state| beyond which a cell is labelled unbounded
 KERNELS = ("lockstep", "scalar")
-# the process-wide default kernel: lockstep, the faster (bench/kernel.py section 4, README);
+# the process-wide default kernel: lockstep, the faster (bench/kernel.py section 4, docs/performance.md);
 # PGT_KERNEL=scalar switches every call to the reference kernel (campaign workers inherit it),
 # the `kernel` setting one call or spec
 DEFAULT_KERNEL = os.environ.get("PGT_KERNEL", "lockstep")

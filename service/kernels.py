@@ -17,7 +17,7 @@ from typing import Callable
 
 log = logging.getLogger("pgt.kernels")
 
-# the ETA's guess for the first compile (cold cache); what it measures is in the README ("make run")
+# the ETA's guess for the first compile (cold cache); what it measures is in docs/performance.md
 FIRST_COMPILE_SECONDS = 200.0
 
 

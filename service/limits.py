@@ -11,7 +11,7 @@ from .settings import Settings
 
 # Every count below is a Python integer (exact at any size) built from the Python ints of
 # Study.steps_per_period: numpy's int64 wrapped around for omega -> 0 and let such a study
-# through the check (issue 20).
+# through the check.
 
 
 def total_steps(study: Study) -> int:

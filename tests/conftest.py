@@ -40,7 +40,7 @@ def pytest_sessionstart(session: pytest.Session) -> None:
     same kernels at once on a fresh clone (minutes each, on 2 cores). The xdist workers start
     after it: started during it (to collect in its idle moments, the tests waiting in
     pytest_runtestloop), a fresh clone's make test took 568-580 s against 409 s, every test
-    of the run slower (README)."""
+    of the run slower (docs/performance.md)."""
     config = session.config
     if _is_xdist_worker(config) or config.option.collectonly or not config.getoption("numprocesses", None):
         return

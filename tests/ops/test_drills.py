@@ -1,4 +1,4 @@
-"""Operational drills with real processes (issue 10): SIGTERM drain and resume, a lost
+"""Operational drills with real processes: SIGTERM drain and resume, a lost
 scheduler (short and > 30 s), a database outage, two service processes on one registry,
 a cancel that must stop a long block, failed and damaged studies resumed, hostile input
 over HTTP and the CLI, authentication. Traffic goes to 127.0.0.1 only; every wait is
@@ -260,7 +260,7 @@ def test_cancel_stops_a_long_running_block_within_seconds_and_disturbs_nobody(tm
 # Table 1 at omega 2.7, eps 0.06: the paper's chaotic window (Fig. 11d), where cells wander to
 # the transient budget; one 32 x 32 block of them, with shooting (n_transient 32, the default
 # budget 5000). A 16 x 16 block at budget 3000 ended within the test's 20 s once the lockstep
-# kernel became the default (issue 19: ~2x the scalar kernel's steps/s).
+# kernel became the default (~2x the scalar kernel's steps/s).
 CHAOTIC = {"params": {"eps1": 0.06, "eps2": 0.06}, "scan": {"name": "omega", "values": [2.7]},
            "grid": {"x": {"coord": "x_s", "num": 32}, "y": {"coord": "v_s", "num": 32}},
            "integration": {"transient_budget": 5000}, "store": {"chunk_scan": 1, "chunk_x": 32, "chunk_y": 32}}
@@ -268,7 +268,7 @@ CHAOTIC = {"params": {"eps1": 0.06, "eps2": 0.06}, "scan": {"name": "omega", "va
 
 @pytest.mark.slow
 def test_cancel_of_a_block_of_expensive_cells_takes_effect_within_one_slice(tmp_path):
-    """Issue 20: a cancel took 35 s when one legal 16-cell slice of chaotic cells was
+    """A cancel took 35 s when one legal 16-cell slice of chaotic cells was
     expensive (slices sized from n_transient), and the staged chaos verdict (settle_batch)
     advanced the whole block to the budget without looking at the flag. Slices are sized
     from the worst case per cell (worker.run.blocks.slice_cells: at most SLICE_STEPS = 5e6 RK4

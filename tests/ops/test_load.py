@@ -1,4 +1,4 @@
-"""Load isolation (issues 10 and 20): bench/load.py on a real service, short and bounded.
+"""Load isolation: bench/load.py on a real service, short and bounded.
 Status must keep answering, without errors, while clients draw distinct PNGs and while
 they poll one cached PNG (and revalidate it: 304s), on the status listener; the ratios to idle are printed (they depend on the machine and
 what else runs on it), an absolute bound is asserted."""

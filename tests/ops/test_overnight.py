@@ -1,4 +1,4 @@
-"""Operable overnight, second round (issue 20), with real processes on 127.0.0.1: bounded
+"""Operable overnight, second round, with real processes on 127.0.0.1: bounded
 outputs (trajectories decimated, JSON and NetCDF limited by the operator), figures from the
 cache before any store read, a resume that repairs every damage verify sees, no 5xx for
 nested text, odd store keys, a tiny omega or a scheduler dying under /ready, the stale sign
@@ -25,7 +25,7 @@ from procs import Scheduler, Service, free_port, kill, wait_for
 
 LIMITS = {"PGT_MAX_RESPONSE_VALUES": "1000", "PGT_MAX_EXPORT_BYTES": "1024", "PGT_MAX_TRAJECTORY_POINTS": "2000",
           "PGT_LEASE_SECONDS": "4"}
-# one cell, 100000 RK4 steps a period: 64 periods are 6.4e6 steps, 367 MB of JSON before issue 20
+# one cell, 100000 RK4 steps a period: 64 periods are 6.4e6 steps, 367 MB of JSON before the series went in pieces
 DENSE = {**SMALL_SPEC, "scan": {"name": "omega", "values": [4.4]},
          "grid": {"x": {"coord": "x_s", "start": 0.5, "num": 1}, "y": {"coord": "v_s", "start": 0.0, "num": 1}},
          "integration": {"method": "fixed", "n_transient": 2, "n_record": 2, "steps_per_period": 100000},

@@ -1,4 +1,4 @@
-"""Stores on an S3-compatible object store (issue 10, item 8): moto's S3 server as a local
+"""Stores on an S3-compatible object store: moto's S3 server as a local
 process on 127.0.0.1. A study runs there through `pgt run` and through the service, resumes
 after a killed process or worker, and reads back bit for bit what the same spec gives on
 local disk, through xarray, the queries and the /zarr route."""

@@ -1,4 +1,4 @@
-"""Basin stability by sampling (issue 11): deterministic draws in any state subspace, the
+"""Basin stability by sampling: deterministic draws in any state subspace, the
 kinematic constraint, the binomial standard error (coverage over many seeds, not one lucky
 draw), the target-error stopping rule, and the campaign on a real LocalCluster: stopping per
 scan value, determinism across worker counts, a killed client resumed without redrawing."""

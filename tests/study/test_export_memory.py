@@ -6,7 +6,7 @@ The stores are synthetic (a real study this size takes hours): laid out by the w
 StudyStore.create, every cell array filled chunk by chunk with random values (incompressible,
 the worst case for the writer's buffers). Each export runs in a fresh process that reports
 its peak resident memory (VmHWM) over what it had before the export. Measured on the
-2-core machine (README): 16 MB of arrays +58 MiB, 64 MB +63 MiB, 255 MB +83 MiB (the rest
+2-core machine (docs/guide.md): 16 MB of arrays +58 MiB, 64 MB +63 MiB, 255 MB +83 MiB (the rest
 grows with the number of chunks, dask's graph, not with the bytes)."""
 
 from __future__ import annotations

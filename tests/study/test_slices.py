@@ -100,7 +100,7 @@ def test_shooting_in_one_cell_slices_is_bit_identical_too(tmp_path, monkeypatch)
 
 
 def test_slices_are_sized_from_the_transient_budget_not_the_minimum_transient():
-    """Issue 20: n_transient 32 but a budget of 20000 periods: a cell may run 20032+ periods,
+    """n_transient 32 but a budget of 20000 periods: a cell may run 20032+ periods,
     so a slice holds the cells that fit SLICE_STEPS at that cost (one, here), not 16."""
     cheap = {**SPEC, "integration": {"n_transient": 32, "transient_budget": 64, "n_record": 16,
                                      "steps_per_period": 128}}

@@ -95,7 +95,7 @@ def flip_bit(path: Path, at: float = 0.5) -> None:
 
 @pytest.mark.slow  # a deleted block repaired in the store itself, 23-40 s
 def test_a_finished_study_accounts_for_every_block_and_checksums_its_labels_and_tables(tmp_path):
-    """Issue 20: a block whose chunks and marker are gone, one flipped bit in a label chunk
+    """A block whose chunks and marker are gone, one flipped bit in a label chunk
     and one in attractor_fraction were all 'clean'; now each is damage and the repair puts
     the study back exactly as it was."""
     url = str(tmp_path / "s.zarr")

@@ -1,4 +1,4 @@
-"""Bounded trajectories (issue 20): a long dense series is integrated piece by piece and
+"""Bounded trajectories: a long dense series is integrated piece by piece and
 decimated, with the same steps as one call, and what comes back has at most the points
 asked for whatever the periods and steps per period."""
 

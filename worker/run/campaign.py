@@ -89,7 +89,7 @@ def connect(scheduler: str | None = None, n_workers: int | None = None, *, dashb
     workers = n_workers or os.cpu_count() or 1
     # not dask's default scheduler: the service's queries (`.values` of a lazily opened store)
     # would otherwise ship every chunk read through the study workers, several times slower
-    # (README, "Numbers"); the campaign submits to this client explicitly
+    # (docs/performance.md); the campaign submits to this client explicitly
     with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
                       dashboard_address=f"{dashboard_host}:0") as cluster, \
             Client(cluster, set_as_default=False) as client:

@@ -2,7 +2,7 @@
 
 `python -m worker.run.warmup` prints one line per step (`step i/n name`) so that the service
 can show how far the first compilation is; it takes minutes on 2 cores the first time
-(README, "Numbers") and a few seconds once the cache next to the sources holds the machine
+(docs/performance.md) and a few seconds once the cache next to the sources holds the machine
 code.
 
 `python -m worker.run.warmup --part cells|lanes` compiles every kernel the test suite calls in
