@@ -8,6 +8,7 @@ import math
 from typing import Literal
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .errors import FieldError
 from .integration import Integration
@@ -88,8 +89,8 @@ def check_states(p: Params, y0: np.ndarray, *, atol: float = 1e-9) -> np.ndarray
 
 def initial_states(
     p: Params,
-    x_s: np.ndarray,
-    v_s: np.ndarray,
+    x_s: ArrayLike,
+    v_s: ArrayLike,
     x_r: float = 0.0,
     v_r: float = 0.0,
     planets: Literal["all", "first"] = "all",

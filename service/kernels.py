@@ -44,7 +44,7 @@ class KernelWarmup:
         try:
             self._proc = subprocess.Popen([sys.executable, "-m", "worker.run.warmup"], stdout=subprocess.PIPE,
                                           stderr=subprocess.STDOUT, text=True)
-            tail = []
+            tail: list[str] = []
             for line in self._proc.stdout:  # type: ignore[union-attr]
                 words = line.split()
                 if len(words) >= 2 and words[0] == "step":

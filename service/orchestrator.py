@@ -209,6 +209,8 @@ class Orchestrator:
 
     def _run_study(self, study_id: str) -> None:
         rec = self.registry.get(study_id)
+        if rec is None:  # deleted between its claim and here: nothing to run
+            return
         store = self.settings.store(study_id)
         if self.settings.local_stores:
             self.settings.store_path(study_id).parent.mkdir(parents=True, exist_ok=True)

@@ -234,7 +234,7 @@ class Registry:
                     update(StudyRecord).where(StudyRecord.id == cand.id, StudyRecord.state == QUEUED)
                     .values(state=RUNNING, owner=owner, lease_expires=time.time() + lease_seconds,
                             started_at=now(), error=None, runs=func.coalesce(StudyRecord.runs, 0) + 1)
-                    .execution_options(synchronize_session=False)).rowcount
+                    .execution_options(synchronize_session=False)).rowcount  # type: ignore[attr-defined]  # a CursorResult
             if won == 1:
                 return self.get(cand.id)
         return None
@@ -245,7 +245,7 @@ class Registry:
             n = s.execute(update(StudyRecord).where(StudyRecord.id == study_id, StudyRecord.owner == owner,
                                                     StudyRecord.state == RUNNING)
                           .values(lease_expires=time.time() + lease_seconds, **fields)
-                          .execution_options(synchronize_session=False)).rowcount
+                          .execution_options(synchronize_session=False)).rowcount  # type: ignore[attr-defined]  # a CursorResult
         return n == 1
 
     def release(self, study_id: str, owner: str, error: str | None = None) -> bool:
@@ -255,7 +255,7 @@ class Registry:
             n = s.execute(update(StudyRecord).where(StudyRecord.id == study_id, StudyRecord.owner == owner,
                                                     StudyRecord.state == RUNNING)
                           .values(state=QUEUED, owner=None, lease_expires=None, error=error)
-                          .execution_options(synchronize_session=False)).rowcount
+                          .execution_options(synchronize_session=False)).rowcount  # type: ignore[attr-defined]  # a CursorResult
         return n == 1
 
     def requeue_expired(self) -> int:
@@ -266,7 +266,7 @@ class Registry:
                 StudyRecord.state == RUNNING,
                 (StudyRecord.lease_expires.is_(None)) | (StudyRecord.lease_expires < time.time()))
                 .values(state=QUEUED, owner=None, lease_expires=None)
-                .execution_options(synchronize_session=False)).rowcount
+                .execution_options(synchronize_session=False)).rowcount  # type: ignore[attr-defined]  # a CursorResult
 
     def requeue_interrupted(self) -> int:
         """Kept for callers that know no other process shares the registry."""

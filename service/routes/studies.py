@@ -44,9 +44,10 @@ def described(rec: StudyRecord, kernels: KernelWarmup) -> dict:
             out["phase"] = "starting" if rec.state == RUNNING else "queued"
     else:
         out["phase"] = rec.state if rec.state != RUNNING else "computing"
-    late = time.time() - rec.lease_expires if rec.state == RUNNING and rec.lease_expires is not None else 0.0
-    if late > 0:
-        out["stale"] = {"since": datetime.fromtimestamp(rec.lease_expires, timezone.utc).isoformat(),
+    expires = rec.lease_expires
+    late = time.time() - expires if rec.state == RUNNING and expires is not None else 0.0
+    if late > 0 and expires is not None:
+        out["stale"] = {"since": datetime.fromtimestamp(expires, timezone.utc).isoformat(),
                         "seconds": round(late, 1),
                         "detail": "the owner has not renewed its lease: this is the last progress the registry "
                                   "took (its database cannot be written, or the owner stopped and another "
@@ -142,7 +143,7 @@ def resume(study_id: str, registry: RegistryDep, settings: SettingsDep) -> dict:
         raise HTTPException(status_code=409, detail=f"a {rec.state} study cannot be resumed")
     store = settings.store(study_id)
     if store.has_data():
-        expect = None
+        expect: set[tuple[int, ...]] | None = None
         if rec.state == DONE and not (rec.spec or {}).get("samples"):  # every block of a done grid is finished
             expect = set(Study.from_spec(rec.spec).blocks())
         report = store.verify(deep=True, spec=rec.spec, expect_blocks=expect)

@@ -84,6 +84,7 @@ class SampleRounds(Rounds):
             assigned = {g: int(state["assigned"].get(str(g), 0)) for g in groups}
             looked = [g for g in active if assigned[g] > 0 and smp.target_error is not None]
             if looked:  # the stopping rule over what is computed
+                assert smp.target_error is not None  # looked: only groups with a target
                 ks = [k for g in looked for k in groups[g]]
                 results = client.gather(client.map(sample_counts, [store.url] * len(ks), ks,
                                                    [assigned[self.group(k // cs)] for k in ks],

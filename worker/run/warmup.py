@@ -20,7 +20,7 @@ import sys
 import threading
 import time
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 STEPS = ("kernel imports", "evaluate (fixed)", "evaluate (shooting)", "trajectory")
 WAIT_FOR_CELLS_S = 1800.0  # a "cells" part that died: compile the cell stages here after all
@@ -34,7 +34,8 @@ def _cells_for(kernel: str | None):  # type: ignore[no-untyped-def]
     import pgtcore
     from pgtcore import _kernel as K
 
-    cfg = pgtcore.Integration(**({"kernel": kernel} if kernel else {}))
+    settings: dict[str, Any] = {"kernel": kernel} if kernel else {}
+    cfg = pgtcore.Integration(**settings)
     p = pgtcore.Params()
     y0 = pgtcore.initial_states(p, np.array([1.05]), np.array([0.0]))
     cells = 1
@@ -114,7 +115,7 @@ def compile_part(part: str, signal: Path | None = None, after: Path | None = Non
     quiet = lambda i, name: None  # noqa: E731
     import pgtcore
 
-    def phase(name: str, compile_: Callable[[], None]) -> None:
+    def phase(name: str, compile_: Callable[[], object]) -> None:
         t = time.perf_counter()
         compile_()
         print(f"{part}: {name} {time.perf_counter() - t:.1f} s", flush=True)

@@ -104,7 +104,7 @@ class Grid(InitialValues):
     def states(self, xs: slice, ys: slice) -> np.ndarray:
         g = self.grid
         xv, yv = np.meshgrid(g.x.array()[xs], g.y.array()[ys], indexing="ij")
-        on_grid = {g.x.coord: xv.ravel(), g.y.coord: yv.ravel()}
+        on_grid: dict[str, np.ndarray] = {g.x.coord: xv.ravel(), g.y.coord: yv.ravel()}
         cells = xv.size
         n = self.n_planets
         y = np.empty((cells, 4 * n))
@@ -124,6 +124,7 @@ class Grid(InitialValues):
                 put(sun, fs, fs)
                 put(ring, fr, fr)
             elif b is None:
+                assert a is not None  # one of the two is on the grid
                 put(sun, a, fs)
                 put(ring, fs + fr - a, fr)
             elif a is None:
@@ -180,7 +181,8 @@ class Samples(InitialValues):
 
     def block_states(self, root: zarr.Group, xs: slice, ys: slice) -> np.ndarray:
         # the stored samples: a block never draws (a resume adds samples, never redraws them)
-        states = root["initial_state"][xs]
+        stored: Any = root["initial_state"]  # a zarr.Array
+        states = stored[xs]
         if not np.isfinite(states).all():
             raise RuntimeError(f"samples {xs.start}..{xs.stop - 1} are not in the store yet")
         return states

@@ -10,6 +10,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from functools import cached_property
+from typing import Any
 
 import numpy as np
 
@@ -289,7 +290,7 @@ class Study:
         return tuple(-(-n // c) for n, c in zip(self.shape, self.chunks))  # type: ignore[return-value]
 
     def blocks(self) -> list[tuple[int, int, int]]:
-        return list(itertools.product(*(range(n) for n in self.block_grid)))
+        return list(itertools.product(*(range(n) for n in self.block_grid)))  # type: ignore[arg-type]
 
     def block_slices(self, block: tuple[int, int, int]) -> tuple[slice, slice, slice]:
         return tuple(slice(b * c, min((b + 1) * c, n)) for b, c, n in zip(block, self.chunks, self.shape))  # type: ignore[return-value]
@@ -326,7 +327,8 @@ def parameter_table() -> list[dict]:
         if kind in ("float", "int"):
             for probe in (-1e5, 0, 1e5):
                 try:
-                    pgtcore.Params(**{name: type(default)(probe) if kind == "int" else float(probe)})
+                    probed: dict[str, Any] = {name: type(default)(probe) if kind == "int" else float(probe)}
+                    pgtcore.Params(**probed)
                 except pgtcore.ParameterError as err:
                     if err.field == name:
                         ranges.append(err.message.split(", got")[0])
