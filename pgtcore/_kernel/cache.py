@@ -23,9 +23,6 @@ from . import inlining
 
 _VOCABULARY = Path(__file__).resolve().parents[1] / "vocabulary.py"
 
-# before anything compiles: Numba's inliner without its deep copies (the same code, minutes less)
-inlining.install()
-
 
 def _stamps_of(directory: Path) -> tuple[tuple[str, int, int], ...]:
     files = sorted(directory.glob("*.py")) + [_VOCABULARY]
@@ -82,6 +79,16 @@ def kernel(func: Callable[..., Any] | None = None, *, inline: str = "never") -> 
     def wrap(f: Callable[..., Any]) -> Any:
         dispatcher = njit(nogil=True, fastmath=False, error_model="numpy", inline=inline)(f)
         dispatcher._cache = PackageCache(dispatcher.py_func)
+        numbas_compile = dispatcher.compile
+
+        @functools.wraps(numbas_compile)
+        def compile_(sig: Any) -> Any:
+            # Numba's inliner without its deep copies while this kernel (and what it inlines)
+            # compiles: the same code, minutes less (inlining.py); Numba's own otherwise
+            with inlining.fixed():
+                return numbas_compile(sig)
+
+        dispatcher.compile = compile_
         return dispatcher
 
     return wrap(func) if func is not None else wrap

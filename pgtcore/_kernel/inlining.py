@@ -17,7 +17,11 @@ machine code, is the same (tests/physics/test_kernel_cache.py compares the LLVM 
 inlined nest with and without). The fix is applied only to the Numba sources it was read
 against (`_VERIFIED`, hashes of `inline_function` and `inline_ir`); another Numba version
 compiles the Numba way, slower and the same. numba/numba#8989 and NVIDIA/numba-cuda#689
-describe the same copies."""
+describe the same copies.
+
+It is in only while the project's own kernels compile (`fixed()`, around every compile of a
+`kernel` dispatcher, pgtcore/_kernel/cache.py): `import pgtcore` leaves Numba's inliner as
+it found it, for every other user of Numba in the process."""
 
 from __future__ import annotations
 
@@ -25,6 +29,7 @@ import contextlib
 import copy
 import hashlib
 import inspect
+import threading
 from collections.abc import Iterator
 from typing import Any
 
@@ -79,3 +84,30 @@ def install(on: bool = True) -> bool:
     fixed = on and applies()
     inline_closurecall.InlineWorker.inline_function = _inline_function if fixed else _NUMBAS_OWN  # type: ignore[method-assign]
     return fixed
+
+
+_lock = threading.Lock()
+_depth = 0  # compiles of the project's kernels in progress (nested: a kernel's callees; threads)
+_found: Any = None  # the inliner as it was found when the first of them began
+
+
+@contextlib.contextmanager
+def fixed() -> Iterator[bool]:
+    """The fix in (where it applies) while the block runs, then the inliner as it was found;
+    nested and concurrent uses count, the last one out restores. Yields whether it is in."""
+    global _depth, _found
+    with _lock:
+        if _depth == 0:
+            _found = inline_closurecall.InlineWorker.inline_function
+            inline_closurecall.InlineWorker.inline_function = (  # type: ignore[method-assign]
+                _inline_function if applies() else _found)
+        _depth += 1
+        active = inline_closurecall.InlineWorker.inline_function is _inline_function
+    try:
+        yield active
+    finally:
+        with _lock:
+            _depth -= 1
+            if _depth == 0:
+                inline_closurecall.InlineWorker.inline_function = _found  # type: ignore[method-assign]
+                _found = None

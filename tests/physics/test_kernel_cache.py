@@ -161,3 +161,48 @@ def test_the_inliner_without_copies_gives_the_same_llvm_ir():
         runs[mode] = (installed, digest)
     assert runs["off"][0] == "False" and runs["on"][0] == "True"
     assert runs["on"][1] == runs["off"][1]
+
+
+def test_import_pgtcore_leaves_numbas_inliner_as_it_found_it():
+    """The inliner's fix is in only while the project's kernels compile (or load from the
+    cache): before, during and after an evaluate, the rest of the process has Numba's own."""
+    code = textwrap.dedent("""
+        from numba.core import inline_closurecall as ic
+        found = ic.InlineWorker.inline_function
+        import pgtcore
+        after_import = ic.InlineWorker.inline_function is found
+        p = pgtcore.Params()
+        pgtcore.evaluate(p, pgtcore.initial_states(p, [1.05], [0.0]), method="fixed", n_transient=1, n_record=2,
+                         parallel=False)
+        print(after_import, ic.InlineWorker.inline_function is found)
+    """)
+    out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, check=True, capture_output=True, text=True)
+    assert out.stdout.split() == ["True", "True"], out.stdout + out.stderr
+
+
+def test_a_kernel_compiles_with_the_inliners_fix_in(monkeypatch):
+    import contextlib
+
+    from numba.core import inline_closurecall
+    from numba.core.caching import NullCache
+
+    from pgtcore._kernel import cache, inlining
+
+    def one_more(x):
+        return x + 1
+
+    dispatcher = cache.kernel(one_more)
+    dispatcher._cache = NullCache()  # a test's function: nothing on disk
+    seen = []
+    fixed = inlining.fixed
+
+    @contextlib.contextmanager
+    def spy():
+        with fixed() as on:
+            seen.append(inline_closurecall.InlineWorker.inline_function is inlining._inline_function)
+            yield on
+
+    monkeypatch.setattr(inlining, "fixed", spy)
+    assert dispatcher(1) == 2
+    assert seen == [inlining.applies()]
+    assert inline_closurecall.InlineWorker.inline_function is inlining._NUMBAS_OWN
