@@ -17,7 +17,7 @@ from typing import Callable
 
 log = logging.getLogger("pgt.kernels")
 
-# the ETA's guess for the first compile (cold cache); what it measures is in the README ("make run")
+# the ETA's guess for the first compile (cold cache); what it measures is in docs/performance.md
 FIRST_COMPILE_SECONDS = 200.0
 
 
@@ -42,9 +42,9 @@ class KernelWarmup:
 
     def _run(self) -> None:
         try:
-            self._proc = subprocess.Popen([sys.executable, "-m", "worker.warmup"], stdout=subprocess.PIPE,
+            self._proc = subprocess.Popen([sys.executable, "-m", "worker.run.warmup"], stdout=subprocess.PIPE,
                                           stderr=subprocess.STDOUT, text=True)
-            tail = []
+            tail: list[str] = []
             for line in self._proc.stdout:  # type: ignore[union-attr]
                 words = line.split()
                 if len(words) >= 2 and words[0] == "step":

@@ -10,7 +10,7 @@
 * `fates`: the chaotic sets of the cells past their predictability horizon, their exit
   distributions and the basin fractions as t -> infinity.
 
-Pure numpy and pgtcore (no I/O); `worker.postprocess` applies them to a store.
+Pure numpy and pgtcore (no I/O); `worker.run.postprocess` applies them to a store.
 """
 
 from .basins import basin_entropy

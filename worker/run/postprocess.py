@@ -16,11 +16,11 @@ import pgtcore
 from pgtcore.vocabulary import TRANSIENT_LABEL
 from pgtcore.survival import cells_escape_rate, escaped_cells, survival_curve
 
-from .attractors import (NOT_COMPUTED_LABEL, UNBOUNDED_LABEL, UNDETERMINED_LABEL, Attractor, ChaoticSet, Continuation,
-                         Event, asymptotic_fractions, basin_entropy, continue_orbit, label_cells, link_scan,
-                         match_continuations, resolve_fates, wilson)
-from .sampling import fraction_error
-from .store import INDEX_COORDS, StudyStore, zarr_attrs, variable_attrs
+from ..attractors import (NOT_COMPUTED_LABEL, UNBOUNDED_LABEL, UNDETERMINED_LABEL, Attractor, ChaoticSet, Continuation,
+                          Event, asymptotic_fractions, basin_entropy, continue_orbit, label_cells, link_scan,
+                          match_continuations, resolve_fates, wilson)
+from ..study.sampling import fraction_error
+from ..store import INDEX_COORDS, StudyStore, zarr_attrs, variable_attrs
 
 # catalogues, continued orbits, chaotic sets (per scan value of the chunk)
 ChunkResult = tuple[list[list[Attractor]], list[dict[int, object]], list[list[ChaoticSet]]]

@@ -1,11 +1,11 @@
 """Compile (or load from Numba's on-disk cache) every kernel a study and a query use.
 
-`python -m worker.warmup` prints one line per step (`step i/n name`) so that the service
+`python -m worker.run.warmup` prints one line per step (`step i/n name`) so that the service
 can show how far the first compilation is; it takes minutes on 2 cores the first time
-(README, "Numbers") and a few seconds once the cache next to the sources holds the machine
+(docs/performance.md) and a few seconds once the cache next to the sources holds the machine
 code.
 
-`python -m worker.warmup --part cells|lanes` compiles every kernel the test suite calls in
+`python -m worker.run.warmup --part cells|lanes` compiles every kernel the test suite calls in
 two processes at once (tests/conftest.py starts both): "cells" the scalar kernel and the
 trajectory kernels, "lanes" the lockstep kernel and the one-planet kernels of the
 continuation tests. The lockstep kernel calls the scalar kernel's cell stages, so "lanes"
@@ -20,7 +20,7 @@ import sys
 import threading
 import time
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 STEPS = ("kernel imports", "evaluate (fixed)", "evaluate (shooting)", "trajectory")
 WAIT_FOR_CELLS_S = 1800.0  # a "cells" part that died: compile the cell stages here after all
@@ -34,7 +34,8 @@ def _cells_for(kernel: str | None):  # type: ignore[no-untyped-def]
     import pgtcore
     from pgtcore import _kernel as K
 
-    cfg = pgtcore.Integration(**({"kernel": kernel} if kernel else {}))
+    settings: dict[str, Any] = {"kernel": kernel} if kernel else {}
+    cfg = pgtcore.Integration(**settings)
     p = pgtcore.Params()
     y0 = pgtcore.initial_states(p, np.array([1.05]), np.array([0.0]))
     cells = 1
@@ -114,7 +115,7 @@ def compile_part(part: str, signal: Path | None = None, after: Path | None = Non
     quiet = lambda i, name: None  # noqa: E731
     import pgtcore
 
-    def phase(name: str, compile_: Callable[[], None]) -> None:
+    def phase(name: str, compile_: Callable[[], object]) -> None:
         t = time.perf_counter()
         compile_()
         print(f"{part}: {name} {time.perf_counter() - t:.1f} s", flush=True)
@@ -162,7 +163,7 @@ def _wait(path: Path | None, deadline: float) -> None:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(prog="python -m worker.warmup", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m worker.run.warmup", description=__doc__.splitlines()[0])
     parser.add_argument("--part", choices=("cells", "lanes"), help="one half of the test suite's kernels")
     parser.add_argument("--signal", type=Path, help="cells: a file created once the cell stages are compiled")
     parser.add_argument("--after", type=Path, help="lanes: wait for this file before the lockstep studies")

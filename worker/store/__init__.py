@@ -37,7 +37,7 @@ from pgtcore.vocabulary import STATE_COORDS, stored_codes
 from api import views
 from api.spec import SCAN_POINT, StudySpec
 
-from .study import Study
+from ..study import Study
 
 CELL_DIMS = ("scan", "x", "y")
 # 5: fates past the predictability horizon (fate, horizon, chaos_box, exit_label, fate tables);
