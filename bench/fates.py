@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import time
 from multiprocessing import get_context
 
@@ -109,7 +110,8 @@ def compare(name: str, d: dict, a: dict, b: dict) -> dict:
     agree = (cd == ca)[both].mean() if both.any() else math.nan
     floor_same = (ca == cb)[both].mean() if both.any() else math.nan
     floor_all = (ca == cb)[resolved_a & (cb != "?")].mean()
-    false_chaos = int(((d["motion"] == Motion.CHAOTIC) & (a["motion"] == Motion.PERIODIC)).sum())
+    false_chaos = int(((d["motion"] == Motion.CHAOTIC) & np.isin(a["motion"], (Motion.PERIODIC,
+                                                                            Motion.QUASIPERIODIC))).sum())
     other_class = int((both & (cd != ca) & (cd != "chaos")).sum())
     undetermined = float((labels == UNDETERMINED_LABEL).mean())
     undetermined_asym = fr.get("?", (0.0, 0.0))[0]
@@ -159,6 +161,7 @@ def main() -> None:
     ap.add_argument("--grid", type=int, default=16, help="cells per side of each point's grid")
     ap.add_argument("--quick", action="store_true", help="4 points, a 12 x 12 grid, 6 omegas of Fig. 14")
     ap.add_argument("--save", help="npz of the per-point results")
+    ap.add_argument("--fig14-only", action="store_true", help="only the Fig. 14 projection (minutes, not an hour)")
     args = ap.parse_args()
     points = dict(list(POINTS.items())[:2] + list(POINTS.items())[4:5] + list(POINTS.items())[2:3]) \
         if args.quick else POINTS
@@ -166,20 +169,40 @@ def main() -> None:
     ctx = get_context("spawn")
     with ctx.Pool(2) as pool:
         pool.map(run_point, [(n, kw, 2, w) for n, kw in list(points.items())[:2] for w in ("defaults", "brute")])
-        jobs = [(n, kw, num, w) for n, kw in points.items() for w in ("brute", "floor", "defaults")]
+        if args.fig14_only:
+            return fig14(pool, args)
+        # the torus points' brute forces run all 20,000 periods of every cell: longest first
+        slow_first = sorted(points.items(), key=lambda item: not item[0].startswith("T1"))
+        jobs = [(n, kw, num, w) for n, kw in slow_first for w in ("brute", "floor", "defaults")]
         started = time.perf_counter()
         results = pool.map(run_point, jobs, chunksize=1)
         wall = time.perf_counter() - started
         by = {(j[0], j[3]): r for j, r in zip(jobs, results)}
         print(f"points: {', '.join(points)}; {num} x {num} cells each; all runs {wall:.0f} s on 2 processes")
         summary = [compare(n, by[(n, "defaults")], by[(n, "brute")], by[(n, "floor")]) for n in points]
-        omegas = np.linspace(5.0, 0.1, 6 if args.quick else 12)
-        started = time.perf_counter()
-        sample = pool.map(fig14_sample, [(float(w), 12) for w in omegas], chunksize=1)
-        sample_wall = time.perf_counter() - started
+        totals(points, summary)
+        fig14(pool, args)
+    if args.save:
+        np.savez(args.save, **{f"{n}|{w}|{k}": v for (n, w), r in by.items() for k, v in r.items()
+                              if isinstance(v, np.ndarray)})
+
+
+def fig14(pool, args: argparse.Namespace) -> None:
+    omegas = np.linspace(5.0, 0.1, 6 if args.quick else 12)
+    started = time.perf_counter()
+    sample = pool.map(fig14_sample, [(float(w), 12) for w in omegas], chunksize=1)
+    sample_wall = time.perf_counter() - started
     cells = sum(s["cells"] for s in sample)
     per_cell = sum(s["seconds"] for s in sample) / cells
     hours = per_cell * FIG14_OMEGAS * FIG14_SIDE ** 2 / 2 / 3600
+    steps_per_cell = sum(s["steps"] for s in sample) / cells
+    print(f"Fig. 14 sample: {len(omegas)} omegas x 12 x 12 at follow share {FATE_SAMPLES}/{FIG14_SIDE ** 2}: "
+          f"{per_cell * 1e3:.1f} ms and {steps_per_cell:.3g} RK4 steps per cell on one process "
+          f"({sample_wall:.0f} s wall, load {os.getloadavg()[0]:.1f} at the end); the full study "
+          f"({FIG14_OMEGAS} x {FIG14_SIDE} x {FIG14_SIDE}) projected at {hours:.1f} h on 2 processes (goal <= 8 h)")
+
+
+def totals(points: dict, summary: list[dict]) -> None:
     total = {k: sum(s[k] for s in summary) for k in ("cells", "false_chaos", "other_class", "steps_d", "steps_a",
                                                       "both", "agree_n")}
     und = sum(s["undetermined"] * s["cells"] for s in summary) / total["cells"]
@@ -193,12 +216,6 @@ def main() -> None:
     print("largest |fraction - A's| in combined standard errors per point: "
           + ", ".join(f"{s['worst_z']:.1f}" for s in summary) + " (goal <= 2)")
     print(f"RK4 steps: {total['steps_a'] / max(total['steps_d'], 1):.2f}x fewer than brute force A (goal >= 5x)")
-    print(f"Fig. 14 sample: {len(omegas)} omegas x 12 x 12 at follow share {FATE_SAMPLES}/{FIG14_SIDE ** 2}: "
-          f"{per_cell * 1e3:.1f} ms per cell on one process ({sample_wall:.0f} s wall); the full study "
-          f"({FIG14_OMEGAS} x {FIG14_SIDE} x {FIG14_SIDE}) projected at {hours:.1f} h on 2 processes (goal <= 8 h)")
-    if args.save:
-        np.savez(args.save, **{f"{n}|{w}|{k}": v for (n, w), r in by.items() for k, v in r.items()
-                              if isinstance(v, np.ndarray)})
 
 
 if __name__ == "__main__":

@@ -89,12 +89,14 @@ class Evaluation:
     # (cells,) int8: 1 for a periodic cell on the planet-symmetric invariant subspace, stable
     # within it but not to planet-asymmetric perturbations (its multipliers say how unstable)
     invariant: np.ndarray | None = None
+    # (cells,) rotation number of the map on a quasi-periodic cell's invariant curve (NaN otherwise)
+    rotation: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         cells = len(self.period)
         defaults = {"fate": np.zeros(cells, dtype=np.int8), "horizon": np.full(cells, np.nan),
                     "chaos_onset": np.full(cells, -1, dtype=np.int64), "chaos_box": np.full((cells, 4), np.nan),
-                    "invariant": np.zeros(cells, dtype=np.int8)}
+                    "invariant": np.zeros(cells, dtype=np.int8), "rotation": np.full(cells, np.nan)}
         for name, value in defaults.items():
             if getattr(self, name) is None:
                 object.__setattr__(self, name, value)
@@ -276,8 +278,9 @@ def settle_batch(params: Params, ev: Evaluation, *, known_orbits: KnownOrbits | 
                     cfg.transient_budget, float(min(cfg.probe_start, cfg.transient_budget)), advance, fates)
     invariant = _on_invariant_subspace(params, cfg, fields_)
     _resolve_on(params, cfg, fields_, advance, invariant)
+    rotation = _on_invariant_curve(params, cfg, fields_)
     fields_.update(fate=fates.fate, horizon=fates.horizon, chaos_onset=fates.onset, chaos_box=fates.boxes,
-                   invariant=invariant)
+                   invariant=invariant, rotation=rotation)
     return Evaluation(**fields_)
 
 
@@ -341,6 +344,33 @@ def _on_invariant_subspace(params: Params, cfg: Integration, f: dict) -> np.ndar
         f["lyapunov_err"][i] = np.nan
         invariant[i] = 1
     return invariant
+
+
+def _on_invariant_curve(params: Params, cfg: Integration, f: dict) -> np.ndarray:
+    """Undetermined cells that the kernel did not call chaotic (inconclusive, or only unstable
+    orbits found) and whose next `torus.RECORD` periods lie on a closed invariant curve on which
+    the map rotates (`torus.invariant_curve_evidence`, a test that also sees curves the
+    kernel's angle test cannot) are quasi-periodic; returns the rotation numbers (NaN elsewhere).
+    The record's exponent is not required to be ~0: over 64 periods a torus's finite-time
+    exponent reads up to lambda T ~ 0.03 (measured at Table 1, eps 0.035; 0.007 +- 0.006 over
+    256), while a chaotic record cannot keep the cyclic order of 512 iterates. Their stored
+    record and state stay the kernel's (on the same curve)."""
+    from .torus import RECORD, invariant_curve_evidence
+
+    rotation = np.full(len(f["motion"]), np.nan)
+    candidates = np.flatnonzero((f["motion"] == K.M_UNDETERMINED)
+                                & np.isin(f["reason"], (K.R_INCONCLUSIVE, K.R_UNSTABLE_ONLY)))
+    prep = prepare(params, cfg) if candidates.size else None
+    for i in candidates:
+        # the states at t = k T after the cell's final state (series.stroboscopic's kernel)
+        record = np.full((RECORD, f["final_state"].shape[1]), np.nan)
+        K.poincare_periods(params.n_planets, f["final_state"][i], RECORD, prep.g, prep.model, prep.model_lin,
+                           cfg.event_location, cfg.bound, record)
+        evidence = invariant_curve_evidence(record)
+        if evidence.quasiperiodic:
+            f["motion"][i], f["reason"][i], f["period"][i] = K.M_QUASIPERIODIC, K.R_NONE, 0
+            rotation[i] = evidence.rotation
+    return rotation
 
 
 def _resolve_on(params: Params, cfg: Integration, f: dict, advance: Callable[[np.ndarray, int, int], None],

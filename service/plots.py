@@ -24,9 +24,8 @@ from matplotlib.patches import Patch  # noqa: E402
 from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 from worker.study import FieldError  # noqa: E402
-from worker.attractors import (LABEL_DISPLAY, MOTION_NAMES, NOT_COMPUTED_LABEL, UNBOUNDED_LABEL,  # noqa: E402
-                               UNDETERMINED_LABEL, Motion, attractor_name)
-from pgtcore.vocabulary import TRANSIENT_LABEL  # noqa: E402
+from worker.attractors import (LABEL_DISPLAY, MOTION_NAMES, NOT_COMPUTED_LABEL, TRANSIENT_LABEL,  # noqa: E402
+                               UNBOUNDED_LABEL, UNDETERMINED_LABEL, Motion, attractor_name)
 
 PALETTE = ("#CC6677", "#332288", "#DDCC77", "#117733", "#88CCEE", "#882255", "#44AA99", "#999933", "#AA4499")
 RESERVED = {label: (LABEL_DISPLAY[label], color) for label, color in

@@ -182,3 +182,26 @@ def test_persistent_chaos_of_table_1_stays_chaotic_when_most_cells_stop():
     lam_t = r.lyapunov * 2 * np.pi / 2.7
     assert (r.horizon[~followed] <= PRECISION_EFOLDS / (lam_t[~followed] - 2 * r.lyapunov_err[~followed]
                                                           * 2 * np.pi / 2.7) + 1e-9).all()
+
+
+def test_the_torus_past_the_neimark_sacker_point_is_quasi_periodic_with_its_rotation_number():
+    """Table 1, omega 2.7, eps 0.035, just past the P1 branch's Neimark-Sacker point (~0.0357
+    by continuation): the cells circle the unstable P1 on a thin, bent invariant curve that the
+    kernel's angle test about the centroid cannot order. The curve test in the plane of the
+    state's principal components calls it quasi-periodic, and its rotation number is the one
+    the bifurcation predicts: near a Neimark-Sacker point the map on the torus rotates by
+    arg(mu) / 2 pi of the critical multiplier pair mu of the orbit it grew from (to first order
+    in the distance from the point; here within 0.02)."""
+    p = pgtcore.Params(omega=2.7, eps1=0.035, eps2=0.035)
+    y0 = pgtcore.initial_states(p, np.array([0.0, 1.0]), np.array([0.0, 0.1]))
+    r = pgtcore.evaluate(p, y0, parallel=False)
+    assert (r.motion == pgtcore.Motion.QUASIPERIODIC).all()
+    rho = r.rotation
+    assert np.isfinite(rho).all() and abs(rho[0] - rho[1]) < 1e-2
+    centre = r.final_state[0].reshape(4, -1).mean(axis=1).repeat(3)  # near the P1 orbit inside the curve
+    orbit = pgtcore.shoot(p, centre[None, :], 1)
+    assert orbit.converged and orbit.spectral_radius > 1.0  # unstable: the torus is what attracts
+    pair = orbit.multipliers[np.argmax(np.abs(orbit.multipliers))]
+    assert abs(pair.imag) > 0  # a complex pair left the unit circle: Neimark-Sacker
+    turn = abs(np.angle(pair)) / (2 * np.pi)  # in [0, 1/2], as the rotation number is folded
+    assert abs(rho[0] - turn) < 0.02

@@ -91,6 +91,8 @@ CELL_VARIABLES: dict[str, tuple[str, tuple[str, ...], object, str]] = {
                 "cell's record (NaN: never chaotic)"),
     "invariant": ("i1", (), -1, "1: a periodic cell on the planet-symmetric invariant subspace, stable within it "
                   "but not to planet-asymmetric perturbations (its multipliers, in the whole space, say how unstable)"),
+    "rotation": ("f8", (), np.nan, "rotation number of the map on a quasi-periodic cell's invariant curve "
+                 "(pgtcore.torus; NaN otherwise)"),
     "chaos_onset": ("i4", (), -1, "start of the cell's first chaotic record (-1: none)"),
     "chaos_box": ("f4", ("box",), np.nan, "box [x_min, x_max, v_min, v_max] of the cell's chaotic record in the "
                   "section (x_s1, v_s1) when it passed its horizon: tells the chaotic sets apart"),
