@@ -110,11 +110,40 @@ def test_a_persistent_attractor_is_chaotic_with_a_bound(stores):
 
 def test_the_catalogue_names_the_transient_chaotic_sets(stores):
     """A scan value whose cells escaped from chaos lists a transient chaotic set with its
-    escape rate, apart from its attractors."""
+    escape rate, apart from its attractors: one row per set past the predictability horizon
+    (its cells' share, label -4, and the escapes its exit distribution rests on), or one row
+    where cells escaped but none stayed past its horizon."""
     url = stores["sect42"]
     cat = queries.catalogue_table(url)
     rates = queries.escape_rates(url)
     saddles = cat[cat.kind == "transient chaotic set"]
-    assert list(saddles.omega) == list(rates.omega[rates.escapes > 0])
-    np.testing.assert_allclose(saddles.escape_rate.values, rates.escape_rate[rates.escapes > 0].values)
+    assert set(rates.omega[rates.escapes > 0]) <= set(saddles.omega)
+    for _, row in saddles.iterrows():
+        assert row.escape_rate == pytest.approx(float(rates.escape_rate[rates.omega == row.omega].iloc[0]), nan_ok=True)
+    assert (saddles.label == pgtcore.TRANSIENT_LABEL).all()
+    ds = queries.open_study(url)
+    for _, row in saddles[saddles.set >= 0].iterrows():
+        k = int(row.scan_index)
+        assert row.fraction == pytest.approx(float((ds.label.values[k] == pgtcore.TRANSIENT_LABEL).mean()))
     assert (cat[cat.kind == "attractor"].label >= 0).all()
+
+
+def test_fates_past_the_horizon_are_stored_as_distributions(stores):
+    """Every cell labelled -4 is past its horizon (fate followed or stopped) on a transient set;
+    every followed one records where it went; the exit shares of each set sum to 1 over its
+    escapes; the fractions as t -> infinity sum to 1 with the reserved classes."""
+    url = stores["sect42"]
+    ds = queries.open_study(url)
+    transient = ds.label.values == pgtcore.TRANSIENT_LABEL
+    assert np.isin(ds.fate.values[transient], (pgtcore.Fate.FOLLOWED, pgtcore.Fate.STOPPED)).all()
+    followed = transient & (ds.fate.values == pgtcore.Fate.FOLLOWED)
+    assert (ds.exit_label.values[followed] != -1).all() and (ds.exit_label.values[~followed] == -1).all()
+    for s in queries.fate_sets(url):
+        if s["escapes"]:
+            assert sum(e["count"] for e in s["exits"]) == s["escapes"]
+            assert sum(e["share"] for e in s["exits"]) == pytest.approx(1.0)
+            assert all(e["low"] <= e["share"] <= e["high"] for e in s["exits"])
+    stab = queries.basin_stability(url)
+    for k in range(ds.sizes["scan"]):
+        rows = stab[stab.scan_index == k]
+        assert rows.fraction_asymptotic.fillna(0).sum() == pytest.approx(1.0)

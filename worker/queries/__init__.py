@@ -693,18 +693,23 @@ def catalogue_table(store: str | xr.Dataset) -> pd.DataFrame:
         return frame
     import pgtcore
 
-    if "fate_set_scan" in ds:  # one row per transient chaotic set, its cells' share (label -4)
+    leaking = np.flatnonzero(ds.escapes.values > 0)
+    if "fate_set_scan" in ds:  # one row per transient chaotic set past the horizon, its cells' share (label -4)
         transient = np.flatnonzero(ds.fate_set_attractor.values < 0)
         at = ds.fate_set_scan.values[transient]
-        saddles = pd.DataFrame({"scan_index": at, name: ds.scan.values[at], "kind": "transient chaotic set",
+        seen_only = np.setdiff1d(leaking, at)  # cells escaped, none stayed past its horizon
+        k = np.concatenate([at, seen_only]).astype(int)
+        saddles = pd.DataFrame({"scan_index": k, name: ds.scan.values[k], "kind": "transient chaotic set",
                                 "label": TRANSIENT, "branch": -1, "response": -1,
                                 "motion": int(pgtcore.Motion.CHAOTIC), "period": 0,
-                                "fraction": ds.fate_set_cells.values[transient] / np.maximum(ds.n_computed.values[at], 1),
-                                "escape_rate": ds.escape_rate.values[at], "escape_rate_err": ds.escape_rate_err.values[at],
-                                "set": transient, "escapes": ds.fate_set_escapes.values[transient]})
+                                "fraction": np.concatenate([ds.fate_set_cells.values[transient], np.zeros(len(seen_only))])
+                                / np.maximum(ds.n_computed.values[k], 1),
+                                "escape_rate": ds.escape_rate.values[k], "escape_rate_err": ds.escape_rate_err.values[k],
+                                "set": np.concatenate([transient, np.full(len(seen_only), -1)]),
+                                "escapes": np.concatenate([ds.fate_set_escapes.values[transient],
+                                                           np.zeros(len(seen_only), dtype=int)])})
         return pd.concat([frame, saddles], ignore_index=True).sort_values(["scan_index", "kind"], kind="stable") \
             .reset_index(drop=True)
-    leaking = np.flatnonzero(ds.escapes.values > 0)
     computed = np.maximum(ds.n_computed.values[leaking], 1)
     saddles = pd.DataFrame({"scan_index": leaking, name: ds.scan.values[leaking], "kind": "transient chaotic set",
                             "label": -3, "branch": -1, "response": -1, "motion": int(pgtcore.Motion.CHAOTIC),
