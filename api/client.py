@@ -61,6 +61,12 @@ def _describe(detail: Any) -> str:
     return str(detail)
 
 
+def token_is_sendable(token: str) -> bool:
+    """Whether a bearer token can be sent in an Authorization header as it is (no line
+    break, space or control character: a token read from a file often ends in a newline)."""
+    return bool(token) and token.isprintable() and not any(c.isspace() for c in token)
+
+
 def default_url() -> str:
     """PGT_URL, else the local service on PGT_PORT (default 8000)."""
     return os.environ.get("PGT_URL") or f"http://127.0.0.1:{os.environ.get('PGT_PORT', '8000')}"
@@ -74,6 +80,10 @@ class Client:
                  backoff: float = 0.5, max_backoff: float = 10.0) -> None:
         self.url = (url or default_url()).rstrip("/")
         self._token = token if token is not None else os.environ.get("PGT_API_TOKEN") or None
+        if self._token is not None and not token_is_sendable(self._token):
+            # no header can carry it: every request would fail as if the service were away
+            raise ValueError("token: it contains a line break, a space or a control character (check "
+                             "--token / PGT_API_TOKEN)")
         headers = {"Authorization": f"Bearer {self._token}"} if self._token else {}
         self._http = httpx.Client(base_url=self.url, headers=headers, timeout=timeout)
         self.retries, self.backoff, self.max_backoff = retries, backoff, max_backoff

@@ -11,7 +11,7 @@ import uvicorn
 
 from . import status_listener
 from .app import create_app
-from .settings import Settings
+from .settings import Settings, SettingsError
 
 # The event loop and the threads beside it (the fast lane's registry reads, the request pool)
 # share the GIL: a thread that released it (every SQLite call) waits for the loop to hand it
@@ -28,7 +28,17 @@ def main() -> None:
                         help="also serve status, list, health and ready on this port, never behind other "
                              "requests (service/status_listener.py); default: none")
     args = parser.parse_args()
-    settings = Settings.from_env()
+    try:
+        settings = Settings.from_env()
+    except SettingsError as err:
+        sys.exit(f"pgt-study: {err}")
+    # safe by default: off loopback, no start without a real token (and no plaintext scheduler
+    # off loopback); the refusal says what to set, and the exit code is a configuration error's
+    problems = settings.exposure_problems(args.host)
+    if problems:
+        for problem in problems:
+            print(f"pgt-study: refusing to start: {problem}", file=sys.stderr)
+        sys.exit(2)
     sys.setswitchinterval(SWITCH_INTERVAL)
     app = create_app(settings)
     print(f"pgt-study service on http://{args.host}:{args.port} (docs at /docs); data in {settings.data_root}",

@@ -9,11 +9,14 @@ the phase "compiling kernels" with its step and elapsed time.
 from __future__ import annotations
 
 import logging
+import os
 import subprocess
 import sys
 import threading
 import time
 from typing import Callable
+
+from worker import lifeline
 
 log = logging.getLogger("pgt.kernels")
 
@@ -42,8 +45,10 @@ class KernelWarmup:
 
     def _run(self) -> None:
         try:
+            # it ends with the service, even a SIGKILLed one (worker/lifeline.py)
             self._proc = subprocess.Popen([sys.executable, "-m", "worker.warmup"], stdout=subprocess.PIPE,
-                                          stderr=subprocess.STDOUT, text=True)
+                                          stderr=subprocess.STDOUT, text=True,
+                                          env={**os.environ, lifeline.ENV: str(os.getpid())})
             tail = []
             for line in self._proc.stdout:  # type: ignore[union-attr]
                 words = line.split()

@@ -94,7 +94,8 @@ class Orchestrator:
     # -- supervisor -----------------------------------------------------------------------
     def _connect(self) -> None:
         if self.settings.scheduler:
-            client = Client(self.settings.scheduler, timeout=5, set_as_default=False)
+            client = Client(self.settings.scheduler, timeout=5, set_as_default=False,
+                            security=self.settings.scheduler_security())
         else:
             client = self._cluster.enter_context(
                 connect(None, self.settings.workers, dashboard_host=self.settings.dashboard_host))

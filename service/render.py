@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from api.spec import StudySpec, has_map
-from worker import queries, units
+from worker import lifeline, queries, units
 from worker.study import FieldError
 
 from . import plots
@@ -232,6 +232,13 @@ def _lower_priority() -> None:
         pass
 
 
+def _init_render_process(parent: int) -> None:
+    """Each render process: a lower priority, and an end with the service however it dies (a
+    SIGKILLed service left one render process and the resource tracker running per crash)."""
+    _lower_priority()
+    lifeline.watch_parent(parent)
+
+
 class Renderer:
     def __init__(self, processes: int, queue: int, cache_bytes: int = 64 * 2**20) -> None:
         self._processes = processes
@@ -246,7 +253,7 @@ class Renderer:
     def _new_pool(self) -> ProcessPoolExecutor:
         # spawn: the API process has threads (Dask client, orchestrator); fork would copy their locks
         return ProcessPoolExecutor(self._processes, mp_context=multiprocessing.get_context("spawn"),
-                                   initializer=_lower_priority)
+                                   initializer=_init_render_process, initargs=(os.getpid(),))
 
     def cached(self, key: tuple | None) -> bytes | None:
         """A finished figure, without touching the store (callers look here first)."""

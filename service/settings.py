@@ -5,6 +5,7 @@ for more than these."""
 
 from __future__ import annotations
 
+import ipaddress
 import json
 import os
 import re
@@ -16,6 +17,23 @@ from pydantic_settings import BaseSettings, SettingsConfigDict
 from pydantic_settings import SettingsError as _Unparsable
 
 from worker.store import StudyStore
+
+
+# tokens that deployment templates and examples ship: never a secret (compared lower-case)
+WEAK_TOKENS = frozenset({"change-me", "changeme", "change_me", "secret", "password", "token", "pgt", "pgt-study",
+                         "admin", "test", "default", "example", "replace-me", "12345678", "xxxxxxxx"})
+MIN_TOKEN_LENGTH = 16
+
+
+def is_loopback(host: str) -> bool:
+    """Whether `host` (a listen address or a host name) is this machine's loopback only."""
+    host = host.strip().strip("[]")
+    if host.lower() in ("localhost", "localhost.localdomain", "ip6-localhost"):
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False  # a name or 0.0.0.0 / :: (every interface): not loopback
 
 
 class SettingsError(ValueError):
@@ -33,7 +51,17 @@ class Settings(BaseSettings):
     scheduler: str | None = None  # Dask scheduler address; None: an in-process LocalCluster
     workers: int | None = Field(default=None, ge=1)  # LocalCluster worker processes (default: all cores)
     max_running: int = Field(default=2, ge=1)  # studies computed at once by this process (they share the cluster)
-    api_token: str | None = None  # bearer token required when set
+    api_token: str | None = None  # bearer token required when set; required off loopback (`exposure_problems`)
+    # -- TLS to an external scheduler (PGT_SCHEDULER=tls://...): the CA and this client's
+    # certificate and key, PEM files (`python -m service.tls DIR` makes a set); unset, Dask's
+    # own configuration (DASK_DISTRIBUTED__COMM__TLS__*) applies. The LocalCluster always runs
+    # on TLS with a certificate made at its start (worker.campaign.connect).
+    tls_ca_file: Path | None = None
+    tls_cert: Path | None = None
+    tls_key: Path | None = None
+    # a tcp:// (plaintext, unauthenticated) scheduler off loopback is refused unless this is set:
+    # whoever reaches it runs code on the workers
+    insecure_scheduler: bool = False
     # -- ownership and recovery
     lease_seconds: float = Field(default=20.0, ge=1.0)  # a running study whose owner stops renewing is taken over after this
     cancel_seconds: float = Field(default=30.0, ge=1.0)  # running blocks of a cancelled study stop within a slice; after this their workers restart
@@ -58,6 +86,15 @@ class Settings(BaseSettings):
     # fsspec URL of an object-store prefix (s3://bucket/prefix) with its storage options (JSON)
     store_url: str | None = None
     store_options: dict[str, Any] = Field(default_factory=dict)
+
+    @field_validator("api_token")
+    @classmethod
+    def _printable(cls, v: str | None) -> str | None:
+        # a token with a newline, a space or a control character can never be sent in an
+        # Authorization header: every request would be refused, so refuse the setting instead
+        if v is not None and (not v.isprintable() or any(c.isspace() for c in v)):
+            raise ValueError("the token must be printable, without spaces or line breaks")
+        return v
 
     @field_validator("data_root")
     @classmethod
@@ -99,7 +136,42 @@ class Settings(BaseSettings):
         except ValidationError as err:
             e = err.errors()[0]
             name = f"PGT_{str(e['loc'][0]).upper()}" if e.get("loc") else "PGT_*"
-            raise SettingsError(f"{name}={os.environ.get(name)!r}: {e['msg']}") from None
+            shown = "(hidden)" if name == "PGT_API_TOKEN" else repr(os.environ.get(name))  # never a secret in a log
+            raise SettingsError(f"{name}={shown}: {e['msg']}") from None
+
+    def exposure_problems(self, host: str) -> list[str]:
+        """Why this service must not start listening on `host` (none: it may). Off loopback
+        (an interface others reach) it needs a bearer token that is not a known placeholder
+        and is long enough not to be guessed; a plaintext scheduler must be on loopback too."""
+        problems = []
+        if not is_loopback(host):
+            token = self.api_token or ""
+            if not token:
+                problems.append(f"listening on {host} (not loopback) without PGT_API_TOKEN: anyone who reaches "
+                                 "the port could submit, cancel and delete studies")
+            elif token.lower() in WEAK_TOKENS or len(token) < MIN_TOKEN_LENGTH or len(set(token)) < 4:
+                problems.append(f"listening on {host} (not loopback) with a weak PGT_API_TOKEN (a placeholder, or "
+                                f"shorter than {MIN_TOKEN_LENGTH} characters); make one with "
+                                "`python -c \"import secrets; print(secrets.token_urlsafe(32))\"`")
+        scheduler = self.scheduler or ""
+        if scheduler and "://" in scheduler and scheduler.split("://", 1)[0] != "tls" and not self.insecure_scheduler:
+            where = scheduler.split("://", 1)[1].rsplit(":", 1)[0].strip("[]")
+            if not is_loopback(where):
+                problems.append(f"PGT_SCHEDULER={scheduler} is not TLS and not on loopback: whoever reaches it runs "
+                                "code on the workers; use tls:// (docs/campaign.md, \"Deployment\") or set "
+                                "PGT_INSECURE_SCHEDULER=true on a network only this service reaches")
+        return problems
+
+    def scheduler_security(self) -> Any:
+        """The distributed Security for PGT_SCHEDULER: from the PGT_TLS_* files when set,
+        else None (Dask's own configuration)."""
+        if not (self.tls_ca_file or self.tls_cert or self.tls_key):
+            return None
+        from distributed.security import Security
+
+        return Security(tls_ca_file=str(self.tls_ca_file) if self.tls_ca_file else None,
+                        tls_client_cert=str(self.tls_cert) if self.tls_cert else None,
+                        tls_client_key=str(self.tls_key) if self.tls_key else None, require_encryption=True)
 
     def store_path(self, study_id: str) -> Path:
         """The local-disk location (only meaningful without PGT_STORE_URL; use `store`)."""

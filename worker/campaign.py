@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from typing import Callable, Iterator
 
 from distributed import Client, LocalCluster
+from distributed.security import Security
 
 from api.spec import StudySpec
 from .blocks import evaluate_block
@@ -74,13 +75,18 @@ def pending_blocks(study: Study, store: StudyStore) -> list[tuple[int, int, int]
 
 @contextmanager
 def connect(scheduler: str | None = None, n_workers: int | None = None, *, dashboard_host: str = "127.0.0.1",
-            timeout: float = 10.0) -> Iterator[Client]:
+            timeout: float = 10.0, security: Security | None = None) -> Iterator[Client]:
     """A client to `scheduler`, or to a LocalCluster of worker processes with one thread
     each (a block's kernel calls run serially on its task's thread; parallelism comes from the
     processes).
-    The local dashboard listens on loopback only: it has no authentication of its own."""
+    The local dashboard listens on loopback only: it has no authentication of its own.
+
+    The local cluster speaks TLS with a certificate made for it at its start (distributed's
+    `Security.temporary`, in memory only): another user of this machine who finds its
+    loopback port can neither connect nor run code on its workers. An external `scheduler`
+    takes `security` (or Dask's configuration, DASK_DISTRIBUTED__COMM__TLS__*)."""
     if scheduler:
-        with Client(scheduler, timeout=timeout) as client:
+        with Client(scheduler, timeout=timeout, security=security) as client:
             yield client
         return
     if n_workers is not None and n_workers < 1:
@@ -90,7 +96,7 @@ def connect(scheduler: str | None = None, n_workers: int | None = None, *, dashb
     # would otherwise ship every chunk read through the study workers, several times slower
     # (README, "Numbers"); the campaign submits to this client explicitly
     with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, host="127.0.0.1",
-                      dashboard_address=f"{dashboard_host}:0") as cluster, \
+                      dashboard_address=f"{dashboard_host}:0", security=Security.temporary()) as cluster, \
             Client(cluster, set_as_default=False) as client:
         yield client
 

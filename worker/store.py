@@ -18,6 +18,7 @@ recomputes that block.
 from __future__ import annotations
 
 import json
+import os
 import uuid
 import warnings
 import zlib
@@ -48,6 +49,8 @@ FLAGGED = {"motion": "motion_codes", "reason": "reason_codes"}  # cell variables
 SECTION_FIELDS = ("section", "period", "phase", "v_s1")
 POSTPROCESSED = {"label"}  # cell variables written after the blocks, not by them
 CHECKSUMS = "checksums.json"  # the seal of a finished study: its blocks and its other objects' checksums
+CREATING = ".creating-"  # suffix of the sibling folder a local store is laid out in (StudyStore.create)
+FINISHED_EVIDENCE = "attractor_scan"  # written by the labelling only, after every block (StudyStore.finished)
 
 # name: (dtype, extra dims, fill value, description)
 CELL_VARIABLES: dict[str, tuple[str, tuple[str, ...], object, str]] = {
@@ -124,36 +127,86 @@ class StudyStore:
 
     # -- creation ---------------------------------------------------------------------------
     def create(self, study: Study) -> None:
-        """Lay out every array (no data yet) with the spec and model choices in attrs."""
+        """Lay out every array (no data yet) with the spec and model choices in attrs.
+
+        On local disk the layout is written in a sibling folder and renamed into place: a
+        process killed while laying out (a SIGTERM at study creation) leaves no store that
+        looks like a study with arrays missing, only the sibling, removed by the next create.
+        Object stores have no atomic rename: there a partial layout is completed by
+        `complete_layout`, which `verify` (and so every resume) runs against the spec."""
         fs, path = _fs(self.url, self.storage_options)
         if self.has_data():  # mode "w" below would delete whatever blocks are there
             raise FileExistsError(f"{self.url} already holds a study (use resume)")
+        if not _local(fs):
+            self._lay_out(study)
+            return
+        for stale in fs.glob(f"{path}{CREATING}*"):  # a creation killed before its rename
+            fs.rm(stale, recursive=True)
+        staging = f"{path}{CREATING}{uuid.uuid4().hex[:12]}"
+        try:
+            StudyStore(staging)._lay_out(study)
+            if fs.exists(path):  # nothing of a study (has_data above): a flag, an empty folder
+                fs.rm(path, recursive=True)
+            os.rename(staging, path)
+        except BaseException:
+            if fs.exists(staging):
+                fs.rm(staging, recursive=True)
+            raise
+
+    def _lay_out(self, study: Study) -> None:
+        fs, path = _fs(self.url, self.storage_options)
         root = zarr.open_group(self._mapper(), mode="w", zarr_format=3)
-        axis = study.spec.dimension_names()
-
-        def dims_of(*axes: str) -> tuple[str, ...]:
-            return tuple(axis.get(a, a) for a in axes)
-
-        n = study.base.n_planets
-        s, x, y = study.shape
-        cs, cx, cy = study.chunks
-        extra = {"record": study.spec.integration.n_record, "coord": len(study.spec.store.poincare_coords),
-                 "state": 4 * n, "mesh": 2 * n, "multiplier": 2 * n + 2, "section": pgtcore.MAX_SECTIONS,
-                 "section_field": len(SECTION_FIELDS)}
-        compressor = BloscCodec(cname="zstd", clevel=5, shuffle="shuffle")
-        for name, (dtype, dims, fill, doc) in CELL_VARIABLES.items():
-            shape = (s, x, y) + tuple(extra[d] for d in dims)
-            chunks = (cs, cx, cy) + tuple(extra[d] for d in dims)
-            arr = root.create_array(name, shape=shape, chunks=chunks, dtype=dtype, fill_value=fill,
-                                    compressors=compressor, dimension_names=dims_of(*CELL_DIMS, *dims))
-            arr.attrs.update(zarr_attrs(variable_attrs(name, doc)))
-        study.initial_values.create(root, compressor)
+        for name in CELL_VARIABLES:
+            _create_cell_array(root, study, name)
+        study.initial_values.create(root, _COMPRESSOR)
         _write_coordinates(root, study)
         root.attrs.update(root_attributes(study))
         with warnings.catch_warnings():  # consolidated metadata is a zarr-python extension for v3
             warnings.simplefilter("ignore", category=UserWarning)
             zarr.consolidate_metadata(self._mapper())
         fs.makedirs(f"{path}/progress", exist_ok=True)
+
+    def layout_names(self, study: Study) -> set[str]:
+        """The arrays `create` lays out for `study`: every one must be there before a block runs."""
+        names = set(CELL_VARIABLES) | coordinate_names(study)
+        if study.spec.samples is not None:
+            names.add("initial_state")
+        return names
+
+    def missing_layout(self, study: Study) -> list[str]:
+        """The arrays of the layout that are not in the store (their metadata absent), sorted."""
+        fs, path = _fs(self.url, self.storage_options)
+        present = {p.rstrip("/").rsplit("/", 2)[-2] for p in fs.glob(f"{path}/*/zarr.json")}
+        return sorted(self.layout_names(study) - present)
+
+    def complete_layout(self, study: Study) -> list[str]:
+        """Lay out again the arrays of the layout that are missing (what a creation cut short
+        left out), without touching any array that is there; returns their names. Their
+        chunks, if any survived, are kept: the metadata is the one `create` writes."""
+        missing = self.missing_layout(study)
+        if not missing:
+            return []
+        root = self.group("r+")
+        for name in missing:
+            if name in CELL_VARIABLES:
+                _create_cell_array(root, study, name)
+        if "initial_state" in missing:
+            study.initial_values.create(root, _COMPRESSOR)
+        if set(missing) & coordinate_names(study):
+            _write_coordinates(root, study)  # all of them follow from the spec
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", category=UserWarning)
+            zarr.consolidate_metadata(self._mapper())
+        fs, path = _fs(self.url, self.storage_options)
+        fs.makedirs(f"{path}/progress", exist_ok=True)
+        return missing
+
+    def finished(self) -> bool:
+        """Whether the study was labelled (its seal, or the attractor catalogue that only the
+        labelling writes, after every block): from then on every block the spec implies
+        must have its marker and the seal must be there, whoever deleted them."""
+        fs, path = _fs(self.url, self.storage_options)
+        return fs.exists(f"{path}/{CHECKSUMS}") or fs.exists(f"{path}/{FINISHED_EVIDENCE}/zarr.json")
 
     def _mapper(self):
         fs, path = _fs(self.url, self.storage_options)
@@ -207,6 +260,9 @@ class StudyStore:
         fs, path = _fs(self.url, self.storage_options)
         if fs.exists(path):
             fs.rm(path, recursive=True)
+        if _local(fs):
+            for stale in fs.glob(f"{path}{CREATING}*"):  # a creation killed before its rename
+                fs.rm(stale, recursive=True)
 
     def read_key(self, key: str) -> bytes:
         """One object of the store by its store-relative key (FileNotFoundError if absent).
@@ -435,6 +491,18 @@ class StudyStore:
                 self.write_samples(start, study.initial_states(slice(start, start + cx), slice(0, 1)))
 
     # -- verification ---------------------------------------------------------------------
+    def _study_of_layout(self) -> Study | None:
+        """The study the root metadata describes, when it is of this format (older formats
+        have another layout and are checked against their markers only)."""
+        if not self.root_readable():
+            return None
+        try:
+            if self.format_version() != FORMAT_VERSION:
+                return None
+            return Study.from_spec(self.spec())
+        except Exception:  # noqa: BLE001 -- a spec this code cannot read: reported where it is used
+            return None
+
     def verify(self, deep: bool = True, repair: bool = False, spec: StudySpec | dict | None = None,
                expect_blocks: set[tuple[int, ...]] | None = None) -> "Verification":
         """Check the store against what it recorded, so that every damage is seen:
@@ -447,7 +515,11 @@ class StudyStore:
           `record_checksums`, or `expect_blocks` from the registry) with a block that has no
           marker is damaged, not "in progress";
         * every object no marker covers (labels, tables, coordinates, sampled states, array
-          metadata) against the seal's sizes (shallow) or CRC-32 (deep).
+          metadata) against the seal's sizes (shallow) or CRC-32 (deep);
+        * the layout: every array the spec implies is there (a creation cut short left some
+          out); a repair lays the missing ones out again;
+        * a finished study (labelled: `finished`) has its seal and every block the spec
+          implies, whether or not the seal is there: deleting the seal hides nothing.
 
         With `repair`, the markers of damaged blocks, stray markers, damaged chunks and the
         seal are removed and what the spec determines is laid out again, so the next resume
@@ -461,6 +533,19 @@ class StudyStore:
             else:
                 report.problems.append("the root metadata (zarr.json) cannot be read: resume the study through the "
                                        "service (its registry keeps the spec) or `pgt verify --repair --spec FILE`")
+        study = self._study_of_layout()
+        if study is not None:
+            missing = self.missing_layout(study)
+            if missing:
+                # a creation cut short (or arrays deleted): blocks would fail on the missing
+                # arrays, so it is damage, completed from the spec by a repair (every resume)
+                shown = ", ".join(missing[:6]) + (", ..." if len(missing) > 6 else "")
+                report.problems.append(f"the layout is incomplete: {len(missing)} of "
+                                       f"{len(self.layout_names(study))} arrays missing ({shown}); a resume "
+                                       "lays them out again")
+                if repair:
+                    self.complete_layout(study)
+                    report.repaired.append(f"layout completed ({len(missing)} arrays laid out again)")
         if _local(fs) and not fs.exists(f"{path}/progress"):  # object stores have no empty folders
             report.problems.append("progress/ is missing: every block counts as not done")
             if repair:
@@ -503,6 +588,18 @@ class StudyStore:
         if unreadable:
             report.problems.append(unreadable)
         expected_blocks = set(expect_blocks or ())
+        finished = manifest is not None or self.finished()
+        if study is not None and study.spec.samples is None:
+            # every block the spec implies, seal or no seal: a finished study missing one is
+            # damaged, an unfinished one has it still to compute (reported, not damage)
+            implied = set(study.blocks())
+            if finished:
+                expected_blocks |= implied
+            else:
+                report.pending = len(implied - set(markers))
+        if finished and manifest is None and not unreadable:
+            report.problems.append(f"the study is finished (labelled) but its seal {CHECKSUMS} is missing: "
+                                   "its labels and tables cannot be checked; a resume labels and seals it again")
         if manifest is not None:
             expected_blocks |= {tuple(b) for b in manifest["blocks"] if isinstance(b, list)}
             for key, expected in manifest["chunks"].items():
@@ -524,7 +621,7 @@ class StudyStore:
             for key in keys:
                 if fs.exists(f"{path}/{key}"):
                     fs.rm(f"{path}/{key}")
-            if report.damaged or report.missing or keys or unreadable:
+            if report.damaged or report.missing or keys or unreadable or (finished and manifest is None):
                 self.clear_checksums()  # resumed and labelled again, then sealed anew
             if keys and self.root_readable():
                 self._restore(Study.from_spec(self.spec()), keys)
@@ -542,6 +639,7 @@ class Verification:
     problems: list = field(default_factory=list)
     repaired: list = field(default_factory=list)  # what a repair already put right
     sealed: bool = False  # the study's finished state is recorded (CHECKSUMS)
+    pending: int = 0  # blocks of an unfinished grid study not computed yet (not damage)
 
     @property
     def clean(self) -> bool:
@@ -564,7 +662,27 @@ class Verification:
             parts.append(f"{len(self.stray)} stray progress entries")
         if self.unverifiable:
             parts.append(f"{len(self.unverifiable)} without checksums")
+        if self.pending:
+            parts.append(f"{self.pending} not computed yet (the study is unfinished)")
         return "; ".join(parts + self.problems + self.repaired)
+
+
+_COMPRESSOR = BloscCodec(cname="zstd", clevel=5, shuffle="shuffle")
+
+
+def _create_cell_array(root: zarr.Group, study: Study, name: str) -> None:
+    """One cell variable's array as `create` lays it out (chunked like the blocks)."""
+    dtype, dims, fill, doc = CELL_VARIABLES[name]
+    axis = study.spec.dimension_names()
+    n = study.base.n_planets
+    extra = {"record": study.spec.integration.n_record, "coord": len(study.spec.store.poincare_coords),
+             "state": 4 * n, "mesh": 2 * n, "multiplier": 2 * n + 2, "section": pgtcore.MAX_SECTIONS,
+             "section_field": len(SECTION_FIELDS)}
+    shape = study.shape + tuple(extra[d] for d in dims)
+    chunks = study.chunks + tuple(extra[d] for d in dims)
+    arr = root.create_array(name, shape=shape, chunks=chunks, dtype=dtype, fill_value=fill, compressors=_COMPRESSOR,
+                            dimension_names=tuple(axis.get(a, a) for a in (*CELL_DIMS, *dims)))
+    arr.attrs.update(zarr_attrs(variable_attrs(name, doc)))
 
 
 def root_attributes(study: Study) -> dict:

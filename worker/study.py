@@ -262,9 +262,17 @@ class Study:
             omega_k = float(self.params_at(k).omega)
             field = (f"scan.values[{k}]" if "omega" in self.spec.scan.targets else
                      f"scan2.values[{self.slice_of(k)}]" if "omega" in self.spec.scan_targets() else "params.omega")
-            lowest = omega_k * float(steps[k]) / MAX_STEPS_PER_PERIOD if np.isfinite(steps[k]) else float("nan")
-            raise SpecError(field, f"omega = {omega_k:g} needs {float(steps[k]):.3g} RK4 steps per period; at most "
-                                   f"2**53 ({MAX_STEPS_PER_PERIOD:.3g}) can be counted: omega >= {lowest:.3g} here")
+            if np.isfinite(steps[k]):
+                lowest = omega_k * float(steps[k]) / MAX_STEPS_PER_PERIOD
+            else:
+                # 2 pi / omega overflowed (omega 1e-308): the bound from the step the
+                # fastest natural period sets, which does not depend on omega
+                h = 2 * np.pi / pgtcore.fastest_natural_frequency(self.params_at(k)) / cfg.steps_per_natural_period
+                lowest = 2 * np.pi / (h * MAX_STEPS_PER_PERIOD)
+            needs = f"{float(steps[k]):.3g}" if np.isfinite(steps[k]) else "more than 1.8e308 (the largest float)"
+            bound = f"omega >= {lowest:.3g} here" if np.isfinite(lowest) and lowest > 0 else "a larger omega"
+            raise SpecError(field, f"omega = {omega_k:g} needs {needs} RK4 steps per period; at most "
+                                   f"2**53 ({MAX_STEPS_PER_PERIOD:.3g}) can be counted: {bound}")
         return steps.astype(np.int64)
 
     # -- layout ---------------------------------------------------------------------------

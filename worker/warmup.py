@@ -22,6 +22,8 @@ import time
 from pathlib import Path
 from typing import Callable
 
+from worker import lifeline
+
 STEPS = ("kernel imports", "evaluate (fixed)", "evaluate (shooting)", "trajectory")
 WAIT_FOR_CELLS_S = 1800.0  # a "cells" part that died: compile the cell stages here after all
 
@@ -167,6 +169,7 @@ def main() -> None:
     parser.add_argument("--signal", type=Path, help="cells: a file created once the cell stages are compiled")
     parser.add_argument("--after", type=Path, help="lanes: wait for this file before the lockstep studies")
     args = parser.parse_args()
+    lifeline.watch_from_env()  # started by the service: it ends with it (a compile takes minutes)
     if args.part:
         print(f"done {compile_part(args.part, args.signal, args.after):.1f}", flush=True)
         sys.exit(0)

@@ -20,6 +20,13 @@ if TYPE_CHECKING:
     from worker.store import StudyStore
 
 
+def local_location(url: str) -> str:
+    """A store location as every process sees it: a relative path made absolute here, before
+    it is sent to a scheduler (a worker would resolve it against its own directory); URLs
+    (s3://, file://, memory://) as they are."""
+    return url if "://" in url else os.path.abspath(url)
+
+
 def open_store(url: str) -> StudyStore:
     """A store that exists and holds a study, or a CliError saying which of the two not."""
     from worker.store import StudyStore
@@ -58,6 +65,7 @@ def verify(args: argparse.Namespace) -> int:
     from worker.store import StudyStore
 
     spec = load_spec(args.spec) if args.spec else None
+    args.store = local_location(args.store)
     store = StudyStore(args.store)
     if not store.has_data():
         raise CliError(f"{args.store}: no study store there")
@@ -97,6 +105,7 @@ def migrate(args: argparse.Namespace) -> int:
 def run(args: argparse.Namespace) -> int:
     if not args.resume and not args.study:
         raise CliError("run: give a STUDY file, or --resume")
+    args.store = local_location(args.store)
     if args.resume:
         open_store(args.store)
     elif not os.path.exists(args.study):

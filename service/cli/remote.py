@@ -13,7 +13,7 @@ import os
 import sys
 from typing import Any, Callable
 
-from api.client import Client, default_url
+from api.client import Client, default_url, token_is_sendable
 from api.spec import load_spec
 
 from .common import FAILED, OK, UNREACHABLE, CliError, count, first_line, format_seconds, positive
@@ -45,6 +45,15 @@ def service_url(text: str) -> str:
         raise argparse.ArgumentTypeError(f"{text!r} is not a URL ({first_line(err)})") from None
     if url.scheme not in ("http", "https") or not url.host:
         raise argparse.ArgumentTypeError(f"{text!r} is not an http:// or https:// URL with a host")
+    return text
+
+
+def bearer_token(text: str) -> str:
+    """A token that a header can carry; else a usage error (rc 2) that never echoes it. argparse
+    passes the default (PGT_API_TOKEN) through here too."""
+    if not token_is_sendable(text):
+        raise argparse.ArgumentTypeError("the token (--token or PGT_API_TOKEN) contains a line break, a space or a "
+                                         "control character; a token read from a file often ends in a newline")
     return text
 
 
@@ -187,7 +196,7 @@ def _parser(sub: Any, name: str, help: str, handler: Handler, study_id: bool = T
         p.add_argument("study_id", help="the study's id (as `pgt submit` printed it)")
     p.add_argument("--url", type=service_url, default=default_url(), help="the service (default: $PGT_URL, else "
                    "http://127.0.0.1:$PGT_PORT; now %(default)s)")
-    p.add_argument("--token", default=os.environ.get("PGT_API_TOKEN") or None,
+    p.add_argument("--token", type=bearer_token, default=os.environ.get("PGT_API_TOKEN") or None,
                    help="bearer token (default: $PGT_API_TOKEN)")
     p.add_argument("--retries", type=count, default=3, help="tries after the first on transient failures "
                    "(connection refused, 502/503/504, 429); default %(default)s")
