@@ -7,10 +7,6 @@ import argparse
 import os
 import sys
 
-import uvicorn
-
-from . import status_listener
-from .app import create_app
 from .settings import Settings, SettingsError
 
 # The event loop and the threads beside it (the fast lane's registry reads, the request pool)
@@ -31,7 +27,8 @@ def main() -> None:
     try:
         settings = Settings.from_env()
     except SettingsError as err:
-        sys.exit(f"pgt-study: {err}")
+        print(f"pgt-study: {err}", file=sys.stderr)
+        sys.exit(2)  # a configuration error, as the refusals below
     # safe by default: off loopback, no start without a real token (and no plaintext scheduler
     # off loopback); the refusal says what to set, and the exit code is a configuration error's
     problems = settings.exposure_problems(args.host)
@@ -39,6 +36,12 @@ def main() -> None:
         for problem in problems:
             print(f"pgt-study: refusing to start: {problem}", file=sys.stderr)
         sys.exit(2)
+    # the app's stack (FastAPI, Dask, zarr, Numba) imported only now: a refusal above is at once
+    import uvicorn
+
+    from . import status_listener
+    from .app import create_app
+
     sys.setswitchinterval(SWITCH_INTERVAL)
     app = create_app(settings)
     print(f"pgt-study service on http://{args.host}:{args.port} (docs at /docs); data in {settings.data_root}",

@@ -10,13 +10,14 @@ import json
 import os
 import re
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from pydantic import Field, ValidationError, field_validator, model_validator
 from pydantic_settings import BaseSettings, SettingsConfigDict
 from pydantic_settings import SettingsError as _Unparsable
 
-from worker.store import StudyStore
+if TYPE_CHECKING:
+    from worker.store import StudyStore
 
 
 # tokens that deployment templates and examples ship: never a secret (compared lower-case)
@@ -184,6 +185,10 @@ class Settings(BaseSettings):
 
     def store(self, study_id: str) -> StudyStore:
         """The study's store, wherever the operator keeps stores."""
+        # imported here: `python -m service` checks its settings (and may refuse to start)
+        # before it imports the store's stack (zarr, Numba)
+        from worker.store import StudyStore
+
         return StudyStore(self.store_location(study_id), self.store_options or None)
 
     @property

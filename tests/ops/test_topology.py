@@ -39,8 +39,8 @@ def test_compose_file_is_valid_and_its_commands_exist():
             subprocess.run([sys.executable, "-c", f"import {command[2]}.__main__"], check=True, cwd=ROOT)
         else:
             subprocess.run([str(BIN / command[0]), *command[1:2], "--help"], check=True, capture_output=True)
-    assert services["worker"]["command"][2] == "tcp://scheduler:8786"
-    assert services["api"]["environment"]["PGT_SCHEDULER"] == "tcp://scheduler:8786"
+    assert services["worker"]["command"][2] == "tls://scheduler:8786"  # TLS: tests/ops/test_deployment.py
+    assert services["api"]["environment"]["PGT_SCHEDULER"] == "tls://scheduler:8786"
     assert "postgresql+psycopg://" in services["api"]["environment"]["PGT_DATABASE_URL"]
     for volume in ("studies", "pgdata"):
         assert volume in compose["volumes"]

@@ -58,6 +58,7 @@ def reference(tmp_path_factory, cluster) -> str:
     return url
 
 
+@pytest.mark.slow  # with the module's reference study, 16-28 s each and 54 s once (2 cores)
 def test_a_partial_layout_is_damage_and_resume_completes_it(tmp_path, reference, cluster):
     """The store a SIGTERM at creation left on main: the root and some arrays, `dir` and most
     others missing, no progress/. Verify (API and CLI) names it; the resume lays out what is
@@ -80,6 +81,7 @@ def test_a_partial_layout_is_damage_and_resume_completes_it(tmp_path, reference,
     assert_identical(url, reference)
 
 
+@pytest.mark.slow  # with the module's reference study, 16-28 s each and 54 s once (2 cores)
 def test_a_finished_study_without_its_seal_is_damage_and_resume_reseals_it(tmp_path, reference, cluster):
     """Issue 30's drill: the seal deleted with a block's chunk and marker (and a label bit
     flipped) gave rc 0 "23 blocks verified". Now verify names the missing seal and the
@@ -130,6 +132,7 @@ store.StudyStore(sys.argv[1]).create(Study.from_spec(SMALL_SPEC))
 """
 
 
+@pytest.mark.slow  # with the module's reference study, 16-28 s each and 54 s once (2 cores)
 def test_sigkill_at_creation_leaves_no_store_and_the_next_run_is_identical(tmp_path, reference, cluster):
     """A real process SIGKILLed in the middle of laying out a store: the store is laid out
     in a sibling folder and renamed into place, so nothing that looks like a study is left
