@@ -123,7 +123,9 @@ def run_study(
     registry's). Once labelled, the study is sealed (StudyStore.record_checksums)."""
     if client is None:  # connect first: an unreachable scheduler must not leave an empty store behind
         if not resume and spec is not None:
-            spec = Study.from_spec(spec).spec  # but a bad spec is reported before a cluster starts
+            study = Study.from_spec(spec)  # but a bad spec is reported before a cluster starts,
+            study.steps_per_period()  # an omega whose period cannot be counted too (a SpecError)
+            spec = study.spec
         with connect(scheduler, n_workers) as own:
             return run_study(store_url, spec, resume=resume, client=own, on_progress=on_progress,
                              storage_options=storage_options, should_stop=should_stop, cancel_timeout=cancel_timeout)
