@@ -9,11 +9,14 @@ the phase "compiling kernels" with its step and elapsed time.
 from __future__ import annotations
 
 import logging
+import os
 import subprocess
 import sys
 import threading
 import time
 from typing import Callable
+
+from worker.run import lifeline
 
 log = logging.getLogger("pgt.kernels")
 
@@ -42,9 +45,11 @@ class KernelWarmup:
 
     def _run(self) -> None:
         try:
+            # it ends with the service, even a SIGKILLed one (worker/run/lifeline.py)
             self._proc = subprocess.Popen([sys.executable, "-m", "worker.run.warmup"], stdout=subprocess.PIPE,
-                                          stderr=subprocess.STDOUT, text=True)
-            tail: list[str] = []
+                                          stderr=subprocess.STDOUT, text=True,
+                                          env={**os.environ, lifeline.ENV: str(os.getpid())})
+            tail = []
             for line in self._proc.stdout:  # type: ignore[union-attr]
                 words = line.split()
                 if len(words) >= 2 and words[0] == "step":

@@ -22,6 +22,7 @@ import numpy as np
 
 from api.spec import StudySpec, has_map
 from worker import queries
+from worker.run import lifeline
 from worker.study import units
 from worker.study import FieldError
 
@@ -242,6 +243,13 @@ def _lower_priority() -> None:
         pass
 
 
+def _init_render_process(parent: int) -> None:
+    """Each render process: a lower priority, and an end with the service however it dies (a
+    SIGKILLed service left one render process and the resource tracker running per crash)."""
+    _lower_priority()
+    lifeline.watch_parent(parent)
+
+
 class Renderer:
     def __init__(self, processes: int, queue: int, cache_bytes: int = 64 * 2**20) -> None:
         self._processes = processes
@@ -256,7 +264,7 @@ class Renderer:
     def _new_pool(self) -> ProcessPoolExecutor:
         # spawn: the API process has threads (Dask client, orchestrator); fork would copy their locks
         return ProcessPoolExecutor(self._processes, mp_context=multiprocessing.get_context("spawn"),
-                                   initializer=_lower_priority)
+                                   initializer=_init_render_process, initargs=(os.getpid(),))
 
     def cached(self, key: tuple | None) -> bytes | None:
         """A finished figure, without touching the store (callers look here first)."""
