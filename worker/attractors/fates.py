@@ -66,7 +66,8 @@ def wilson(count: int, n: int, z: float = Z95) -> tuple[float, float]:
     p = count / n
     centre = (p + z * z / (2 * n)) / (1 + z * z / n)
     half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / (1 + z * z / n)
-    return max(0.0, centre - half), min(1.0, centre + half)
+    # at p = 0 or 1 an end is p itself, which rounding would leave just inside
+    return max(0.0, min(centre - half, p)), min(1.0, max(centre + half, p))
 
 
 def resolve_fates(labels: np.ndarray, fate: np.ndarray, boxes: np.ndarray, motion: np.ndarray, scan: int = 0
