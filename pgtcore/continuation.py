@@ -48,6 +48,34 @@ LEVEL_EPS = 1e-10  # a dense sample this close to x = +-D sits on a located swit
 COMPLEX_TOL = 1e-6  # |Im mu| / |mu| below this: a real multiplier (eigvals of a real 8 x 8 matrix)
 
 
+def signature(multipliers: np.ndarray) -> tuple[int, int, int]:
+    """What the stability test functions say at one orbit: (the count of multipliers outside
+    the unit circle, sign det(J - I), sign det(J + I)). det(J -+ I) = prod(mu -+ 1) is real
+    and changes sign exactly when an odd number of real multipliers passes +1 (fold, branch
+    point) or -1 (period doubling); a complex pair never changes it (|mu -+ 1|^2 > 0)."""
+    mu = np.asarray(multipliers, dtype=complex)
+    plus, minus = float(np.prod(mu - 1.0).real), float(np.prod(mu + 1.0).real)
+    return int((np.abs(mu) > 1.0).sum()), 1 if plus >= 0 else -1, 1 if minus >= 0 else -1
+
+
+def crossing(left: tuple[int, int, int], right: tuple[int, int, int]) -> str | None:
+    """The one event that takes signature `left` to `right`: "" none, "plus" a real multiplier
+    through +1 (fold or branch point: the count changes by 1, det(J - I) its sign), "minus"
+    through -1 (period doubling: by 1, det(J + I)), "double" two at once with neither
+    determinant changing (a complex pair, Neimark-Sacker, or a real double multiplier of the
+    planets' symmetry: the count changes by 2); None where no single event explains it (two
+    or more events in one step: the step control refines it)."""
+    dn = abs(right[0] - left[0])
+    dp, dm = left[1] != right[1], left[2] != right[2]
+    if dn == 0 and not dp and not dm:
+        return ""
+    if dn == 1 and dp != dm:
+        return "plus" if dp else "minus"
+    if dn == 2 and not dp and not dm:
+        return "double"
+    return None
+
+
 def targets_of(parameter: str | Sequence[str]) -> tuple[str, ...]:
     """The Params fields a continuation parameter sets (an alias sets its pair alike)."""
     names = ALIASES.get(parameter, (parameter,)) if isinstance(parameter, str) else tuple(parameter)
@@ -228,6 +256,19 @@ class Bifurcation:
     tolerance: float
     between: tuple[int, int]
     evidence: dict[str, Any] = field(default_factory=dict)
+    cycle: np.ndarray | None = None  # (p, 4N) its Poincare points: a period-p orbit is the same from any of them
+
+    def same_as(self, other: "Bifurcation", tol: float = 1e-5) -> bool:
+        """The same event (one row, however many branches or steps located it): the same kind
+        and period, the parameter within `tol` (relative, >> the 1e-7 location bracket) and
+        the orbit within 1e3 tol (relative) at one of its Poincare points."""
+        if self.kind != other.kind or self.period != other.period:
+            return False
+        if abs(self.value - other.value) > tol * max(1.0, abs(self.value)):
+            return False
+        points = other.cycle if other.cycle is not None else other.state[None]
+        scale = max(1.0, float(np.abs(self.state).max()))
+        return bool((np.abs(points - self.state[None]).max(axis=1) <= 1e3 * tol * scale).any())
 
 
 @dataclass(frozen=True)
@@ -250,6 +291,7 @@ class Branch:
     bifurcations: tuple[Bifurcation, ...]
     stop: str  # why the branch ends
     evaluations: int  # period-map integrations used (monodromies and images)
+    refined: int = 0  # steps taken again shorter by the event-driven refinement
 
     @property
     def spectral_radius(self) -> np.ndarray:
@@ -284,6 +326,10 @@ class _Point:
     def n_unstable(self) -> int:
         return int((np.abs(self.multipliers) > 1.0).sum())
 
+    @property
+    def signature(self) -> tuple[int, int, int]:
+        return signature(self.multipliers)
+
 
 @dataclass(frozen=True)
 class Settings:
@@ -295,6 +341,12 @@ class Settings:
     radians). `newton_tol` the corrector's relative residual, `max_iters` its iterations.
     `fd_step` the relative step of the central difference in the parameter. `locate_tol`
     the bracket in arclength left around a located event (bounding its parameter error).
+
+    Event-driven refinement (`locate` on): a step is taken again at half its length, down to
+    `event_ds`, while its two ends differ by more than one crossing of the unit circle (the
+    count of unstable multipliers and the signs of det(J -+ I), `crossing`), or while a
+    multiplier within `mu_step` of the unit circle at either end changes its modulus by more
+    than `mu_step` (so that a pair cannot leave and re-enter within one step unseen).
     """
 
     ds: float = 0.01
@@ -308,11 +360,14 @@ class Settings:
     max_iters: int = 8
     fd_step: float = 1e-6
     locate_tol: float = 1e-7
+    event_ds: float = 1e-4
+    mu_step: float = 0.1
     locate: bool = True
     contacts: bool = True
 
     def __post_init__(self) -> None:
-        for name in ("ds", "ds_min", "ds_max", "grow", "max_turn", "newton_tol", "fd_step", "locate_tol"):
+        for name in ("ds", "ds_min", "ds_max", "grow", "max_turn", "newton_tol", "fd_step", "locate_tol", "event_ds",
+                     "mu_step"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise FieldError(name, f"must be a finite number > 0, got {v!r}")
@@ -331,6 +386,8 @@ class _Tracer:
         self.pmap = pmap
         self.st = st
         self.lo, self.hi = min(bounds), max(bounds)
+        self.failure = ""  # why the last corrector failed, for the messages that report it
+        self.refined = 0  # steps taken again by the event-driven refinement (Settings.event_ds)
 
     # -- one orbit ---------------------------------------------------------------------
     def correct(self, u_pred: np.ndarray, row: np.ndarray, target: float,
@@ -343,9 +400,11 @@ class _Tracer:
             z, lam = u[:-1], float(u[-1])
             try:
                 x, y, jac, g_lam, finite = pm.linearised(z, lam, st.fd_step)
-            except FieldError:  # the parameter left the model's range (omega <= 0, ...)
+            except FieldError as err:  # the parameter left the model's range (omega <= 0, ...)
+                self.failure = f"the parameter left the model's range ({err.message})"
                 return None
             if not finite:
+                self.failure = f"the orbit left the divergence bound {pm.cfg.bound:g} within {pm.period} period(s)"
                 return None
             res = float(np.abs(y - x).max() / max(1.0, np.abs(x).max()))
             cond = float(row @ u - target)
@@ -356,17 +415,21 @@ class _Tracer:
             if res <= st.newton_tol and abs(cond) <= 1e-9 * max(1.0, abs(target)):
                 return self._point(z, lam, x, a, jac, res, it)
             if it == st.max_iters:
+                self.failure = f"no convergence in {st.max_iters} Newton iterations (residual {res:.2e})"
                 return None
             history.append(res)
             if len(history) >= 4 and res > 0.5 * history[-3]:
+                self.failure = f"the Newton residual stopped decreasing at {res:.2e} (iteration {it})"
                 return None
             rhs = np.append(-(pm.basis @ (y - x)), -cond)
             try:
                 du = np.linalg.solve(a, rhs)
             except np.linalg.LinAlgError:
+                self.failure = "a singular Newton matrix"
                 return None
             u = u + du
             if not np.isfinite(u).all() or np.abs(pm.basis.T @ u[:-1]).max() > pm.cfg.bound:
+                self.failure = f"a Newton step left the divergence bound {pm.cfg.bound:g}"
                 return None
         return None
 
@@ -424,18 +487,24 @@ class _Tracer:
                     stop = "step_too_small"
                     break
                 continue
+            if st.locate and ds > st.event_ds and self._unresolved(last, new):
+                # more than one event, or a test function too fast to rule one out, in this
+                # step: the same step again, shorter (the events are then one per step)
+                ds = max(0.5 * ds, st.event_ds)
+                self.refined += 1
+                continue
             if not self.lo <= new.lam <= self.hi:
                 stop = "bounds"
                 edge = self.lo if new.lam < self.lo else self.hi
                 clipped = self._at_parameter(last, new, edge)
                 if clipped is not None:
                     if st.locate:
-                        events.extend(self.events(last, clipped, len(points) - 1))
+                        _add_unique(events, self.events(last, clipped, len(points) - 1))
                     points.append(clipped)
                     arclength.append(arclength[-1] + float(np.linalg.norm(clipped.u - last.u)))
                 break
             if st.locate:
-                events.extend(self.events(last, new, len(points) - 1))
+                _add_unique(events, self.events(last, new, len(points) - 1))
             points.append(new)
             arclength.append(arclength[-1] + float(np.linalg.norm(new.u - last.u)))
             if len(points) > 3 and np.linalg.norm(new.u - first.u) < 0.5 * ds and arclength[-1] > 4 * ds:
@@ -445,7 +514,16 @@ class _Tracer:
                 ds = min(st.ds_max, ds * st.grow)
             elif new.iterations > st.fast_iters + 2:
                 ds = max(st.ds_min, 0.5 * ds)
-        return _assemble(points, events, arclength, parameter, period, stop, self.pmap.evaluations)
+        return _assemble(points, events, arclength, parameter, period, stop, self.pmap.evaluations, self.refined)
+
+    def _unresolved(self, a: _Point, b: _Point) -> bool:
+        """Whether the step a -> b needs refining: its ends differ by more than one crossing,
+        or a multiplier near the unit circle moves too far to exclude a crossing and back."""
+        if crossing(a.signature, b.signature) is None:
+            return True
+        fa, fb = np.abs(a.multipliers) - 1.0, np.abs(b.multipliers) - 1.0
+        near = np.minimum(np.abs(fa), np.abs(fb)) < self.st.mu_step
+        return bool((near & (np.abs(fb - fa) > self.st.mu_step)).any())
 
     def _at_parameter(self, a: _Point, b: _Point, value: float) -> _Point | None:
         """The orbit at exactly lam = value between a and b (the branch's end at a bound)."""
@@ -466,8 +544,8 @@ class _Tracer:
     def events(self, a: _Point, b: _Point, index: int) -> list[Bifurcation]:
         found: list[Bifurcation] = []
         sigma_b = float(a.tangent @ (b.u - a.u))
-        if a.n_unstable != b.n_unstable:
-            found.extend(self._stability_events(a, b, sigma_b, index))
+        if a.signature != b.signature:
+            found.extend(self._stability_events(a, b, index))
         elif a.tangent[-1] * b.tangent[-1] < 0:
             fold = self._locate_fold(a, b, sigma_b, index, through_one=False)
             if fold is not None:
@@ -511,50 +589,89 @@ class _Tracer:
                 side = 1
         return p_lo, p_hi, f_lo, f_hi
 
-    def _stability_events(self, a: _Point, b: _Point, sigma_b: float, index: int) -> list[Bifurcation]:
-        ka, kb = a.n_unstable, b.n_unstable
-        k = min(ka, kb)  # the (k+1)-th multiplier by modulus is the one that crosses
+    def _stability_events(self, a: _Point, b: _Point, index: int, depth: int = 0) -> list[Bifurcation]:
+        """The crossings of the unit circle between a and b, each located and typed from the
+        signatures on the two sides of its bracket (so the type and the counts agree: a
+        Neimark-Sacker moves 2, a fold, branch point or period doubling 1); a step holding
+        more than one (at event_ds) is split at the located one and searched on both sides."""
+        sa, sb = a.signature, b.signature
+        if sa == sb or depth > 8:
+            return []
+        what = crossing(sa, sb)
+        sigma_b = float(a.tangent @ (b.u - a.u))
+        k = min(sa[0], sb[0])  # by modulus, the (k+1)-th multiplier is one that crosses
 
-        def f(p: _Point) -> float:
+        def modulus(p: _Point) -> float:
             return float(abs(p.multipliers[k]) - 1.0)
 
-        fa, fb = f(a), f(b)
-        if not fa * fb < 0:
-            return []
-        got = self._bracket(a, b, sigma_b, f)
+        def through(target: float, slot: int) -> Callable[[_Point], float]:
+            # sign det(J - target I) times the distance of the nearest multiplier to target:
+            # continuous, and linear in the crossing multiplier near the event
+            return lambda p: float(p.signature[slot] * np.abs(p.multipliers - target).min())
+
+        f = {"plus": through(1.0, 1), "minus": through(-1.0, 2)}.get(what or "", modulus)
+        if not f(a) * f(b) < 0:
+            f = modulus
+        got = self._bracket(a, b, sigma_b, f) if f(a) * f(b) < 0 else None
         if got is None:
-            return []
+            # not located (a corrector failed inside the step, or no test function changes
+            # sign): reported at the nearer end with the whole step as its tolerance
+            return [self._typed(a, b, a, b, a if abs(f(a)) <= abs(f(b)) else b, index, abs(sigma_b), located=False)]
         left, right, _, _ = got
         at = left if abs(f(left)) <= abs(f(right)) else right
-        mu = complex(at.multipliers[k])
-        others = at.multipliers[np.arange(len(at.multipliers)) != k]
-        pair = bool(len(others)) and abs(mu.imag) > COMPLEX_TOL * abs(mu)
         width = float(abs(self._arc(a, right) - self._arc(a, left)))
-        evidence: dict[str, Any] = {"multiplier": [mu.real, mu.imag], "test_left": fa, "test_right": fb,
-                                    "unstable_left": ka, "unstable_right": kb}
+        out = [self._typed(a, b, left, right, at, index, width, located=True)]
+        if left.signature != sa and left is not a:
+            out = self._stability_events(a, left, index, depth + 1) + out
+        if right.signature != sb and right is not b:
+            out += self._stability_events(right, b, index, depth + 1)
+        return out
+
+    def _typed(self, a: _Point, b: _Point, left: _Point, right: _Point, at: _Point, index: int, width: float,
+               located: bool) -> Bifurcation:
+        """The event between `left` and `right` (at `at`), typed by the change of signature
+        across it and, for a double crossing, by its multiplier (a complex pair or real)."""
+        sl, sr = left.signature, right.signature
+        what = crossing(sl, sr)
+        mult = at.multipliers
+        if what == "plus":
+            i = int(np.argmin(np.abs(mult - 1.0)))
+        elif what == "minus":
+            i = int(np.argmin(np.abs(mult + 1.0)))
+        else:
+            i = int(np.argmin(np.abs(np.abs(mult) - 1.0)))
+        mu = complex(mult[i])
+        pair = abs(mu.imag) > COMPLEX_TOL * abs(mu)
+        evidence: dict[str, Any] = {"multiplier": [mu.real, mu.imag], "unstable_left": sl[0], "unstable_right": sr[0],
+                                    "det_minus_left": sl[1], "det_minus_right": sr[1], "det_plus_left": sl[2],
+                                    "det_plus_right": sr[2], "located": located}
+        if not located:
+            evidence["unstable_left"], evidence["unstable_right"] = a.signature[0], b.signature[0]
         turn = a.tangent[-1] * b.tangent[-1] < 0
-        if pair:
-            kind = "neimark-sacker"
-            evidence["angle"] = abs(math.atan2(mu.imag, mu.real))
-        elif mu.real < 0:
+        if what is None or what == "":
+            # two events inside one located bracket (or none resolved): the multiplier decides,
+            # the counts on both sides are reported as they are
+            what = "double" if pair else ("minus" if mu.real < 0 else "plus")
+            evidence["resolved"] = False
+        if what == "double":
+            if pair:
+                kind = "neimark-sacker"
+                evidence["angle"] = abs(math.atan2(mu.imag, mu.real))
+            else:
+                kind = "period-doubling" if mu.real < 0 else "branch-point"
+                evidence["multiplicity"] = int((np.abs(mult - mu) < 1e-3).sum())
+        elif what == "minus":
             kind = "period-doubling"
         elif turn:
-            fold = self._locate_fold(a, b, sigma_b, index, through_one=True)
+            fold = self._locate_fold(a, b, float(a.tangent @ (b.u - a.u)), index, through_one=True) if located else None
             if fold is not None:
-                fold.evidence.update(evidence)
-                return [fold]
+                fold.evidence.update({k: v for k, v in evidence.items() if k != "multiplier"})
+                return fold
             kind = "fold"
         else:
             kind = "branch-point"
-            multiplicity = int((np.abs(at.multipliers - mu) < 1e-3).sum())
-            evidence["multiplicity"] = multiplicity
-        out = [self._bif(kind, at, width, index, evidence)]
-        if abs(ka - kb) >= 2 and not (pair and abs(ka - kb) == 2) and kind != "branch-point":
-            # a second crossing in the same step: look again beyond the located point
-            beyond = right if right is not at else self._along(a, self._arc(a, at) + self.st.locate_tol)
-            if beyond is not None and beyond.n_unstable != kb:
-                out.extend(self._stability_events(beyond, b, float(beyond.tangent @ (b.u - beyond.u)), index))
-        return out
+            evidence["multiplicity"] = int((np.abs(mult - mu) < 1e-3).sum())
+        return self._bif(kind, at, width, index, evidence)
 
     def _locate_fold(self, a: _Point, b: _Point, sigma_b: float, index: int, through_one: bool) -> Bifurcation | None:
         def f(p: _Point) -> float:
@@ -625,11 +742,19 @@ class _Tracer:
     def _bif(self, kind: str, at: _Point, width: float, index: int, evidence: dict[str, Any]) -> Bifurcation:
         evidence = dict(evidence, residual=at.residual)
         return Bifurcation(kind, at.lam, at.x.copy(), self.pmap.period, at.multipliers.copy(), width,
-                           (index, index + 1), evidence)
+                           (index, index + 1), evidence, at.cycle.copy())
+
+
+def _add_unique(events: list[Bifurcation], found: list[Bifurcation]) -> None:
+    """Append the events not located already (an event at a step's end is seen from both
+    steps; one row per event)."""
+    for bif in found:
+        if not any(bif.same_as(e) for e in events):
+            events.append(bif)
 
 
 def _assemble(points: list[_Point], events: list[Bifurcation], arclength: list[float], parameter: tuple[str, ...],
-              period: int, stop: str, evaluations: int) -> Branch:
+              period: int, stop: str, evaluations: int, refined: int = 0) -> Branch:
     meshes = len(points[0].x) // 2
     empty = np.full(meshes, np.nan)
     return Branch(
@@ -649,6 +774,7 @@ def _assemble(points: list[_Point], events: list[Bifurcation], arclength: list[f
         bifurcations=tuple(events),
         stop=stop,
         evaluations=evaluations,
+        refined=refined,
     )
 
 
@@ -667,7 +793,7 @@ def _first_point(tracer: _Tracer, x0: np.ndarray, lam0: float) -> _Point:
     point = tracer.correct(np.append(z0, lam0), row, lam0)
     if point is None:
         raise FieldError("x0", f"no period-{pm.period} orbit found by Newton from this state at "
-                         f"{'/'.join(pm.targets)} = {lam0:g}")
+                         f"{'/'.join(pm.targets)} = {lam0:g}: {tracer.failure}")
     return point
 
 
@@ -702,7 +828,9 @@ def switch_period_doubling(params: Params, bif: Bifurcation, parameter: str | Se
     predictor leaves the bifurcation along the eigenvector of the multiplier -1, the
     corrector fixes that component (amplitude) and frees the parameter, and the branch is
     continued away from the bifurcation. A corrected point that is not a genuinely doubled
-    orbit (P^p(x) = x to 1e3 times the Newton tolerance) is refused."""
+    orbit (P^p(x) = x to 1e3 times the Newton tolerance) is refused. Both signs at
+    `amplitude`, then at amplitude / 10 (a doubled branch that turns back close to the
+    bifurcation); a FieldError at `bifurcation` says what each try found."""
     if bif.kind != "period-doubling":
         raise FieldError("bifurcation", f"branch switching needs a period-doubling point, got {bif.kind}")
     targets = targets_of(parameter)
@@ -717,18 +845,28 @@ def switch_period_doubling(params: Params, bif: Bifurcation, parameter: str | Se
     tracer = _Tracer(_PeriodMap(at, targets, 2 * bif.period, cfg), st, bounds)
     z_star = single.basis @ bif.state
     row = np.append(vec, 0.0)
-    for sign in (1.0, -1.0):
-        guess = np.append(z_star + sign * amplitude * vec, bif.value)
-        point = tracer.correct(guess, row, float(row @ np.append(z_star, 0.0)) + sign * amplitude)
-        if point is None:
-            continue
-        half = single.image(point.x, point.lam)[-1]
-        if np.abs(half - point.x).max() / max(1.0, np.abs(point.x).max()) < 1e3 * st.newton_tol:
-            continue  # the period-p orbit itself, not the doubled one
-        point = tracer.orient(point, sign * row)
-        direction = 1 if point.tangent[-1] >= 0 else -1
-        return tracer.run(point, direction, targets, 2 * bif.period)
-    raise FieldError("bifurcation", f"no doubled orbit found near {'/'.join(targets)} = {bif.value:g}")
+    tried = []
+    for amp in (amplitude, 0.1 * amplitude):
+        for sign in (1.0, -1.0):
+            guess = np.append(z_star + sign * amp * vec, bif.value)
+            point = tracer.correct(guess, row, float(row @ np.append(z_star, 0.0)) + sign * amp)
+            what = f"{'+' if sign > 0 else '-'}{amp:g}"
+            if point is None:
+                tried.append(f"{what}: {tracer.failure}")
+                continue
+            half = single.image(point.x, point.lam)[-1]
+            if np.abs(half - point.x).max() / max(1.0, np.abs(point.x).max()) < 1e3 * st.newton_tol:
+                tried.append(f"{what}: Newton went back to the period-{bif.period} orbit")
+                continue
+            if not tracer.lo <= point.lam <= tracer.hi:
+                tried.append(f"{what}: the doubled orbit lies at {'/'.join(targets)} = {point.lam:g}, outside the bounds")
+                continue
+            point = tracer.orient(point, sign * row)
+            direction = 1 if point.tangent[-1] >= 0 else -1
+            return tracer.run(point, direction, targets, 2 * bif.period)
+    raise FieldError("bifurcation", f"no period-{2 * bif.period} orbit found near {'/'.join(targets)} = "
+                     f"{bif.value:g} along the multiplier -1's eigenvector (amplitude: outcome) "
+                     + "; ".join(tried))
 
 
 # -- two-parameter curves -----------------------------------------------------------------

@@ -7,8 +7,9 @@ group="orbit_continuation")). Written once, whole, after the grid; a recomputati
 from __future__ import annotations
 
 import json
+import traceback
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import zarr
@@ -32,6 +33,23 @@ class Result:
     starts: list[int] = field(default_factory=list)  # the spec's start index
     curves: list[Curve] = field(default_factory=list)
     failures: list[dict] = field(default_factory=list)  # starts or switches that found no orbit, and why
+    tried: list[dict] = field(default_factory=list)  # every start and switch tried, with its outcome
+    duplicates: list[dict] = field(default_factory=list)  # events located again on another branch: kept once
+
+    @property
+    def status(self) -> str:
+        """ok: at least one branch; no-branch: every start failed (the reasons in failures)."""
+        return "ok" if self.branches else "no-branch"
+
+    def reason(self) -> str:
+        """Why there is no branch, one line (empty when there is one)."""
+        if self.branches:
+            return ""
+        if not self.failures:
+            return "no start was continued"
+        return "; ".join(f"start {f.get('start', '?')}"
+                         + (f" ({f['direction']})" if "direction" in f else "") + f": {f['message']}"
+                         for f in self.failures)
 
 
 def validate(study: Study) -> None:
@@ -43,6 +61,19 @@ def validate(study: Study) -> None:
         targets_of(study.spec.scan.targets)
     except FieldError as err:
         raise SpecError("scan.name", f"cannot be continued: {err.message}") from None
+    max_period = study.spec.integration.max_period
+    bound = pgtcore.Integration().bound
+    for i, start in enumerate(oc.starts):
+        where = f"orbit_continuation.starts[{i}]"
+        if start.state is None and start.period > max_period:
+            # a stored cell is periodic with a period the grid searched for: none can be this one
+            raise SpecError(f"{where}.period", f"{start.period} is above integration.max_period = {max_period}, so no "
+                            "stored cell can have it; give a state to start Newton from, or raise max_period")
+        if start.state is not None:
+            big = {k: v for k, v in start.state.items() if abs(v) >= bound}
+            if big:
+                raise SpecError(f"{where}.state", f"{', '.join(f'{k} = {v:g}' for k, v in big.items())}: beyond "
+                                f"the divergence bound {bound:g}, where no orbit is continued")
     for i, curve in enumerate(oc.curves):
         try:
             targets = targets_of(curve.second)
@@ -55,13 +86,13 @@ def validate(study: Study) -> None:
                 raise SpecError(f"orbit_continuation.curves[{i}].start", err.message) from None
 
 
-def _start_state(study: Study, store: StudyStore, index: int) -> tuple[pgtcore.Params, np.ndarray]:
+def _start_state(study: Study, store: StudyStore, index: int) -> tuple[pgtcore.Params, np.ndarray, str]:
     start = study.spec.orbit_continuation.starts[index]  # type: ignore[union-attr]
     p = study.continuation_base.replace(**{t: float(start.at) for t in study.spec.scan.targets})
     if start.state is not None:
         s = start.state
         x = pgtcore.initial_states(p, [s.get("x_s", 0.0)], [s.get("v_s", 0.0)], s.get("x_r", 0.0), s.get("v_r", 0.0))
-        return p, x[0]
+        return p, x[0], "the given state"
     root = store.group("r")
     k = int(np.argmin(np.abs(study.scan_values - start.at)))
     period = root["period"][k].ravel()
@@ -72,10 +103,15 @@ def _start_state(study: Study, store: StudyStore, index: int) -> tuple[pgtcore.P
                          f"{study.spec.scan.name} = {study.scan_values[k]:g}; give a state")
     state = root["final_state"][k].reshape(-1, root["final_state"].shape[-1])[hits[0]]
     # the stored cell is at the stored scan value: the branch starts there
-    return study.params_at(k), np.asarray(state, dtype=float)
+    return study.params_at(k), np.asarray(state, dtype=float), f"the stored period-{start.period} cell {int(hits[0])} " \
+        f"at {study.spec.scan.name} = {study.scan_values[k]:g}"
 
 
 def compute(study: Study, store: StudyStore) -> Result:
+    """Every start both ways (or as asked), then the doubled branches breadth first (each
+    distinct period doubling once: one located on two branches, or on a doubled branch
+    that returns to it, is not switched at again), then the curves; what failed is kept in
+    `failures` with what was tried, and a start that finds no orbit leaves the others."""
     oc = study.spec.orbit_continuation
     assert oc is not None
     settings = dict(study.spec.integration.kernel_settings())
@@ -87,41 +123,64 @@ def compute(study: Study, store: StudyStore) -> Result:
     bounds = (float(scan.min()), float(scan.max()))
     name = study.spec.scan.targets
     out = Result()
-    queue: list[tuple[pgtcore.Params, np.ndarray, int, int, int, int]] = []  # params, x, period, dir, start, parent
+    queue: list[tuple[pgtcore.Params, np.ndarray, int, int, int, int, str]] = []
     for i, start in enumerate(oc.starts):
         try:
-            p, x = _start_state(study, store, i)
+            p, x, origin = _start_state(study, store, i)
         except FieldError as err:
-            out.failures.append({"start": i, "field": err.field, "message": err.message})
+            out.failures.append({"start": i, "at": start.at, "period": start.period, "tried": "the stored cells",
+                                 "field": err.field, "message": err.message})
+            out.tried.append({"start": i, "outcome": "no start state"})
             continue
         for direction in ((1, -1) if start.direction == "both" else ((1,) if start.direction == "up" else (-1,))):
-            queue.append((p, x, start.period, direction, i, -1))
+            queue.append((p, x, start.period, direction, i, -1, origin))
     bifs: list[tuple[int, Bifurcation]] = []
-    for p, x, period, direction, start_index, parent in queue:
+    for p, x, period, direction, start_index, parent, origin in queue:
+        what = {"start": start_index, "at": float(getattr(p, name[0])), "period": period,
+                "direction": "up" if direction > 0 else "down", "tried": f"Newton from {origin}"}
         if len(out.branches) >= oc.max_branches:
-            break
+            out.tried.append({**what, "outcome": f"not run: max_branches = {oc.max_branches} reached"})
+            continue
         try:
             br = continue_orbit(p, x, period, name, bounds, direction=direction, **steps, **settings)
         except FieldError as err:
-            out.failures.append({"start": start_index, "field": err.field, "message": err.message})
+            out.failures.append({**what, "field": err.field, "message": err.message})
+            out.tried.append({**what, "outcome": "failed"})
             continue
+        out.tried.append({**what, "outcome": f"branch {len(out.branches)}: {len(br)} points, stop {br.stop}"})
         _add(out, br, parent, start_index, bifs)
-    # doubled branches (breadth first: each located period doubling once, within max_branches)
+    # doubled branches (breadth first: each distinct located period doubling once)
     done = 0
-    while oc.switch and done < len(bifs) and len(out.branches) < oc.max_branches:
-        b_index, bif = bifs[done][0], bifs[done][1]
+    switched: list[Bifurcation] = []
+    while oc.switch and done < len(bifs):
+        b_index, bif = bifs[done]
+        row = done
         done += 1
-        if bif.kind != "period-doubling" or bif.period * 2 > 64:
+        if bif.kind != "period-doubling":
             continue
+        what = {"bifurcation": row, "branch": b_index, "value": bif.value, "period": bif.period}
+        seen = next((j for j, other in enumerate(switched) if other.same_as(bif)), None)
+        if seen is not None:
+            out.tried.append({**what, "outcome": "not switched again: the same period doubling as one tried before"})
+            continue
+        if bif.period * 2 > 64:
+            out.tried.append({**what, "outcome": "not switched: the doubled period would exceed 64"})
+            continue
+        if len(out.branches) >= oc.max_branches:
+            out.tried.append({**what, "outcome": f"not switched: max_branches = {oc.max_branches} reached"})
+            continue
+        switched.append(bif)
         p = study.continuation_base.replace(**{t: bif.value for t in name})
         try:
             br = switch_period_doubling(p, bif, name, bounds, **steps, **settings)
         except FieldError as err:
-            out.failures.append({"bifurcation": done - 1, "field": err.field, "message": err.message})
+            out.failures.append({**what, "field": err.field, "message": err.message})
+            out.tried.append({**what, "outcome": "failed"})
             continue
-        _add(out, br, done - 1, out.starts[b_index], bifs)
+        out.tried.append({**what, "outcome": f"branch {len(out.branches)}: {len(br)} points, stop {br.stop}"})
+        _add(out, br, row, out.starts[b_index], bifs)
     for i, curve in enumerate(oc.curves):
-        chosen = [b for _, b in bifs if b.kind == curve.kind][: curve.max_curves]
+        chosen = _distinct([b for _, b in bifs if b.kind == curve.kind])[: curve.max_curves]
         for bif in chosen:
             p = study.continuation_base.replace(**{t: bif.value for t in name})
             try:
@@ -129,24 +188,48 @@ def compute(study: Study, store: StudyStore) -> Result:
                                                  max_points=curve.max_points, ds=oc.ds, ds_max=oc.ds_max,
                                                  **settings))
             except FieldError as err:
-                out.failures.append({"curve": i, "field": err.field, "message": err.message})
+                out.failures.append({"curve": i, "value": bif.value, "field": err.field, "message": err.message})
     return out
 
 
+def _distinct(bifs: list[Bifurcation]) -> list[Bifurcation]:
+    kept: list[Bifurcation] = []
+    for b in bifs:
+        if not any(b.same_as(k) for k in kept):
+            kept.append(b)
+    return kept
+
+
 def _add(out: Result, br: Branch, parent: int, start: int, bifs: list[tuple[int, Bifurcation]]) -> None:
+    """A branch and its events; an event already located on an earlier branch (the down branch
+    back through the up branch's region after a fold, a doubled branch ending on another
+    period doubling) is not listed again, but noted in `duplicates`."""
+    index = len(out.branches)
+    kept = []
+    for b in br.bifurcations:
+        first = next((j for j, (_, other) in enumerate(bifs) if other.same_as(b)), None)
+        if first is None:
+            kept.append(b)
+        else:
+            out.duplicates.append({"bifurcation": first, "branch": index, "kind": b.kind, "value": b.value})
+    if len(kept) != len(br.bifurcations):
+        br = replace(br, bifurcations=tuple(kept))
     out.branches.append(br)
     out.parents.append(parent)
     out.starts.append(start)
-    bifs.extend((len(out.branches) - 1, b) for b in br.bifurcations)
+    bifs.extend((index, b) for b in br.bifurcations)
 
 
-def write(store: StudyStore, result: Result) -> None:
+def write(store: StudyStore, result: Result, n_state: int, status: str = "", reason: str = "") -> None:
     """The group `orbit_continuation`: points of all branches along `point` (with their
-    branch), bifurcations along `bifurcation`, two-parameter curve points along `curve_point`."""
+    branch), bifurcations along `bifurcation`, two-parameter curve points along `curve_point`;
+    every array there (size 0 where nothing was found), and attrs `status` (ok | no-branch |
+    failed), `reason`, `failures` and `tried` (JSON) saying what was tried and why it found
+    nothing. `n_state` is the state's width (4N), so that an empty result has its shapes."""
     root = store.group("r+")
     group = root.require_group(GROUP)
     brs = result.branches
-    nd = brs[0].states.shape[1] if brs else 0
+    nd = brs[0].states.shape[1] if brs else n_state
     nm = max((b.multipliers.shape[1] for b in brs), default=0)
     cat = (lambda f, empty: np.concatenate([f(b) for b in brs]) if brs else empty)  # noqa: E731
     mult = cat(lambda b: b.multipliers, np.zeros((0, nm), complex))
@@ -200,7 +283,11 @@ def write(store: StudyStore, result: Result) -> None:
         "branch_stop": [b.stop for b in brs],
         "bifurcation_evidence": json.dumps([_jsonable(b.evidence) for _, b in bif_rows]),
         "curve_stop": [",".join(c.stop) for c in curves],
-        "failures": json.dumps(result.failures),
+        "failures": json.dumps(_jsonable_all(result.failures)),
+        "tried": json.dumps(_jsonable_all(result.tried)),
+        "duplicates": json.dumps(_jsonable_all(result.duplicates)),
+        "status": status or result.status,
+        "reason": reason if status else result.reason(),
         "complete": 1,
     })
     with warnings.catch_warnings():
@@ -211,19 +298,31 @@ def write(store: StudyStore, result: Result) -> None:
 def _jsonable(d: dict) -> dict:
     out = {}
     for k, v in d.items():
-        if isinstance(v, (np.floating, np.integer)):
+        if isinstance(v, (np.floating, np.integer, np.bool_)):
             v = v.item()
         out[k] = v
     return out
+
+
+def _jsonable_all(rows: list[dict]) -> list[dict]:
+    return [_jsonable(r) for r in rows]
 
 
 def run(store_url: str, storage_options: dict | None = None) -> dict:
     """Compute and store the study's orbit continuation (a Dask task); a summary back."""
     store = StudyStore(store_url, storage_options)
     study = store.study()
-    result = compute(study, store)
-    write(store, result)
-    return {"branches": len(result.branches), "points": int(sum(len(b) for b in result.branches)),
+    n_state = 4 * study.base.n_planets
+    try:
+        result = compute(study, store)
+        status, reason = result.status, result.reason()
+    except Exception as err:  # noqa: BLE001 - a post-processing step never fails the computed grid
+        result = Result(failures=[{"stage": "orbit continuation", "message": f"{type(err).__name__}: {err}",
+                                   "traceback": traceback.format_exc(limit=8)}])
+        status, reason = "failed", f"the continuation failed: {type(err).__name__}: {err}"
+    write(store, result, n_state, status, reason)
+    return {"status": status, "reason": reason, "branches": len(result.branches),
+            "points": int(sum(len(b) for b in result.branches)),
             "bifurcations": int(sum(len(b.bifurcations) for b in result.branches)), "curves": len(result.curves),
             "failures": len(result.failures)}
 

@@ -534,10 +534,23 @@ async def orbit_continuation(study_id: str, request: Request, registry: Registry
         if not spec.get("orbit_continuation"):
             raise unprocessable(["path", "study_id"], "this study has no orbit_continuation in its spec")
 
+    def drawable(spec: dict) -> None:
+        # a continuation that found no branch has nothing to draw: its reason, not a figure
+        # of an empty axis (the JSON and NetCDF answer it with 200 and the reason)
+        check(spec)
+        try:
+            ds = queries.orbit_continuation(store_of(registry, settings, study_id))
+        except queries.NotComputed as err:
+            raise HTTPException(status_code=409, detail=str(err)) from None
+        if view == "branches" and not ds.sizes.get("branch", 0) or view == "curves" and not ds.sizes.get("curve", 0):
+            what = "branch" if view == "branches" else "two-parameter curve"
+            raise HTTPException(status_code=409, detail=f"the orbit continuation has no {what} to draw: "
+                                f"{ds.attrs.get('reason') or 'none was found'}")
+
     if format in plots.FORMATS:
         return await _figure(request, renderer, registry, settings, study_id, ("orbit-continuation", view, y_range, dpi),
                              format, lambda spec: f"orbit-continuation-{view}", render.continuation_plot, view, format,
-                             dpi, y_range, check=check)
+                             dpi, y_range, check=drawable)
     store, spec = await run_in_threadpool(_context, registry, settings, study_id)
     check(spec)
     if format == "netcdf":
@@ -547,7 +560,8 @@ async def orbit_continuation(study_id: str, request: Request, registry: Registry
     def read() -> dict:
         ds = queries.orbit_continuation(store)
         evidence = json.loads(ds.attrs.get("bifurcation_evidence", "[]"))
-        return {"parameter": list(ds.attrs.get("parameter", [])),
+        return {"status": ds.attrs.get("status", "ok"), "reason": ds.attrs.get("reason", ""),
+                "parameter": list(ds.attrs.get("parameter", [])),
                 "branches": [{"branch": b, "period": int(ds["branch_period"][b]), "parent": int(ds["branch_parent"][b]),
                               "stop": ds.attrs["branch_stop"][b],
                               "value": ds["value"].values[ds["point_branch"].values == b],
@@ -563,6 +577,8 @@ async def orbit_continuation(study_id: str, request: Request, registry: Registry
                             "value": ds["curve_value"].values[ds["curve_point_curve"].values == c],
                             "value2": ds["curve_value2"].values[ds["curve_point_curve"].values == c]}
                            for c in range(ds.sizes.get("curve", 0))],
-                "failures": json.loads(ds.attrs.get("failures", "[]"))}
+                "failures": json.loads(ds.attrs.get("failures", "[]")),
+                "tried": json.loads(ds.attrs.get("tried", "[]")),
+                "duplicates": json.loads(ds.attrs.get("duplicates", "[]"))}
 
     return clean(await run_in_threadpool(reading, read))
