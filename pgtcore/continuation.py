@@ -48,32 +48,49 @@ LEVEL_EPS = 1e-10  # a dense sample this close to x = +-D sits on a located swit
 COMPLEX_TOL = 1e-6  # |Im mu| / |mu| below this: a real multiplier (eigvals of a real 8 x 8 matrix)
 
 
-def signature(multipliers: np.ndarray) -> tuple[int, int, int]:
+Signature = tuple[int, int, int, int, int, int]
+
+
+def signature(multipliers: np.ndarray) -> Signature:
     """What the stability test functions say at one orbit: (the count of multipliers outside
-    the unit circle, sign det(J - I), sign det(J + I)). det(J -+ I) = prod(mu -+ 1) is real
-    and changes sign exactly when an odd number of real multipliers passes +1 (fold, branch
-    point) or -1 (period doubling); a complex pair never changes it (|mu -+ 1|^2 > 0)."""
+    the unit circle, sign det(J - I), sign det(J + I), and of those outside: the complex
+    ones, the real positive, the real negative). det(J -+ I) = prod(mu -+ 1) is real and
+    changes sign exactly when an odd number of real multipliers passes +1 (fold, branch
+    point) or -1 (period doubling); a complex pair never changes it (|mu -+ 1|^2 > 0). The
+    last three say which kind of multiplier is outside, so that a pair going in while a
+    real one goes out (the count 2 -> 1) is not taken for one period doubling."""
     mu = np.asarray(multipliers, dtype=complex)
     plus, minus = float(np.prod(mu - 1.0).real), float(np.prod(mu + 1.0).real)
-    return int((np.abs(mu) > 1.0).sum()), 1 if plus >= 0 else -1, 1 if minus >= 0 else -1
+    out = mu[np.abs(mu) > 1.0]
+    real = np.abs(out.imag) <= COMPLEX_TOL * np.abs(out)
+    return (len(out), 1 if plus >= 0 else -1, 1 if minus >= 0 else -1, int((~real).sum()),
+            int((real & (out.real > 0)).sum()), int((real & (out.real < 0)).sum()))
 
 
-def crossing(left: tuple[int, int, int], right: tuple[int, int, int]) -> str | None:
+def crossing(left: Signature, right: Signature) -> str | None:
     """The one event that takes signature `left` to `right`: "" none, "plus" a real multiplier
-    through +1 (fold or branch point: the count changes by 1, det(J - I) its sign), "minus"
-    through -1 (period doubling: by 1, det(J + I)), "double" two at once with neither
-    determinant changing (a complex pair, Neimark-Sacker, or a real double multiplier of the
-    planets' symmetry: the count changes by 2); None where no single event explains it (two
-    or more events in one step: the step control refines it)."""
+    through +1 (fold or branch point: the count and the real positive ones outside change by
+    1, det(J - I) its sign), "minus" through -1 (period doubling: by 1, det(J + I)), "double"
+    two at once with neither determinant changing (a complex pair, Neimark-Sacker, or a real
+    double multiplier of the planets' symmetry: by 2); None where no single event explains it
+    (two events in one step, or multipliers colliding outside the circle: refined)."""
+    if left == right:
+        return ""
     dn = abs(right[0] - left[0])
     dp, dm = left[1] != right[1], left[2] != right[2]
-    if dn == 0 and not dp and not dm:
-        return ""
-    if dn == 1 and dp != dm:
-        return "plus" if dp else "minus"
-    if dn == 2 and not dp and not dm:
+    dc, dpos, dneg = (abs(right[i] - left[i]) for i in (3, 4, 5))
+    if dn == 1 and dp and not dm and (dc, dpos, dneg) == (0, 1, 0):
+        return "plus"
+    if dn == 1 and dm and not dp and (dc, dpos, dneg) == (0, 0, 1):
+        return "minus"
+    if dn == 2 and not dp and not dm and sorted((dc, dpos, dneg)) == [0, 0, 2]:
         return "double"
     return None
+
+
+def _stability_changed(a: Signature, b: Signature) -> bool:
+    """A multiplier crossed the unit circle between a and b (not merely two colliding outside)."""
+    return a[:3] != b[:3]
 
 
 def targets_of(parameter: str | Sequence[str]) -> tuple[str, ...]:
@@ -327,7 +344,7 @@ class _Point:
         return int((np.abs(self.multipliers) > 1.0).sum())
 
     @property
-    def signature(self) -> tuple[int, int, int]:
+    def signature(self) -> Signature:
         return signature(self.multipliers)
 
 
@@ -544,7 +561,7 @@ class _Tracer:
     def events(self, a: _Point, b: _Point, index: int) -> list[Bifurcation]:
         found: list[Bifurcation] = []
         sigma_b = float(a.tangent @ (b.u - a.u))
-        if a.signature != b.signature:
+        if _stability_changed(a.signature, b.signature):
             found.extend(self._stability_events(a, b, index))
         elif a.tangent[-1] * b.tangent[-1] < 0:
             fold = self._locate_fold(a, b, sigma_b, index, through_one=False)
@@ -595,7 +612,7 @@ class _Tracer:
         Neimark-Sacker moves 2, a fold, branch point or period doubling 1); a step holding
         more than one (at event_ds) is split at the located one and searched on both sides."""
         sa, sb = a.signature, b.signature
-        if sa == sb or depth > 8:
+        if not _stability_changed(sa, sb) or depth > 8:
             return []
         what = crossing(sa, sb)
         sigma_b = float(a.tangent @ (b.u - a.u))
@@ -621,9 +638,9 @@ class _Tracer:
         at = left if abs(f(left)) <= abs(f(right)) else right
         width = float(abs(self._arc(a, right) - self._arc(a, left)))
         out = [self._typed(a, b, left, right, at, index, width, located=True)]
-        if left.signature != sa and left is not a:
+        if _stability_changed(left.signature, sa) and left is not a:
             out = self._stability_events(a, left, index, depth + 1) + out
-        if right.signature != sb and right is not b:
+        if _stability_changed(right.signature, sb) and right is not b:
             out += self._stability_events(right, b, index, depth + 1)
         return out
 

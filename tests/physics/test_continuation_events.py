@@ -88,7 +88,8 @@ def test_signature_and_crossing():
     """det(J -+ I) from the multipliers: a complex pair never changes their signs; one real
     multiplier through +1 or -1 changes one of them and the count by 1."""
     inside = np.array([0.9 + 0.3j, 0.9 - 0.3j, 0.5, -0.5])
-    assert signature(inside) == (0, 1, 1)
+    assert signature(inside) == (0, 1, 1, 0, 0, 0)
+    assert signature(np.array([1.1 + 0.3j, 1.1 - 0.3j, 1.5, -1.2])) == (4, -1, -1, 2, 1, 1)
     pair_out = np.array([1.1 + 0.3j, 1.1 - 0.3j, 0.5, -0.5])
     plus_out = np.array([0.9 + 0.3j, 0.9 - 0.3j, 1.2, -0.5])
     minus_out = np.array([0.9 + 0.3j, 0.9 - 0.3j, 0.5, -1.2])
@@ -134,3 +135,11 @@ def test_switch_that_finds_nothing_says_why(runs):
     assert err.value.field == "bifurcation"
     for attempt in ("+0.01:", "-0.01:", "+0.001:", "-0.001:"):
         assert attempt in message, message
+
+
+def test_collision_outside_the_circle_is_no_event_but_refined():
+    """Two real multipliers outside meeting as a complex pair: no crossing (the count and
+    det(J -+ I) stay), but not one event either, so the step is refined, and nothing located."""
+    reals = signature(np.array([1.3, 1.2, 0.5, -0.5]))
+    pair = signature(np.array([1.25 + 0.1j, 1.25 - 0.1j, 0.5, -0.5]))
+    assert reals[:3] == pair[:3] and crossing(reals, pair) is None

@@ -3,18 +3,24 @@ Zarr store, read back with xarray; the stored branch equals pgtcore's continuati
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
+import xarray as xr
+import yaml
 from distributed import Client, LocalCluster
 from pydantic import ValidationError
 
 import pgtcore
 from api.spec import load_spec
 from pgtcore.continuation import continue_orbit
-from worker import queries
+from worker import orbit_continuation, queries
 from worker.campaign import run_study
 from worker.study import SpecError, Study
 
+EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "orbit_continuation.yaml"
 SPEC = {
     "model": "harmonic-frictionless-phase-0",
     "scan": {"name": "eps", "values": [0.02, 0.025, 0.03, 0.035]},
@@ -42,6 +48,80 @@ def test_bad_continuation_input_names_the_field():
     assert error_at({"curves": [{"kind": "fold", "second": "eps", "start": 0.1, "stop": 0.2}]})[-1] == "second"
     assert error_at({"curves": [{"kind": "fold", "second": "z_sun", "start": 0.1, "stop": 0.2}]})[-1] == "second"
     assert error_at({"curves": [{"kind": "hopf", "second": "F", "start": 0.1, "stop": 0.2}]})[-1] == "kind"
+    # starts that cannot work on their face, refused at submit: no stored cell has a period the
+    # grid did not search for; Newton is not started beyond the divergence bound
+    assert error_at({"starts": [{"at": 0.02, "period": 40}]}) == ("orbit_continuation", "starts", "0", "period")
+    assert error_at({"starts": [{"at": 0.02, "state": {"x_s": 2e3}}]}) == ("orbit_continuation", "starts", "0",
+                                                                          "state")
+    Study.from_spec({**SPEC, "orbit_continuation": {"starts": [{"at": 0.02, "period": 40, "state": {"x_s": 1.0}}]}})
+
+
+def test_example_spec_is_valid():
+    """examples/orbit_continuation.yaml loads and validates (it is run in
+    test_example_runs_and_finds_the_events)."""
+    study = Study.from_spec(load_spec(EXAMPLE))
+    oc = study.spec.orbit_continuation
+    assert oc is not None and oc.starts[0].at == 0.005 and study.scan_values.min() == 0.005
+    assert study.scan_values.max() == 0.1 and study.base.omega == 2.7
+
+
+# a start from which Newton finds no orbit (it leaves the divergence bound): the study ends done
+NO_BRANCH = {**SPEC, "orbit_continuation": {"starts": [{"at": 0.02, "period": 1, "state": {"x_s": 20.0, "v_s": 5.0}}],
+                                            "ds": 0.002, "ds_max": 0.01, "max_points": 40}}
+
+
+@pytest.mark.slow
+def test_no_branch_study_is_done_with_its_grid_and_the_reason(tmp_path, monkeypatch):
+    url = str(tmp_path / "none.zarr")
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        run_study(url, NO_BRANCH, client=client)
+    grid = queries.open_study(url)
+    assert (grid.motion.values >= 0).all()  # every cell of the grid computed and kept
+    ds = queries.orbit_continuation(url)
+    assert ds.attrs["complete"] and ds.attrs["status"] == "no-branch"
+    assert "no period-1 orbit found by Newton" in ds.attrs["reason"]
+    assert "divergence bound" in ds.attrs["reason"]  # why Newton found nothing
+    failures = json.loads(ds.attrs["failures"])
+    assert [f["direction"] for f in failures] == ["up", "down"] and failures[0]["tried"] == "Newton from the given state"
+    assert ds.sizes["branch"] == 0 and ds.sizes["point"] == 0 and ds.sizes["bifurcation"] == 0
+    assert ds["bifurcation_state"].shape == (0, 12) and ds["orbit_state"].shape == (0, 12)
+    queries.write_netcdf(ds.drop_vars(["bifurcation_type", "curve_type"]), str(tmp_path / "none.nc"))
+    back = xr.open_dataset(tmp_path / "none.nc", engine=queries.NETCDF_ENGINE)
+    assert back.attrs["status"] == "no-branch" and back.sizes.get("branch", 0) == 0
+
+    # any other failure of the post-processing step is recorded, not raised: the grid stays
+    def broken(study, store):
+        raise RuntimeError("a bug")
+
+    monkeypatch.setattr(orbit_continuation, "compute", broken)
+    summary = orbit_continuation.run(url)
+    assert summary["status"] == "failed" and "RuntimeError: a bug" in summary["reason"]
+    ds = queries.orbit_continuation(url)
+    assert ds.attrs["status"] == "failed" and "a bug" in ds.attrs["reason"]
+    assert (queries.open_study(url).motion.values >= 0).all()
+
+
+@pytest.mark.slow
+def test_example_runs_and_finds_the_events(tmp_path):
+    """The example end to end: the default step control finds the issue-29 sequence on the
+    P1 branch (tests/physics/test_continuation_events.py checks it against a fine run)."""
+    url = str(tmp_path / "example.zarr")
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        run_study(url, yaml.safe_load(EXAMPLE.read_text()), client=client)
+    ds = queries.orbit_continuation(url)
+    assert ds.attrs["status"] == "ok"
+    first = ds["bifurcation_branch"].values == 0
+    kinds = [str(k) for k in ds["bifurcation_type"].values[first]]
+    assert kinds == ["grazing", "neimark-sacker", "grazing", "neimark-sacker", "period-doubling"], kinds
+    pd = float(ds["bifurcation_value"].values[first][-1])
+    assert abs(pd - 0.038257) < 1e-5
+    evidence = json.loads(ds.attrs["bifurcation_evidence"])
+    ns = [e for e, k in zip(evidence, kinds) if k == "neimark-sacker"]
+    assert [(e["unstable_left"], e["unstable_right"]) for e in ns] == [(0, 2), (2, 0)]
+    tried = json.loads(ds.attrs["tried"])
+    assert any("bifurcation" in t for t in tried)  # the period doubling was switched at (or why not)
 
 
 @pytest.mark.slow
