@@ -143,3 +143,24 @@ def test_collision_outside_the_circle_is_no_event_but_refined():
     reals = signature(np.array([1.3, 1.2, 0.5, -0.5]))
     pair = signature(np.array([1.25 + 0.1j, 1.25 - 0.1j, 0.5, -0.5]))
     assert reals[:3] == pair[:3] and crossing(reals, pair) is None
+
+
+@pytest.mark.slow  # Table 1 kernels (shared with the cases above)
+def test_stable_window_between_the_events_is_real(runs):
+    """Brute force (the stroboscopic map, no Newton): between the Neimark-Sacker at eps
+    0.03575 and the period doubling at 0.03826 the period-1 orbit is stable, as the default
+    run now says (the old defaults called it unstable throughout: 2 -> 1 unstable); a
+    perturbation of it decays."""
+    default, _ = runs["eps"]
+    ns, pd = (b for b in default.bifurcations if b.kind in ("neimark-sacker", "period-doubling") and b.value > 0.03)
+    inside = np.nonzero((default.values > ns.value) & (default.values < pd.value))[0]
+    assert len(inside) and default.stable[inside].all()
+    k = int(inside[0])
+    p = CASES["eps"][0].replace(eps1=float(default.values[k]), eps2=float(default.values[k]))
+    x = default.states[k]
+    start = x.copy()
+    start[:p.n_planets] += 1e-3  # every sun mesh alike: the kinematic constraint holds
+    orbit = pgtcore.stroboscopic(p, start[None], 800)
+    d0 = np.abs(start - x).max()
+    d = np.abs(orbit[-1] - x).max()
+    assert d < 0.2 * d0, (d0, d)

@@ -75,3 +75,50 @@ def test_orbit_continuation_through_the_service_and_the_client(service):
 
     bad = httpx.get(url, params={"view": "branches", "y_range": "everything", "format": "png"}, timeout=60)
     assert bad.status_code == 422 and bad.json()["detail"][0]["loc"][-1] == "y_range"
+
+
+# Newton from this state leaves the divergence bound: the continuation finds no branch
+NO_BRANCH = {**SPEC, "name": "orbit continuation with no branch",
+             "orbit_continuation": {"starts": [{"at": 0.02, "period": 1, "state": {"x_s": 20.0, "v_s": 5.0}}],
+                                    "ds": 0.002, "ds_max": 0.01, "max_points": 40}}
+
+
+def test_a_continuation_that_finds_no_branch_is_an_answer_not_a_failure(service):
+    """The study ends done with its grid; the JSON and the NetCDF answer 200 with an empty
+    result, the status and the reason (what was tried, why nothing was found); a figure of
+    nothing is a 409 with that reason; never a 500."""
+    client = Client(service.url)
+    sid = client.submit(NO_BRANCH, key="orbit-continuation-no-branch")
+    final = client.wait(sid, timeout=300, progress=False)
+    assert final["state"] == "done", final
+    url = f"{service.url}/studies/{sid}/orbit-continuation"
+
+    got = httpx.get(url, timeout=60)
+    assert got.status_code == 200, got.text[:300]
+    body = got.json()
+    assert body["status"] == "no-branch" and body["branches"] == [] and body["bifurcations"] == []
+    assert "no period-1 orbit found by Newton" in body["reason"] and "divergence bound" in body["reason"]
+    assert [f["direction"] for f in body["failures"]] == ["up", "down"]
+    assert all(t["tried"] == "Newton from the given state" for t in body["tried"])
+
+    nc = httpx.get(url, params={"format": "netcdf"}, timeout=60)
+    assert nc.status_code == 200 and nc.content[:4] == b"\x89HDF"
+    ds = client.orbit_continuation(sid)
+    assert ds.attrs["status"] == "no-branch" and ds.sizes.get("branch", 0) == 0
+
+    for view in ("branches", "curves"):
+        fig = httpx.get(url, params={"view": view, "format": "png", "dpi": 60}, timeout=60)
+        assert fig.status_code == 409 and "no period-1 orbit" in fig.json()["detail"], (view, fig.text[:300])
+
+    # the grid is kept and answers as in any study
+    assert httpx.get(f"{service.url}/studies/{sid}/bifurcation", params={"format": "json"},
+                     timeout=60).status_code == 200
+
+
+def test_a_start_invalid_on_its_face_is_refused_at_submit(service):
+    bad = {**NO_BRANCH, "orbit_continuation": {"starts": [{"at": 0.02, "period": 40}]}}
+    r = httpx.post(f"{service.url}/studies", json={"spec": bad}, timeout=60)
+    assert r.status_code == 422, r.text[:300]
+    loc = [str(part) for part in r.json()["detail"][0]["loc"]]
+    assert loc[-4:] == ["orbit_continuation", "starts", "0", "period"], r.json()
+    assert "max_period" in r.json()["detail"][0]["msg"]
