@@ -802,16 +802,48 @@ def _settings_and_cfg(settings: dict[str, object]) -> tuple[Settings, Integratio
     return st, cfg
 
 
+SETTLE_PERIODS = (100, 300)  # periods of the map iterated before Newton is tried again (see _first_point)
+
+
+def _shorter_period(pm: _PeriodMap, point: _Point) -> int:
+    """The least proper divisor q of the period with P^q(x) = x (to 1e-6 relative), or 0."""
+    scale = max(1.0, float(np.abs(point.x).max()))
+    for q in range(1, pm.period):
+        if pm.period % q == 0 and np.abs(point.cycle[q] - point.x).max() <= 1e-6 * scale:
+            return q
+    return 0
+
+
 def _first_point(tracer: _Tracer, x0: np.ndarray, lam0: float) -> _Point:
+    """The orbit Newton finds from x0 at lam0; failing that, from x0 carried on by the map
+    itself for 100, then 300 more periods (a state in the basin of a stable orbit but far
+    from it, where Newton's first step overshoots: the map brings it close). A FieldError at
+    x0 says what each try found."""
     pm = tracer.pmap
-    z0 = pm.basis @ x0
     row = np.zeros(pm.d + 1)
     row[-1] = 1.0
-    point = tracer.correct(np.append(z0, lam0), row, lam0)
-    if point is None:
-        raise FieldError("x0", f"no period-{pm.period} orbit found by Newton from this state at "
-                         f"{'/'.join(pm.targets)} = {lam0:g}: {tracer.failure}")
-    return point
+    x, tried, settled = x0, [], 0
+    for more in (0, *SETTLE_PERIODS):
+        if more:
+            images = pm.image(x, lam0, periods=more * pm.period)
+            if not np.isfinite(images[-1]).all():
+                tried.append(f"the map from the state left the divergence bound {pm.cfg.bound:g} within "
+                             f"{settled + more} periods")
+                break
+            x, settled = images[-1], settled + more
+        point = tracer.correct(np.append(pm.basis @ x, lam0), row, lam0)
+        how = "from the state" if not settled else f"after {settled} periods of the map"
+        if point is not None:
+            shorter = _shorter_period(pm, point)
+            if not shorter:
+                return point
+            # the map settled on (or Newton went to) an orbit of a divisor of the period: it
+            # is not the period-p orbit asked for, and continuing it as one is degenerate
+            tried.append(f"Newton {how}: found a period-{shorter} orbit, not a period-{pm.period} one")
+            break  # the map has settled there: more periods bring it back to the same orbit
+        tried.append(f"Newton {how}: {tracer.failure}")
+    raise FieldError("x0", f"no period-{pm.period} orbit found by Newton from this state at "
+                     f"{'/'.join(pm.targets)} = {lam0:g}: " + "; ".join(tried))
 
 
 def continue_orbit(params: Params, x0: np.ndarray, period: int, parameter: str | Sequence[str],

@@ -77,9 +77,9 @@ def test_orbit_continuation_through_the_service_and_the_client(service):
     assert bad.status_code == 422 and bad.json()["detail"][0]["loc"][-1] == "y_range"
 
 
-# Newton from this state leaves the divergence bound: the continuation finds no branch
+# no period-5 orbit from this state (the map settles on the period-1 orbit): no branch
 NO_BRANCH = {**SPEC, "name": "orbit continuation with no branch",
-             "orbit_continuation": {"starts": [{"at": 0.02, "period": 1, "state": {"x_s": 20.0, "v_s": 5.0}}],
+             "orbit_continuation": {"starts": [{"at": 0.02, "period": 5, "state": {"x_s": 20.0, "v_s": 5.0}}],
                                     "ds": 0.002, "ds_max": 0.01, "max_points": 40}}
 
 
@@ -97,7 +97,7 @@ def test_a_continuation_that_finds_no_branch_is_an_answer_not_a_failure(service)
     assert got.status_code == 200, got.text[:300]
     body = got.json()
     assert body["status"] == "no-branch" and body["branches"] == [] and body["bifurcations"] == []
-    assert "no period-1 orbit found by Newton" in body["reason"] and "divergence bound" in body["reason"]
+    assert "no period-5 orbit found by Newton" in body["reason"] and "found a period-1 orbit" in body["reason"]
     assert [f["direction"] for f in body["failures"]] == ["up", "down"]
     assert all(t["tried"] == "Newton from the given state" for t in body["tried"])
 
@@ -108,7 +108,7 @@ def test_a_continuation_that_finds_no_branch_is_an_answer_not_a_failure(service)
 
     for view in ("branches", "curves"):
         fig = httpx.get(url, params={"view": view, "format": "png", "dpi": 60}, timeout=60)
-        assert fig.status_code == 409 and "no period-1 orbit" in fig.json()["detail"], (view, fig.text[:300])
+        assert fig.status_code == 409 and "no period-5 orbit" in fig.json()["detail"], (view, fig.text[:300])
 
     # the grid is kept and answers as in any study
     assert httpx.get(f"{service.url}/studies/{sid}/bifurcation", params={"format": "json"},

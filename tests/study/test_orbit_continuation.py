@@ -65,8 +65,9 @@ def test_example_spec_is_valid():
     assert study.scan_values.max() == 0.1 and study.base.omega == 2.7
 
 
-# a start from which Newton finds no orbit (it leaves the divergence bound): the study ends done
-NO_BRANCH = {**SPEC, "orbit_continuation": {"starts": [{"at": 0.02, "period": 1, "state": {"x_s": 20.0, "v_s": 5.0}}],
+# a start from which Newton finds no period-5 orbit (from the state it stalls, after the map
+# settles it finds the period-1 orbit, which is refused): the study ends done
+NO_BRANCH = {**SPEC, "orbit_continuation": {"starts": [{"at": 0.02, "period": 5, "state": {"x_s": 20.0, "v_s": 5.0}}],
                                             "ds": 0.002, "ds_max": 0.01, "max_points": 40}}
 
 
@@ -80,8 +81,8 @@ def test_no_branch_study_is_done_with_its_grid_and_the_reason(tmp_path, monkeypa
     assert (grid.motion.values >= 0).all()  # every cell of the grid computed and kept
     ds = queries.orbit_continuation(url)
     assert ds.attrs["complete"] and ds.attrs["status"] == "no-branch"
-    assert "no period-1 orbit found by Newton" in ds.attrs["reason"]
-    assert "divergence bound" in ds.attrs["reason"]  # why Newton found nothing
+    assert "no period-5 orbit found by Newton" in ds.attrs["reason"]
+    assert "found a period-1 orbit, not a period-5 one" in ds.attrs["reason"]  # why Newton found nothing
     failures = json.loads(ds.attrs["failures"])
     assert [f["direction"] for f in failures] == ["up", "down"] and failures[0]["tried"] == "Newton from the given state"
     assert ds.sizes["branch"] == 0 and ds.sizes["point"] == 0 and ds.sizes["bifurcation"] == 0
