@@ -361,9 +361,10 @@ class Settings:
 
     Event-driven refinement (`locate` on): a step is taken again at half its length, down to
     `event_ds`, while its two ends differ by more than one crossing of the unit circle (the
-    count of unstable multipliers and the signs of det(J -+ I), `crossing`), or while a
-    multiplier within `mu_step` of the unit circle at either end changes its modulus by more
-    than `mu_step` (so that a pair cannot leave and re-enter within one step unseen).
+    count of unstable multipliers and the signs of det(J -+ I), `crossing`), while the
+    parameter turns without a multiplier through +1, or while a multiplier within `mu_step`
+    of the unit circle at either end changes its modulus by more than `mu_step` (test
+    functions near zero resolved in steps of at most mu_step).
     """
 
     ds: float = 0.01
@@ -536,7 +537,12 @@ class _Tracer:
     def _unresolved(self, a: _Point, b: _Point) -> bool:
         """Whether the step a -> b needs refining: its ends differ by more than one crossing,
         or a multiplier near the unit circle moves too far to exclude a crossing and back."""
-        if crossing(a.signature, b.signature) is None:
+        what = crossing(a.signature, b.signature)
+        if what is None:
+            return True
+        if a.tangent[-1] * b.tangent[-1] < 0 and what != "plus":
+            # the parameter turns but no real multiplier passes +1 (a fold must move one):
+            # two turns, or a fold beside another crossing, within the step
             return True
         fa, fb = np.abs(a.multipliers) - 1.0, np.abs(b.multipliers) - 1.0
         near = np.minimum(np.abs(fa), np.abs(fb)) < self.st.mu_step
