@@ -876,6 +876,24 @@ def continue_orbit(params: Params, x0: np.ndarray, period: int, parameter: str |
     return tracer.run(first, direction, targets, int(period))
 
 
+def _critical_direction(jac: np.ndarray, basis: np.ndarray) -> np.ndarray:
+    """The unit eigenvector of the multiplier -1. A double one (the planets' symmetry: two
+    modes cross together) has a plane of them, in which eig's choice depends on round-off;
+    there the projection of a fixed direction (planet 1's sun-mesh coordinate) is taken, so
+    that runs with other steps switch onto the same doubled branch."""
+    w, v = np.linalg.eig(jac)
+    k = int(np.argmin(np.abs(w + 1.0)))
+    near = np.abs(w - w[k]) < 1e-3
+    vec = np.real(v[:, k])
+    if near.sum() >= 2:
+        plane = np.linalg.qr(np.real(v[:, near]))[0]
+        ref = basis[:, 0] / np.linalg.norm(basis[:, 0])  # z-coordinates of x_s1's direction
+        proj = plane @ (plane.T @ ref)
+        if np.linalg.norm(proj) > 1e-3:
+            vec = proj
+    return vec / np.linalg.norm(vec)
+
+
 def switch_period_doubling(params: Params, bif: Bifurcation, parameter: str | Sequence[str],
                            bounds: tuple[float, float], *, amplitude: float = 1e-2,
                            **settings: object) -> Branch:
@@ -893,10 +911,7 @@ def switch_period_doubling(params: Params, bif: Bifurcation, parameter: str | Se
     at = params.replace(**{t: bif.value for t in targets})
     single = _PeriodMap(at, targets, bif.period, cfg)
     x, _, jac, _, _ = single.linearised(single.basis @ bif.state, bif.value, st.fd_step)
-    w, v = np.linalg.eig(jac)
-    k = int(np.argmin(np.abs(w + 1.0)))
-    vec = np.real(v[:, k])
-    vec /= np.linalg.norm(vec)
+    vec = _critical_direction(jac, single.basis)
     tracer = _Tracer(_PeriodMap(at, targets, 2 * bif.period, cfg), st, bounds)
     z_star = single.basis @ bif.state
     row = np.append(vec, 0.0)

@@ -542,9 +542,8 @@ async def orbit_continuation(study_id: str, request: Request, registry: Registry
             ds = queries.orbit_continuation(store_of(registry, settings, study_id))
         except queries.NotComputed as err:
             raise HTTPException(status_code=409, detail=str(err)) from None
-        if view == "branches" and not ds.sizes.get("branch", 0) or view == "curves" and not ds.sizes.get("curve", 0):
-            what = "branch" if view == "branches" else "two-parameter curve"
-            raise HTTPException(status_code=409, detail=f"the orbit continuation has no {what} to draw: "
+        if not ds.sizes.get("branch", 0):  # no branch: no curve either (curves start on a branch's points)
+            raise HTTPException(status_code=409, detail="the orbit continuation has no branch to draw: "
                                 f"{ds.attrs.get('reason') or 'none was found'}")
 
     if format in plots.FORMATS:
