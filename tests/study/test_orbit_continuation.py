@@ -152,3 +152,24 @@ def test_study_stores_the_branches_pgtcore_computes(tmp_path):
     at = np.argmin(np.abs(ds["curve_value2"].values - 0.18))
     assert abs(ds["curve_value"].values[at] - pd_stored) < 1e-6
     assert pgtcore.Params  # the store is pgtcore-independent to read (xarray only above)
+
+
+def test_an_empty_result_is_written_and_read_back(tmp_path):
+    """No grid computed, no Newton: the store laid out, an empty continuation written (what
+    raised 'cannot reshape array of size 0' and then KeyError 'bifurcation_kind' before) and
+    read back as an empty result with its reason; a half-written group is not a result."""
+    from worker.store import StudyStore
+
+    url = str(tmp_path / "empty.zarr")
+    store = StudyStore(url)
+    store.create(Study.from_spec(NO_BRANCH))
+    group = store.group("r+").require_group(orbit_continuation.GROUP)  # an interrupted write: no arrays
+    with pytest.raises(queries.NotComputed):
+        queries.orbit_continuation(url)
+    del group
+    failure = {"start": 0, "direction": "up", "field": "x0", "message": "no period-5 orbit found by Newton"}
+    orbit_continuation.write(store, orbit_continuation.Result(failures=[failure]), 12)
+    ds = queries.orbit_continuation(url)
+    assert ds.attrs["status"] == "no-branch" and ds.attrs["reason"] == "start 0 (up): no period-5 orbit found by Newton"
+    assert ds["bifurcation_state"].shape == (0, 12) and list(ds["bifurcation_type"].values) == []
+    assert json.loads(ds.attrs["failures"]) == [failure]
