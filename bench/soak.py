@@ -315,7 +315,7 @@ def main() -> int:
                             "rss_max_mib": round(max(r for _, r in rss) / 2**20, 1)})
         if state == "done" and not args.no_reference:
             sys.path.insert(0, str(ROOT))
-            from worker.campaign import run_study
+            from worker.run.campaign import run_study
 
             reference = str(folder / "reference.zarr")
             t = time.monotonic()
