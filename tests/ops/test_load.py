@@ -1,7 +1,8 @@
-"""Load isolation: bench/load.py on a real service, short and bounded.
-Status must keep answering, without errors, while clients draw distinct PNGs and while
-they poll one cached PNG (and revalidate it: 304s), on the status listener; the ratios to idle are printed (they depend on the machine and
-what else runs on it), an absolute bound is asserted."""
+"""Load isolation: bench/load.py on a real service, short and bounded. Status must keep
+answering, without errors, while clients draw distinct PNGs and while they poll one cached
+PNG (and revalidate it: 304s), on the status listener (PGT_STATUS_PORT). The goal the bench
+states is asserted: status p99 under each load within 10x of its idle p99 on the listener
+(docs/performance.md has the runs), and an absolute bound that catches a hang."""
 
 import re
 import subprocess
@@ -21,4 +22,6 @@ def test_status_stays_fast_under_png_load():
     print(out.stdout)
     assert out.returncode == 0, out.stdout + out.stderr
     p99 = [float(v) for v in re.findall(r"status, 40 clients.*?p99\s+([\d.]+) ms", out.stdout)]
+    ratios = [float(v) for v in re.findall(r"p99 ([\d.]+)x idle, goal <= 10x", out.stdout)]
     assert len(p99) == 3 and max(p99) < 1000, out.stdout  # distinct PNGs, one cached PNG, If-None-Match
+    assert len(ratios) == 3 and max(ratios) <= 10, out.stdout
