@@ -38,6 +38,10 @@ HORIZON_SIGMAS = 2.0
 # two cells' records lie on one chaotic set when their boxes in the section overlap by at least
 # this share of the smaller box (cells sampling one natural measure give nearly the same box)
 SET_OVERLAP = 0.25
+# a stage's record contracting faster than this per period (the kernel's chaos_tol) is approaching
+# an attractor: an unstable-only cell with such a record goes on (one sitting on an invariant set
+# has its tangent growing instead)
+CONTRACTING_T = 0.01
 # the golden ratio's fractional part: i * GOLDEN mod 1 spreads the followed cells evenly over a
 # block's cells, whatever their number (a low-discrepancy, deterministic choice)
 GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
@@ -345,8 +349,10 @@ def settle_verdicts(motion: np.ndarray, reason: np.ndarray, period: np.ndarray, 
     def stalled() -> np.ndarray:
         # judged once, then a stage's record was neither chaotic nor periodic (e.g. contracting
         # onto an orbit not yet captured): the cell still has budget, as it would in the kernel
-        return (judged & (motion == K.M_UNDETERMINED) & (reason != K.R_TRANSIENT)
-                & (reason != K.R_UNSTABLE_ONLY) & (times < budget))
+        going = reason != K.R_UNSTABLE_ONLY
+        if fates is not None:  # beside an unstable orbit but contracting: approaching the attractor nearby
+            going |= fates.lyapunov * fates.period_length < -CONTRACTING_T
+        return (judged & (motion == K.M_UNDETERMINED) & (reason != K.R_TRANSIENT) & going & (times < budget))
 
     while True:
         judged |= verdict()

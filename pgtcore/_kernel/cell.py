@@ -197,6 +197,9 @@ def _approaches(n, y, regime, x_orbit, rho, q, span, k, budget, verify_factor, g
             return 0, spent, d_first
 
 
+SITTING_GROWTH = 1e3  # growth over one check interval that a sitting cell must have resisted
+
+
 @kernel
 def _confirm_orbit(n, y, regime, candidate, captured, k, icfg, fcfg, basis, g, model, model_lin, ws, cw, x_star,
                    mult, x_try, mult_try, info):
@@ -227,7 +230,12 @@ def _confirm_orbit(n, y, regime, candidate, captured, k, icfg, fcfg, basis, g, m
         rho = math.hypot(mult_try[0, 0], mult_try[0, 1])
         if rho >= 1.0:
             found_unstable = True
-            if _distance(y, x_try) <= fcfg[F_ES_TOL] * _scale_of(x_try):
+            # sitting within early_stop_tol proves an invariant set only if the instability would
+            # have shown between two checks: 1e-8 grown by rho^check_every to >= 1e-5. Next to a
+            # weakly unstable orbit (rho 1.02 just past a period doubling: 1.37x in 16 periods)
+            # the cell is still leaving it, towards the attractor a longer run settles on
+            if (_distance(y, x_try) <= fcfg[F_ES_TOL] * _scale_of(x_try)
+                    and rho ** icfg[I_CHECK_EVERY] >= SITTING_GROWTH):
                 sat_on_unstable = True
             # a multiplier through -1: the attractor nearby may have twice the period
             if mult_try[0, 1] == 0.0 and mult_try[0, 0] < -1.0 and q == candidate and 2 * candidate <= n_max:
