@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .catalogue import Attractor
+from .catalogue import NOT_COMPUTED_LABEL, TRANSIENT_LABEL, Attractor
 from .continuation import Continuation
 
 
@@ -29,7 +29,7 @@ class Event:
     response_to: int
     branch_from: int
     branch_to: int
-    fraction: float  # share of the source basin (before) that went to response_to
+    fraction: float  # share of the source basin (before) that went to response_to (cells with a fate of their own)
     basin_share: float  # the source basin's share of all initial values (before)
     detail: str = ""
 
@@ -60,8 +60,10 @@ def link_scan(catalogues: list[list[Attractor]], labels: list[np.ndarray],
                 continued.add(b.label)
         new_labels = {a.label for a in cur} - continued
         # the initial values computed at both values (all of a grid; a sampled study's scan
-        # values may have stopped at different sample counts)
-        both = (labels[k - 1] != -1) & (labels[k] != -1)
+        # values may have stopped at different sample counts) whose fate is their own at both:
+        # a cell past its predictability horizon has a distribution instead (the fate tables)
+        both = ((labels[k - 1] != NOT_COMPUTED_LABEL) & (labels[k] != NOT_COMPUTED_LABEL)
+                & (labels[k - 1] != TRANSIENT_LABEL) & (labels[k] != TRANSIENT_LABEL))
         total = max(1, int(both.sum()))
         for a in prev:
             cells = (labels[k - 1] == a.label) & both
