@@ -256,18 +256,18 @@ def color_of_label(label: int, by_label: dict[int, dict]) -> str:
 
 
 def transient_legend(fates: list[dict]) -> str:
-    """The legend entry of the cells past their horizon: what their sets' escapes lead to,
-    with the 95 % intervals, e.g. `past the predictability horizon: fate P1 93 % (86-97)`."""
+    """The legend entry of the cells past their horizon: where their sets' escapes lead, with
+    the 95 % intervals, e.g. `past horizon, fate of 26 exits: P1 100 % (87-100)`."""
     sets = [f for f in fates if f.get("attractor", -1) < 0]
     if not sets:
-        return "past the predictability horizon (transient chaotic set)"
+        return "past the predictability horizon"
     parts = []
     for f in sets[:2]:
-        exits = sorted(f["exits"], key=lambda e: -e["share"])[:3]
+        exits = sorted(f["exits"], key=lambda e: -e["share"])[:2]
         told = ", ".join(f"{e['name']} {100 * e['share']:.0f} % ({100 * e['low']:.0f}-{100 * e['high']:.0f})"
-                         for e in exits) or "no escape seen"
-        parts.append(f"{told} of {f['escapes']} escapes")
-    return "past the predictability horizon: fate " + "; ".join(parts)
+                         for e in exits) or "none seen"
+        parts.append(f"fate of {f['escapes']} exits: {told}")
+    return "past horizon, " + "; ".join(parts)
 
 
 def legend_name(label: int, a: dict | None) -> str:
@@ -277,6 +277,9 @@ def legend_name(label: int, a: dict | None) -> str:
     if not a:
         return f"label {label}"
     who = f"branch {a['branch']}" if a.get("branch", -1) >= 0 else f"label {label} (not yet matched along the scan)"
+    later = a.get("fraction_asymptotic")
+    if later is not None and np.isfinite(later) and abs(later - (a.get("fraction") or 0.0)) > 5e-3:
+        return f"{who}: {response_name(a)} ({share(a.get('fraction'))}; {share(later)} as t -> inf)"
     return f"{who}: {response_name(a)} ({share(a.get('fraction'))})"
 
 

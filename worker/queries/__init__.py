@@ -157,8 +157,8 @@ def catalogue(store: str | xr.Dataset, scan_index: int) -> pd.DataFrame:
     if "attractor_scan" not in ds:
         return pd.DataFrame()
     sel = ds.attractor_scan.values == scan_index
-    names = ["label", "branch", "response", "motion", "period", "fraction", "fraction_err", "dsr", "lyapunov",
-             "spectral_radius", "grazing", "continues"]
+    names = ["label", "branch", "response", "motion", "period", "fraction", "fraction_err", "fraction_asymptotic",
+             "fraction_asymptotic_err", "dsr", "lyapunov", "spectral_radius", "grazing", "continues"]
     return pd.DataFrame({n: ds[f"attractor_{n}"].values[sel] for n in names if f"attractor_{n}" in ds})
 
 
