@@ -18,6 +18,7 @@ import argparse
 import json
 import multiprocessing
 import os
+import queue
 import random
 import signal
 import socket
@@ -292,11 +293,20 @@ def main() -> int:
                 events.append(f"{time.monotonic() - started:7.0f} s  service SIGTERMed and restarted "
                               f"({done_fraction:.0%})")
         soak_seconds = time.monotonic() - started
-        for c in clients:
-            c.join(timeout=60)
+        # drain while they end: a process that put into a queue exits only once its items
+        # are read (joining first deadlocks on a full pipe)
         samples = []
-        while not results.empty():
-            samples.append(results.get())
+        drain_until = time.monotonic() + 120
+        while any(c.is_alive() for c in clients) and time.monotonic() < drain_until:
+            try:
+                samples.append(results.get(timeout=0.5))
+            except queue.Empty:
+                pass
+        while True:
+            try:
+                samples.append(results.get(timeout=0.5))
+            except queue.Empty:
+                break
         status = [s[1] for s in samples if s[0] == "status" and s[1] is not None]
         failed = [s for s in samples if s[1] is None]
         store = str(folder / "data" / "studies" / f"{sid}.zarr")
