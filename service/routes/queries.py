@@ -298,8 +298,8 @@ async def samples(study_id: str, request: Request, value: Finite, registry: Regi
                   coords: Annotated[str | None, Query(max_length=400, description="comma-separated state "
                                                       "coordinates (x_s1, v_r2, ...); a figure needs two; "
                                                       "default: all (JSON), x_s1,v_s1 (figure)")] = None,
-                  label: Annotated[int | None, Query(ge=-3, le=10**6)] = None,
-                  branch: Annotated[int | None, Query(ge=-3, le=10**6)] = None,
+                  label: Annotated[int | None, Query(ge=-4, le=10**6)] = None,
+                  branch: Annotated[int | None, Query(ge=-4, le=10**6)] = None,
                   format: Format = "json", dpi: Dpi = 150):
     names = [c.strip() for c in coords.split(",")] if coords else None
     if format in plots.FORMATS:
