@@ -360,7 +360,9 @@ def _on_invariant_curve(params: Params, cfg: Integration, f: dict) -> np.ndarray
     rotation = np.full(len(f["motion"]), np.nan)
     candidates = np.flatnonzero((f["motion"] == K.M_UNDETERMINED)
                                 & np.isin(f["reason"], (K.R_INCONCLUSIVE, K.R_UNSTABLE_ONLY)))
-    prep = prepare(params, cfg) if candidates.size else None
+    if not candidates.size:
+        return rotation
+    prep = prepare(params, cfg)
     for i in candidates:
         # the states at t = k T after the cell's final state (series.stroboscopic's kernel)
         record = np.full((RECORD, f["final_state"].shape[1]), np.nan)

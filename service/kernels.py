@@ -49,7 +49,7 @@ class KernelWarmup:
             self._proc = subprocess.Popen([sys.executable, "-m", "worker.run.warmup"], stdout=subprocess.PIPE,
                                           stderr=subprocess.STDOUT, text=True,
                                           env={**os.environ, lifeline.ENV: str(os.getpid())})
-            tail = []
+            tail: list[str] = []
             for line in self._proc.stdout:  # type: ignore[union-attr]
                 words = line.split()
                 if len(words) >= 2 and words[0] == "step":
