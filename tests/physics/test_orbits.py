@@ -207,10 +207,15 @@ def test_undetermined_is_an_honest_answer():
     early = pgtcore.evaluate(p, _grid(p, 3), transient_budget=40, shoot_tol=1e-9, parallel=False)
     assert (early.motion == Motion.UNDETERMINED).all()
     assert set(early.reason) <= {pgtcore.Reason.EARLY, pgtcore.Reason.INCONCLUSIVE}
-    late = pgtcore.evaluate(p, _grid(p, 3), transient_budget=300, shoot_tol=1e-9, probe_start=10**6, parallel=False)
+    late = pgtcore.evaluate(p, _grid(p, 3), transient_budget=300, resolve_budget=300, shoot_tol=1e-9,
+                            probe_start=10**6, parallel=False)
     T = 2 * np.pi / p.omega
     assert (late.motion == Motion.UNDETERMINED).all() and (late.reason == pgtcore.Reason.CONTRACTING).all()
     assert (late.lyapunov * T < -0.01).all()
+    # a contracting record goes on to resolve_budget (20,000 by default): there the same cells settle
+    resolved = pgtcore.evaluate(p, _grid(p, 3), transient_budget=300, shoot_tol=1e-9, probe_start=10**6,
+                                parallel=False)
+    assert (resolved.period == 1).all() and (resolved.transient_periods > 300).all()
     # with the default budget and tolerances the same cells resolve to the period-1 orbit
     assert (pgtcore.evaluate(p, _grid(p, 3), parallel=False).period == 1).all()
 
@@ -239,7 +244,8 @@ def test_symmetric_period_1_at_omega_1_2_is_unstable_to_asymmetric_perturbations
     """Default model, omega 1.2, eps 0.02: brute force from planet-symmetric states (which
     the kernel keeps bitwise symmetric) settles on a period-1 orbit, but its multipliers on
     the constraint subspace include a double real one above 1 (the two planet-asymmetric
-    modes), so shooting labels it UNSTABLE_ONLY. The physical check: a planet-1 rotation of
+    modes): it is stored as a periodic orbit of the invariant subspace (`invariant` 1) with
+    that spectral radius. The physical check: a planet-1 rotation of
     1e-9 grows under brute force at the rate of that multiplier, and planet-asymmetric
     initial states settle elsewhere (a stable period-1 orbit with separation)."""
     p = Params(omega=1.2, eps1=0.02, eps2=0.02)
@@ -259,7 +265,10 @@ def test_symmetric_period_1_at_omega_1_2_is_unstable_to_asymmetric_perturbations
     rate = (spread[150] / spread[50]) ** (1 / 100)  # still linear: spread stays below ~1e-6
     assert spread[150] < 1e-5
     assert rate == pytest.approx(leading.real, abs=2e-3)
-    assert pgtcore.evaluate(p, symmetric, parallel=False).reason[0] == pgtcore.Reason.UNSTABLE_ONLY
+    # stored as what it is: a period-1 orbit of the planet-symmetric subspace, with its multipliers
+    on_subspace = pgtcore.evaluate(p, symmetric, parallel=False)
+    assert on_subspace.motion[0] == Motion.PERIODIC and on_subspace.period[0] == 1 and on_subspace.invariant[0] == 1
+    assert on_subspace.spectral_radius[0] == pytest.approx(abs(leading), rel=1e-6)
     first = pgtcore.evaluate(p, pgtcore.initial_states(p, [1.05], [0.0], planets="first"), parallel=False)
     assert first.motion[0] == Motion.PERIODIC and first.period[0] == 1 and first.spectral_radius[0] < 1
     assert first.dsr[0] < 1.0  # the stable orbit separates; the symmetric one never does
