@@ -13,6 +13,7 @@ import numba
 import numpy as np
 
 from . import _kernel as K
+from .errors import FieldError
 from .integration import Integration, Prepared, kernel_settings, prepare
 from .params import Params
 from .states import check_states, state_basis
@@ -284,19 +285,8 @@ def settle_batch(params: Params, ev: Evaluation, *, known_orbits: KnownOrbits | 
     return Evaluation(**fields_)
 
 
-# the record of a cell sitting on an orbit repeats to this (the kernel's test of a repeating record)
-REPEAT_TOL = 1e-6
 # reasons of an undetermined cell that a longer run may settle on a stable orbit
 SLOW = (K.R_CONTRACTING, K.R_INCONCLUSIVE, K.R_UNSTABLE_ONLY, K.R_EARLY)
-
-
-def _record_period(points: np.ndarray, largest: int, tol: float = REPEAT_TOL) -> int:
-    """Smallest p <= largest with |P[k + p] - P[k]| <= tol max(1, |P|) over the record; 0 if none."""
-    scale = max(1.0, float(np.abs(points).max()))
-    for p in range(1, min(largest, len(points) // 2) + 1):
-        if np.abs(points[p:] - points[:-p]).max() <= tol * scale:
-            return p
-    return 0
 
 
 def _on_invariant_subspace(params: Params, cfg: Integration, f: dict) -> np.ndarray:
@@ -309,6 +299,7 @@ def _on_invariant_subspace(params: Params, cfg: Integration, f: dict) -> np.ndar
     transverse ones > 1 say that any asymmetry leaves it). Brute force, which keeps the
     symmetry as bitwise as the kernel, settles the same cells on the same orbit."""
     from .orbits import shoot
+    from .torus import repeats
 
     n = params.n_planets
     invariant = np.zeros(len(f["motion"]), dtype=np.int8)
@@ -318,7 +309,7 @@ def _on_invariant_subspace(params: Params, cfg: Integration, f: dict) -> np.ndar
         return invariant
     try:
         state_basis(params, dataclasses.replace(cfg, subspace="symmetric"))
-    except Exception:  # meshes not in phase: no symmetric subspace is invariant
+    except FieldError:  # meshes not in phase: no symmetric subspace is invariant
         return invariant
     settings = {k: getattr(cfg, k) for k in ("steps_per_period", "steps_per_natural_period", "newton_tol",
                                             "newton_iters", "event_location", "bound", "kernel")}
@@ -326,7 +317,7 @@ def _on_invariant_subspace(params: Params, cfg: Integration, f: dict) -> np.ndar
         y = f["final_state"][i]
         if np.ptp(y.reshape(4, n), axis=1).max() != 0.0:
             continue
-        p = _record_period(f["poincare"][i], cfg.largest_period)
+        p = repeats(f["poincare"][i], cfg.largest_period)
         if p == 0:
             continue
         inside = shoot(params, y, p, subspace="symmetric", **settings)

@@ -236,6 +236,11 @@ def _write_tables(root: zarr.Group, study, catalogues, labels, events, continuat
         arrays[name] = (strings(texts), dims)
     for dim, size in (("attractor", len(rows)), ("event", len(events)), ("point", n_points)):
         arrays[dim] = (np.arange(size, dtype=np.int32), (dim,))
+    _write_arrays(root, study, arrays)
+
+
+def _write_arrays(root: zarr.Group, study, arrays: dict[str, tuple[np.ndarray, tuple[str, ...]]]) -> None:
+    """The labelling's tables, each one chunk, in the study's names of its axes, with their docs."""
     names = study.spec.dimension_names()  # the store's names of its axes (format 4)
     for name, (values_, dims) in arrays.items():
         shape = values_.shape
@@ -245,8 +250,9 @@ def _write_tables(root: zarr.Group, study, catalogues, labels, events, continuat
                                 dimension_names=tuple(names.get(d, d) for d in dims), overwrite=True)
         if values_.size:
             arr[...] = values_
-        if name in ESCAPE_DOCS:
-            arr.attrs.update(ESCAPE_DOCS[name])
+        for docs in (ESCAPE_DOCS, FATE_DOCS):
+            if name in docs:
+                arr.attrs.update(docs[name])
         if name in INDEX_COORDS:
             arr.attrs["long_name"] = INDEX_COORDS[name]
         if name == "attractor_motion":
@@ -387,12 +393,4 @@ def _write_fate_tables(root: zarr.Group, study, catalogues: list[list[Attractor]
         "fate_set": (np.arange(len(rows), dtype=np.int32), ("fate_set",)),
         "fate_exit": (np.arange(len(exits), dtype=np.int32), ("fate_exit",)),
     }
-    names = study.spec.dimension_names()
-    for name, (values_, dims) in arrays.items():
-        arr = root.create_array(name, shape=values_.shape, chunks=tuple(max(1, n) for n in values_.shape),
-                                dtype=values_.dtype, dimension_names=tuple(names.get(d, d) for d in dims),
-                                overwrite=True)
-        if values_.size:
-            arr[...] = values_
-        if name in FATE_DOCS:
-            arr.attrs.update(FATE_DOCS[name])
+    _write_arrays(root, study, arrays)
