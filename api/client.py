@@ -314,6 +314,16 @@ class Client:
         return pd.DataFrame(rows, columns=["set", "scan_index", r["scan_name"], "set_cells", "followed", "escapes",
                                            "censored", "label", "name", "count", "share", "low", "high"])
 
+    def fractions_at(self, study_id: str, periods: float) -> pd.DataFrame:
+        """Basin fractions at a finite time of `periods` periods (what a brute force run that
+        long would find), with standard errors, one row per scan value and destination; label
+        -4 is the share still on a chaotic transient then. The cells past their predictability
+        horizon enter through their sets' escape rates and exit distributions."""
+        r = self._call("GET", f"/studies/{study_id}/fates", params={"at_periods": periods})
+        frame = pd.DataFrame(r["fractions_at"], columns=["scan_index", "scan", "label", "name", "fraction",
+                                                         "fraction_err"])
+        return frame.rename(columns={"scan": r["scan_name"]})
+
     def survival(self, study_id: str) -> xr.DataArray:
         """The stored survival curves S(t): share of each scan value's cells not yet captured."""
         r = self._call("GET", f"/studies/{study_id}/escape-rates")

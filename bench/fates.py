@@ -13,12 +13,18 @@ processes):
   dynamics determines the fate at double precision: their agreement is the ceiling any
   method can be held to per cell;
 * the defaults: cells past their horizon on a transient chaotic set stopped but for
-  `fate_samples` of them per point, followed to escape; fractions as t -> infinity.
+  `fate_samples` of them per point, followed to escape; fractions as t -> infinity, and at
+  A's 20,000 periods (each past-horizon cell on its set with probability exp(-kappa (T -
+  entry)), else through the set's exit distribution): the fractions A can be compared with,
+  since A's own fractions are those at 20,000, its cells still on a chaotic set then
+  counting as chaotic or unresolved.
 
 Printed per point and in total: cells left undetermined; cells stored chaotic that brute
 force A settles; per-cell agreement (class and period) on the cells the defaults call
 predictable, beside the noise floor (A vs B) on the same cells and on all; every basin
-fraction (by class and period) against A's with both standard errors; RK4 steps (tangents
+fraction at 20,000 periods (by class and period; chaotic and unresolved together, since a
+cell on a chaotic set at 20,000 is one or the other for A) against A's with both standard
+errors, and as t -> infinity for reference; RK4 steps (tangents
 counted) of the defaults against A's; and a projection of the full Fig. 14 study (500 omegas
 x 60 x 60 cells) from a measured sample at the full study's follow share.
 
@@ -37,7 +43,7 @@ import numpy as np
 
 import pgtcore
 from pgtcore.vocabulary import TRANSIENT_LABEL, UNDETERMINED_LABEL, Fate, Motion
-from worker.attractors import asymptotic_fractions, label_cells, resolve_fates
+from worker.attractors import asymptotic_fractions, fractions_at, label_cells, resolve_fates
 
 SECT42 = dict(eps1=0.14, eps2=0.14, F1=0.1, F2=0.1)
 POINTS = {  # name: params; the multistable window of Sect. 4.2 and two points near Table 1's eps 0.035
@@ -70,7 +76,8 @@ def run_point(args: tuple[str, dict, int, str]) -> dict:
         r = pgtcore.evaluate(p, states(p, num), parallel=False, **BRUTE)
     else:
         r = pgtcore.evaluate(p, states(p, num, KICK), parallel=False, **FLOOR)
-    out = {k: r[k] for k in ("motion", "period", "reason", "steps", "fate", "transient_periods", "lyapunov")}
+    out = {k: r[k] for k in ("motion", "period", "reason", "steps", "fate", "transient_periods", "lyapunov",
+                             "fate_entry")}
     n = p.n_planets
     out["poincare"] = r.poincare[:, :, [0, n]]
     out["chaos_box"] = r.chaos_box
@@ -84,26 +91,49 @@ def classes(motion: np.ndarray, period: np.ndarray) -> np.ndarray:
                      "QP" if m == Motion.QUASIPERIODIC else "?" for m, q in zip(motion, period)])
 
 
-def fate_fractions(r: dict) -> tuple[dict[str, tuple[float, float]], np.ndarray, np.ndarray]:
-    """The defaults' fractions as t -> infinity by class, with standard errors, and the labels."""
+def fate_fractions(r: dict, periods: float | None = None) -> tuple[dict[str, tuple[float, float]], np.ndarray]:
+    """The defaults' fractions by class with standard errors (as t -> infinity, or at
+    `periods` with 'chaos' the chaotic, the undetermined and those still on a chaotic set
+    then, as brute force counts them), and the labels."""
     labels, catalogue = label_cells(r["poincare"], r["period"], r["motion"])
-    labels, _, sets = resolve_fates(labels, r["fate"], r["chaos_box"], r["motion"])
+    labels, _, sets = resolve_fates(labels, r["fate"], r["chaos_box"], r["motion"], times=r["transient_periods"],
+                                    entry=r["fate_entry"])
     names = {a.label: str(classes(np.array([a.motion]), np.array([a.period]))[0]) for a in catalogue}
     targets = list(names) + [UNDETERMINED_LABEL]
-    f, err = asymptotic_fractions(labels, sets, targets)
+    if periods is None:
+        f, err = asymptotic_fractions(labels, sets, targets)
+    else:
+        f, err, on_set, on_set_err = fractions_at(labels, sets, targets, periods, r["transient_periods"],
+                                                  r["fate_entry"], r["motion"])
+        names[UNDETERMINED_LABEL] = names[TRANSIENT_LABEL] = "chaos"
+        targets, f, err = targets + [TRANSIENT_LABEL], np.append(f, on_set), np.append(err, on_set_err)
     out: dict[str, list[float]] = {}
     for t, fi, ei in zip(targets, f, err):
         key = names.get(t, "?")
         acc = out.setdefault(key, [0.0, 0.0])
         acc[0] += fi
-        acc[1] += ei * ei
-    return {k: (v[0], math.sqrt(v[1])) for k, v in out.items()}, labels, np.array([len(sets)])
+        acc[1] += ei * ei  # the parts' errors as independent: the sum's is the root of their squares
+    return {k: (v[0], math.sqrt(v[1])) for k, v in out.items()}, labels
+
+
+def z_rows(fr: dict[str, tuple[float, float]], ca: np.ndarray) -> tuple[float, list[str]]:
+    """Each class's fraction against brute force A's (binomial error), in combined standard errors."""
+    worst, rows = 0.0, []
+    for k in sorted(set(fr) | set(np.unique(ca)) - {"?"}):
+        fa = float((ca == k).mean())
+        sa = math.sqrt(fa * (1 - fa) / len(ca))
+        fd, sd = fr.get(k, (0.0, 0.0))
+        z = abs(fd - fa) / math.sqrt(sa * sa + sd * sd) if sa + sd > 0 else (0.0 if fd == fa else math.inf)
+        worst = max(worst, z)
+        rows.append(f"{k}: {fd:.3f}+-{sd:.3f} vs {fa:.3f}+-{sa:.3f} (z {z:.1f})")
+    return worst, rows
 
 
 def compare(name: str, d: dict, a: dict, b: dict) -> dict:
     ca, cb, cd = classes(a["motion"], a["period"]), classes(b["motion"], b["period"]), classes(d["motion"], d["period"])
     cells = len(ca)
-    fr, labels, _ = fate_fractions(d)
+    fr, labels = fate_fractions(d)
+    at, _ = fate_fractions(d, float(BRUTE["n_transient"]))
     predictable = (d["fate"] == Fate.PREDICTABLE) & (cd != "?")
     resolved_a = ca != "?"
     both = predictable & resolved_a
@@ -115,16 +145,9 @@ def compare(name: str, d: dict, a: dict, b: dict) -> dict:
     other_class = int((both & (cd != ca) & (cd != "chaos")).sum())
     undetermined = float((labels == UNDETERMINED_LABEL).mean())
     undetermined_asym = fr.get("?", (0.0, 0.0))[0]
-    keys = sorted(set(fr) | set(np.unique(ca)) - {"?"})
-    worst = 0.0
-    rows = []
-    for k in keys:
-        fa = float((ca == k).mean())
-        sa = math.sqrt(fa * (1 - fa) / cells)
-        fd, sd = fr.get(k, (0.0, 0.0))
-        z = abs(fd - fa) / math.sqrt(sa * sa + sd * sd) if sa + sd > 0 else (0.0 if fd == fa else math.inf)
-        worst = max(worst, z)
-        rows.append(f"{k}: {fd:.3f}+-{sd:.3f} vs {fa:.3f}+-{sa:.3f} (z {z:.1f})")
+    worst_asym, rows = z_rows(fr, ca)
+    # at A's own time, A's chaotic and unresolved cells together: a cell on a chaotic set then is either
+    worst, rows_at = z_rows(at, np.where(ca == "?", "chaos", ca))
     steps_d, steps_a = int(d["steps"].sum()), int(a["steps"].sum())
     print(f"\n== {name}: {cells} cells; past horizon {(labels == TRANSIENT_LABEL).sum()} "
           f"(followed {(d['fate'] == Fate.FOLLOWED).sum()}), predictable and resolved {predictable.sum()}")
@@ -136,12 +159,15 @@ def compare(name: str, d: dict, a: dict, b: dict) -> dict:
     print(f"stored chaotic that A settles: {false_chaos}; predictable cells in another class than A: {other_class}")
     print(f"per-cell agreement on predictable cells: {agree:.2%} of {both.sum()} | noise floor A vs B on them "
           f"{floor_same:.2%}, on all A-resolved {floor_all:.2%}")
-    print("fractions (t -> inf) vs A: " + "; ".join(rows))
+    print(f"fractions at {BRUTE['n_transient']:,} periods vs A ('chaos': chaotic or unresolved): "
+          + "; ".join(rows_at))
+    print("fractions (t -> inf) vs A (for reference: A's are at 20,000): " + "; ".join(rows))
     print(f"RK4 steps: defaults {steps_d:.3e}, A {steps_a:.3e}: {steps_a / max(steps_d, 1):.2f}x fewer; "
           f"wall {d['seconds']:.1f} s vs {a['seconds']:.1f} s")
     return {"cells": cells, "undetermined": undetermined, "undetermined_asym": undetermined_asym,
             "false_chaos": false_chaos, "other_class": other_class, "agree": agree, "both": int(both.sum()),
-            "floor_same": floor_same, "floor_all": floor_all, "worst_z": worst, "steps_d": steps_d,
+            "floor_same": floor_same, "floor_all": floor_all, "worst_z": worst, "worst_z_asym": worst_asym,
+            "steps_d": steps_d,
             "steps_a": steps_a, "agree_n": int((cd == ca)[both].sum())}
 
 
@@ -213,8 +239,9 @@ def totals(points: dict, summary: list[dict]) -> None:
     print(f"per-cell agreement on predictable cells {total['agree_n'] / max(total['both'], 1):.2%} of {total['both']} "
           f"(goal >= 99.5 %); noise floor per point: "
           + ", ".join(f"{s['floor_same']:.1%}/{s['floor_all']:.1%}" for s in summary) + " (predictable / all)")
-    print("largest |fraction - A's| in combined standard errors per point: "
-          + ", ".join(f"{s['worst_z']:.1f}" for s in summary) + " (goal <= 2)")
+    print("largest |fraction at 20,000 - A's| in combined standard errors per point: "
+          + ", ".join(f"{s['worst_z']:.1f}" for s in summary) + " (goal <= 2); as t -> inf against A's at 20,000: "
+          + ", ".join(f"{s['worst_z_asym']:.1f}" for s in summary))
     print(f"RK4 steps: {total['steps_a'] / max(total['steps_d'], 1):.2f}x fewer than brute force A (goal >= 5x)")
 
 

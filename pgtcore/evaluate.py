@@ -87,6 +87,7 @@ class Evaluation:
     horizon: np.ndarray | None = None  # (cells,) predictability horizon in periods (NaN: never chaotic)
     chaos_onset: np.ndarray | None = None  # (cells,) start of the first chaotic record (-1: none)
     chaos_box: np.ndarray | None = None  # (cells, 4) the record's box in (x_s1, v_s1) past the horizon
+    fate_entry: np.ndarray | None = None  # (cells,) the period it was judged past its horizon at (-1: never)
     # (cells,) int8: 1 for a periodic cell on the planet-symmetric invariant subspace, stable
     # within it but not to planet-asymmetric perturbations (its multipliers say how unstable)
     invariant: np.ndarray | None = None
@@ -97,6 +98,7 @@ class Evaluation:
         cells = len(self.period)
         defaults = {"fate": np.zeros(cells, dtype=np.int8), "horizon": np.full(cells, np.nan),
                     "chaos_onset": np.full(cells, -1, dtype=np.int64), "chaos_box": np.full((cells, 4), np.nan),
+                    "fate_entry": np.full(cells, -1, dtype=np.int64),
                     "invariant": np.zeros(cells, dtype=np.int8), "rotation": np.full(cells, np.nan)}
         for name, value in defaults.items():
             if getattr(self, name) is None:
@@ -239,7 +241,7 @@ def settle_batch(params: Params, ev: Evaluation, *, known_orbits: KnownOrbits | 
     fate no longer depends on its initial value at double precision. Of such cells a share
     `follow_share` of each chaotic set (default fate_samples / cells, at least one per set;
     all with fate_samples = 0) is followed on as the set's samples, the rest stop there
-    (`survival.FateRule`); `fate`, `horizon`, `chaos_onset` and `chaos_box` say which."""
+    (`survival.FateRule`); `fate`, `horizon`, `chaos_onset`, `fate_entry` and `chaos_box` say which."""
     from .survival import FateRule, settle_verdicts
 
     cfg = Integration(**settings)  # type: ignore[arg-type]
@@ -281,6 +283,7 @@ def settle_batch(params: Params, ev: Evaluation, *, known_orbits: KnownOrbits | 
     _resolve_on(params, cfg, fields_, advance, invariant)
     rotation = _on_invariant_curve(params, cfg, fields_)
     fields_.update(fate=fates.fate, horizon=fates.horizon, chaos_onset=fates.onset, chaos_box=fates.boxes,
+                   fate_entry=fates.entry,
                    invariant=invariant, rotation=rotation)
     return Evaluation(**fields_)
 

@@ -237,8 +237,10 @@ class FateRule:
     and `lyapunov_err` per unit time over each cell's last record, `x` and `v` its record's
     points in the section (cells, points). `share` of each chaotic set's unpredictable cells
     is followed on (at least one per set); the others stop. Filled in: `fate`
-    (vocabulary.Fate), `horizon` (periods), `onset` (start of the first chaotic record,
-    -1 if none) and `boxes` (the record's box when the cell passed its horizon)."""
+    (vocabulary.Fate), `horizon` (periods: the one the cell was judged by, frozen then),
+    `onset` (start of the first chaotic record, -1 if none), `entry` (the period at which it
+    was judged past its horizon: where a stopped cell stops and a followed cell's time at risk
+    of escape starts, -1 if never) and `boxes` (the record's box when it passed its horizon)."""
 
     lyapunov: np.ndarray
     lyapunov_err: np.ndarray
@@ -250,12 +252,14 @@ class FateRule:
     fate: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, dtype=np.int8))
     horizon: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0))
     onset: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    entry: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     boxes: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros((0, 4)))
 
     def start(self, cells: int) -> None:
         self.fate = np.zeros(cells, dtype=np.int8)
         self.horizon = np.full(cells, np.nan)
         self.onset = np.full(cells, -1, dtype=np.int64)
+        self.entry = np.full(cells, -1, dtype=np.int64)
         self.boxes = np.full((cells, 4), np.nan)
 
     def sort(self, chaotic: np.ndarray, times: np.ndarray, now: int) -> np.ndarray:
@@ -264,12 +268,16 @@ class FateRule:
         followed. Returns the cells that stop here."""
         first = chaotic[self.onset[chaotic] < 0]
         self.onset[first] = np.maximum(times[first] - self.record, 0)
+        # a sorted cell keeps the horizon it was judged by (its later records would only move
+        # the number, not the verdict)
+        chaotic = chaotic[self.fate[chaotic] == Fate.PREDICTABLE]
         h = horizon_periods(self.lyapunov[chaotic] * self.period_length,
                             self.lyapunov_err[chaotic] * self.period_length)
         self.horizon[chaotic] = h
-        past = chaotic[(self.fate[chaotic] == Fate.PREDICTABLE) & (now - self.onset[chaotic] >= h)]
+        past = chaotic[now - self.onset[chaotic] >= h]
         if not past.size:
             return past
+        self.entry[past] = now
         self.boxes[past] = record_boxes(self.x[past], self.v[past])
         sorted_ = np.flatnonzero(self.fate != Fate.PREDICTABLE)
         pool = np.concatenate([sorted_, past])

@@ -281,15 +281,28 @@ def basin_stability(study_id: str, registry: RegistryDep, settings: SettingsDep)
 
 @router.get("/fates", summary="Where the chaotic sets' escapes lead: per set its cells past the predictability "
             "horizon, the followed ones, and the exit distribution with 95 % intervals")
-def fates(study_id: str, registry: RegistryDep, settings: SettingsDep) -> dict:
+def fates(study_id: str, registry: RegistryDep, settings: SettingsDep,
+          at_periods: Annotated[float | None, Query(ge=0, le=1e9, allow_inf_nan=False,
+                                                    description="also the basin fractions at this finite time "
+                                                    "(periods), what a brute force that long would find: the "
+                                                    "past-horizon cells through their sets' escape rates and exit "
+                                                    "distributions")] = None) -> dict:
     """The cells past their predictability horizon have no individual fate: each chaotic set
-    of each scan value with its exit distribution (docs/model.md, fates); 409 before the
-    study is labelled."""
+    of each scan value with its escape rate and exit distribution (docs/model.md, fates), and
+    with `at_periods` the fractions at that time; 409 before the study is labelled (or, for
+    `at_periods`, in a store without escape rates per set)."""
     store, spec = _context(registry, settings, study_id)
     ds = reading(queries.open_study, store)
     if "fate_set_scan" not in ds:
         raise HTTPException(status_code=409, detail="the study is not labelled yet: its fates come with the labels")
-    return clean({"scan_name": spec["scan"]["name"], "sets": reading(queries.fate_sets, ds)})
+    out: dict = {"scan_name": spec["scan"]["name"], "sets": reading(queries.fate_sets, ds)}
+    if at_periods is not None:
+        if "fate_entry" not in ds:
+            raise HTTPException(status_code=409, detail="this store has no escape rates per chaotic set (format 6 "
+                                "on): recompute the study for fractions at a finite time")
+        frame = reading(queries.fractions_at, ds, at_periods)
+        out.update(at_periods=at_periods, fractions_at=frame.to_dict("records"))
+    return clean(out)
 
 
 @router.get("/samples", summary="The initial states at one scan value by the attractor they reach (a projection "

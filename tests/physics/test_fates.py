@@ -15,7 +15,7 @@ from pgtcore import _kernel as K
 from pgtcore.survival import (PRECISION_EFOLDS, FateRule, chaotic_sets, escape_rate, follow_mask, horizon_periods,
                               settle_verdicts)
 from pgtcore.vocabulary import TRANSIENT_LABEL, UNDETERMINED_LABEL, Fate
-from worker.attractors import asymptotic_fractions, resolve_fates, wilson
+from worker.attractors import asymptotic_fractions, fractions_at, resolve_fates, wilson
 
 RECORD = 64  # iterations of a record, as the kernel's n_record
 
@@ -122,8 +122,14 @@ def test_an_open_tent_map_gives_its_escape_rate_and_exit_distribution(slope, cut
     boxes = np.column_stack([block.hist[:, 1:].min(1), block.hist[:, 1:].max(1), block.hist[:, :-1].min(1),
                              block.hist[:, :-1].max(1)])
     boxes[rule.fate == Fate.PREDICTABLE] = np.nan
-    new, exit_label, sets = resolve_fates(labels, rule.fate, rule.boxes, block.motion)
+    new, exit_label, sets = resolve_fates(labels, rule.fate, rule.boxes, block.motion, times=block.times,
+                                          entry=rule.entry)
     assert len(sets) == 1 and sets[0].cells == followed.sum() + stopped.sum()
+    assert (rule.entry[followed | stopped] == RECORD).all() and (rule.entry[early] == -1).all()
+    # the set's own escape rate, each followed cell at risk from its entry: the saddle's ln(s / 2)
+    kappa = sets[0].escape
+    assert kappa is not None and kappa.escapes == followed.sum()
+    assert abs(kappa.kappa - math.log(slope / 2)) < 3 * kappa.err
     assert np.array_equal(new[early], labels[early])
     assert (new[followed | stopped] == TRANSIENT_LABEL).all()
     assert np.array_equal(exit_label[followed], labels[followed]) and (exit_label[~followed] == -1).all()
@@ -136,6 +142,15 @@ def test_an_open_tent_map_gives_its_escape_rate_and_exit_distribution(slope, cut
     f, err = asymptotic_fractions(new, sets, [0, 1, UNDETERMINED_LABEL])
     assert abs(f[0] - cut_share) < 3 * err[0] and abs(f[1] - (1 - cut_share)) < 3 * err[1]
     assert f[2] == 0.0 and f[0] + f[1] == pytest.approx(1.0)
+    # at a finite time T, what T iterations of every cell would give: (2 / s)^T of the uniform
+    # initial values are still on the saddle (each iteration keeps 2 / s of the measure,
+    # uniformly), the rest escaped through exit 1 with probability cut_share
+    for periods in (100, 200):
+        f, err, on_set, on_set_err = fractions_at(new, sets, [0, 1], periods, block.times, rule.entry, block.motion)
+        stay = (2 / slope) ** periods
+        assert abs(on_set - stay) < 3 * on_set_err and on_set_err < 0.5 * stay  # resolved, not a vacuous bar
+        assert abs(f[0] - cut_share * (1 - stay)) < 3 * err[0]
+        assert f[0] + f[1] + on_set == pytest.approx(1.0)
 
 
 def test_a_persistent_set_keeps_its_chaos_and_its_stopped_cells_share_it():

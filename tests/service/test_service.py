@@ -58,6 +58,12 @@ def test_submit_complete_query_and_open_over_http(service):
     with xr.open_dataset(service.data / "escapes.nc") as escapes:
         assert escapes.survival.dims == ("omega", "survival_time")
         np.testing.assert_allclose(escapes.escape_rate.values, rates.escape_rate.values)
+    at = client.fractions_at(sid, 1000)  # the fractions a 1,000-period brute force would find, with errors
+    assert list(at.columns) == ["scan_index", "omega", "label", "name", "fraction", "fraction_err"]
+    np.testing.assert_allclose(at.groupby("scan_index").fraction.sum().values, 1.0)
+    assert set(at.omega) == {4.4, 4.3, 4.2} and (at.fraction_err >= 0).all()
+    r = httpx.get(f"{service.url}/studies/{sid}/fates", params={"at_periods": -1})
+    assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["query", "at_periods"]
     life = client.lifetime(sid, 4.3)
     np.testing.assert_array_equal(life.values, remote.transient_periods.values[1])
     assert httpx.get(f"{service.url}/studies/{sid}/basin", params={"value": 9.0}).status_code == 422

@@ -10,6 +10,7 @@ from distributed import Client, LocalCluster
 import pgtcore
 from pgtcore.survival import cells_escape_rate
 from worker.run.campaign import run_study
+from pgtcore.errors import FieldError
 from worker import queries
 
 SECT_4_2 = {  # where most cells wander before a periodic orbit captures them
@@ -147,3 +148,38 @@ def test_fates_past_the_horizon_are_stored_as_distributions(stores):
     for k in range(ds.sizes["scan"]):
         rows = stab[stab.scan_index == k]
         assert rows.fraction_asymptotic.fillna(0).sum() == pytest.approx(1.0)
+
+
+def test_fractions_at_a_finite_time_go_from_the_stored_labels_to_the_asymptotic_ones(stores):
+    """Each set's escape rate rests on its followed cells, at risk from their fate_entry; the
+    fractions at time T sum to 1 with the share still on a transient; at T = 0 every
+    past-horizon cell is on its set (the stored label -4's share), and at a T far beyond the
+    sets' lifetimes the fractions are those as t -> infinity."""
+    url = stores["sect42"]
+    ds = queries.open_study(url)
+    sets = [s for s in queries.fate_sets(url) if s["attractor"] == -1]
+    assert sets and all(s["exposure"] > 0 for s in sets if s["followed"])
+    for s in sets:
+        if s["escapes"]:
+            assert s["escape_rate"] > 0 and s["escape_rate_err"] > 0
+            assert s["escape_rate"] == pytest.approx(-np.log1p(-s["escapes"] / s["exposure"]))
+    stab = queries.basin_stability(url)
+    lifetime = max(1.0 / s["escape_rate"] for s in sets if s["escapes"])
+    for periods in (0.0, 1e3 * lifetime):
+        at = queries.fractions_at(url, periods)
+        for k in range(ds.sizes["scan"]):
+            rows = at[at.scan_index == k]
+            assert rows.fraction.sum() == pytest.approx(1.0)
+            on_set = float(rows.fraction[rows.label == pgtcore.TRANSIENT_LABEL].iloc[0])
+            if periods == 0.0:
+                captured_later = ((ds.motion.values[k] == pgtcore.Motion.PERIODIC)
+                                  & (ds.label.values[k] >= 0)).mean()  # every capture is after t = 0
+                assert on_set == pytest.approx(float((ds.label.values[k] == pgtcore.TRANSIENT_LABEL).mean())
+                                               + captured_later)
+            elif all(s["escapes"] for s in sets if s["scan_index"] == k):
+                assert on_set == pytest.approx(0.0, abs=1e-12)
+                asym = stab[(stab.scan_index == k) & (stab.label >= 0)].set_index("label").fraction_asymptotic
+                mine = rows[rows.label >= 0].set_index("label").fraction
+                np.testing.assert_allclose(mine.reindex(asym.index).values, asym.values, atol=1e-12)
+    with pytest.raises(FieldError, match="at_periods"):
+        queries.fractions_at(url, -1.0)

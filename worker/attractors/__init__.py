@@ -18,7 +18,7 @@ from .catalogue import (LABEL_DISPLAY, LABEL_NAMES, MOTION_NAMES, NOT_COMPUTED_L
                         UNDETERMINED_LABEL, Attractor, Motion, attractor_name)
 from .continuation import Continuation, bifurcation_type, continue_orbit, match_continuations
 from .events import Event, link_scan
-from .fates import ChaoticSet, asymptotic_fractions, resolve_fates, wilson
+from .fates import ChaoticSet, asymptotic_fractions, fractions_at, resolve_fates, wilson
 from .matching import PERIODIC_TOL, label_cells, same_attractor
 
 __all__ = [
@@ -35,6 +35,7 @@ __all__ = [
     "Continuation",
     "Motion",
     "asymptotic_fractions",
+    "fractions_at",
     "attractor_name",
     "Event",
     "basin_entropy",

@@ -22,6 +22,17 @@ escape (vocabulary.Fate.FOLLOWED) and stop the rest (STOPPED). Here, per scan va
   n_s the set's cells, p_sA = c_sA / m_s its exit share over its m_s escapes; variance
   f (1 - f) / N (the initial values, binomial as for any basin fraction) plus
   sum_s (n_s / N)^2 p_sA (1 - p_sA) / m_s (the exit shares' sampling, independent draws).
+* a set's escape rate kappa_s from its followed cells, each at risk from the period it was
+  judged past its horizon (`fate_entry`) to its capture or the budget (pgtcore.escape_rate:
+  right-censored, left-truncated at entry, so the time a cell had to survive to be chosen
+  does not bias it);
+* the fractions at a finite time T (what a brute force of T periods would find, as a
+  distribution): a past-horizon cell that entered at e_i is still on its set at T with
+  probability S_i = exp(-kappa_s (T - e_i)), else it went to A with p_sA; a predictable cell
+  counts on its own label once captured (its capture time <= T), on the transient before.
+  fraction_A(T) = (n_A(T) + sum_s p_sA sum_i (1 - S_i)) / N and the share on the sets
+  g(T) = (n_late(T) + sum_s sum_i S_i) / N; variances as above plus, for kappa's error
+  (delta method), (sum_i (T - e_i) S_i / N)^2 se(kappa_s)^2 times p_sA^2 (for A) or 1 (for g).
 """
 
 from __future__ import annotations
@@ -31,7 +42,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pgtcore import chaotic_sets
+from pgtcore import EscapeRate, chaotic_sets, escape_rate
 from pgtcore.vocabulary import TRANSIENT_LABEL, UNDETERMINED_LABEL, Fate, Motion
 
 # 95 % two-sided normal quantile: the Wilson interval of an exit share
@@ -49,6 +60,8 @@ class ChaoticSet:
     box: np.ndarray  # (4,) union of its cells' boxes in (x_s1, v_s1)
     exits: dict[int, int] = field(default_factory=dict)  # destination label -> followed cells that went there
     attractor: int | None = None  # the label of the chaotic attractor it is, if its followed cells all stood
+    escape: EscapeRate | None = None  # from its followed cells, when their entry and capture times were given
+    members: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))  # its cells (positions)
 
     @property
     def escapes(self) -> int:
@@ -70,14 +83,17 @@ def wilson(count: int, n: int, z: float = Z95) -> tuple[float, float]:
     return max(0.0, min(centre - half, p)), min(1.0, max(centre + half, p))
 
 
-def resolve_fates(labels: np.ndarray, fate: np.ndarray, boxes: np.ndarray, motion: np.ndarray, scan: int = 0
+def resolve_fates(labels: np.ndarray, fate: np.ndarray, boxes: np.ndarray, motion: np.ndarray, scan: int = 0,
+                  times: np.ndarray | None = None, entry: np.ndarray | None = None
                   ) -> tuple[np.ndarray, np.ndarray, list[ChaoticSet]]:
     """One scan value's labels with every past-horizon cell's fate made a distribution.
 
     `labels` (cells,) as label_cells gives them, `fate` the stored vocabulary.Fate codes,
-    `boxes` (cells, 4) the stored chaos_box, `motion` the stored motion codes. Returns the
-    new labels (TRANSIENT_LABEL for the cells of transient sets), `exit_label` (cells,):
-    where each followed cell of a transient set went (-1 for the others), and the sets."""
+    `boxes` (cells, 4) the stored chaos_box, `motion` the stored motion codes; with `times`
+    (the stored transient_periods: capture or last-seen) and `entry` (fate_entry) each set
+    gets its escape rate. Returns the new labels (TRANSIENT_LABEL for the cells of transient
+    sets), `exit_label` (cells,): where each followed cell of a transient set went (-1 for
+    the others), and the sets."""
     labels = np.asarray(labels).copy()
     exit_label = np.full(labels.shape, -1, dtype=np.int32)
     past = np.flatnonzero((fate == Fate.FOLLOWED) | (fate == Fate.STOPPED))
@@ -94,7 +110,12 @@ def resolve_fates(labels: np.ndarray, fate: np.ndarray, boxes: np.ndarray, motio
         box = np.array([np.nanmin(boxes[members, 0]), np.nanmax(boxes[members, 1]),
                         np.nanmin(boxes[members, 2]), np.nanmax(boxes[members, 3])])
         found = ChaoticSet(scan, len(members), len(followed), int(on_set.sum()), box,
-                           {int(a): int(c) for a, c in zip(*np.unique(destinations, return_counts=True))})
+                           {int(a): int(c) for a, c in zip(*np.unique(destinations, return_counts=True))},
+                           members=members)
+        if times is not None and entry is not None and followed.size:
+            # each followed cell's clock starts when it was chosen: time at risk after its entry
+            found.escape = escape_rate(np.asarray(times, dtype=float)[followed] - np.asarray(entry)[followed],
+                                       ~on_set, start=0.0)
         stood = followed.size and not on_set.any() and np.isin(motion[followed], (Motion.CHAOTIC,
                                                                                   Motion.QUASIPERIODIC)).all()
         if stood and len(found.exits) == 1:  # a chaotic attractor: its cells are on it, no transient
@@ -134,4 +155,53 @@ def asymptotic_fractions(labels: np.ndarray, sets: list[ChaoticSet], targets: li
     return f, err
 
 
-__all__ = ["ChaoticSet", "asymptotic_fractions", "resolve_fates", "wilson"]
+def fractions_at(labels: np.ndarray, sets: list[ChaoticSet], targets: list[int], periods: float,
+                 times: np.ndarray, entry: np.ndarray, motion: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """Fractions of the destinations `targets` at `periods` (a finite time T), with their
+    standard errors, and the share still on a chaotic transient at T with its error (module
+    docstring). `labels` as resolve_fates returns them, `sets` with their escape rates,
+    `times` the stored transient_periods, `entry` the stored fate_entry, `motion` the stored
+    motion codes (a periodic cell's time is its capture time). A set without an
+    escape rate (no followed cell, or none escaped) keeps its cells on it: S_i = 1."""
+    computed = labels != -1
+    n = int(computed.sum())
+    f = np.full(len(targets), np.nan)
+    err = np.full(len(targets), np.nan)
+    if n == 0:
+        return f, err, math.nan, math.nan
+    times = np.asarray(times, dtype=float)
+    # a predictable cell counts on its attractor from its capture on; a periodic cell captured
+    # after T was still on its way there (a transient) at T
+    late = computed & (labels >= 0) & (np.asarray(motion) == Motion.PERIODIC) & (times > periods)
+    on_set = float(late.sum())
+    var_kappa_set = 0.0
+    per_set = []  # (set, sum of 1 - S_i, sum of (T - e_i) S_i, kappa's se)
+    for s in sets:
+        if s.attractor is not None:
+            continue
+        at_risk = np.maximum(periods - np.asarray(entry, dtype=float)[s.members], 0.0)
+        rate = s.escape
+        kappa = rate.kappa if rate is not None and s.escapes and np.isfinite(rate.kappa) else 0.0
+        se = rate.err if rate is not None and np.isfinite(rate.err) else 0.0
+        stay = np.exp(-kappa * at_risk)
+        on_set += float(stay.sum())
+        slope = float((at_risk * stay).sum()) / n
+        var_kappa_set += (slope * se) ** 2
+        per_set.append((s, float((1.0 - stay).sum()), slope, se))
+    for i, target in enumerate(targets):
+        mass = float(((labels == target) & ~late).sum())
+        var_extra = 0.0
+        for s, gone, slope, se in per_set:
+            if not s.escapes:
+                continue
+            p = s.share(target)
+            mass += gone * p
+            var_extra += (gone / n) ** 2 * p * (1 - p) / s.escapes + (p * slope * se) ** 2
+        f[i] = mass / n
+        err[i] = math.sqrt(max(f[i] * (1 - f[i]), 0.0) / n + var_extra)
+    g = on_set / n
+    return f, err, g, math.sqrt(max(g * (1 - g), 0.0) / n + var_kappa_set)
+
+
+__all__ = ["ChaoticSet", "asymptotic_fractions", "fractions_at", "resolve_fates", "wilson"]

@@ -100,6 +100,8 @@ def fate_sets(store: str | xr.Dataset, scan_index: int | None = None) -> list[di
                     "cells": int(ds.fate_set_cells.values[i]), "followed": int(ds.fate_set_followed.values[i]),
                     "escapes": int(ds.fate_set_escapes.values[i]), "censored": int(ds.fate_set_censored.values[i]),
                     "attractor": int(ds.fate_set_attractor.values[i]),
+                    **{key: float(ds[f"fate_set_{key}"].values[i]) if f"fate_set_{key}" in ds else None
+                       for key in ("escape_rate", "escape_rate_err", "escape_rate_bound", "exposure")},
                     "exits": [{"label": int(ds.fate_exit_label.values[r]),
                                "name": names.get((k, int(ds.fate_exit_label.values[r])),
                                                  views.RESERVED_LABELS.get(int(ds.fate_exit_label.values[r]), "?")),
@@ -107,6 +109,45 @@ def fate_sets(store: str | xr.Dataset, scan_index: int | None = None) -> list[di
                                "low": float(ds.fate_exit_share_low.values[r]),
                                "high": float(ds.fate_exit_share_high.values[r])} for r in rows]})
     return out
+
+
+def fractions_at(store: str | xr.Dataset, periods: float) -> pd.DataFrame:
+    """Basin fractions at a finite time of `periods` periods, what a brute force run that
+    long would find, with standard errors: the predictable cells on their labels once
+    captured, the cells past their predictability horizon on their chaotic set with
+    probability exp(-kappa (T - entry)) (the set's escape rate) and else through its exit
+    distribution (attractors.fractions_at). One row per scan value and destination (label,
+    name), and per scan value the share not yet on an attractor at T (label -4: on a chaotic
+    set, or a periodic cell captured only after T). A
+    store without fate_entry (format 5) has no escape rate per set: refused."""
+    from ..attractors import fractions_at as at_time, resolve_fates
+
+    if not np.isfinite(periods) or periods < 0:
+        raise FieldError("at_periods", f"must be a finite number of periods >= 0, got {periods!r}")
+    ds = open_study(store)
+    if "fate_entry" not in ds or "fate_set_scan" not in ds:
+        raise ValueError("this store has no escape rates per chaotic set (they come with the labels of a store "
+                         "of format 6 on): recompute the study for fractions at a finite time")
+    names = _attractor_names(ds)
+    rows = []
+    for k in range(ds.sizes["scan"]):
+        cut = {v: ds[v].isel(scan=k).values.ravel() for v in ("label", "exit_label", "fate", "motion",
+                                                              "transient_periods", "fate_entry")}
+        boxes = ds.chaos_box.isel(scan=k).values.reshape(-1, 4).astype(float)
+        # the labels before the fates were resolved: a followed cell's own destination
+        before = np.where(cut["exit_label"] != -1, cut["exit_label"], cut["label"])
+        labels, _, sets = resolve_fates(before, cut["fate"], boxes, cut["motion"], k,
+                                        times=cut["transient_periods"], entry=cut["fate_entry"])
+        targets = sorted({int(lab) for (scan, lab) in names if scan == k}) + [-2, -3]
+        f, err, on_set, on_set_err = at_time(labels, sets, targets, float(periods), cut["transient_periods"],
+                                             cut["fate_entry"], cut["motion"])
+        value = float(ds.scan.values[k])
+        for target, fi, ei in zip(targets + [-4], list(f) + [on_set], list(err) + [on_set_err]):
+            name = "not yet on an attractor" if target == -4 else \
+                names.get((k, target), views.RESERVED_LABELS.get(target, "?"))
+            rows.append({"scan_index": k, "scan": value, "label": target, "name": name, "fraction": fi,
+                         "fraction_err": ei})
+    return pd.DataFrame(rows, columns=["scan_index", "scan", "label", "name", "fraction", "fraction_err"])
 
 
 def fate_exits(store: str | xr.Dataset) -> pd.DataFrame:

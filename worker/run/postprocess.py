@@ -7,6 +7,7 @@ integration; linking along the scan is a cheap pass over the catalogues."""
 from __future__ import annotations
 
 import dataclasses
+import math
 import warnings
 
 import numpy as np
@@ -31,11 +32,15 @@ def label_slice(root: zarr.Group, k: int) -> tuple[np.ndarray, list[Attractor], 
     the cells past their predictability horizon get their set's fate (attractors.resolve_fates),
     and each attractor counts the cells that keep its label."""
     cut = {name: root[name][k] for name in ("poincare", "period", "motion", "dsr", "final_state", "multiplier_re",
-                                            "multiplier_im", "grazing", "lyapunov", "fate", "chaos_box")}
+                                            "multiplier_im", "grazing", "lyapunov", "fate", "chaos_box",
+                                            "transient_periods")}
     nx, ny = cut["period"].shape
     flat = {name: v.reshape((nx * ny,) + v.shape[2:]) for name, v in cut.items()}
+    times = flat.pop("transient_periods")
+    entry = root["fate_entry"][k].ravel() if "fate_entry" in root else None  # format 6 on
     labels, catalogue = label_computed(flat)
-    labels, exits, sets = resolve_fates(labels, flat["fate"], flat["chaos_box"].astype(float), flat["motion"], k)
+    labels, exits, sets = resolve_fates(labels, flat["fate"], flat["chaos_box"].astype(float), flat["motion"], k,
+                                        times=times, entry=entry)
     for a in catalogue:
         a.cells = int((labels == a.label).sum())
     return labels.reshape(nx, ny), catalogue, exits.reshape(nx, ny), sets
@@ -337,6 +342,13 @@ FATE_DOCS = {
     "fate_set_attractor": {"description": "label of the chaotic attractor the set is (its followed cells all stood "
                            "on it), -1 for a transient set"},
     "fate_set_box": {"description": "the set's box [x_min, x_max, v_min, v_max] in the section (x_s1, v_s1)"},
+    "fate_set_escape_rate": {"description": "escape rate kappa of the set from its followed cells, each at risk from "
+                             "its fate_entry to its capture or the budget (NaN: no followed cell; 0: none escaped)",
+                             "units": "1/period"},
+    "fate_set_escape_rate_err": {"description": "standard error of fate_set_escape_rate", "units": "1/period"},
+    "fate_set_escape_rate_bound": {"description": "95 % upper bound of the escape rate when no followed cell escaped",
+                                   "units": "1/period"},
+    "fate_set_exposure": {"description": "cell-periods its followed cells were at risk of escape", "units": "period"},
     "fate_exit_set": {"description": "row of the chaotic set (fate_set) the exit is of"},
     "fate_exit_scan": {"description": "scan index of the exit's set"},
     "fate_exit_label": {"description": "where the escapes lead: attractor label at the scan value, -2 unbounded"},
@@ -382,6 +394,10 @@ def _write_fate_tables(root: zarr.Group, study, catalogues: list[list[Attractor]
         "fate_set_attractor": (np.array([-1 if c.attractor is None else c.attractor for c in rows], dtype=np.int32),
                                ("fate_set",)),
         "fate_set_box": (np.array([c.box for c in rows], dtype=np.float64).reshape(-1, 4), ("fate_set", "box")),
+        **{f"fate_set_{name}": (np.array([math.nan if c.escape is None else getattr(c.escape, attr) for c in rows],
+                                         dtype=np.float64), ("fate_set",))
+           for name, attr in (("escape_rate", "kappa"), ("escape_rate_err", "err"),
+                              ("escape_rate_bound", "bound"), ("exposure", "exposure"))},
         "fate_exit_set": (np.array([i for i, _, _, _ in exits], dtype=np.int32), ("fate_exit",)),
         "fate_exit_scan": (np.array([c.scan for _, c, _, _ in exits], dtype=np.int32), ("fate_exit",)),
         "fate_exit_label": (np.array([label for _, _, label, _ in exits], dtype=np.int32), ("fate_exit",)),

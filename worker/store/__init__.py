@@ -41,10 +41,11 @@ from api.spec import SCAN_POINT, StudySpec
 from ..study import Study
 
 CELL_DIMS = ("scan", "x", "y")
+# 6: the period a cell was judged past its horizon at (fate_entry), escape rates per chaotic set;
 # 5: fates past the predictability horizon (fate, horizon, chaos_box, exit_label, fate tables);
 # 4: the store in the study's names with CF attrs (cells as in 3); 3: staged chaos verdicts, escape rates;
 # 2: shooting classification, multipliers, sections; 1: fixed transient
-FORMAT_VERSION = 5
+FORMAT_VERSION = 6
 SAME_CELLS: dict[int, str] = {}  # older formats whose cells are computed as now: `pgt migrate` renames them
 FLAGGED = {"motion": "motion_codes", "reason": "reason_codes", "fate": "fate_codes"}  # cell variables with a code table
 SECTION_FIELDS = ("section", "period", "phase", "v_s1")
@@ -97,6 +98,8 @@ CELL_VARIABLES: dict[str, tuple[str, tuple[str, ...], object, str]] = {
     "rotation": ("f8", (), np.nan, "rotation number of the map on a quasi-periodic cell's invariant curve "
                  "(pgtcore.torus; NaN otherwise)"),
     "chaos_onset": ("i4", (), -1, "start of the cell's first chaotic record (-1: none)"),
+    "fate_entry": ("i4", (), -1, "period at which the cell was judged past its predictability horizon (-1: never): "
+                   "a stopped cell stops there, a followed cell's time at risk of escape starts there"),
     "chaos_box": ("f4", ("box",), np.nan, "box [x_min, x_max, v_min, v_max] of the cell's chaotic record in the "
                   "section (x_s1, v_s1) when it passed its horizon: tells the chaotic sets apart"),
     "label": ("i4", (), -1, "attractor label within the scan value, -4 a chaotic transient past its horizon "
