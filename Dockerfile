@@ -11,6 +11,7 @@ COPY pgtcore pgtcore
 COPY worker worker
 COPY service service
 COPY api api
+COPY figures figures
 RUN pip install --no-cache-dir --no-deps .
 # Not root: a process of the image that is taken over can write the studies and the certificates
 # it is given, nothing of the image or the host. /data and /certs belong to it (named volumes

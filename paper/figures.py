@@ -10,8 +10,9 @@ import numpy as np
 
 from .model import orbit_portrait
 
-from service import plots, render
-from service.plots import plt
+from figures import MaxNLocator, Output, branch_color, plt
+from figures.style import _save
+from service import render
 from .evidence import StudyView
 
 DPI = 90
@@ -36,7 +37,7 @@ def portraits(view: StudyView, values: list[float], heading: str, path: Path, la
             if a.state.size == 0 or not np.isfinite(a.state).all():
                 continue
             p = portrait(view.spec, value, a.state, portrait_periods(a))
-            color = plots.branch_color(a.branch)
+            color = branch_color(a.branch)
             ax.plot(p["x_s1"], p["v_s1"], "-", lw=0.5, color=color, rasterized=True)
             ax.plot(p["px"], p["pv"], "x", ms=4, color="#CC3311", mew=1.0, zorder=3)
             ax.plot([], [], "-", color=color, label=f"{a.name} {a.fraction:.0%}")
@@ -49,12 +50,12 @@ def portraits(view: StudyView, values: list[float], heading: str, path: Path, la
         if found:
             ax.legend(frameon=False, fontsize=6, loc="upper right")
         ax.tick_params(labelsize=6)
-        ax.xaxis.set_major_locator(plots.MaxNLocator(4))
-        ax.yaxis.set_major_locator(plots.MaxNLocator(4))
+        ax.xaxis.set_major_locator(MaxNLocator(4))
+        ax.yaxis.set_major_locator(MaxNLocator(4))
     for ax in axes.ravel()[n:]:
         ax.axis("off")
     fig.suptitle(heading + "  (x: Poincare points; dashed: x_s1 = +-D1)", fontsize=9)
-    path.write_bytes(plots._save(fig, plots.Output("png", DPI)))
+    path.write_bytes(_save(fig, Output("png", DPI)))
     return drawn
 
 
@@ -62,7 +63,7 @@ def study_figures(view: StudyView, out: Path, stem: str, which: tuple[str, ...])
     """The service's plots of one study, as PNG files `stem-<kind>.png` under `out`."""
     store, spec = str(view.path), view.spec
     made = {}
-    out_png = plots.Output("png", DPI)
+    out_png = Output("png", DPI)
     draw = {"bifurcation": lambda: render.bifurcation_plot(store, spec, "x_s1", None, None, out_png),
             "sections": lambda: render.sections_plot(store, spec, out_png),
             "rates": lambda: render.rates_plot(store, spec, out_png),
@@ -79,6 +80,6 @@ def basin_figures(view: StudyView, out: Path, stem: str) -> list[tuple[float, st
     made = []
     for value in view.values:
         path = out / f"{stem}-basin-{value:g}.png"
-        path.write_bytes(render.basin_plot(str(view.path), view.spec, float(value), plots.Output("png", DPI)))
+        path.write_bytes(render.basin_plot(str(view.path), view.spec, float(value), Output("png", DPI)))
         made.append((float(value), path.name))
     return made

@@ -26,7 +26,7 @@ from worker.run import lifeline
 from worker.study import units
 from worker.study import FieldError
 
-from . import plots
+import figures as plots
 from .encoding import encode
 
 

@@ -1,7 +1,8 @@
 """Imports point one way, between packages, between the floors of worker/, and between files.
 
-Packages: service -> api, worker; worker -> pgtcore, api; pgtcore and api import nothing of
-the project. `paper/` (the reproduction, a research artefact of the checkout, not installed)
+Packages: service -> api, worker, figures; worker -> pgtcore, api; figures -> pgtcore (its
+vocabulary; the figures are drawn from plain arrays and dicts, not from stores); pgtcore and
+api import nothing of the project. `paper/` (the reproduction, a research artefact of the checkout, not installed)
 may use all of them, and nothing installed imports it.
 
 Floors of worker/: `study/` (a spec made a Study: the initial-value layout, units, cost; no
@@ -19,9 +20,9 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-PACKAGES = {"pgtcore", "worker", "service", "api", "paper"}
-ALLOWED = {"pgtcore": set(), "api": set(), "worker": {"pgtcore", "api"}, "service": {"api", "worker"},
-           "paper": {"pgtcore", "api", "worker", "service"}}
+PACKAGES = {"pgtcore", "worker", "service", "api", "figures", "paper"}
+ALLOWED = {"pgtcore": set(), "api": set(), "worker": {"pgtcore", "api"}, "figures": {"pgtcore"},
+           "service": {"api", "worker", "figures"}, "paper": {"pgtcore", "api", "worker", "service", "figures"}}
 # worker's rooms and their floors: a room imports rooms of lower floors only
 FLOORS = {"worker.study": 0, "worker.attractors": 0, "worker.store": 1, "worker.run": 2, "worker.queries": 2}
 
@@ -159,7 +160,7 @@ def test_the_floors_of_worker_point_one_way():
 
 
 def test_the_installed_packages_are_the_layers():
-    """What pip installs is the four layers; the reproduction stays in the checkout."""
+    """What pip installs is the five layers; the reproduction stays in the checkout."""
     import tomllib
 
     found = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"]["find"]

@@ -12,7 +12,8 @@ import pytest
 import xarray as xr
 
 from api.client import Client
-from service import plots, render
+import figures
+from service import render
 from worker import queries
 
 # Fig. 10's variant (tests/service/test_orbit_continuation_http.py): at omega = 2.7 the
@@ -68,7 +69,7 @@ def test_two_parameter_map_through_the_service_and_the_client(service):
     body = httpx.get(url, timeout=60).json()
     np.testing.assert_array_equal(np.asarray(body["response"]), m.response.values)
     np.testing.assert_allclose(np.asarray(body["dsr"], float), m.dsr.values)
-    assert body["response_codes"]["1"] == "period_1" and body["colors"]["-5"] == plots.MAP_CLASS_COLORS[-5]
+    assert body["response_codes"]["1"] == "period_1" and body["colors"]["-5"] == figures.MAP_CLASS_COLORS[-5]
     one = httpx.get(url, params={"x": 1.1, "y": 0.0}, timeout=60).json()
     assert np.asarray(one["response"]).shape == (2, 4, 1, 1)
 
@@ -91,12 +92,12 @@ def test_two_parameter_map_through_the_service_and_the_client(service):
     panels = render.map_panels(queries.parameter_map(store), "response")
 
     def drawn(with_curves: bool) -> tuple[np.ndarray, object]:
-        fig, axes = plots.draw_map("response", m.eps.values, m.omega.values, panels, "eps", "omega", "",
-                                   plots.Output("png", 100, title=False), curves=curves if with_curves else [],
-                                   curve_keys=("eps", "omega"))
+        fig, axes = figures.draw_map("response", m.eps.values, m.omega.values, panels, "eps", "omega", "",
+                                     figures.Output("png", 100, title=False), curves=curves if with_curves else [],
+                                     curve_keys=("eps", "omega"))
         fig.canvas.draw()
         image = np.asarray(fig.canvas.buffer_rgba())[..., :3].astype(int)
-        plots.plt.close(fig)
+        figures.plt.close(fig)
         return image, axes[0][0]
 
     over, ax = drawn(True)

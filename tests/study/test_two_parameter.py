@@ -141,14 +141,15 @@ def test_map_agrees_cell_by_cell_with_the_one_axis_studies_of_its_slices(studies
 def test_map_figure_draws_each_class_where_the_store_holds_it(studies):
     """The response figure's pixel at the centre of every (omega, eps) cell of every
     initial value's panel has the colour of the class the store holds there."""
-    from service import plots, render
+    import figures
+    from service import render
 
     url, _ = studies
     m = queries.parameter_map(url)
     panels = render.map_panels(m, "response")
     assert len(panels) == 2  # one per initial value
-    fig, axes = plots.draw_map("response", m.omega.values, m.eps.values, panels, "omega", "eps", "",
-                               plots.Output("png", 100, title=False))
+    fig, axes = figures.draw_map("response", m.omega.values, m.eps.values, panels, "omega", "eps", "",
+                                 figures.Output("png", 100, title=False))
     fig.canvas.draw()
     image = np.asarray(fig.canvas.buffer_rgba())[..., :3]
     height = image.shape[0]
@@ -161,8 +162,8 @@ def test_map_figure_draws_each_class_where_the_store_holds_it(studies):
                 assert panel.values[j, i] == code
                 px, py = ax.transData.transform((omega, eps))
                 rgb = tuple(int(v) for v in image[int(round(height - py)), int(round(px))])
-                want = tuple(int(round(255 * c)) for c in plots.to_rgb(plots.response_class_color(code)))
+                want = tuple(int(round(255 * c)) for c in figures.to_rgb(figures.response_class_color(code)))
                 assert max(abs(a - b) for a, b in zip(rgb, want)) <= 1, (omega, eps, p, code, rgb, want)
                 seen.add(code)
     assert len(seen) >= 2
-    plots.plt.close(fig)
+    figures.plt.close(fig)
