@@ -17,10 +17,11 @@ import numpy as np
 from fastapi import APIRouter, Depends, HTTPException, Query, Request, Response
 from starlette.concurrency import run_in_threadpool
 
+import figures as plots
 from api.spec import StudySpec, has_map
 from worker import queries
 
-from .. import limits, plots, render
+from .. import limits, render
 from ..deps import (Auth, Finite, OptFinite, RegistryDep, RendererDep, SettingsDep, StoreUnreadable, clean,
                     fresh_record, json_response, netcdf_file, reading, recent_record, record_or_404, response_values, store_of,
                     unprocessable)
