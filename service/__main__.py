@@ -21,8 +21,8 @@ def main() -> None:
     parser.add_argument("--host", default=os.environ.get("PGT_HOST", "127.0.0.1"))
     parser.add_argument("--port", type=int, default=int(os.environ.get("PGT_PORT", "8000")))
     parser.add_argument("--status-port", type=int, default=int(os.environ.get("PGT_STATUS_PORT", "0")) or None,
-                        help="also serve status, list, health and ready on this port, never behind other "
-                             "requests (service/status_listener.py); default: none")
+                        help="also serve status, list, health and ready on this port, from a process of its own: "
+                             "never behind other requests (service/status_listener.py); default: none")
     args = parser.parse_args()
     try:
         settings = Settings.from_env()
@@ -47,8 +47,8 @@ def main() -> None:
     print(f"pgt-study service on http://{args.host}:{args.port} (docs at /docs); data in {settings.data_root}",
           flush=True)
     if args.status_port:
-        status_listener.start(app, args.host, args.status_port)
-        print(f"status listener on http://{args.host}:{args.status_port}", flush=True)
+        listener = status_listener.start(app, args.host, args.status_port)
+        print(f"status listener on http://{args.host}:{args.status_port} (process {listener.pid})", flush=True)
     uvicorn.run(app, host=args.host, port=args.port, log_level="warning")
 
 

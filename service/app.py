@@ -6,7 +6,7 @@ that cannot be read 409, the registry (database) unavailable 503 with Retry-Afte
 renders waiting 503. Status, list and ready run on threads of their own (deps.FastLane),
 health on the event loop, so none of them waits behind store reads (the request thread
 pool) or plots (their own processes, service.render); with PGT_STATUS_PORT they are also
-served on a port and event loop of their own (service.status_listener).
+served on a port and by a process of their own (service.status_listener).
 """
 
 from __future__ import annotations
@@ -175,41 +175,9 @@ class CachedFigures:
         await self.app(scope, receive, send)
 
 
-def create_app(settings: Settings | None = None, *, start_orchestrator: bool = True,
-               warm_kernels: bool = True) -> FastAPI:
-    settings = settings or Settings.from_env()
-    settings.data_root.mkdir(parents=True, exist_ok=True)
-    settings.export_store_options()  # before the plot processes and the cluster start
-    registry = Registry(settings.database_url)
-    orchestrator = Orchestrator(registry, settings)
-    renderer = render.Renderer(settings.plot_processes, settings.plot_queue)
-    fast_lane = FastLane()
-    answered = AnsweredFigures()
-    kernels = KernelWarmup(on_done=orchestrator.gate.set)
-
-    @asynccontextmanager
-    async def lifespan(app: FastAPI):
-        if warm_kernels and start_orchestrator:
-            orchestrator.gate.clear()  # opened by the warm-up when it ends, failed or not
-            kernels.start()
-        if start_orchestrator:
-            orchestrator.start()
-        renderer.warm()
-        yield
-        kernels.stop()
-        # SIGTERM (docker stop, systemd) ends up here: drain, re-queue, then close the cluster
-        await run_in_threadpool(orchestrator.stop)
-        renderer.close()
-        fast_lane.close()
-
-    app = FastAPI(title="pgt-study", version="0.1.0", lifespan=lifespan, docs_url=None, redoc_url=None,
-                  description="Parameter-state studies of planetary gear train dynamics: bifurcation diagrams, "
-                              "basins of attraction, DSR. The browser page is at `/`.")
-    app.state.registry, app.state.orchestrator, app.state.settings = registry, orchestrator, settings
-    app.state.renderer, app.state.kernels, app.state.start_orchestrator = renderer, kernels, start_orchestrator
-    app.state.fast_lane, app.state.answered = fast_lane, answered
-    app.add_middleware(BodyLimit, limit=settings.max_body_bytes)
-    app.add_middleware(CachedFigures, settings=settings, answered=answered, registry=registry, fast_lane=fast_lane)  # outermost: before the body limit
+def add_error_handlers(app: FastAPI) -> None:
+    """The faults' status codes, on the service's app and on the status listener's (the same
+    answers on both ports: a registry that is down is a 503 there too)."""
 
     @app.exception_handler(FieldError)
     async def field_error(request: Request, err: FieldError):
@@ -251,6 +219,44 @@ def create_app(settings: Settings | None = None, *, start_orchestrator: bool = T
             "detail": f"the study's store cannot be read ({err}); check it with `pgt verify` and resume the "
                       "study (POST /studies/{id}/resume) to recompute damaged blocks"})
 
+
+def create_app(settings: Settings | None = None, *, start_orchestrator: bool = True,
+               warm_kernels: bool = True) -> FastAPI:
+    settings = settings or Settings.from_env()
+    settings.data_root.mkdir(parents=True, exist_ok=True)
+    settings.export_store_options()  # before the plot processes and the cluster start
+    registry = Registry(settings.database_url)
+    orchestrator = Orchestrator(registry, settings)
+    renderer = render.Renderer(settings.plot_processes, settings.plot_queue)
+    fast_lane = FastLane()
+    answered = AnsweredFigures()
+    kernels = KernelWarmup(on_done=orchestrator.gate.set)
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI):
+        if warm_kernels and start_orchestrator:
+            orchestrator.gate.clear()  # opened by the warm-up when it ends, failed or not
+            kernels.start()
+        if start_orchestrator:
+            orchestrator.start()
+        renderer.warm()
+        yield
+        kernels.stop()
+        # SIGTERM (docker stop, systemd) ends up here: drain, re-queue, then close the cluster
+        await run_in_threadpool(orchestrator.stop)
+        renderer.close()
+        fast_lane.close()
+
+    app = FastAPI(title="pgt-study", version="0.1.0", lifespan=lifespan, docs_url=None, redoc_url=None,
+                  description="Parameter-state studies of planetary gear train dynamics: bifurcation diagrams, "
+                              "basins of attraction, DSR. The browser page is at `/`.")
+    app.state.registry, app.state.orchestrator, app.state.settings = registry, orchestrator, settings
+    app.state.renderer, app.state.kernels, app.state.start_orchestrator = renderer, kernels, start_orchestrator
+    app.state.fast_lane, app.state.answered = fast_lane, answered
+    app.add_middleware(BodyLimit, limit=settings.max_body_bytes)
+    app.add_middleware(CachedFigures, settings=settings, answered=answered, registry=registry, fast_lane=fast_lane)  # outermost: before the body limit
+
+    add_error_handlers(app)
     for router in (system.router, studies.router, query_routes.router, compare.router, store.router, pages.router):
         app.include_router(router)
     app.mount("/static/app", StaticFiles(directory=pages.WEB), name="web")

@@ -26,7 +26,7 @@ from worker.study import FieldError
 
 from . import render
 from .encoding import clean, json_response  # noqa: F401 -- the routers' one import of them
-from .kernels import KernelWarmup
+from .kernels import KernelState
 from .orchestrator import Orchestrator
 from .registry import Registry, StudyRecord
 from .settings import Settings
@@ -53,7 +53,7 @@ async def _renderer(request: Request) -> render.Renderer:
     return request.app.state.renderer
 
 
-async def _kernels(request: Request) -> KernelWarmup:
+async def _kernels(request: Request) -> KernelState:
     return request.app.state.kernels
 
 
@@ -91,7 +91,7 @@ SettingsDep = Annotated[Settings, Depends(_settings)]
 RegistryDep = Annotated[Registry, Depends(_registry)]
 OrchestratorDep = Annotated[Orchestrator, Depends(_orchestrator)]
 RendererDep = Annotated[render.Renderer, Depends(_renderer)]
-KernelsDep = Annotated[KernelWarmup, Depends(_kernels)]
+KernelsDep = Annotated[KernelState, Depends(_kernels)]
 FastLaneDep = Annotated[FastLane, Depends(_fast_lane)]
 
 Finite = Annotated[float, Query(allow_inf_nan=False, ge=-1e6, le=1e6)]

@@ -24,8 +24,13 @@ log = logging.getLogger("pgt.kernels")
 FIRST_COMPILE_SECONDS = 200.0
 
 
-class KernelWarmup:
-    def __init__(self, on_done: Callable[[], None] | None = None) -> None:
+class KernelState:
+    """Where the first compilation stands, as status and ready tell it. The status listener
+    (service.status_listener, a process of its own) keeps a copy made from `snapshot()`:
+    `_started` is CLOCK_MONOTONIC, one clock for every process of the machine, so both
+    processes give the same elapsed time."""
+
+    def __init__(self) -> None:
         self.state = "pending"  # pending | compiling | ready | failed
         self.step = 0
         self.steps = 4
@@ -33,6 +38,33 @@ class KernelWarmup:
         self.error: str | None = None
         self.seconds: float | None = None
         self._started: float | None = None
+
+    @property
+    def compiling(self) -> bool:
+        return self.state == "compiling"
+
+    def as_dict(self) -> dict:
+        elapsed = self.seconds if self.seconds is not None else (
+            time.monotonic() - self._started if self._started else 0.0)
+        return {"state": self.state, "step": self.step, "steps": self.steps, "step_name": self.step_name,
+                "elapsed_seconds": round(elapsed, 1), "typical_first_seconds": FIRST_COMPILE_SECONDS,
+                "error": self.error}
+
+    def snapshot(self) -> dict:
+        return {"state": self.state, "step": self.step, "steps": self.steps, "step_name": self.step_name,
+                "error": self.error, "seconds": self.seconds, "started": self._started}
+
+    @classmethod
+    def from_snapshot(cls, snap: dict) -> "KernelState":
+        out = cls()
+        out.state, out.step, out.steps, out.step_name = snap["state"], snap["step"], snap["steps"], snap["step_name"]
+        out.error, out.seconds, out._started = snap["error"], snap["seconds"], snap["started"]
+        return out
+
+
+class KernelWarmup(KernelState):
+    def __init__(self, on_done: Callable[[], None] | None = None) -> None:
+        super().__init__()
         self._on_done = on_done
         self._proc: subprocess.Popen | None = None
         self._thread: threading.Thread | None = None
@@ -73,14 +105,3 @@ class KernelWarmup:
     def stop(self) -> None:
         if self._proc and self._proc.poll() is None:
             self._proc.terminate()
-
-    @property
-    def compiling(self) -> bool:
-        return self.state == "compiling"
-
-    def as_dict(self) -> dict:
-        elapsed = self.seconds if self.seconds is not None else (
-            time.monotonic() - self._started if self._started else 0.0)
-        return {"state": self.state, "step": self.step, "steps": self.steps, "step_name": self.step_name,
-                "elapsed_seconds": round(elapsed, 1), "typical_first_seconds": FIRST_COMPILE_SECONDS,
-                "error": self.error}

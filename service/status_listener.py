@@ -15,12 +15,28 @@ those four reads is 404 here, so that nothing expensive can queue on this port e
 
 from __future__ import annotations
 
+import logging
+import multiprocessing
+import os
 import re
+import socket
 import threading
+from multiprocessing.connection import Connection
+from typing import Any
 
 import uvicorn
 
+from worker.run import lifeline
+
+from .settings import Settings
+
+log = logging.getLogger("pgt.status")
+
 STATUS_PATHS = re.compile(r"^/(health|ready|studies(/[^/]+)?)/?$")
+# how often the service looks whether what only it knows (the kernels' compilation, the
+# scheduler's state) has changed, and sends it to the listener when it has: the listener's
+# /ready and "compiling kernels" phase are at most this much behind the service's
+PUSH_SECONDS = 0.2
 
 
 class StatusOnly:
@@ -39,10 +55,112 @@ class StatusOnly:
         await self.app(scope, receive, send)
 
 
-def start(app, host: str, port: int) -> uvicorn.Server:
-    """Serve `app`'s status reads on host:port from a daemon thread (its own event loop; the
-    app's lifespan stays with the main server). Returns the server (`should_exit` stops it)."""
-    server = uvicorn.Server(uvicorn.Config(StatusOnly(app), host=host, port=port, lifespan="off",
-                                           log_level="warning"))
-    threading.Thread(target=server.run, name="pgt-status-listener", daemon=True).start()
-    return server
+def live_state(app: Any) -> dict:
+    """What status and ready show that is in no registry: the service's own state (the kernels'
+    compilation, the scheduler as the orchestrator last saw it). Everything else the listener
+    reads from the registry itself (progress, ETA, lease: the orchestrator writes them there)."""
+    orchestrator = app.state.orchestrator
+    return {"kernels": app.state.kernels.snapshot(), "scheduler_ok": bool(orchestrator.scheduler_ok),
+            "scheduler_error": orchestrator.scheduler_error, "dashboard": orchestrator.dashboard_link}
+
+
+class SchedulerSeen:
+    """What /ready reads of the orchestrator, as the service last sent it (service.routes.system)."""
+
+    def __init__(self, live: dict) -> None:
+        self.scheduler_ok: bool = live["scheduler_ok"]
+        self.scheduler_error: str | None = live["scheduler_error"]
+        self.dashboard_link: str | None = live["dashboard"]
+
+
+def _apply(app: Any, live: dict) -> None:
+    from .kernels import KernelState
+
+    # whole objects swapped: a request reads one state or the next, never half of each
+    app.state.kernels = KernelState.from_snapshot(live["kernels"])
+    app.state.orchestrator = SchedulerSeen(live)
+
+
+def _follow(app: Any, updates: Connection) -> None:
+    while True:
+        try:
+            live = updates.recv()
+        except (EOFError, OSError):  # the service closed its end or died: its listener goes with it
+            os._exit(0)
+        _apply(app, live)
+
+
+def serve(settings: Settings, sock: socket.socket, updates: Connection, parent: int, start_orchestrator: bool,
+          live: dict) -> None:
+    """The listener process: the service's status, list, health and ready routes (the same
+    code, settings, registry and auth) on `sock`, until the service ends, however it ends."""
+    lifeline.watch_parent(parent)  # a SIGKILLed service leaves no listener behind
+    from fastapi import FastAPI
+
+    from .app import add_error_handlers
+    from .deps import FastLane
+    from .registry import Registry
+    from .routes import studies, system
+
+    app = FastAPI(title="pgt-study status", docs_url=None, redoc_url=None, openapi_url=None)
+    app.state.settings, app.state.registry = settings, Registry(settings.database_url)
+    app.state.fast_lane, app.state.start_orchestrator = FastLane(), start_orchestrator
+    _apply(app, live)
+    add_error_handlers(app)
+    app.include_router(system.router)
+    app.include_router(studies.router)
+    threading.Thread(target=_follow, args=(app, updates), name="pgt-status-updates", daemon=True).start()
+    server = uvicorn.Server(uvicorn.Config(StatusOnly(app), lifespan="off", log_level="warning"))
+    server.run(sockets=[sock])
+
+
+class Listener:
+    """The listener process, seen from the service."""
+
+    def __init__(self, process: Any, updates: Connection) -> None:
+        self.process, self._updates = process, updates
+        self._stop = threading.Event()
+
+    @property
+    def pid(self) -> int | None:
+        return self.process.pid
+
+    def push(self, app: Any, last: dict) -> None:
+        """Send the service's own state each time it changes (a thread of the service)."""
+        while not self._stop.wait(PUSH_SECONDS):
+            live = live_state(app)
+            if live == last:
+                continue
+            try:
+                self._updates.send(live)
+            except OSError:  # the listener is gone (it logged why); the service goes on without it
+                log.warning("the status listener (pid %s) has ended: exit code %s", self.pid, self.process.exitcode)
+                return
+            last = live
+
+    def close(self) -> None:
+        self._stop.set()
+        self._updates.close()  # the listener reads EOF and exits
+        self.process.join(timeout=5)
+        if self.process.is_alive():
+            self.process.terminate()
+
+
+def start(app: Any, host: str, port: int) -> Listener:
+    """Serve `app`'s status reads on host:port from a process of its own (spawned: none of the
+    service's threads, locks or cluster inherited). The port is bound here, before the
+    service starts: a busy port fails the start, and a request that comes before the
+    listener's interpreter is up waits in the backlog instead of being refused."""
+    family = socket.AF_INET6 if ":" in host else socket.AF_INET
+    sock = socket.create_server((host, port), family=family, backlog=2048)
+    ctx = multiprocessing.get_context("spawn")
+    theirs, ours = ctx.Pipe(duplex=False)
+    live = live_state(app)
+    process = ctx.Process(target=serve, name="pgt-status-listener", daemon=True,
+                          args=(app.state.settings, sock, theirs, os.getpid(), bool(app.state.start_orchestrator), live))
+    process.start()
+    sock.close()  # the listener has its own copy; this process never accepts on it
+    theirs.close()
+    listener = Listener(process, ours)
+    threading.Thread(target=listener.push, args=(app, live), name="pgt-status-push", daemon=True).start()
+    return listener

@@ -15,7 +15,7 @@ from worker.study import Study
 from .. import limits
 from ..deps import (Auth, FastLaneDep, KernelsDep, OrchestratorDep, RegistryDep, SettingsDep, forget_record,
                     record_or_404, unprocessable)
-from ..kernels import KernelWarmup
+from ..kernels import KernelState
 from ..registry import CANCELLED, DONE, FAILED, QUEUED, RUNNING, STATES, StudyRecord
 from ..schemas import StudyList, StudyPublic, StudyStatus
 
@@ -29,7 +29,7 @@ class Submission(BaseModel):
     priority: int = Field(default=0, ge=-1000, le=1000, description="higher runs first")
 
 
-def described(rec: StudyRecord, kernels: KernelWarmup) -> dict:
+def described(rec: StudyRecord, kernels: KernelState) -> dict:
     """The record with what the study is waiting for: a study with nothing done yet while
     the kernels compile says so, with the compilation's step, instead of a silent 0 %."""
     out = rec.as_dict()
@@ -103,7 +103,7 @@ async def list_studies(registry: RegistryDep, kernels: KernelsDep, lane: FastLan
     return await lane.run(read)
 
 
-def _status(registry, kernels: KernelWarmup, study_id: str) -> dict:
+def _status(registry, kernels: KernelState, study_id: str) -> dict:
     rec = record_or_404(registry, study_id)
     out = described(rec, kernels)
     try:  # the page's scan slider; a registry row from an older spec version may not validate
