@@ -11,10 +11,15 @@ service's port; a thread of this process, sharing its GIL with the clients, for 
   3. while --concurrency clients ask for one PNG that is cached,
   4. the same with If-None-Match (what a browser does with the ETag): 304s.
 Bounded: at most --requests PNG requests (distinct) / --cached-requests (cached) and --seconds
-of load per phase; it stops by itself. Prints p50/p99 of each and the p99 ratio to idle;
-goal: status p99 under load within 10x of idle, no errors.
+/ --cached-seconds of load per phase, idle sampled for --idle-seconds; it stops by itself.
+Prints p50/p99 of each, with its sample count, and the p99 ratio to idle; goal: status p99
+under load within 10x of idle, no errors. The phases are bounded in seconds rather than in
+requests so that every p99 rests on hundreds of samples (~70 a second): 100 idle samples
+made the idle p99 their maximum, and 2,000 cached requests (3 s at ~650/s) gave ~120
+samples, whose p99 is the second-worst.
 
     .venv/bin/python bench/load.py [--concurrency 40] [--requests 200] [--cached-requests 20000] [--seconds 60]
+        [--cached-seconds 60] [--idle-seconds 10]
 """
 
 from __future__ import annotations
@@ -22,6 +27,7 @@ from __future__ import annotations
 import argparse
 import itertools
 import multiprocessing
+import os
 import threading
 import time
 
@@ -157,8 +163,11 @@ def main() -> int:
     ap.add_argument("--requests", type=int, default=200, help="distinct PNG requests at most")
     ap.add_argument("--cached-requests", type=int, default=20000, help="cached PNG requests at most")
     ap.add_argument("--seconds", type=float, default=60, help="each load phase at most")
-    ap.add_argument("--idle", type=int, default=300, help="status requests idle")
+    ap.add_argument("--cached-seconds", type=float, default=None, help="each cached phase at most (default: --seconds)")
+    ap.add_argument("--idle", type=int, default=100_000, help="status requests idle at most")
+    ap.add_argument("--idle-seconds", type=float, default=10, help="how long status is sampled idle")
     args = ap.parse_args()
+    cached_seconds = args.seconds if args.cached_seconds is None else args.cached_seconds
     status_port = free_port()
     status_url = f"http://127.0.0.1:{status_port}"
     with running_service("pgt-load-", {"PGT_STATUS_PORT": str(status_port)}) as (_, url):
@@ -167,16 +176,22 @@ def main() -> int:
             cached = {"value": 4.4, "format": "png", "dpi": 150}
             assert http.get(f"/studies/{sid}/basin", params=cached).status_code == 200  # pool warm, PNG cached
             etag = http.get(f"/studies/{sid}/basin", params=cached).headers.get("etag")
-        idle, idle_err = Monitor(status_url, sid, limit=args.idle).finish(stop=False, seconds=args.idle)
-        idle_main, idle_main_err = Monitor(url, sid, limit=args.idle).finish(stop=False, seconds=args.idle)
+        # both ports sampled at once, as under load: each monitor's interpreter started first
+        monitor, main_monitor = Monitor(status_url, sid, limit=args.idle), Monitor(url, sid, limit=args.idle)
+        time.sleep(3)
+        t0 = time.monotonic()
+        time.sleep(args.idle_seconds)
+        end = time.monotonic()
+        idle, idle_err = monitor.finish(t0, end)
+        idle_main, idle_main_err = main_monitor.finish(t0, end)
         idle_err += idle_main_err
 
         fresh = itertools.product(range(50, 601), VALUES)  # 1653 (dpi, value) pairs: never the same PNG twice
         distinct = _phase(url, status_url, sid, args.concurrency, args.requests, args.seconds,
                           lambda: dict(zip(("dpi", "value"), next(fresh)), format="png"))
-        same = _phase(url, status_url, sid, args.concurrency, args.cached_requests, args.seconds, lambda: cached)
+        same = _phase(url, status_url, sid, args.concurrency, args.cached_requests, cached_seconds, lambda: cached)
         # what a browser or an HTTP cache does with the ETag: asks again with If-None-Match, gets 304
-        revalidated = _phase(url, status_url, sid, args.concurrency, args.cached_requests, args.seconds, lambda: cached,
+        revalidated = _phase(url, status_url, sid, args.concurrency, args.cached_requests, cached_seconds, lambda: cached,
                              headers={"If-None-Match": etag} if etag else None)
         with httpx.Client(base_url=url, timeout=30) as http:
             health = http.get("/health").status_code
@@ -186,6 +201,7 @@ def main() -> int:
                   (f"{args.concurrency} clients, If-None-Match", revalidated))
         print("status sampled by a monitor process of its own on the status listener (PGT_STATUS_PORT):")
         print(f"status idle:                      p50 {_pct(idle, 0.5):7.1f} ms  p99 {_pct(idle, 0.99):7.1f} ms  "
+              f"max {_pct(idle, 1.0):7.1f} ms  "
               f"({len(idle)} requests, {len(idle_err)} errors; on the service's port p50 {_pct(idle_main, 0.5):.1f}"
               f" ms p99 {_pct(idle_main, 0.99):.1f} ms)")
         for name, ph in phases:
@@ -198,7 +214,7 @@ def main() -> int:
                   f"{_pct(ph['main'], 0.99):.1f} ms ({len(ph['main'])}; p99 {_pct(ph['main'], 0.99) / base_main:.1f}x its idle)")
             print(f"  status sampled by a thread of the load process (its GIL shared with the clients): "
                   f"p50 {_pct(ph['local'], 0.5):.1f} ms p99 {_pct(ph['local'], 0.99):.1f} ms ({len(ph['local'])})")
-        print(f"health after load: {health}")
+        print(f"health after load: {health}; load average {' '.join(f'{x:.1f}' for x in os.getloadavg())}")
         errors = len(idle_err) + sum(len(ph["errors"]) for _, ph in phases) \
             + sum(n for _, ph in phases for c, n in ph["codes"].items() if c not in (200, 304, 503))
         ok = distinct["codes"].get(200, 0) > 0 and same["codes"].get(200, 0) > 0 \

@@ -187,3 +187,38 @@ def test_a_sigkilled_service_leaves_no_process_behind(tmp_path):
         assert not alive, [described[p.pid] for p in alive]
     finally:
         svc.stop()
+
+
+def _listening_on(root: psutil.Process, port: int) -> psutil.Process | None:
+    """The process of `root`'s tree that listens on 127.0.0.1:`port`."""
+    for p in [root, *root.children(recursive=True)]:
+        try:
+            if any(c.status == psutil.CONN_LISTEN and c.laddr.port == port for c in p.net_connections("tcp")):
+                return p
+        except (psutil.NoSuchProcess, psutil.AccessDenied):
+            continue
+    return None
+
+
+@pytest.mark.slow
+def test_the_status_listener_is_a_process_of_its_own_that_ends_with_a_sigkilled_service(tmp_path):
+    """PGT_STATUS_PORT is served by a child process (its own GIL: status never waits for the
+    service's event loop), with the service's token rules; a SIGKILL to the service's main
+    PID alone ends it too (worker/run/lifeline.py), checked by its PID."""
+    status_port = free_port()
+    svc = Service(tmp_path, {"PGT_STATUS_PORT": str(status_port), "PGT_API_TOKEN": STRONG}).start(ready=False)
+    try:
+        main = psutil.Process(svc.proc.pid)
+        listener = wait_for(lambda: _listening_on(main, status_port), 60, "a process listening on the status port")
+        assert listener.pid != main.pid and listener.ppid() == main.pid
+        assert _listening_on(main, svc.port).pid == main.pid  # the service's own port stays with it
+        status_url = f"http://127.0.0.1:{status_port}"
+        assert httpx.get(f"{status_url}/studies", timeout=30).status_code == 401  # the same token rules
+        assert httpx.get(f"{status_url}/studies", timeout=30,
+                         headers={"Authorization": f"Bearer {STRONG}"}).json()["total"] == 0
+        os.kill(main.pid, signal.SIGKILL)
+        svc.proc.wait(timeout=30)
+        gone, alive = psutil.wait_procs([listener], timeout=10)
+        assert not alive, f"the status listener (pid {listener.pid}) outlived the service"
+    finally:
+        svc.stop()

@@ -167,6 +167,57 @@ def test_the_status_listener_answers_status_and_nothing_expensive(svc):
         assert http.post("/studies", json={"spec": SMALL_SPEC}).status_code == 404
 
 
+
+# a study that runs for a while on the two workers (8 blocks, 5x the transient of SMALL)
+LONGER = {**SMALL_SPEC, "scan": {"name": "omega", "values": [3.9, 3.8, 3.7, 3.6]},
+          "integration": {**SMALL_SPEC["integration"], "n_transient": 300}}
+
+
+def _timeless(status: dict) -> dict:
+    """A status without what changes from one instant to the next: the progress the
+    orchestrator writes (compared apart), a stale lease's age, the compilation's elapsed time."""
+    out = {k: v for k, v in status.items() if k != "progress"}
+    if "stale" in out:
+        out["stale"] = {k: v for k, v in out["stale"].items() if k != "seconds"}
+    if "kernels" in out:
+        out["kernels"] = {k: v for k, v in out["kernels"].items() if k != "elapsed_seconds"}
+    return out
+
+
+def test_the_status_listener_shows_what_the_service_shows_running_and_done(svc):
+    """The listener is a process of its own that reads the registry itself: status and list
+    on both ports are the same for a running study and a finished one. Each listener answer
+    is taken between two of the service's: it equals one of them but for the progress, which
+    lies between theirs."""
+    client = Client(svc.url)
+    sid = client.submit(LONGER)
+    status_url = f"http://127.0.0.1:{svc.env['PGT_STATUS_PORT']}"
+    seen: set[str] = set()
+    with httpx.Client(base_url=svc.url, timeout=30) as main, httpx.Client(base_url=status_url, timeout=30) as side:
+        for _ in range(1200):  # bounded: ~4 min at most
+            before = main.get(f"/studies/{sid}").json()
+            there = side.get(f"/studies/{sid}").json()
+            after = main.get(f"/studies/{sid}").json()
+            assert _timeless(there) in (_timeless(before), _timeless(after)), (before, there, after)
+            cells = [s["progress"]["cells_done"] for s in (before, there, after)]
+            assert cells == sorted(cells), cells
+            if there["state"] == "running" and there["progress"]["cells_done"]:
+                seen.add("computing")
+            lists = main.get("/studies").json(), side.get("/studies").json(), main.get("/studies").json()
+            items = [{i["id"]: _timeless(i) for i in listed["items"]} for listed in lists]
+            assert lists[1]["total"] in (lists[0]["total"], lists[2]["total"])
+            assert items[1][sid] in (items[0][sid], items[2][sid])
+            if before["state"] == after["state"] == "done":
+                break
+            time.sleep(0.2)
+        assert after["state"] == "done", after
+        assert "computing" in seen, "the study was never seen running with progress: make it longer"
+        # finished: nothing changes any more, every field is the same (progress included)
+        assert side.get(f"/studies/{sid}").json() == main.get(f"/studies/{sid}").json()
+        assert side.get("/studies").json() == main.get("/studies").json()
+        ready = [r.json() for r in (main.get("/ready"), side.get("/ready"))]
+        assert _timeless(ready[1]) == _timeless(ready[0])
+
 # -- 3. verify sees every damage, and resume repairs it ----------------------------------------------
 def _truncate_root(store: Path) -> None:
     meta = store / "zarr.json"
