@@ -1,16 +1,32 @@
 """The status listener: status, list, health and ready on a port of their own
-(PGT_STATUS_PORT), served by an event loop on a thread of its own, for monitors and
-operators (like a management port).
+(PGT_STATUS_PORT), served by a process of its own, for monitors and operators (like a
+management port).
 
-Why: on the service's port every request passes through one event loop, first come first
-served. Forty clients looping on one cached figure keep ~40 requests ahead of any status
-request, at every pass it takes through the loop (parse, routing, the registry read's
-hand-back, the answer): status p50 13-15 ms and p99 ~100 ms against an idle p99 of 11 ms
-(bench/load.py, cProfile of the loop: what is left is uvicorn's own parsing and socket
-writes, ~0.5 ms a request on this machine). Here status waits for no figure: only for the
-GIL, which the main loop hands over within the switch interval (service.__main__ sets it
-to 1 ms). The same app answers (the same registry, fast lane and auth); everything but
-those four reads is 404 here, so that nothing expensive can queue on this port either.
+Why a port: on the service's port every request passes through one event loop, first come
+first served. Forty clients looping on one cached figure keep ~40 requests ahead of any status
+request at every pass it takes through the loop (parse, routing, the registry read's
+hand-back, the answer: ~0.5 ms a request on this machine, uvicorn's own parsing and writes).
+Why a process: a listener on a thread of the service (its own event loop, as before) waited
+for no figure, but for the GIL, which a loop answering ~650 requests a second hands over at
+the switch interval only. On a quiet machine the project's CI measured status p99 188.7 ms
+under the cached figure against an idle p99 of 8.2 ms (23x; If-None-Match 113 ms, 13.8x;
+bench/load.py, 2026-12-21). In a process of its own status waits for neither: what is left is
+the CPU, which on 2 cores it shares with the service, the clients and the monitors. Measured
+here the same evening on the 2 shared cores at load average 4-19 (other jobs): idle p99
+15-24 ms, under the cached figure 50-113 ms (3.3-4.6x), If-None-Match 55-94 ms (3.0-4.6x),
+~500 samples a phase; a machine that busy answers 250-400 figures a second, and the thread
+gave 2.2x there too: the quiet-machine case is CI's (docs/performance.md, "Status under load").
+
+The same answers: the listener runs the service's own routes (service.routes.studies and
+.system) with the same Settings (registry, token, data root) and reads the registry itself;
+progress, ETA, lease and state are there (the orchestrator writes them at every renewal).
+What only the service knows (the kernels' compilation, the scheduler as the orchestrator last
+saw it, the dashboard link) it sends over a pipe whenever it changes (PUSH_SECONDS).
+Everything but those four reads is 404 here, so that nothing expensive can queue on this
+port. The listener ends with the service however it ends: it watches the service's PID
+(worker/run/lifeline.py) and exits at the end of its pipe. Spawned, not forked: none of the
+service's threads, locks or cluster come with it; its cost is an interpreter with the
+routes' imports (~270 MB resident).
 """
 
 from __future__ import annotations
