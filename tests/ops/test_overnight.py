@@ -184,7 +184,7 @@ def _timeless(status: dict) -> dict:
     return out
 
 
-@pytest.mark.slow  # a study of 20-55 s on 2 cores, watched on both ports: `make test-slow`
+@pytest.mark.slow  # a study watched on both ports, 55 s at load average 12: `make test-slow`
 def test_the_status_listener_shows_what_the_service_shows_running_and_done(svc):
     """The listener is a process of its own that reads the registry itself: status and list
     on both ports are the same for a running study and a finished one. Each listener answer
