@@ -20,7 +20,7 @@ from .continuation import KIND_MARKERS, Y_RANGES, branch_limits, continued_branc
 from .maps import (LONG_PERIOD, MAP_CLASS_COLORS, MAP_CLASS_NAMES, PERIOD_COLORS, MapPanel, draw_map, parameter_map,
                    response_class_color)
 from .style import (FORMATS, MOTION, MOTION_COLOR, PALETTE, RESERVED, UNLABELLED, Axis, MaxNLocator, Output,
-                    PanelError, branch_color, figure, hex_rgb, margins, marker_keys, panels, place_legend, plt,
+                    PanelError, branch_color, figure, hex_rgb, log_ticks, margins, marker_keys, panels, place_legend, plt,
                     response_name, set_heading, share, title, to_rgb)
 from .trajectories import TRAJECTORY_PANELS, trajectory
 from .transients import SURVIVAL_PANELS, lifetime, survival
@@ -28,7 +28,7 @@ from .transients import SURVIVAL_PANELS, lifetime, survival
 __all__ = [
     # style: colours, legends' words, Output, Axis
     "FORMATS", "MOTION", "MOTION_COLOR", "PALETTE", "RESERVED", "UNLABELLED", "Axis", "Output", "PanelError",
-    "branch_color", "figure", "hex_rgb", "margins", "marker_keys", "panels", "place_legend", "response_name",
+    "branch_color", "figure", "hex_rgb", "log_ticks", "margins", "marker_keys", "panels", "place_legend", "response_name",
     "set_heading", "share", "title",
     # the figures and their tables
     "basin", "color_of_label", "legend_name", "samples", "transient_legend",

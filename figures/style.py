@@ -21,7 +21,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.colors import to_rgb  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
-from matplotlib.ticker import MaxNLocator  # noqa: E402
+from matplotlib.ticker import FuncFormatter, LogLocator, MaxNLocator, NullFormatter  # noqa: E402
 
 from pgtcore.errors import FieldError  # noqa: E402
 from pgtcore.vocabulary import (LABEL_DISPLAY, MOTION_NAMES, NOT_COMPUTED_LABEL, TRANSIENT_LABEL,  # noqa: E402
@@ -148,10 +148,34 @@ def share(fraction: float) -> str:
 
 
 def _ticks(ax) -> None:
-    # at most ~6 labels an axis (4 on a narrow one), so that they never collide
+    # at most ~6 labels an axis (4 on a narrow one), so that they never collide; a log axis
+    # keeps a log locator (MaxNLocator on one gave linear ticks whose labels overlapped)
     narrow = ax.figure.get_figwidth() < 5
-    ax.xaxis.set_major_locator(MaxNLocator(4 if narrow else 6))
-    ax.yaxis.set_major_locator(MaxNLocator(6))
+    for a, most in ((ax.xaxis, 4 if narrow else 6), (ax.yaxis, 6)):
+        if a.get_scale() == "log":
+            log_ticks(a)
+        else:
+            a.set_major_locator(MaxNLocator(most))
+
+
+def _plain(v: float, _pos: object = None) -> str:
+    return f"{v:g}"
+
+
+def log_ticks(axis) -> None:
+    """A log axis readable at any span: labels at 1, 2, 5 x 10^k where the axis spans under
+    two decades (else at the decades only, thinned to at most 6), written as plain numbers
+    (0.02, not 2 x 10^-2), and no labels on the minor ticks (matplotlib's minor labels on a
+    short log axis were what overlapped or vanished)."""
+    lo, hi = sorted(axis.get_view_interval())
+    decades = np.log10(hi / lo) if lo > 0 and hi > 0 else 10.0
+    subs: tuple[float, ...] = (1.0, 2.0, 5.0) if decades < 2 else (1.0,)
+    if decades < 0.6:  # under a factor 4: 1, 2, 5 would leave one label or none
+        subs = tuple(float(k) for k in range(1, 10))
+    axis.set_major_locator(LogLocator(base=10, subs=subs, numticks=7))
+    axis.set_major_formatter(FuncFormatter(_plain))
+    axis.set_minor_locator(LogLocator(base=10, subs=tuple(range(2, 10)), numticks=12))
+    axis.set_minor_formatter(NullFormatter())
 
 
 def place_legend(ax, out: Output, **kw) -> None:

@@ -4,20 +4,23 @@ from __future__ import annotations
 
 import numpy as np
 from matplotlib.colors import ListedColormap
+from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 from matplotlib.ticker import MaxNLocator
 
-from .style import PALETTE, Axis, Output, _axis, _save, _ticks, figure, margins, panels, set_heading
+from .style import PALETTE, Axis, Output, _axis, _save, _ticks, figure, log_ticks, margins, panels, set_heading
 
 
 SURVIVAL_PANELS = ("curves", "rates")
 
 
 def survival(times: np.ndarray, curves: np.ndarray, scan: np.ndarray, kappa: np.ndarray, start: float,
-             scan_axis: "Axis | str", heading: str, out: Output = Output(), most: int = 6) -> bytes:
+             scan_axis: "Axis | str", heading: str, out: Output = Output(), most: int = 6,
+             kappa_err: np.ndarray | None = None) -> bytes:
     """Survival curves S(t) (share of cells not yet captured) on a log axis, one per scan
     value (at most `most`, evenly chosen among those with cells left after `start`), each
-    with its fit S(start) exp(-kappa (t - start)) dashed; the scan values' kappa on the right."""
+    with its fit S(start) exp(-kappa (t - start)) dashed; the scan values' kappa on the right,
+    with +-1 standard error bars (`kappa_err`; it is ~10 %, a point alone would overstate it)."""
     sa = _axis(scan_axis)
     names = panels(SURVIVAL_PANELS, out)
     fig, axes = figure(out, (8.6 if len(names) == 2 else 5, 3.8), 1, len(names), squeeze=False,
@@ -43,16 +46,26 @@ def survival(times: np.ndarray, curves: np.ndarray, scan: np.ndarray, kappa: np.
         left.set_xlabel("t (periods)")
         left.set_ylabel("share of cells not yet captured, S(t)")
         if len(shown):
-            left.legend(frameon=False, loc="lower left", fontsize=7)
+            # the fits are one meaning, so one entry (not one per curve, not none)
+            fit = Line2D([], [], ls="--", lw=0.9, color="0.3", label="fit S(t0) exp(-kappa (t - t0))")
+            left.legend(handles=[*left.get_legend_handles_labels()[0], fit], frameon=False, loc="lower left",
+                        fontsize=7)
         _ticks(left)
     if "rates" in panel:
         right = panel["rates"]
         ok = np.isfinite(kappa) & (kappa > 0)
-        right.semilogy(sa(scan[ok]), kappa[ok], "o", ms=3.5, color="#332288")
+        err = None if kappa_err is None else np.nan_to_num(np.asarray(kappa_err, dtype=float)[ok])
+        if err is not None:  # a bar below zero would be cut by the log axis: at most to kappa / 10
+            err = np.vstack([np.minimum(err, 0.9 * kappa[ok]), err])
+        right.errorbar(sa(scan[ok]), kappa[ok], yerr=err, fmt="o", ms=3.5, color="#332288", capsize=2.5,
+                       elinewidth=0.8, label="kappa +- 1 s.e." if err is not None else "kappa")
+        right.set_yscale("log")
         right.set_xlabel(sa.label)
         right.set_ylabel("escape rate kappa (1/period)")
         margins(right, sa(scan))
         right.xaxis.set_major_locator(MaxNLocator(5))
+        if ok.any():
+            log_ticks(right.yaxis)
     set_heading(fig, heading, out, suptitle=True)
     return _save(fig, out)
 

@@ -186,7 +186,8 @@ def survival_plot(store: str, spec: dict, out: plots.Output) -> bytes:
     scan = spec["scan"]["name"]
     return plots.survival(curves["survival_time"].values, curves.values, rates[scan].to_numpy(),
                           rates.escape_rate.to_numpy(), float(curves.attrs["start"]), axis(spec, scan, out),
-                          _heading(spec, "survival of the chaotic transients and escape rates"), out)
+                          _heading(spec, "survival of the chaotic transients and escape rates"), out,
+                          kappa_err=rates.escape_rate_err.to_numpy() if "escape_rate_err" in rates else None)
 
 
 def lifetime_plot(store: str, spec: dict, value: float, out: plots.Output) -> bytes:
@@ -337,15 +338,16 @@ def _continuation_arrays(store: str) -> dict:
     return out
 
 
-def continuation_plot(store: str, spec: dict, view: str, fmt: str, dpi: int, y_range: str = "branches") -> bytes:
+def continuation_plot(store: str, spec: dict, view: str, out: plots.Output, y_range: str = "branches") -> bytes:
     scan, _, _, _ = _names(spec)
     oc = _continuation_arrays(store)
     if view == "curves":
-        return plots.continued_curves(oc, scan, _heading(spec, "two-parameter curves"), fmt, dpi)
+        return plots.continued_curves(oc, axis(spec, scan, out), _heading(spec, "two-parameter curves"), out)
     data = queries.coloured_bifurcation(store, "x_s1")
-    return plots.continued_branches(data["scan"], data["value"], oc, scan,
-                                    _heading(spec, "continued branches on the bifurcation diagram"), fmt, dpi,
-                                    y_range)
+    x = axis(spec, "x_s1", out)
+    return plots.continued_branches(data["scan"], data["value"], oc, axis(spec, scan, out),
+                                    _heading(spec, "continued branches on the bifurcation diagram"), out, y_range,
+                                    coord_axis=plots.Axis(x.label + " at t = kT", x.factor))
 
 
 def compare_plot(stores: dict[str, str], specs: dict[str, dict], what: str, value: float | None, coord: str,

@@ -555,7 +555,7 @@ async def parameter_map(study_id: str, request: Request, registry: RegistryDep, 
 @router.get("/orbit-continuation", summary="Continued periodic-orbit branches (stable and unstable), their located "
             "bifurcations and two-parameter curves (spec orbit_continuation)")
 async def orbit_continuation(study_id: str, request: Request, registry: RegistryDep, settings: SettingsDep, renderer: RendererDep,
-                             view: Annotated[str, Query(pattern="^(branches|curves)$", description="a figure's view: "
+                             pub: Publication, view: Annotated[str, Query(pattern="^(branches|curves)$", description="a figure's view: "
                                              "branches (on the grid's bifurcation diagram, with multipliers) or "
                                              "curves (two-parameter)")] = "branches",
                              y_range: Annotated[str, Query(pattern="^(branches|grid)$", description="view=branches: "
@@ -579,9 +579,10 @@ async def orbit_continuation(study_id: str, request: Request, registry: Registry
                                 f"{ds.attrs.get('reason') or 'none was found'}")
 
     if format in plots.FORMATS:
-        return await _figure(request, renderer, registry, settings, study_id, ("orbit-continuation", view, y_range, dpi),
-                             format, lambda spec: f"orbit-continuation-{view}", render.continuation_plot, view, format,
-                             dpi, y_range, check=drawable)
+        return await _figure(request, renderer, registry, settings, study_id,
+                             ("orbit-continuation", view, y_range, *figure_key(format, dpi, pub)), format,
+                             lambda spec: f"orbit-continuation-{view}", render.continuation_plot, view,
+                             output(format, dpi, pub), y_range, check=drawable)
     store, spec = await run_in_threadpool(_context, registry, settings, study_id)
     check(spec)
     if format == "netcdf":
