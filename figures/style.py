@@ -11,6 +11,7 @@ not converged (undetermined) and not computed have reserved colours outside it.
 from __future__ import annotations
 
 import io
+import textwrap
 from dataclasses import dataclass
 
 import matplotlib
@@ -99,8 +100,14 @@ def figure(out: Output, size: tuple[float, float], *args, **kw):
 def set_heading(target, text: str, out: Output, suptitle: bool = False) -> None:
     if not out.title or not text:
         return
+    size = (out.font_size or 9) + 0.5
+    fig = target if suptitle else target.figure
+    # wrapped to the figure's width: at 85 mm a one-line title ran past both edges and was cut
+    # (an average glyph is ~0.6 em wide; a title over the axes has ~85 % of the width)
+    chars = max(int(0.85 * fig.get_figwidth() * 72 / (0.6 * size)), 20)
+    text = "\n".join(textwrap.fill(line, chars) for line in text.split("\n"))
     if suptitle:
-        target.suptitle(text, fontsize=(out.font_size or 9) + 0.5)
+        target.suptitle(text, fontsize=size)
     else:
         target.set_title(text)
 
@@ -181,8 +188,13 @@ def log_ticks(axis) -> None:
 def place_legend(ax, out: Output, **kw) -> None:
     """The legend right of the axes, or below them on a narrow (journal-column) figure,
     where beside them it would leave the data no room."""
-    if ax.figure.get_figwidth() < 5:
-        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=1, frameon=False, **kw)
+    fig = ax.figure
+    if fig.get_figwidth() < 5:
+        legend = ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=1, frameon=False, **kw)
+        if out.height is None:  # the height the legend below takes, added: else it squeezed the axes to a strip
+            rows = len(legend.get_texts()) + (1 if kw.get("title") else 0)
+            pt = (out.font_size - 1.5 if out.font_size else plt.rcParams["legend.fontsize"])
+            fig.set_size_inches(fig.get_figwidth(), fig.get_figheight() + rows * 1.35 * max(pt, 4) / 72 + 0.3)
     else:
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1), frameon=False, **kw)
 

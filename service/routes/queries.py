@@ -68,7 +68,20 @@ def inches(value: str | None, field: str) -> float | None:
     return size
 
 
-def publication(width: Size = None, height: Size = None,
+def _without_physical(request: Request, registry) -> list[str]:
+    """The studies of this figure request whose spec has no physical section (a study route's
+    path names one, /compare's `studies` several; an unknown one is left to the route's 404)."""
+    sid = request.path_params.get("study_id")
+    ids = [sid] if sid else (request.query_params.get("studies") or "").split(",")
+    missing = []
+    for i in filter(None, ids):
+        rec = registry.get(i)
+        if rec is not None and not (rec.spec or {}).get("physical"):
+            missing.append(i)
+    return missing
+
+
+def publication(request: Request, registry: RegistryDep, width: Size = None, height: Size = None,
                 font_size: Annotated[float | None, Query(ge=4, le=30, description="font size in points (default "
                                                          "9); legends and ticks a little smaller")] = None,
                 title: Annotated[bool, Query(description="the figure's title (off for a paper's own caption)")]
@@ -76,12 +89,21 @@ def publication(width: Size = None, height: Size = None,
                 panel: Annotated[str | None, Query(max_length=32, pattern="^[a-z_]+$", description="one panel of "
                                                    "a multi-panel figure: trajectory phase|time|spectrum|transient, "
                                                    "dsr dsr|dir|bdir, escape-rates curves|rates")] = None,
-                units: Annotated[str, Query(pattern="^(physical|dimensionless)$", description="physical: axes in "
+                units: Annotated[str | None, Query(pattern="^(physical|dimensionless)$", description="physical: axes in "
                                             "um, mm/s, Hz, N where the spec's physical section gives the scales; "
-                                            "dimensionless: the model's own (x_s1 / D0)")] = "physical") -> dict:
-    """The publication options of every figure (format and dpi are each route's own)."""
+                                            "dimensionless: the model's own (x_s1 / D0); default: physical "
+                                            "where the spec has a physical section, else dimensionless")]
+                = None) -> dict:
+    """The publication options of every figure (format and dpi are each route's own).
+    units=physical asked for by name of a study without a physical section is a 422 at
+    `units`: the figure would silently be dimensionless, not what was asked for."""
+    if units == "physical":
+        missing = _without_physical(request, registry)
+        if missing:
+            raise unprocessable(["query", "units"], f"units=physical, but {', '.join(missing)} has no physical "
+                                "section in its spec (its scales D0, w_n): add one, or units=dimensionless")
     return {"width": inches(width, "width"), "height": inches(height, "height"), "font_size": font_size,
-            "title": title, "panel": panel, "physical": units == "physical"}
+            "title": title, "panel": panel, "physical": units != "dimensionless"}
 
 
 Publication = Annotated[dict, Depends(publication)]
