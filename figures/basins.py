@@ -73,17 +73,18 @@ def color_of_label(label: int, by_label: dict[int, dict]) -> str:
 
 def transient_legend(fates: list[dict]) -> str:
     """The legend entry of the cells past their horizon: where their sets' escapes lead, with
-    the 95 % intervals, e.g. `past horizon, fate of 26 exits: P1 100 % (87-100)`."""
+    the 95 % intervals, e.g. `transient chaotic set, fate of 26 exits: P1 100 % (87-100)` (the
+    catalogue's name first, as in the fractions' and bifurcation diagrams' legends)."""
     sets = [f for f in fates if f.get("attractor", -1) < 0]
     if not sets:
-        return "past the predictability horizon"
+        return RESERVED[TRANSIENT_LABEL][0]
     parts = []
     for f in sets[:2]:
         exits = sorted(f["exits"], key=lambda e: -e["share"])[:2]
         told = ", ".join(f"{e['name']} {100 * e['share']:.0f} % ({100 * e['low']:.0f}-{100 * e['high']:.0f})"
                          for e in exits) or "none seen"
         parts.append(f"fate of {f['escapes']} exits: {told}")
-    return "past horizon, " + "; ".join(parts)
+    return "transient chaotic set, " + "; ".join(parts)
 
 
 def legend_name(label: int, a: dict | None) -> str:

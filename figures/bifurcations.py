@@ -10,7 +10,7 @@ from matplotlib.ticker import MaxNLocator
 
 from pgtcore.vocabulary import Motion
 
-from .style import (MOTION, MOTION_COLOR, Axis, Output, _axis, _save, _ticks, branch_color, figure, margins,
+from .style import (MOTION, MOTION_COLOR, RESERVED, Axis, Output, _axis, _save, _ticks, branch_color, figure, margins,
                     marker_keys, place_legend, response_name, set_heading)
 
 
@@ -50,7 +50,9 @@ def bifurcation(scan: np.ndarray, attractors: list[dict], scan_axis: "Axis | str
             first.setdefault(int(a["branch"]), a)
         shown = sorted(first)[:16]
         handles = [Patch(facecolor=branch_color(b), edgecolor="0.4",
-                         label=(f"branch {b}: {response_name(first[b])}" if b >= 0 else "unlabelled")
+                         # a reserved label by its catalogue name (a transient chaotic set, not "unlabelled")
+                         label=(f"branch {b}: {response_name(first[b])}" if b >= 0 else
+                                RESERVED.get(b, ("unlabelled",))[0])
                          + ("" if b < 0 else f" (from {first[b]['scan']:g})")) for b in shown]
         if len(first) > len(shown):
             handles.append(Patch(facecolor="white", edgecolor="white", label=f"... {len(first) - len(shown)} more"))

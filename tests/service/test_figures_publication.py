@@ -154,3 +154,22 @@ def test_units_physical_without_a_physical_section_is_a_422_at_units():
     assert ask("physical", {"study_id": "b"})["physical"] is True
     assert ask(None, {"study_id": "a"})["physical"] is True  # the default: physical where it can be
     assert ask("dimensionless", {"study_id": "a"})["physical"] is False
+
+
+def test_a_transient_chaotic_set_is_named_and_coloured_as_the_catalogue_says(drawn):
+    kept = drawn(figures.bifurcations)
+    s = np.linspace(1, 2, 5)
+    att = [{"scan": v, "branch": 0, "motion": 1, "period": 1, "points": np.array([0.5])} for v in s] + \
+          [{"scan": v, "branch": figures.TRANSIENT_LABEL, "motion": 3, "period": 0,
+            "points": np.linspace(-0.2, 0.2, 9)} for v in s]
+    figures.bifurcation(s, att, "omega", "x_s1", "h")
+    legend = kept[0].axes[0].get_legend()
+    entries = {t.get_text(): h.get_facecolor() for t, h in zip(legend.get_texts(), legend.legend_handles)
+               if hasattr(h, "get_facecolor")}  # the colour patches (the marker keys are lines)
+    name, color = figures.RESERVED[figures.TRANSIENT_LABEL]
+    assert name.startswith("transient chaotic set") and name in entries and "unlabelled" not in entries
+    assert figures.to_rgb(color) == pytest.approx(entries[name][:3])
+    assert color != figures.branch_color(0)  # not the P1 branch's colour
+    assert figures.transient_legend([]).startswith("transient chaotic set")
+    assert figures.transient_legend([{"attractor": -1, "escapes": 26, "exits": [
+        {"name": "P1", "share": 1.0, "low": 0.87, "high": 1.0}]}]).startswith("transient chaotic set, fate of 26")
