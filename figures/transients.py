@@ -23,8 +23,13 @@ def survival(times: np.ndarray, curves: np.ndarray, scan: np.ndarray, kappa: np.
     with +-1 standard error bars (`kappa_err`; it is ~10 %, a point alone would overstate it)."""
     sa = _axis(scan_axis)
     names = panels(SURVIVAL_PANELS, out)
-    fig, axes = figure(out, (8.6 if len(names) == 2 else 5, 3.8), 1, len(names), squeeze=False,
-                       gridspec_kw={"width_ratios": [1.5, 1][: len(names)] if len(names) == 2 else [1]})
+    if len(names) == 2 and out.width is not None and out.width < 5:
+        # a journal column: the panels one above the other (side by side each was too narrow to read)
+        fig, axes = figure(out, (5, 7.2), 2, 1, squeeze=False)
+        axes = axes.T
+    else:
+        fig, axes = figure(out, (8.6 if len(names) == 2 else 5, 3.8), 1, len(names), squeeze=False,
+                           gridspec_kw={"width_ratios": [1.5, 1][: len(names)] if len(names) == 2 else [1]})
     panel = dict(zip(names, axes[0]))
     i0 = int(np.searchsorted(times, start))
     if "curves" in panel:

@@ -173,3 +173,13 @@ def test_a_transient_chaotic_set_is_named_and_coloured_as_the_catalogue_says(dra
     assert figures.transient_legend([]).startswith("transient chaotic set")
     assert figures.transient_legend([{"attractor": -1, "escapes": 26, "exits": [
         {"name": "P1", "share": 1.0, "low": 0.87, "high": 1.0}]}]).startswith("transient chaotic set, fate of 26")
+
+
+def test_the_escape_rate_figure_in_a_journal_column_stacks_its_panels(drawn):
+    kept = drawn(figures.transients)
+    t = np.arange(0, 1000, 4.0)
+    kappa = np.geomspace(3e-3, 4e-2, 4)
+    figures.survival(t, np.exp(-np.outer(kappa, t)), np.linspace(1, 2, 4), kappa, 0.0, "omega", "h",
+                     Output(width=85 / 25.4), kappa_err=0.1 * kappa)
+    top, bottom = (ax.get_window_extent() for ax in kept[0].axes)
+    assert bottom.y1 < top.y0 and top.width > 0.6 * kept[0].bbox.width
