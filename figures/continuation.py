@@ -88,8 +88,12 @@ def continued_branches(grid_scan: np.ndarray, grid_values: np.ndarray, oc: dict,
         if outside:
             top.text(0.99, 0.02, f"{outside} of {int(finite.sum())} grid points outside this range (y_range=grid)",
                      transform=top.transAxes, ha="right", va="bottom", fontsize=7, color="#777777")
-    top.legend(loc="upper left", bbox_to_anchor=(1.01, 1), frameon=False)
-    bottom.legend(loc="upper left", bbox_to_anchor=(1.01, 1), frameon=False)
+    if fig.get_figwidth() < 5:  # a journal column: beside the axes the legends left the data a third
+        for ax in (top, bottom):
+            ax.legend(loc="best", framealpha=0.8, fontsize="small")
+    else:
+        top.legend(loc="upper left", bbox_to_anchor=(1.01, 1), frameon=False)
+        bottom.legend(loc="upper left", bbox_to_anchor=(1.01, 1), frameon=False)
     bottom.axhline(1.0, ls=":", color="#333333", lw=0.8)
     top.set_ylabel(ca.label)
     bottom.set_ylabel("largest |multiplier|")
