@@ -8,11 +8,12 @@ from matplotlib.colors import ListedColormap
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
-from pgtcore.vocabulary import LABEL_DISPLAY, NOT_COMPUTED_LABEL, UNDETERMINED_LABEL, Motion
+from pgtcore.vocabulary import LABEL_DISPLAY, LABEL_NAMES, NOT_COMPUTED_LABEL, TRANSIENT_LABEL, Motion
 
 from .basins import _finish_cell_map
-from .style import (MOTION_COLOR, PALETTE, RESERVED, Axis, Output, _axis, _save, _ticks, figure, margins,
-                    place_legend, set_heading, share)
+from .maps import response_class_color
+from .style import (MOTION_COLOR, PALETTE, RESERVED, UNLABELLED, Axis, Output, _axis, _save, _ticks, figure,
+                    margins, place_legend, set_heading, share)
 
 
 # -- comparing studies -------------------------------------------------------------------------
@@ -22,17 +23,32 @@ STUDY_STYLE = ("-", "--", ":", "-.")
 STUDY_MARKER = ("o", "s", "^", "D", "v", "P", "X", "*")
 
 
-def response_color(name: str, order: list[str]) -> str:
-    reserved = {LABEL_DISPLAY[lab].split(" (")[0]: color for lab, (_, color) in RESERVED.items()}
-    reserved["undetermined"] = RESERVED[UNDETERMINED_LABEL][1]
+# the stores' names of the reserved labels (worker.queries: LABEL_NAMES) as the catalogue and
+# every other legend say them: -4 is a "transient chaotic set"
+_SAID = {LABEL_NAMES[TRANSIENT_LABEL]: LABEL_DISPLAY[TRANSIENT_LABEL].split(" (")[0]}
+
+
+def response_label(name: str) -> str:
+    """A response class's name in a compared figure's legend (the catalogue's words)."""
+    return _SAID.get(str(name), str(name))
+
+
+def response_color(name: str, order: list[str] | None = None) -> str:
+    """A response class's colour, the one /map gives it: periods in PERIOD_COLORS (blues
+    first), chaotic and quasi-periodic in their motion colours, the reserved labels (by the
+    store's or the catalogue's name) in theirs. The periods once took the branch palette,
+    whose first colour (P1) is a pink next to the chaotic one: the two read as one."""
+    reserved = {LABEL_NAMES[lab]: color for lab, (_, color) in RESERVED.items()}
+    reserved.update({LABEL_DISPLAY[lab].split(" (")[0]: color for lab, (_, color) in RESERVED.items()})
     if name in reserved:
         return reserved[name]
     if name == "chaotic":
         return MOTION_COLOR[Motion.CHAOTIC]
     if name == "quasi-periodic":
         return MOTION_COLOR[Motion.QUASIPERIODIC]
-    periodic = [n for n in order if n.startswith("P")]
-    return PALETTE[(periodic.index(name) if name in periodic else len(periodic)) % len(PALETTE)]
+    if name.startswith("P") and name[1:].isdigit():
+        return response_class_color(int(name[1:]))
+    return UNLABELLED
 
 
 def compared_fractions(scan: np.ndarray, fractions: np.ndarray, studies: list[str], responses: list[str],
@@ -50,7 +66,8 @@ def compared_fractions(scan: np.ndarray, fractions: np.ndarray, studies: list[st
             ax.plot(sa(scan[ok]), f[ok], STUDY_STYLE[i % len(STUDY_STYLE)], marker=STUDY_MARKER[i % len(STUDY_MARKER)],
                     ms=4, lw=1.3, color=response_color(r, responses), mec="black", mew=0.4)
     shown = [r for j, r in enumerate(responses) if (np.nan_to_num(fractions[:, j]) > 0).any()]
-    handles = [Patch(facecolor=response_color(r, responses), edgecolor="0.4", label=r) for r in shown]
+    handles = [Patch(facecolor=response_color(r, responses), edgecolor="0.4", label=response_label(r))
+               for r in shown]
     handles += [Line2D([], [], ls=STUDY_STYLE[i % len(STUDY_STYLE)], marker=STUDY_MARKER[i % len(STUDY_MARKER)],
                        color="0.2", ms=4, label=s) for i, s in enumerate(studies)]
     place_legend(ax, out, handles=handles, title="colour: response; line: study")
@@ -116,8 +133,9 @@ def basin_difference(change: np.ndarray, response_a: np.ndarray, response_b: np.
                Patch(facecolor=CHANGE_COLORS[1], edgecolor="0.4",
                      label=f"changed, {names[0]} -> {names[1]} ({share((change == 1).sum() / total)}):")]
     moved = change == 1
-    pairs, counts = np.unique(np.char.add(np.char.add(response_a[moved].astype(str), " -> "),
-                                          response_b[moved].astype(str)), return_counts=True) if moved.any() \
+    said = np.vectorize(response_label, otypes=[str])
+    pairs, counts = np.unique(np.char.add(np.char.add(said(response_a[moved]), " -> "),
+                                          said(response_b[moved])), return_counts=True) if moved.any() \
         else (np.zeros(0, str), np.zeros(0, int))
     for pair, n in sorted(zip(pairs, counts), key=lambda t: -t[1])[:8]:
         handles.append(Patch(facecolor="white", edgecolor="white", label=f"   {pair}: {n} cell{'s' if n != 1 else ''}"))

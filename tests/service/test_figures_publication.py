@@ -183,3 +183,21 @@ def test_the_escape_rate_figure_in_a_journal_column_stacks_its_panels(drawn):
                      Output(width=85 / 25.4), kappa_err=0.1 * kappa)
     top, bottom = (ax.get_window_extent() for ax in kept[0].axes)
     assert bottom.y1 < top.y0 and top.width > 0.6 * kept[0].bbox.width
+
+
+def test_compared_classes_in_their_reserved_colours_and_the_catalogue_words(drawn):
+    def apart(a: str, b: str) -> float:
+        return float(np.abs(np.subtract(figures.to_rgb(a), figures.to_rgb(b))).sum())
+
+    chaotic = figures.response_color("chaotic")
+    assert apart(figures.response_color("P1"), chaotic) > 0.5  # P1 was #CC6677 beside chaotic's #EE6677
+    assert figures.response_color("P1") == figures.response_class_color(1)  # as /map colours it
+    for name in ("chaotic transient", "transient chaotic set"):
+        assert figures.response_color(name) == figures.RESERVED[figures.TRANSIENT_LABEL][1]
+    assert figures.response_color("undetermined") == figures.RESERVED[-3][1]
+    kept = drawn(figures.compare)
+    s = np.linspace(1, 2, 5)
+    figures.compared_fractions(s, np.full((2, 3, 5), 0.3), ["a", "b"], ["P1", "chaotic", "chaotic transient"],
+                               "omega", "h")
+    texts = [t.get_text() for t in kept[0].axes[0].get_legend().get_texts()]
+    assert texts == ["P1", "chaotic", "transient chaotic set", "a", "b"]
