@@ -11,6 +11,7 @@ not converged (undetermined) and not computed have reserved colours outside it.
 from __future__ import annotations
 
 import io
+import textwrap
 from dataclasses import dataclass
 
 import matplotlib
@@ -21,7 +22,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.colors import to_rgb  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
-from matplotlib.ticker import MaxNLocator  # noqa: E402
+from matplotlib.ticker import FuncFormatter, LogLocator, MaxNLocator, NullFormatter  # noqa: E402
 
 from pgtcore.errors import FieldError  # noqa: E402
 from pgtcore.vocabulary import (LABEL_DISPLAY, MOTION_NAMES, NOT_COMPUTED_LABEL, TRANSIENT_LABEL,  # noqa: E402
@@ -99,8 +100,14 @@ def figure(out: Output, size: tuple[float, float], *args, **kw):
 def set_heading(target, text: str, out: Output, suptitle: bool = False) -> None:
     if not out.title or not text:
         return
+    size = (out.font_size or 9) + 0.5
+    fig = target if suptitle else target.figure
+    # wrapped to the figure's width: at 85 mm a one-line title ran past both edges and was cut
+    # (an average glyph is ~0.6 em wide; a title over the axes has ~85 % of the width)
+    chars = max(int(0.85 * fig.get_figwidth() * 72 / (0.6 * size)), 20)
+    text = "\n".join(textwrap.fill(line, chars) for line in text.split("\n"))
     if suptitle:
-        target.suptitle(text, fontsize=(out.font_size or 9) + 0.5)
+        target.suptitle(text, fontsize=size)
     else:
         target.set_title(text)
 
@@ -148,17 +155,46 @@ def share(fraction: float) -> str:
 
 
 def _ticks(ax) -> None:
-    # at most ~6 labels an axis (4 on a narrow one), so that they never collide
+    # at most ~6 labels an axis (4 on a narrow one), so that they never collide; a log axis
+    # keeps a log locator (MaxNLocator on one gave linear ticks whose labels overlapped)
     narrow = ax.figure.get_figwidth() < 5
-    ax.xaxis.set_major_locator(MaxNLocator(4 if narrow else 6))
-    ax.yaxis.set_major_locator(MaxNLocator(6))
+    for a, most in ((ax.xaxis, 4 if narrow else 6), (ax.yaxis, 6)):
+        if a.get_scale() == "log":
+            log_ticks(a)
+        else:
+            a.set_major_locator(MaxNLocator(most))
+
+
+def _plain(v: float, _pos: object = None) -> str:
+    return f"{v:g}"
+
+
+def log_ticks(axis) -> None:
+    """A log axis readable at any span: labels at 1, 2, 5 x 10^k where the axis spans under
+    two decades (else at the decades only, thinned to at most 6), written as plain numbers
+    (0.02, not 2 x 10^-2), and no labels on the minor ticks (matplotlib's minor labels on a
+    short log axis were what overlapped or vanished)."""
+    lo, hi = sorted(axis.get_view_interval())
+    decades = np.log10(hi / lo) if lo > 0 and hi > 0 else 10.0
+    subs: tuple[float, ...] = (1.0, 2.0, 5.0) if decades < 2 else (1.0,)
+    if decades < 0.6:  # under a factor 4: 1, 2, 5 would leave one label or none
+        subs = tuple(float(k) for k in range(1, 10))
+    axis.set_major_locator(LogLocator(base=10, subs=subs, numticks=7))
+    axis.set_major_formatter(FuncFormatter(_plain))
+    axis.set_minor_locator(LogLocator(base=10, subs=tuple(range(2, 10)), numticks=12))
+    axis.set_minor_formatter(NullFormatter())
 
 
 def place_legend(ax, out: Output, **kw) -> None:
     """The legend right of the axes, or below them on a narrow (journal-column) figure,
     where beside them it would leave the data no room."""
-    if ax.figure.get_figwidth() < 5:
-        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=1, frameon=False, **kw)
+    fig = ax.figure
+    if fig.get_figwidth() < 5:
+        legend = ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.2), ncol=1, frameon=False, **kw)
+        if out.height is None:  # the height the legend below takes, added: else it squeezed the axes to a strip
+            rows = len(legend.get_texts()) + (1 if kw.get("title") else 0)
+            pt = (out.font_size - 1.5 if out.font_size else plt.rcParams["legend.fontsize"])
+            fig.set_size_inches(fig.get_figwidth(), fig.get_figheight() + rows * 1.35 * max(pt, 4) / 72 + 0.3)
     else:
         ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1), frameon=False, **kw)
 
