@@ -4,7 +4,7 @@ VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: run test test-slow test-scalar lint bench reproduce clean
+.PHONY: run test test-slow test-scalar lint docs bench reproduce clean
 
 # Python then caches the bytecode of what it imports (in the venv and the checkout): with
 # PYTHONDONTWRITEBYTECODE=1, as on these machines, and an install without byte-compiling,
@@ -15,7 +15,7 @@ unexport PYTHONDONTWRITEBYTECODE
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q uv  # uv's resolver and installer: 12 s for the 47 s of pip's (docs/performance.md)
-	$(VENV)/bin/uv pip install -q --python $(PY) -e ".[service,test,lint]"  # the core alone: pip install .
+	$(VENV)/bin/uv pip install -q --python $(PY) -e ".[service,test,lint,docs]"  # the core alone: pip install .
 	touch $(STAMP)
 
 run: $(STAMP)
@@ -37,6 +37,11 @@ lint: $(STAMP)
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/mypy
 
+# the documentation site into site/ (open site/index.html); offline, and --strict: a broken
+# link or reference is an error (tests/ops/test_docs.py builds it the same way)
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict --site-dir site
+
 reproduce: $(STAMP)
 	$(PY) -m paper --quick
 
@@ -44,4 +49,4 @@ bench: $(STAMP)
 	$(PY) bench/kernel.py
 
 clean:
-	rm -rf $(VENV) .pytest_cache
+	rm -rf $(VENV) .pytest_cache site
