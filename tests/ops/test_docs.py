@@ -60,3 +60,36 @@ def test_site_reads_offline(site: Path) -> None:
     for page in site.rglob("*.html"):
         text = page.read_text()
         assert "fonts.googleapis" not in text and "fonts.gstatic" not in text, page
+
+
+def guide_table(heading: str) -> dict[str, str]:
+    """The first column of the table under `heading` in docs/guide.md (name -> its row)."""
+    text = (ROOT / "docs" / "guide.md").read_text()
+    assert heading in text, f"docs/guide.md has no section {heading!r}"
+    rows: dict[str, str] = {}
+    for line in text.split(heading, 1)[1].splitlines()[1:]:
+        if line.startswith("#"):
+            break
+        if line.startswith("| `"):
+            for name in line.split("|")[1].replace("`", "").split(","):
+                rows[name.strip()] = line
+    return rows
+
+
+def test_operator_guide_names_every_setting() -> None:
+    # the table is written by hand: a field added to Settings without a row fails here
+    from service.settings import Settings
+
+    table = guide_table("### Settings of the service")
+    fields = {f"PGT_{name.upper()}" for name in Settings.model_fields}
+    assert fields - table.keys() == set(), "settings missing from docs/guide.md"
+    assert table.keys() - fields == set(), "rows in docs/guide.md for settings that do not exist"
+
+
+def test_operator_guide_names_every_port_variable() -> None:
+    from service import __main__ as main
+
+    source = Path(main.__file__).read_text()
+    others = guide_table("### Other variables")
+    for name in ("PGT_HOST", "PGT_PORT", "PGT_STATUS_PORT"):
+        assert f'"{name}"' in source and name in others, name
