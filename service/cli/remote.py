@@ -28,6 +28,21 @@ FETCHABLE = {  # what -> (endpoint, formats it comes in, default suffix)
     "map": ("map", ("netcdf", "png", "svg", "pdf"), ".png"),  # a two-parameter study (scan2); view: response
     **{w: (w, ("png", "svg", "pdf"), ".png") for w in ("fractions", "dsr", "branches", "sections")},
     "trajectory": ("trajectory", ("netcdf", "png", "svg", "pdf"), ".nc"),
+    # transient chaos: the rates table as CSV (the client's frame of the JSON), the survival
+    # curves as NetCDF, the survival figure
+    "escape-rates": ("escape-rates", ("csv", "netcdf", "png", "svg", "pdf"), ".csv"),
+    "lifetime": ("lifetime", ("netcdf", "png", "svg", "pdf"), ".png"),  # at --value
+    "basin-stability": ("basin-stability", ("csv",), ".csv"),  # the route answers JSON rows: CSV here
+    "orbit-continuation": ("orbit-continuation", ("netcdf", "png", "svg", "pdf"), ".png"),
+    "compare": ("compare", ("netcdf", "png", "svg", "pdf"), ".png"),  # this study --with others
+}
+# --view: the view of a result that has several, the first the default
+VIEWS = {"map": ("response", "coexistence", "dsr"), "orbit-continuation": ("branches", "curves"),
+         "compare": ("fractions", "bifurcation", "basin")}
+# results served as JSON only that `fetch` writes as CSV from the client's DataFrame
+AS_FRAME: dict[str, Callable[[Client, str], Any]] = {
+    "escape-rates": Client.escape_rates,
+    "basin-stability": Client.basin_stability,
 }
 
 Handler = Callable[[argparse.Namespace, Client], int]
@@ -131,18 +146,60 @@ def delete(args: argparse.Namespace, c: Client) -> int:
     return OK
 
 
+def _view(args: argparse.Namespace) -> str | None:
+    views = VIEWS.get(args.what)
+    if views is None:
+        if args.view is not None:
+            raise CliError(f"fetch --view: {args.what} has one view; --view is for {', '.join(VIEWS)}")
+        return None
+    if args.view is None:
+        return views[0]
+    if args.view not in views:
+        raise CliError(f"fetch --what {args.what} --view {args.view}: the views are {', '.join(views)}")
+    return str(args.view)
+
+
 def fetch(args: argparse.Namespace, c: Client) -> int:
     endpoint, formats, suffix = FETCHABLE[args.what]
-    if args.what == "basin" and args.value is None:
-        raise CliError("fetch --what basin: give the scan value with --value")
+    view = _view(args)
+    needs_value = args.what in ("basin", "lifetime") or view == "basin"
+    if needs_value and args.value is None:
+        raise CliError(f"fetch --what {args.what}{f' --view {view}' if view == 'basin' else ''}: give the scan "
+                       "value with --value")
     if args.what == "trajectory":
         return _trajectory(args, c)
-    at = f"-{args.value:g}" if args.value is not None and args.what == "basin" else ""
-    out = args.out or f"{args.study_id}-{args.what}{at}{suffix}"
+    others = [s for s in (args.others or "").split(",") if s]
+    if args.what == "compare" and not others:
+        raise CliError("fetch --what compare: name the other studies with --with ID[,ID...]")
+    if others and args.what != "compare":
+        raise CliError(f"fetch --with: only --what compare takes other studies, not {args.what}")
+    at = f"-{args.value:g}" if args.value is not None and needs_value else ""
+    name = f"compare-{view}" if args.what == "compare" else f"{args.what}{f'-{view}' if view and view != VIEWS[args.what][0] else ''}"
+    out = args.out or f"{args.study_id}-{name}{at}{suffix}"
     fmt = FETCH_FORMATS.get(os.path.splitext(out)[1].lower())
     if fmt not in formats:
         wanted = ", ".join(s for s, f in FETCH_FORMATS.items() if f in formats)
         raise CliError(f"--out {out}: {args.what} comes as {wanted}")
+    try:
+        if fmt == "csv" and args.what in AS_FRAME:
+            AS_FRAME[args.what](c, args.study_id).to_csv(out, index=False)
+        elif args.what == "compare":
+            # /compare is not under /studies/{id}: the client's figure call sends any format
+            c.compare_plot([args.study_id, *others], view or "fractions", format=fmt, dpi=args.dpi, path=out,
+                           value=args.value if view == "basin" else None,
+                           coord=args.coord if view == "bifurcation" else None)
+        else:
+            c.download(args.study_id, endpoint, out, **_query(args, endpoint, fmt, view))
+    except ConnectionError:
+        raise
+    except OSError as err:  # the service answered; the file cannot be written here
+        raise CliError(f"--out {out}: cannot write it ({err.strerror or type(err).__name__})") from None
+    print(out)
+    return OK
+
+
+def _query(args: argparse.Namespace, endpoint: str, fmt: str, view: str | None) -> dict:
+    """The query of a result under /studies/{id}/ (None values are not sent)."""
     query: dict = {"format": fmt}
     if endpoint == "export":
         query["table"] = args.what
@@ -153,15 +210,12 @@ def fetch(args: argparse.Namespace, c: Client) -> int:
     if endpoint == "bifurcation":
         query.update({"coord": args.coord, "x": args.x, "y": args.y})  # None: not sent
     if endpoint == "map":
-        query.update({"x": args.x, "y": args.y})
-    try:
-        c.download(args.study_id, endpoint, out, **query)
-    except ConnectionError:
-        raise
-    except OSError as err:  # the service answered; the file cannot be written here
-        raise CliError(f"--out {out}: cannot write it ({err.strerror or type(err).__name__})") from None
-    print(out)
-    return OK
+        query.update({"x": args.x, "y": args.y, "view": view})
+    if endpoint == "lifetime":
+        query["value"] = args.value
+    if endpoint == "orbit-continuation" and fmt != "netcdf":
+        query["view"] = view
+    return query
 
 
 def _trajectory(args: argparse.Namespace, c: Client) -> int:
@@ -222,15 +276,21 @@ def add_commands(sub: Any) -> None:
     _parser(sub, "cancel", "cancel a queued or running study", cancel)
     _parser(sub, "resume", "resume a failed or cancelled study of a running service", resume)
     _parser(sub, "delete", "delete a study that is not running, with its store", delete)
-    p_fetch = _parser(sub, "fetch", "save results: the dataset (NetCDF), tables (CSV/NetCDF) or figures", fetch)
+    p_fetch = _parser(sub, "fetch", "save results: the dataset (NetCDF), tables (CSV/NetCDF) or figures of any "
+                      "result (docs/guide.md, \"Every result with pgt fetch\")", fetch)
     p_fetch.add_argument("--what", choices=sorted(FETCHABLE), default="dataset", help="default: dataset")
     p_fetch.add_argument("--out", help="the file; its suffix picks the format (.nc, .csv, .png, .svg, .pdf); "
                          "default ID-WHAT.nc for the dataset, .csv for tables, .png for figures")
-    p_fetch.add_argument("--value", type=float, help="basin, trajectory: the scan value")
-    p_fetch.add_argument("--coord", help="bifurcation: the stored coordinate; trajectory: the spectrum's "
-                         "(default x_s1)")
-    p_fetch.add_argument("--x", type=float, help="bifurcation, trajectory: one initial value's x")
-    p_fetch.add_argument("--y", type=float, help="bifurcation, trajectory: one initial value's y")
+    p_fetch.add_argument("--value", type=float, help="basin, lifetime, trajectory, compare --view basin: the "
+                         "scan value")
+    p_fetch.add_argument("--view", help="map: response (default), coexistence or dsr; orbit-continuation: "
+                         "branches (default) or curves; compare: fractions (default), bifurcation or basin")
+    p_fetch.add_argument("--with", dest="others", metavar="ID[,ID...]", help="compare: the other studies "
+                         "(two in all for --view basin)")
+    p_fetch.add_argument("--coord", help="bifurcation, compare --view bifurcation: the stored coordinate; "
+                         "trajectory: the spectrum's (default x_s1)")
+    p_fetch.add_argument("--x", type=float, help="bifurcation, map, trajectory: one initial value's x")
+    p_fetch.add_argument("--y", type=float, help="bifurcation, map, trajectory: one initial value's y")
     p_fetch.add_argument("--periods", type=positive, default=64, help="trajectory: forcing periods drawn "
                          "(default %(default)s)")
     p_fetch.add_argument("--dpi", type=int, default=150, help="figures: PNG resolution")

@@ -67,10 +67,12 @@ def guide_table(heading: str) -> dict[str, str]:
     text = (ROOT / "docs" / "guide.md").read_text()
     assert heading in text, f"docs/guide.md has no section {heading!r}"
     rows: dict[str, str] = {}
+    body = False  # past the header row
     for line in text.split(heading, 1)[1].splitlines()[1:]:
         if line.startswith("#"):
             break
-        if line.startswith("| `"):
+        body = body or line.startswith("| ---")
+        if body and line.startswith("| `"):
             for name in line.split("|")[1].replace("`", "").split(","):
                 rows[name.strip()] = line
     return rows
@@ -93,3 +95,10 @@ def test_operator_guide_names_every_port_variable() -> None:
     others = guide_table("### Other variables")
     for name in ("PGT_HOST", "PGT_PORT", "PGT_STATUS_PORT"):
         assert f'"{name}"' in source and name in others, name
+
+
+def test_the_fetch_table_names_every_result_pgt_fetches() -> None:
+    from service.cli.remote import FETCHABLE
+
+    table = guide_table("### Every result with `pgt fetch`")
+    assert set(FETCHABLE) == table.keys()

@@ -6,6 +6,7 @@ repeats a refused request; its data come in the study's own names and survive Ne
 from __future__ import annotations
 
 import dataclasses
+import io
 import os
 import subprocess
 import sys
@@ -32,6 +33,7 @@ EXAMPLE_KEY = "example-basin-and-bifurcation"  # the notebook's key: it finds th
 SCAN = [4.3, 4.2, 4.1]
 CELLS = len(SCAN) * 8 * 8
 KEY = "client-tests"
+PNG = b"\x89PNG"
 
 
 def _client_spec() -> dict:
@@ -229,3 +231,89 @@ def test_example_notebook_runs_against_the_service(service, study, monkeypatch):
     assert len(images) == 4  # basin and bifurcation from the data, then the service's two figures
     first = "".join(o.get("text", "") for o in nb.cells[1].outputs)
     assert "'done', 384" in str([o.get("data", {}).get("text/plain") for o in nb.cells[1].outputs]), first
+
+
+def _fetched(sid: str, what: str, out: Path, service, *more: str) -> Path:
+    """`pgt fetch` in this process; the path it printed is the file, and it is not empty."""
+    assert cli.main(["fetch", sid, "--what", what, "--out", str(out), "--url", service.url, *more]) == 0
+    assert out.stat().st_size > 0, what
+    return out
+
+
+def test_pgt_fetches_transient_chaos_and_basin_stability(service, study, tmp_path, capsys):
+    """escape-rates (CSV, NetCDF survival curves, the figure), lifetime maps and basin
+    stability: the results of one study that `pgt fetch` could not get before."""
+    import pandas as pd
+
+    sid, _ = study
+    c = Client(service.url)
+    rates = pd.read_csv(_fetched(sid, "escape-rates", tmp_path / "rates.csv", service))
+    # the client's frame through CSV (no bound without an escape: None there, empty in the file)
+    pd.testing.assert_frame_equal(rates, pd.read_csv(io.StringIO(c.escape_rates(sid).to_csv(index=False))))
+    assert rates["omega"].tolist() == SCAN
+    survival = xr.open_dataarray(_fetched(sid, "escape-rates", tmp_path / "survival.nc", service))
+    assert survival.dims == ("omega", "survival_time")
+    assert _fetched(sid, "escape-rates", tmp_path / "survival.png", service).read_bytes()[:4] == b"\x89PNG"
+    life = xr.open_dataarray(_fetched(sid, "lifetime", tmp_path / "life.nc", service, "--value", "4.2"))
+    xr.testing.assert_allclose(life.drop_vars(["captured", "omega"], errors="ignore"),
+                               c.lifetime(sid, 4.2).drop_vars(["captured", "omega"], errors="ignore"))
+    assert _fetched(sid, "lifetime", tmp_path / "life.svg", service, "--value", "4.2").read_text().lstrip() \
+        .startswith("<?xml")
+    stability = pd.read_csv(_fetched(sid, "basin-stability", tmp_path / "bs.csv", service))
+    assert {"fraction", "fraction_err", "n"} <= set(stability.columns) and len(stability) >= len(SCAN)
+    capsys.readouterr()
+    # default names, and the mistakes a reader makes: one line on stderr, exit 2, no request
+    assert cli.main(["fetch", sid, "--what", "lifetime", "--url", service.url]) == 2  # no --value
+    assert cli.main(["fetch", sid, "--what", "basin-stability", "--out", "bs.png", "--url", service.url]) == 2
+    assert cli.main(["fetch", sid, "--what", "compare", "--url", service.url]) == 2  # no --with
+    assert cli.main(["fetch", sid, "--what", "basin", "--value", "4.2", "--view", "dsr", "--url", service.url]) == 2
+    assert cli.main(["fetch", sid, "--what", "map", "--view", "nope", "--url", service.url]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 5 and all(line.startswith("pgt: ") for line in err), err
+    assert "--value" in err[0] and "csv" in err[1] and "--with" in err[2] and "views" in err[4]
+
+
+# a two-parameter study with its orbit continuation and a two-parameter curve
+# (tests/service/test_map_http.py's, on one initial value): the map and continuation results
+MAP_SPEC = {
+    "name": "map for pgt fetch",
+    "model": "harmonic-frictionless-phase-0",
+    "scan": {"name": "eps", "values": [0.02, 0.025, 0.03, 0.035]},
+    "scan2": {"name": "omega", "values": [2.7, 2.75]},
+    "grid": {"x": {"coord": "x_s", "start": 1.0, "stop": 1.0, "num": 1},
+             "y": {"coord": "v_s", "start": 0.0, "stop": 0.0, "num": 1}},
+    "store": {"chunk_scan": 4, "chunk_x": 1, "chunk_y": 1},
+    "orbit_continuation": {"starts": [{"at": 0.02, "period": 1}], "ds": 0.002, "ds_max": 0.01, "max_points": 40,
+                           "switch": False,
+                           "curves": [{"kind": "period-doubling", "second": "omega", "start": 2.68, "stop": 2.77,
+                                       "max_points": 6, "max_curves": 1}]},
+}
+
+
+@pytest.mark.slow  # two more studies: a map with its continuation, and a second omega scan to compare
+def test_pgt_fetches_maps_continuation_and_comparisons(service, study, tmp_path):
+    sid, _ = study
+    c = Client(service.url)
+    mid = c.submit(MAP_SPEC, key="fetch-map")
+    other = c.submit({**_client_spec(), "name": "compare", "scan": {"name": "omega", "values": [4.2]}},
+                     key="fetch-compare")
+    for s in (mid, other):
+        assert c.wait(s, timeout=600, progress=False)["state"] == "done"
+
+    m = xr.open_dataset(_fetched(mid, "map", tmp_path / "map.nc", service))
+    assert m.response.dims == ("omega", "eps", "x_s1", "v_s1")
+    for view in ("response", "coexistence", "dsr"):
+        assert _fetched(mid, "map", tmp_path / f"map-{view}.png", service, "--view", view).read_bytes()[:4] == PNG
+    oc = xr.open_dataset(_fetched(mid, "orbit-continuation", tmp_path / "oc.nc", service))
+    assert set(oc["branch_period"].values) == {1} and oc.sizes.get("curve", 0) >= 1
+    for view in ("branches", "curves"):
+        out = _fetched(mid, "orbit-continuation", tmp_path / f"oc-{view}.pdf", service, "--view", view)
+        assert out.read_bytes()[:4] == b"%PDF"
+
+    fractions = xr.open_dataset(_fetched(sid, "compare", tmp_path / "cmp.nc", service, "--with", other))
+    assert set(fractions["study"].values) == {sid, other}
+    assert _fetched(sid, "compare", tmp_path / "cmp-bif.png", service, "--with", other, "--view",
+                    "bifurcation").read_bytes()[:4] == PNG
+    diff = xr.open_dataset(_fetched(sid, "compare", tmp_path / "cmp-basin.nc", service, "--with", other, "--view",
+                                    "basin", "--value", "4.2"))
+    assert (diff["change"].values == 0).all()  # the same spec at 4.2: the same responses
