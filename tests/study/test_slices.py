@@ -5,8 +5,6 @@ slice without writing a marker."""
 
 from __future__ import annotations
 
-import threading
-import time
 
 import numpy as np
 
@@ -68,7 +66,9 @@ def test_shooting_block_in_slices_is_bit_identical_to_one_evaluate_call(tmp_path
     assert ("captured", True) in kinds and len(kinds - {("captured", True), ("captured", False)}) >= 3, kinds
 
 
-def test_a_cancelled_block_stops_between_slices_without_a_marker(tmp_path):
+def test_a_cancelled_block_stops_between_slices_without_a_marker(tmp_path, monkeypatch):
+    """A cancel that arrives while a slice runs stops the block at the next slice boundary:
+    counted in slices, not timed (a slice's seconds depend on the machine's load)."""
     spec = {**SPEC, "scan": {"name": "omega", "values": [4.4]}, "grid": {"x": {"coord": "x_s", "num": 8},
             "y": {"coord": "v_s", "num": 8}}, "integration": {"method": "fixed", "n_transient": 8000, "n_record": 16,
             "steps_per_period": 256}, "store": {"chunk_scan": 1, "chunk_x": 8, "chunk_y": 8}}
@@ -79,15 +79,19 @@ def test_a_cancelled_block_stops_between_slices_without_a_marker(tmp_path):
     store.request_cancel()
     assert evaluate_block(url, (0, 0, 0))["cancelled"]  # flag set before: returns before any slice
     store.clear_cancel()
-    timer = threading.Timer(2.0, store.request_cancel)
-    timer.start()
-    t0 = time.monotonic()
+    slices = []
+    evaluate = blocks.pgtcore.evaluate
+
+    def first_slice_sees_a_cancel(*args, **kwargs):
+        slices.append(len(args[1]))
+        if len(slices) == 1:
+            store.request_cancel()  # the operator's cancel arrives while the first slice runs
+        return evaluate(*args, **kwargs)
+
+    monkeypatch.setattr(blocks.pgtcore, "evaluate", first_slice_sees_a_cancel)
     result = evaluate_block(url, (0, 0, 0))
-    took = time.monotonic() - t0
-    timer.join()
     assert result.get("cancelled") and store.done_blocks() == set(), result
-    assert took < 2.0 + 5.0, took  # within a slice of the flag
-    print(f"block cancelled {took - 2.0:.2f} s after the flag")
+    assert len(slices) == 1 and slices[0] < 64, slices  # the first slice finished, no other began
 
 
 def test_shooting_in_one_cell_slices_is_bit_identical_too(tmp_path, monkeypatch):
