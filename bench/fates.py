@@ -97,7 +97,7 @@ def fate_fractions(r: dict, periods: float | None = None) -> tuple[dict[str, tup
     then, as brute force counts them), and the labels."""
     labels, catalogue = label_cells(r["poincare"], r["period"], r["motion"])
     labels, _, sets = resolve_fates(labels, r["fate"], r["chaos_box"], r["motion"], times=r["transient_periods"],
-                                    entry=r["fate_entry"])
+                                    entry=r["fate_entry"], reason=r["reason"])
     names = {a.label: str(classes(np.array([a.motion]), np.array([a.period]))[0]) for a in catalogue}
     targets = list(names) + [UNDETERMINED_LABEL]
     if periods is None:

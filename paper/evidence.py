@@ -31,6 +31,12 @@ class StudyView:
         cat = ["scan", "label", "branch", "response", "motion", "period", "fraction", "dsr", "grazing",
                "spectral_radius"]
         self.catalogue = {n: self.ds[f"attractor_{n}"].values for n in cat if f"attractor_{n}" in self.ds}
+        # a store with fates (format 5 on): the basin fractions as t -> infinity, the cells past
+        # their predictability horizon counted through their sets' exit distributions; their
+        # labels (-4) name no attractor, so the stored labels' fractions would call them unresolved
+        self.asymptotic = "attractor_fraction_asymptotic" in self.ds
+        if self.asymptotic:
+            self.catalogue["fraction"] = self.ds.attractor_fraction_asymptotic.values
         self._states = self.ds["attractor_state"].values if "attractor_state" in self.ds else None
 
     @property
@@ -65,8 +71,11 @@ class StudyView:
         sel = np.nonzero(self.catalogue["scan"] == k)[0]
         labels = self.cells["label"][k]
         out = []
+        exits = self.ds.exit_label.values[k].ravel() if "exit_label" in self.ds else None
         for i in sel:
             members = labels == self.catalogue["label"][i]
+            if not members.any() and exits is not None:  # its basin all past the horizon: the followed cells that went there
+                members = exits == self.catalogue["label"][i]
             mean = lambda name: float(np.nanmean(self.cells[name][k][members])) if members.any() else float("nan")  # noqa: E731
             out.append(Attractor(int(self.catalogue["label"][i]), int(self.catalogue["motion"][i]),
                                  int(self.catalogue["period"][i]), fraction=float(self.catalogue["fraction"][i]),
@@ -82,8 +91,13 @@ class StudyView:
         return [a for a in self.attractors(value) if a.fraction >= MIN_SHARE]
 
     def unresolved(self, value: float) -> float:
-        """Share of the initial values without an attractor (undetermined or unbounded)."""
-        return float((self.cells["label"][self.index(value)] < -1).mean())
+        """Share of the initial values without an attractor (undetermined or unbounded; as t ->
+        infinity where the store has its fates)."""
+        k = self.index(value)
+        if self.asymptotic:
+            return float(np.nan_to_num(self.ds.undetermined_fraction_asymptotic.values[k])
+                         + np.nan_to_num(self.ds.unbounded_fraction_asymptotic.values[k]))
+        return float((self.cells["label"][k] < -1).mean())
 
     def transient(self, value: float) -> float:
         """Share of the initial values still chaotic at the budget while their set kept

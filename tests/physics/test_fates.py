@@ -220,3 +220,38 @@ def test_the_torus_past_the_neimark_sacker_point_is_quasi_periodic_with_its_rota
     assert abs(pair.imag) > 0  # a complex pair left the unit circle: Neimark-Sacker
     turn = abs(np.angle(pair)) / (2 * np.pi)  # in [0, 1/2], as the rotation number is folded
     assert abs(rho[0] - turn) < 0.02
+
+
+@pytest.mark.parametrize("odd_one,is_attractor", [
+    ((K.M_UNDETERMINED, pgtcore.Reason.INCONCLUSIVE), True),  # an exponent near zero for a while: no leak
+    ((K.M_UNDETERMINED, pgtcore.Reason.UNSTABLE_ONLY), True),
+    ((K.M_UNDETERMINED, pgtcore.Reason.TRANSIENT), False),  # chaotic while the others kept escaping
+    ((K.M_PERIODIC, pgtcore.Reason.NONE), False),  # captured: the set leaks
+])
+def test_one_followed_cell_left_undetermined_does_not_unmake_an_attractor(odd_one, is_attractor):
+    """Sect. 4.2's chaotic attractor at omega 3.5 had 63 of 64 followed cells stand chaotic and
+    one end INCONCLUSIVE (its record's exponent near zero): that cell did not leave the set, so
+    the set is still the attractor, in the blocks' verdict (FateRule.finish) and in the
+    labelling's (resolve_fates); a captured cell or a TRANSIENT one is a leak."""
+    cells, followed = 40, np.arange(0, 40, 5)
+    rule = FateRule(lyapunov=np.full(cells, 0.3), lyapunov_err=np.full(cells, 0.01), x=np.zeros((cells, 4)),
+                    v=np.zeros((cells, 4)), period_length=1.0, record=RECORD, share=0.2)
+    rule.start(cells)
+    rule.fate[:] = Fate.STOPPED
+    rule.fate[followed] = Fate.FOLLOWED
+    rule.boxes[:] = [0.0, 1.0, 0.0, 1.0]  # one set
+    motion = np.full(cells, K.M_CHAOTIC, dtype=np.int8)
+    reason = np.zeros(cells, dtype=np.int8)
+    period = np.zeros(cells, dtype=np.int64)
+    motion[followed[0]], reason[followed[0]] = odd_one
+    rule.finish(motion, reason, period)
+    stopped = rule.fate == Fate.STOPPED
+    if is_attractor:
+        assert (motion[stopped] == K.M_CHAOTIC).all()
+    else:
+        assert (motion[stopped] == K.M_UNDETERMINED).all() and (reason[stopped] == pgtcore.Reason.PAST_HORIZON).all()
+    # the labelling: the chaotic attractor is label 0, the odd cell its own (undetermined or P1, label 1)
+    labels = np.where(motion == K.M_CHAOTIC, 0, np.where(motion == K.M_PERIODIC, 1, UNDETERMINED_LABEL))
+    new, _, sets = resolve_fates(labels, rule.fate, rule.boxes, motion, reason=reason)
+    assert len(sets) == 1 and (sets[0].attractor == 0) == is_attractor
+    assert ((new[stopped] == 0).all() if is_attractor else (new[stopped] == TRANSIENT_LABEL).all())

@@ -43,6 +43,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from pgtcore import EscapeRate, chaotic_sets, escape_rate
+from pgtcore.survival import left_the_set
 from pgtcore.vocabulary import TRANSIENT_LABEL, UNDETERMINED_LABEL, Fate, Motion
 
 # 95 % two-sided normal quantile: the Wilson interval of an exit share
@@ -84,14 +85,16 @@ def wilson(count: int, n: int, z: float = Z95) -> tuple[float, float]:
 
 
 def resolve_fates(labels: np.ndarray, fate: np.ndarray, boxes: np.ndarray, motion: np.ndarray, scan: int = 0,
-                  times: np.ndarray | None = None, entry: np.ndarray | None = None
-                  ) -> tuple[np.ndarray, np.ndarray, list[ChaoticSet]]:
+                  times: np.ndarray | None = None, entry: np.ndarray | None = None,
+                  reason: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray, list[ChaoticSet]]:
     """One scan value's labels with every past-horizon cell's fate made a distribution.
 
     `labels` (cells,) as label_cells gives them, `fate` the stored vocabulary.Fate codes,
     `boxes` (cells, 4) the stored chaos_box, `motion` the stored motion codes; with `times`
     (the stored transient_periods: capture or last-seen) and `entry` (fate_entry) each set
-    gets its escape rate. Returns the new labels (TRANSIENT_LABEL for the cells of transient
+    gets its escape rate; with `reason` (the stored reason codes) a followed cell left
+    undetermined for a reason that is no leak (pgtcore.survival.left_the_set) does not make
+    an attractor's set a transient one, as in the blocks' own verdict. Returns the new labels (TRANSIENT_LABEL for the cells of transient
     sets), `exit_label` (cells,): where each followed cell of a transient set went (-1 for
     the others), and the sets."""
     labels = np.asarray(labels).copy()
@@ -116,11 +119,15 @@ def resolve_fates(labels: np.ndarray, fate: np.ndarray, boxes: np.ndarray, motio
             # each followed cell's clock starts when it was chosen: time at risk after its entry
             found.escape = escape_rate(np.asarray(times, dtype=float)[followed] - np.asarray(entry)[followed],
                                        ~on_set, start=0.0)
-        stood = followed.size and not on_set.any() and np.isin(motion[followed], (Motion.CHAOTIC,
-                                                                                  Motion.QUASIPERIODIC)).all()
-        if stood and len(found.exits) == 1:  # a chaotic attractor: its cells are on it, no transient
-            found.attractor = int(destinations[0])
+        standing = np.isin(motion[followed], (Motion.CHAOTIC, Motion.QUASIPERIODIC))
+        left = left_the_set(motion[followed], reason[followed]) if reason is not None else ~standing
+        if standing.any() and not left.any() and len(np.unique(went[standing])) == 1:
+            # a chaotic attractor: its cells are on it, no transient, nothing escaped
+            found.attractor = int(went[standing][0])
             found.exits = {}
+            if found.escape is not None:
+                found.escape = escape_rate(np.asarray(times, dtype=float)[followed] - np.asarray(entry)[followed],
+                                           np.zeros(followed.size, dtype=bool), start=0.0)
         else:
             exit_label[followed] = np.where(on_set, UNDETERMINED_LABEL, went)
             labels[members] = TRANSIENT_LABEL

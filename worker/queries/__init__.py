@@ -131,13 +131,14 @@ def fractions_at(store: str | xr.Dataset, periods: float) -> pd.DataFrame:
     names = _attractor_names(ds)
     rows = []
     for k in range(ds.sizes["scan"]):
-        cut = {v: ds[v].isel(scan=k).values.ravel() for v in ("label", "exit_label", "fate", "motion",
+        cut = {v: ds[v].isel(scan=k).values.ravel() for v in ("label", "exit_label", "fate", "motion", "reason",
                                                               "transient_periods", "fate_entry")}
         boxes = ds.chaos_box.isel(scan=k).values.reshape(-1, 4).astype(float)
         # the labels before the fates were resolved: a followed cell's own destination
         before = np.where(cut["exit_label"] != -1, cut["exit_label"], cut["label"])
         labels, _, sets = resolve_fates(before, cut["fate"], boxes, cut["motion"], k,
-                                        times=cut["transient_periods"], entry=cut["fate_entry"])
+                                        times=cut["transient_periods"], entry=cut["fate_entry"],
+                                        reason=cut["reason"])
         targets = sorted({int(lab) for (scan, lab) in names if scan == k}) + [-2, -3]
         f, err, on_set, on_set_err = at_time(labels, sets, targets, float(periods), cut["transient_periods"],
                                              cut["fate_entry"], cut["motion"])

@@ -33,14 +33,14 @@ def label_slice(root: zarr.Group, k: int) -> tuple[np.ndarray, list[Attractor], 
     and each attractor counts the cells that keep its label."""
     cut = {name: root[name][k] for name in ("poincare", "period", "motion", "dsr", "final_state", "multiplier_re",
                                             "multiplier_im", "grazing", "lyapunov", "fate", "chaos_box",
-                                            "transient_periods")}
+                                            "transient_periods", "reason")}
     nx, ny = cut["period"].shape
     flat = {name: v.reshape((nx * ny,) + v.shape[2:]) for name, v in cut.items()}
-    times = flat.pop("transient_periods")
+    times, reason = flat.pop("transient_periods"), flat.pop("reason")
     entry = root["fate_entry"][k].ravel() if "fate_entry" in root else None  # format 6 on
     labels, catalogue = label_computed(flat)
     labels, exits, sets = resolve_fates(labels, flat["fate"], flat["chaos_box"].astype(float), flat["motion"], k,
-                                        times=times, entry=entry)
+                                        times=times, entry=entry, reason=reason)
     for a in catalogue:
         a.cells = int((labels == a.label).sum())
     return labels.reshape(nx, ny), catalogue, exits.reshape(nx, ny), sets
