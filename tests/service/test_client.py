@@ -24,6 +24,7 @@ from api.spec import SCAN_ALIASES, load_spec
 from service import cli
 
 from procs import ROOT, Service, free_port, spawn
+from test_map_http import SPEC as MAP_HTTP_SPEC
 
 EXAMPLE = ROOT / "examples" / "basin_and_bifurcation.yaml"
 EXAMPLE_KEY = "example-basin-and-bifurcation"  # the notebook's key: it finds this study done
@@ -275,19 +276,9 @@ def test_pgt_fetches_transient_chaos_and_basin_stability(service, study, tmp_pat
 
 # a two-parameter study with its orbit continuation and a two-parameter curve
 # (tests/service/test_map_http.py's, on one initial value): the map and continuation results
-MAP_SPEC = {
-    "name": "map for pgt fetch",
-    "model": "harmonic-frictionless-phase-0",
-    "scan": {"name": "eps", "values": [0.02, 0.025, 0.03, 0.035]},
-    "scan2": {"name": "omega", "values": [2.7, 2.75]},
-    "grid": {"x": {"coord": "x_s", "start": 1.0, "stop": 1.0, "num": 1},
-             "y": {"coord": "v_s", "start": 0.0, "stop": 0.0, "num": 1}},
-    "store": {"chunk_scan": 4, "chunk_x": 1, "chunk_y": 1},
-    "orbit_continuation": {"starts": [{"at": 0.02, "period": 1}], "ds": 0.002, "ds_max": 0.01, "max_points": 40,
-                           "switch": False,
-                           "curves": [{"kind": "period-doubling", "second": "omega", "start": 2.68, "stop": 2.77,
-                                       "max_points": 6, "max_curves": 1}]},
-}
+MAP_SPEC = {**MAP_HTTP_SPEC, "name": "map for pgt fetch",
+            "grid": {"x": {"coord": "x_s", "start": 1.0, "stop": 1.0, "num": 1}, "y": MAP_HTTP_SPEC["grid"]["y"]},
+            "store": {"chunk_scan": 4, "chunk_x": 1, "chunk_y": 1}}
 
 
 @pytest.mark.slow  # two more studies: a map with its continuation, and a second omega scan to compare

@@ -115,22 +115,20 @@ def resolve_fates(labels: np.ndarray, fate: np.ndarray, boxes: np.ndarray, motio
         found = ChaoticSet(scan, len(members), len(followed), int(on_set.sum()), box,
                            {int(a): int(c) for a, c in zip(*np.unique(destinations, return_counts=True))},
                            members=members)
-        if times is not None and entry is not None and followed.size:
-            # each followed cell's clock starts when it was chosen: time at risk after its entry
-            found.escape = escape_rate(np.asarray(times, dtype=float)[followed] - np.asarray(entry)[followed],
-                                       ~on_set, start=0.0)
         standing = np.isin(motion[followed], (Motion.CHAOTIC, Motion.QUASIPERIODIC))
         left = left_the_set(motion[followed], reason[followed]) if reason is not None else ~standing
         if standing.any() and not left.any() and len(np.unique(went[standing])) == 1:
             # a chaotic attractor: its cells are on it, no transient, nothing escaped
             found.attractor = int(went[standing][0])
             found.exits = {}
-            if found.escape is not None:
-                found.escape = escape_rate(np.asarray(times, dtype=float)[followed] - np.asarray(entry)[followed],
-                                           np.zeros(followed.size, dtype=bool), start=0.0)
         else:
             exit_label[followed] = np.where(on_set, UNDETERMINED_LABEL, went)
             labels[members] = TRANSIENT_LABEL
+        if times is not None and entry is not None and followed.size:
+            # each followed cell's clock starts when it was chosen: time at risk after its entry
+            escaped = ~on_set if found.attractor is None else np.zeros(followed.size, dtype=bool)
+            found.escape = escape_rate(np.asarray(times, dtype=float)[followed] - np.asarray(entry)[followed],
+                                       escaped, start=0.0)
         sets.append(found)
     return labels, exit_label, sets
 
