@@ -7,7 +7,12 @@ processes):
 
 * brute force A: 20,000 transient periods at most, stopped once the Poincare points repeat
   to 1e-8 (early_stop), then a 256-period record classified by a strict repeat or by the
-  exponent: what a careful user runs to settle every transient;
+  exponent: what a careful user runs to settle every transient. A cell that record leaves
+  unresolved and not chaotic is then given the defaults' torus test (pgtcore.torus: a closed
+  invariant curve over 512 further periods, on which the map rotates), its periods counted
+  in A's steps: without it A cannot label a torus (Table 1's eps 0.035 lies past a
+  Neimark-Sacker point), and a baseline that cannot resolve what the defaults label is no
+  baseline there. The steps ratio is printed with and without that test's periods;
 * brute force B, the noise floor: the same with 257 steps per period instead of 256 and a
   1e-12 kick to every initial x_s. Two honest brute forces agree per cell only where the
   dynamics determines the fate at double precision: their agreement is the ceiling any
@@ -42,7 +47,8 @@ from multiprocessing import get_context
 import numpy as np
 
 import pgtcore
-from pgtcore.vocabulary import TRANSIENT_LABEL, UNDETERMINED_LABEL, Fate, Motion
+from pgtcore.torus import RECORD, invariant_curve_evidence
+from pgtcore.vocabulary import TRANSIENT_LABEL, UNDETERMINED_LABEL, Fate, Motion, Reason
 from worker.attractors import asymptotic_fractions, fractions_at, label_cells, resolve_fates
 
 SECT42 = dict(eps1=0.14, eps2=0.14, F1=0.1, F2=0.1)
@@ -78,11 +84,27 @@ def run_point(args: tuple[str, dict, int, str]) -> dict:
         r = pgtcore.evaluate(p, states(p, num, KICK), parallel=False, **FLOOR)
     out = {k: r[k] for k in ("motion", "period", "reason", "steps", "fate", "transient_periods", "lyapunov",
                              "fate_entry")}
+    if which != "defaults":
+        out["motion"], out["steps"] = out["motion"].copy(), out["steps"].copy()
+        out["torus_steps"] = label_tori(p, r, out["motion"], out["steps"])
     n = p.n_planets
     out["poincare"] = r.poincare[:, :, [0, n]]
     out["chaos_box"] = r.chaos_box
     out["seconds"] = time.perf_counter() - started
     return out
+
+
+def label_tori(p: pgtcore.Params, r: pgtcore.Evaluation, motion: np.ndarray, steps: np.ndarray) -> int:
+    """A brute force's unresolved, non-chaotic cells on a closed invariant curve over the
+    next torus.RECORD periods (the defaults' own test) made quasi-periodic, in place; their
+    periods added to `steps`; returns the steps that test cost."""
+    rows = np.flatnonzero((motion == Motion.UNDETERMINED) & (r["reason"] != Reason.TRANSIENT))
+    for i in rows:
+        record = pgtcore.stroboscopic(p, r["final_state"][i], RECORD, steps_per_period=r.steps_per_period)
+        if invariant_curve_evidence(record).quasiperiodic:
+            motion[i] = Motion.QUASIPERIODIC
+    steps[rows] += RECORD * r.steps_per_period
+    return int(len(rows) * RECORD * r.steps_per_period)
 
 
 def classes(motion: np.ndarray, period: np.ndarray) -> np.ndarray:
@@ -149,6 +171,7 @@ def compare(name: str, d: dict, a: dict, b: dict) -> dict:
     # at A's own time, A's chaotic and unresolved cells together: a cell on a chaotic set then is either
     worst, rows_at = z_rows(at, np.where(ca == "?", "chaos", ca))
     steps_d, steps_a = int(d["steps"].sum()), int(a["steps"].sum())
+    torus_a = int(a["torus_steps"])
     print(f"\n== {name}: {cells} cells; past horizon {(labels == TRANSIENT_LABEL).sum()} "
           f"(followed {(d['fate'] == Fate.FOLLOWED).sum()}), predictable and resolved {predictable.sum()}")
     print(f"undetermined: {undetermined:.1%} of cells, {undetermined_asym:.1%} as t -> inf; brute force A leaves "
@@ -162,13 +185,14 @@ def compare(name: str, d: dict, a: dict, b: dict) -> dict:
     print(f"fractions at {BRUTE['n_transient']:,} periods vs A ('chaos': chaotic or unresolved): "
           + "; ".join(rows_at))
     print("fractions (t -> inf) vs A (for reference: A's are at 20,000): " + "; ".join(rows))
-    print(f"RK4 steps: defaults {steps_d:.3e}, A {steps_a:.3e}: {steps_a / max(steps_d, 1):.2f}x fewer; "
+    print(f"RK4 steps: defaults {steps_d:.3e}, A {steps_a:.3e}: {steps_a / max(steps_d, 1):.2f}x fewer "
+          f"({(steps_a - torus_a) / max(steps_d, 1):.2f}x without A's torus test); "
           f"wall {d['seconds']:.1f} s vs {a['seconds']:.1f} s")
     return {"cells": cells, "undetermined": undetermined, "undetermined_asym": undetermined_asym,
             "false_chaos": false_chaos, "other_class": other_class, "agree": agree, "both": int(both.sum()),
             "floor_same": floor_same, "floor_all": floor_all, "worst_z": worst, "worst_z_asym": worst_asym,
             "steps_d": steps_d,
-            "steps_a": steps_a, "agree_n": int((cd == ca)[both].sum())}
+            "steps_a": steps_a, "torus_a": torus_a, "agree_n": int((cd == ca)[both].sum())}
 
 
 def fig14_sample(args: tuple[float, int]) -> dict:
@@ -230,7 +254,7 @@ def fig14(pool, args: argparse.Namespace) -> None:
 
 def totals(points: dict, summary: list[dict]) -> None:
     total = {k: sum(s[k] for s in summary) for k in ("cells", "false_chaos", "other_class", "steps_d", "steps_a",
-                                                      "both", "agree_n")}
+                                                      "torus_a", "both", "agree_n")}
     und = sum(s["undetermined"] * s["cells"] for s in summary) / total["cells"]
     und_asym = sum(s["undetermined_asym"] * s["cells"] for s in summary) / total["cells"]
     print(f"\n== all {len(points)} points, {total['cells']} cells")
@@ -242,7 +266,8 @@ def totals(points: dict, summary: list[dict]) -> None:
     print("largest |fraction at 20,000 - A's| in combined standard errors per point: "
           + ", ".join(f"{s['worst_z']:.1f}" for s in summary) + " (goal <= 2); as t -> inf against A's at 20,000: "
           + ", ".join(f"{s['worst_z_asym']:.1f}" for s in summary))
-    print(f"RK4 steps: {total['steps_a'] / max(total['steps_d'], 1):.2f}x fewer than brute force A (goal >= 5x)")
+    print(f"RK4 steps: {total['steps_a'] / max(total['steps_d'], 1):.2f}x fewer than brute force A (goal >= 5x); "
+          f"{(total['steps_a'] - total['torus_a']) / max(total['steps_d'], 1):.2f}x without A's torus test")
 
 
 if __name__ == "__main__":

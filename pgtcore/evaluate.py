@@ -139,6 +139,7 @@ def evaluate(
     parallel: bool = True,
     known_orbits: KnownOrbits | None = None,
     settle: bool = True,
+    torus_look: bool = True,
     **settings: object,
 ) -> Evaluation:
     """Integrate, resolve and classify a batch of cells (rows of `y0`) at one parameter set.
@@ -154,11 +155,16 @@ def evaluate(
     `settle` applies the staged chaos verdict (see `settle_batch`) to the batch; evaluating a
     block in slices, call each slice with `settle=False` and the same `known_orbits`, then
     `settle_batch` once on the concatenated result: the same as one call on the whole block.
+
+    `torus_look`: a cell whose shooting found only unstable orbits ends at the first probe
+    whose record is recurrent (an inconclusive exponent, no repeat), undetermined with
+    Reason.UNSTABLE_ONLY before its budget; `settle_batch` gives it the torus test there and
+    integrates it on to the budget (without the look) if the test fails.
     """
     cfg = Integration(**settings)  # type: ignore[arg-type]
     y0 = check_states(params, y0)
     prep = prepare(params, cfg)
-    icfg, fcfg = kernel_settings(cfg)
+    icfg, fcfg = kernel_settings(cfg, torus_look)
     n = params.n_planets
     cells = y0.shape[0]
     nd = 4 * n
@@ -259,7 +265,7 @@ def settle_batch(params: Params, ev: Evaluation, *, known_orbits: KnownOrbits | 
             if between_slices is not None:
                 between_slices()
             parts.append(evaluate(params, fields_["final_state"][rows[i:i + size]], known_orbits=known_orbits,
-                                  parallel=parallel, threads=threads, settle=False, **more))
+                                  parallel=parallel, threads=threads, settle=False, torus_look=False, **more))
         r = {name: np.concatenate([q[name] for q in parts]) for name in fields_
              if isinstance(fields_[name], np.ndarray)}
         before = {name: fields_[name][rows].copy() for name in ("transient_periods", "work", "steps")}
@@ -279,9 +285,11 @@ def settle_batch(params: Params, ev: Evaluation, *, known_orbits: KnownOrbits | 
                      share=float(follow_share))
     settle_verdicts(fields_["motion"], fields_["reason"], fields_["period"], fields_["transient_periods"],
                     cfg.transient_budget, float(min(cfg.probe_start, cfg.transient_budget)), advance, fates)
+    early_rotation = _torus_candidates(params, cfg, fields_, advance)
     invariant = _on_invariant_subspace(params, cfg, fields_)
     _resolve_on(params, cfg, fields_, advance, invariant)
     rotation = _on_invariant_curve(params, cfg, fields_)
+    rotation = np.where(np.isnan(rotation), early_rotation, rotation)
     fields_.update(fate=fates.fate, horizon=fates.horizon, chaos_onset=fates.onset, chaos_box=fates.boxes,
                    fate_entry=fates.entry,
                    invariant=invariant, rotation=rotation)
@@ -340,6 +348,79 @@ def _on_invariant_subspace(params: Params, cfg: Integration, f: dict) -> np.ndar
     return invariant
 
 
+def _curve_test(params: Params, cfg: Integration, f: dict, prep: Prepared, i: int, moving_on: bool = False) -> float:
+    """Cell i made quasi-periodic (in place) if its next `torus.RECORD` periods lie on a closed
+    invariant curve on which the map rotates (`torus.invariant_curve_evidence`); returns the
+    rotation number, NaN if not. The test's periods count in the cell's work and steps. A
+    quasi-periodic cell's stored record and state stay the kernel's (on the same curve); with
+    `moving_on`, a cell the test refuses is moved to the record's end (its time and state: the
+    same steps as the kernel's, so nothing integrated is thrown away)."""
+    from .torus import RECORD, invariant_curve_evidence
+
+    # the states at t = k T after the cell's final state (series.stroboscopic's kernel)
+    record = np.full((RECORD, f["final_state"].shape[1]), np.nan)
+    K.poincare_periods(params.n_planets, f["final_state"][i], RECORD, prep.g, prep.model, prep.model_lin,
+                       cfg.event_location, cfg.bound, record)
+    f["work"][i] += RECORD
+    f["steps"][i] += RECORD * len(prep.grid.tau0)
+    evidence = invariant_curve_evidence(record)
+    if evidence.quasiperiodic:
+        f["motion"][i], f["reason"][i], f["period"][i] = K.M_QUASIPERIODIC, K.R_NONE, 0
+        return evidence.rotation
+    if moving_on and np.isfinite(record[-1]).all():
+        f["final_state"][i] = record[-1]
+        f["transient_periods"][i] += RECORD
+    return math.nan
+
+
+def _torus_candidates(params: Params, cfg: Integration, f: dict,
+                      advance: Callable[[np.ndarray, int, int], None]) -> np.ndarray:
+    """Cells the kernel ended before their budget at a recurrent probe after finding only
+    unstable orbits (`torus_look`; their record does not repeat, unlike a cell that sat on an
+    unstable orbit): past a Neimark-Sacker point they circle the unstable orbit on an invariant
+    curve, which shooting never captures, and ran to the budget before the curve test saw them
+    there (Table 1, eps 0.035: 46 of 256 cells from ~830 to 5,064 periods, docs/model.md).
+
+    The same test as at the budget (`_curve_test`) decides them in stages, and its verdict is
+    final as it is there: a cell it refuses goes on from the test record's end to twice its
+    time (at most the budget, without the look) and is tested again while its record stays
+    recurrent. A cell captured meanwhile is periodic; one whose record turned chaotic is a
+    chaotic transient (Reason.TRANSIENT), never a chaos verdict, since no stage watched its
+    set (as in `_resolve_on`); one that is neither goes on to the budget, as before the look.
+    Runs after the staged chaos verdict, which never judged these cells. Returns the rotation
+    numbers (NaN elsewhere)."""
+    from .torus import LOCKED_Q, REPEAT_TOL, repeats
+
+    rotation = np.full(len(f["motion"]), np.nan)
+    budget = cfg.transient_budget
+    early = np.flatnonzero((f["motion"] == K.M_UNDETERMINED) & (f["reason"] == K.R_UNSTABLE_ONLY)
+                           & (f["transient_periods"] < budget))
+    staged = np.array([i for i in early if not repeats(f["poincare"][i], LOCKED_Q, REPEAT_TOL)], dtype=np.int64)
+    if not staged.size:
+        return rotation
+    prep = prepare(params, cfg)
+
+    def on_to(rows: np.ndarray, target: Callable[[int], int]) -> None:
+        for now in np.unique(f["transient_periods"][rows]):
+            advance(rows[f["transient_periods"][rows] == now], int(now), target(int(now)))
+        turned = rows[(f["motion"][rows] == K.M_CHAOTIC) | (f["motion"][rows] == K.M_QUASIPERIODIC)]
+        f["motion"][turned], f["reason"][turned], f["period"][turned] = K.M_UNDETERMINED, K.R_TRANSIENT, 0
+
+    rows = staged
+    while rows.size:
+        for i in rows:
+            if not repeats(f["poincare"][i], LOCKED_Q, REPEAT_TOL):
+                rotation[i] = _curve_test(params, cfg, f, prep, int(i), moving_on=True)
+        going = rows[np.isnan(rotation[rows]) & (f["transient_periods"][rows] < budget)]
+        on_to(going, lambda now: min(2 * now, budget))
+        going = going[(f["motion"][going] == K.M_UNDETERMINED) & (f["transient_periods"][going] < budget)]
+        rows = going[np.isin(f["reason"][going], (K.R_UNSTABLE_ONLY, K.R_INCONCLUSIVE))]
+    rest = staged[(f["motion"][staged] == K.M_UNDETERMINED) & (f["reason"][staged] != K.R_TRANSIENT)
+                  & (f["transient_periods"][staged] < budget)]
+    on_to(rest, lambda now: budget)  # e.g. contracting: on to the budget, as before the look
+    return rotation
+
+
 def _on_invariant_curve(params: Params, cfg: Integration, f: dict) -> np.ndarray:
     """Undetermined cells that the kernel did not call chaotic (inconclusive, or only unstable
     orbits found) and whose next `torus.RECORD` periods lie on a closed invariant curve on which
@@ -349,8 +430,6 @@ def _on_invariant_curve(params: Params, cfg: Integration, f: dict) -> np.ndarray
     exponent reads up to lambda T ~ 0.03 (measured at Table 1, eps 0.035; 0.007 +- 0.006 over
     256), while a chaotic record cannot keep the cyclic order of 512 iterates. Their stored
     record and state stay the kernel's (on the same curve)."""
-    from .torus import RECORD, invariant_curve_evidence
-
     rotation = np.full(len(f["motion"]), np.nan)
     candidates = np.flatnonzero((f["motion"] == K.M_UNDETERMINED)
                                 & np.isin(f["reason"], (K.R_INCONCLUSIVE, K.R_UNSTABLE_ONLY)))
@@ -358,14 +437,7 @@ def _on_invariant_curve(params: Params, cfg: Integration, f: dict) -> np.ndarray
         return rotation
     prep = prepare(params, cfg)
     for i in candidates:
-        # the states at t = k T after the cell's final state (series.stroboscopic's kernel)
-        record = np.full((RECORD, f["final_state"].shape[1]), np.nan)
-        K.poincare_periods(params.n_planets, f["final_state"][i], RECORD, prep.g, prep.model, prep.model_lin,
-                           cfg.event_location, cfg.bound, record)
-        evidence = invariant_curve_evidence(record)
-        if evidence.quasiperiodic:
-            f["motion"][i], f["reason"][i], f["period"][i] = K.M_QUASIPERIODIC, K.R_NONE, 0
-            rotation[i] = evidence.rotation
+        rotation[i] = _curve_test(params, cfg, f, prep, int(i))
     return rotation
 
 

@@ -216,8 +216,10 @@ def prepare(p: Params, cfg: Integration) -> Prepared:
     return Prepared(model, model_vector(p, cfg.bound, linear=True), grid, g, spp)
 
 
-def kernel_settings(cfg: Integration) -> tuple[np.ndarray, np.ndarray]:
-    """The integer and float settings vectors of the kernels (layout in pgtcore/_kernel/layout.py)."""
+def kernel_settings(cfg: Integration, torus_look: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """The integer and float settings vectors of the kernels (layout in pgtcore/_kernel/layout.py).
+    `torus_look`: a shooting cell that found only unstable orbits ends at a probe whose record
+    is recurrent, for the caller's torus test (pgtcore.evaluate)."""
     icfg = np.zeros(K.N_ICFG, dtype=np.int64)
     icfg[K.I_METHOD] = K.METHOD_SHOOTING if cfg.method == "shooting" else K.METHOD_FIXED
     icfg[K.I_N_MIN] = cfg.n_transient
@@ -231,6 +233,7 @@ def kernel_settings(cfg: Integration) -> tuple[np.ndarray, np.ndarray]:
     icfg[K.I_LOCATE] = int(cfg.event_location)
     icfg[K.I_EARLY_STOP] = int(cfg.early_stop)
     icfg[K.I_ES_MIN] = cfg.early_stop_min
+    icfg[K.I_TORUS_LOOK] = int(torus_look)
     fcfg = np.zeros(K.N_FCFG)
     fcfg[K.F_PERIOD_TOL] = cfg.period_tol
     fcfg[K.F_SHOOT_TOL] = cfg.shoot_tol

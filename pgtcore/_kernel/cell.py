@@ -20,7 +20,7 @@ from .events import _regimes_from_state
 from .layout import (L_END, L_FOUND_UNSTABLE, L_K, L_LOOSE, L_NEXT_CHECK, L_NEXT_PROBE, L_ON_UNSTABLE, L_WORK,
                      N_LANE_FLOAT, N_LANE_INT, F_CAPTURE, F_CHAOS_TOL, F_ES_TOL, F_NEWTON_TOL, F_PERIOD_TOL, F_SHOOT_TOL, F_VERIFY_FACTOR,
                      I_BUDGET, I_CHECK_EVERY, I_EARLY_STOP, I_ES_MIN, I_LOCATE, I_METHOD, I_N_MAX, I_N_MIN,
-                     I_N_RECORD, I_NEWTON_ITERS, I_PROBE_EVERY, I_PROBE_START, M_CHAOTIC, M_PERIODIC,
+                     I_N_RECORD, I_NEWTON_ITERS, I_PROBE_EVERY, I_PROBE_START, I_TORUS_LOOK, M_CHAOTIC, M_PERIODIC,
                      M_QUASIPERIODIC, M_UNBOUNDED, M_UNDETERMINED, METHOD_FIXED, N_WS, O_CAPTURED, O_DISTANCE,
                      O_LYAP, O_LYAP_ERR, O_MOTION, O_PERIOD, O_REASON, O_RECORD, O_RESIDUAL, O_RHO, O_TRANSIENT,
                      O_WORK, P_BOUND, P_T, R_EARLY, R_INCONCLUSIVE, R_NONE, R_UNSTABLE_ONLY, S_CONVERGED,
@@ -32,6 +32,8 @@ from .step import _advance_period, _periods, _transient_period
 
 # outcome of a stage that can lose the state beyond the divergence bound
 UNBOUNDED_STAGE = -1
+# a probe's record undetermined but recurrent: inconclusive exponent, no repeat (_probe)
+PROBE_RECURRENT = -2
 
 @kernel
 def _orbit_record(n, x_star, p, g, model, model_lin, locate, ws, cw, stats, sec, poincare, final, bound):
@@ -268,7 +270,8 @@ def _probe(n, y, regime, k, icfg, fcfg, basis, g, model, model_lin, ws, cw, hist
     """A recorded window during the transient: CHAOTIC or QUASIPERIODIC on positive evidence
     (never for a record that repeats: a periodic orbit, however its tangent grows), else
     UNDETERMINED with the window's Poincare points added to the ring history (k is the
-    period at the window's end). Returns the motion code, or UNBOUNDED_STAGE."""
+    period at the window's end). Returns the motion code, PROBE_RECURRENT for an undetermined
+    record that is recurrent (an inconclusive exponent, no repeat), or UNBOUNDED_STAGE."""
     nd = 4 * n
     n_record = icfg[I_N_RECORD]
     n_max = icfg[I_N_MAX]
@@ -278,15 +281,18 @@ def _probe(n, y, regime, k, icfg, fcfg, basis, g, model, model_lin, ws, cw, hist
                    sec, poincare, logs, np.int64(0), model[P_BOUND], basis):
         return UNBOUNDED_STAGE
     m = _classify_window(n, poincare, n_record, logs, model[P_T], fcfg[F_CHAOS_TOL], info)
-    if m != M_UNDETERMINED and _period_of(poincare, n_record, min(n_max, n_record // 2), 1e-6) > 0:
+    repeating = _period_of(poincare, n_record, min(n_max, n_record // 2), 1e-6) > 0
+    if m != M_UNDETERMINED and repeating:
         m = M_UNDETERMINED
     if m == M_CHAOTIC or m == M_QUASIPERIODIC:
         return m
+    # neither chaotic nor contracting nor repeating: a record that keeps recurring
+    recurrent = m == M_UNDETERMINED and info[O_REASON] == R_INCONCLUSIVE and not repeating
     info[O_REASON] = R_NONE
     hist_len = hist.shape[0]
     for j in range(n_record):  # keep the ring history continuous
         hist[(k - n_record + 1 + j) % hist_len] = poincare[j]
-    return M_UNDETERMINED
+    return PROBE_RECURRENT if recurrent else M_UNDETERMINED
 
 
 @kernel
@@ -364,7 +370,15 @@ def _shooting_after(ok, n, y, regime, icfg, fcfg, basis, g, model, model_lin, kn
         if m == UNBOUNDED_STAGE:
             _mark_unbounded(poincare, final, info, k, work)
             return True
-        if m != M_UNDETERMINED:
+        if m == PROBE_RECURRENT and st[L_FOUND_UNSTABLE] != 0 and icfg[I_TORUS_LOOK] != 0:
+            # only unstable orbits found, and a record that neither contracts, grows nor repeats:
+            # a cell circling an unstable orbit on an invariant curve (past a Neimark-Sacker
+            # point), which shooting never captures; the torus test is the caller's
+            # (pgtcore.evaluate._torus_candidates), which goes on to the budget if it fails
+            info[O_REASON] = R_UNSTABLE_ONLY
+            _finish_record(n, y, M_UNDETERMINED, k, n_record, work, final, info)
+            return True
+        if m != M_UNDETERMINED and m != PROBE_RECURRENT:
             _finish_record(n, y, m, k, n_record, work, final, info)
             return True
     st[L_K] = k

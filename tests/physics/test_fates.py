@@ -12,6 +12,7 @@ import pytest
 
 import pgtcore
 from pgtcore import _kernel as K
+from pgtcore import torus
 from pgtcore.survival import (PRECISION_EFOLDS, FateRule, chaotic_sets, escape_rate, follow_mask, horizon_periods,
                               settle_verdicts)
 from pgtcore.vocabulary import TRANSIENT_LABEL, UNDETERMINED_LABEL, Fate
@@ -220,6 +221,30 @@ def test_the_torus_past_the_neimark_sacker_point_is_quasi_periodic_with_its_rota
     assert abs(pair.imag) > 0  # a complex pair left the unit circle: Neimark-Sacker
     turn = abs(np.angle(pair)) / (2 * np.pi)  # in [0, 1/2], as the rotation number is folded
     assert abs(rho[0] - turn) < 0.02
+
+
+def test_a_cell_circling_the_unstable_orbit_is_decided_on_the_torus_before_its_budget(monkeypatch):
+    """The same torus from cells that shooting kept finding the unstable P1 inside it for
+    (Reason.UNSTABLE_ONLY): before the torus look they ran to the 5,000-period budget and only
+    then met the curve test (measured: 5,064 periods each, 46 of a 16 x 16 grid). Now the kernel
+    ends them at the first recurrent probe and the same test decides them there: quasi-periodic
+    with the torus's rotation number well before the budget, the test's 512 periods counted in
+    their work. With the test refusing every curve, they go on to the budget as before: an
+    early look costs time, never a verdict."""
+    p = pgtcore.Params(omega=2.7, eps1=0.035, eps2=0.035)
+    y0 = pgtcore.initial_states(p, np.array([-3.0, -2.2]), np.array([-1.4, -2.6]))
+    r = pgtcore.evaluate(p, y0, parallel=False)
+    assert (r.motion == pgtcore.Motion.QUASIPERIODIC).all()
+    assert (r.transient_periods < 2000).all()
+    on_torus = pgtcore.evaluate(p, pgtcore.initial_states(p, np.array([0.0]), np.array([0.1])), parallel=False)
+    assert np.abs(r.rotation - on_torus.rotation[0]).max() < 1e-2
+    assert (r.work >= r.transient_periods + 512).all()
+
+    refused = torus.CurveEvidence(disorder=1.0, radius_drift=1.0, rotation=math.nan)
+    monkeypatch.setattr(torus, "invariant_curve_evidence", lambda record: refused)
+    late = pgtcore.evaluate(p, y0, parallel=False)
+    assert (late.motion == pgtcore.Motion.UNDETERMINED).all() and (late.reason == pgtcore.Reason.UNSTABLE_ONLY).all()
+    assert (late.transient_periods >= 5000).all()
 
 
 @pytest.mark.parametrize("odd_one,is_attractor", [
