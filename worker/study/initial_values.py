@@ -2,7 +2,7 @@
 or samples drawn in any state subspace. Everything that depends on the kind asks its
 strategy: the names of the store's x and y axes, the states a tile starts from, which cells
 a basin fraction counts, and whether there is a basin map over (x, y). A new kind of initial
-values is a spec class in api/spec.py and a class here (`KINDS`), and, if the campaign
+values is a spec class in api/spec/ and a class here (`KINDS`), and, if the campaign
 computes it in rounds, its rounds in worker/run/rounds.py (`ROUNDS`).
 
 Both kinds lay their values out along the store's (x, y): a grid as its two axes, samples
