@@ -225,7 +225,7 @@ def identical(a: str, b: str) -> list[str]:
     return differ
 
 
-def main() -> int:
+def _arguments() -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--cells", type=int, default=50_000)
     p.add_argument("--clients", type=int, default=10)
@@ -233,7 +233,65 @@ def main() -> int:
     p.add_argument("--kill-every", type=float, default=180.0, help="seconds between worker SIGKILLs")
     p.add_argument("--hours", type=float, default=12.0, help="give up after this long")
     p.add_argument("--no-reference", action="store_true", help="skip the uninterrupted run (no bit comparison)")
-    args = p.parse_args()
+    return p.parse_args()
+
+
+def _idle(svc: Service, spec: dict) -> tuple[str, list[float]]:
+    """Submit the study; idle: the status latency of the queued study with nothing else asking
+    (one client, 20 s)."""
+    with httpx.Client(base_url=svc.url, headers=HEADERS, timeout=30) as http:
+        sid = http.post("/studies", json={"spec": spec}).json()["id"]
+        idle = []
+        for _ in range(100):
+            t = time.perf_counter()
+            http.get(f"/studies/{sid}")
+            idle.append(time.perf_counter() - t)
+            time.sleep(0.2)
+    return sid, idle
+
+
+def _drain(clients: list[multiprocessing.Process], results: "multiprocessing.Queue[tuple]") -> list[tuple]:
+    """Every sample the clients put, read while they end and after."""
+    # drain while they end: a process that put into a queue exits only once its items
+    # are read (joining first deadlocks on a full pipe)
+    samples = []
+    drain_until = time.monotonic() + 120
+    while any(c.is_alive() for c in clients) and time.monotonic() < drain_until:
+        try:
+            samples.append(results.get(timeout=0.5))
+        except queue.Empty:
+            pass
+    while True:
+        try:
+            samples.append(results.get(timeout=0.5))
+        except queue.Empty:
+            break
+    return samples
+
+
+def _verdict(samples: list[tuple], idle: list[float], rss: list[tuple[float, int]], state: str, n_cells: int,
+             soak_seconds: float, cluster: Cluster, scheduler_restarted: bool, service_restarted: bool) -> dict:
+    """The soak's numbers: latencies against idle, failed requests, restarts, the service's memory."""
+    status = [s[1] for s in samples if s[0] == "status" and s[1] is not None]
+    failed = [s for s in samples if s[1] is None]
+    verdict = {"state": state, "cells": n_cells, "seconds": round(soak_seconds, 1),
+               "idle_p50_ms": round(pct(idle, 0.5), 2), "idle_p99_ms": round(pct(idle, 0.99), 2),
+               "status_p50_ms": round(pct(status, 0.5), 2), "status_p99_ms": round(pct(status, 0.99), 2),
+               "p99_ratio": round(pct(status, 0.99) / pct(idle, 0.99), 2), "requests": len(samples),
+               "failed_requests": len(failed), "worker_kills": cluster.worker_kills,
+               "worker_restarts": cluster.worker_restarts, "scheduler_restarted": scheduler_restarted,
+               "service_restarted": service_restarted}
+    if rss:
+        quarter = max(1, len(rss) // 4)
+        first, last = (statistics.median(r for _, r in part) for part in (rss[:quarter], rss[-quarter:]))
+        verdict.update({"rss_first_quarter_mib": round(first / 2**20, 1),
+                        "rss_last_quarter_mib": round(last / 2**20, 1),
+                        "rss_max_mib": round(max(r for _, r in rss) / 2**20, 1)})
+    return verdict
+
+
+def main() -> int:
+    args = _arguments()
     folder = Path(tempfile.mkdtemp(prefix="pgt-soak-"))
     spec = spec_of(args.cells)
     n_cells = 10 * spec["grid"]["x"]["num"] * spec["grid"]["y"]["num"]
@@ -249,15 +307,7 @@ def main() -> int:
     try:
         cluster.start()
         svc.start()
-        # idle: status of a queued study with nothing else asking (one client, 20 s)
-        with httpx.Client(base_url=svc.url, headers=HEADERS, timeout=30) as http:
-            sid = http.post("/studies", json={"spec": spec}).json()["id"]
-            idle = []
-            for _ in range(100):
-                t = time.perf_counter()
-                http.get(f"/studies/{sid}")
-                idle.append(time.perf_counter() - t)
-                time.sleep(0.2)
+        sid, idle = _idle(svc, spec)
         seconds = args.hours * 3600
         clients = [multiprocessing.Process(target=client, args=(svc.url, sid, seconds, results, i % 2 == 0),
                                            daemon=True) for i in range(args.clients)]
@@ -293,36 +343,10 @@ def main() -> int:
                 events.append(f"{time.monotonic() - started:7.0f} s  service SIGTERMed and restarted "
                               f"({done_fraction:.0%})")
         soak_seconds = time.monotonic() - started
-        # drain while they end: a process that put into a queue exits only once its items
-        # are read (joining first deadlocks on a full pipe)
-        samples = []
-        drain_until = time.monotonic() + 120
-        while any(c.is_alive() for c in clients) and time.monotonic() < drain_until:
-            try:
-                samples.append(results.get(timeout=0.5))
-            except queue.Empty:
-                pass
-        while True:
-            try:
-                samples.append(results.get(timeout=0.5))
-            except queue.Empty:
-                break
-        status = [s[1] for s in samples if s[0] == "status" and s[1] is not None]
-        failed = [s for s in samples if s[1] is None]
+        samples = _drain(clients, results)
         store = str(folder / "data" / "studies" / f"{sid}.zarr")
-        verdict = {"state": state, "cells": n_cells, "seconds": round(soak_seconds, 1),
-                   "idle_p50_ms": round(pct(idle, 0.5), 2), "idle_p99_ms": round(pct(idle, 0.99), 2),
-                   "status_p50_ms": round(pct(status, 0.5), 2), "status_p99_ms": round(pct(status, 0.99), 2),
-                   "p99_ratio": round(pct(status, 0.99) / pct(idle, 0.99), 2), "requests": len(samples),
-                   "failed_requests": len(failed), "worker_kills": cluster.worker_kills,
-                   "worker_restarts": cluster.worker_restarts, "scheduler_restarted": scheduler_restarted,
-                   "service_restarted": service_restarted}
-        if rss:
-            quarter = max(1, len(rss) // 4)
-            first, last = (statistics.median(r for _, r in part) for part in (rss[:quarter], rss[-quarter:]))
-            verdict.update({"rss_first_quarter_mib": round(first / 2**20, 1),
-                            "rss_last_quarter_mib": round(last / 2**20, 1),
-                            "rss_max_mib": round(max(r for _, r in rss) / 2**20, 1)})
+        verdict = _verdict(samples, idle, rss, state, n_cells, soak_seconds, cluster, scheduler_restarted,
+                           service_restarted)
         if state == "done" and not args.no_reference:
             sys.path.insert(0, str(ROOT))
             from worker.run.campaign import run_study
