@@ -31,7 +31,7 @@ from .deps import (FIGURE_CACHE_CONTROL, AnsweredFigures, FastLane, StoreUnreada
 from .kernels import KernelWarmup
 from .orchestrator import Orchestrator
 from .registry import IdempotencyConflict, Registry
-from .routes import compare, pages, queries as query_routes, store, studies, system
+from .routes import compare, maps, pages, queries as query_routes, store, studies, system
 from .settings import Settings
 
 log = logging.getLogger("pgt.app")
@@ -257,7 +257,8 @@ def create_app(settings: Settings | None = None, *, start_orchestrator: bool = T
     app.add_middleware(CachedFigures, settings=settings, answered=answered, registry=registry, fast_lane=fast_lane)  # outermost: before the body limit
 
     add_error_handlers(app)
-    for router in (system.router, studies.router, query_routes.router, compare.router, store.router, pages.router):
+    for router in (system.router, studies.router, query_routes.router, maps.router, compare.router, store.router,
+                   pages.router):
         app.include_router(router)
     app.mount("/static/app", StaticFiles(directory=pages.WEB), name="web")
     app.mount("/static/swagger", StaticFiles(directory=_swagger_assets()), name="swagger")

@@ -13,7 +13,6 @@ import shutil
 import tempfile
 import threading
 import time
-from collections import OrderedDict
 from concurrent.futures import ThreadPoolExecutor
 from typing import Annotated, Any, Callable
 
@@ -21,10 +20,12 @@ from fastapi import Depends, Header, HTTPException, Query, Request
 from fastapi.responses import FileResponse
 from starlette.background import BackgroundTask
 
+from api.spec import StudySpec
 from worker import queries
-from worker.study import FieldError
+from worker.study import FieldError, Study
 
 from . import render
+from .cache import Bounded
 from .encoding import clean, json_response  # noqa: F401 -- the routers' one import of them
 from .kernels import KernelState
 from .orchestrator import Orchestrator
@@ -126,20 +127,21 @@ def record_or_404(registry: Registry, study_id: str) -> StudyRecord:
     return rec
 
 
-_RECENT: dict[str, tuple[float, StudyRecord]] = {}
+# study id -> its record as read at most RECENT_SECONDS ago (service.cache: 4096 studies)
 RECENT_SECONDS = 1.0
+_RECENT: Bounded[StudyRecord] = Bounded(max_entries=4096, max_age=RECENT_SECONDS)
 
 
 def fresh_record(study_id: str) -> StudyRecord | None:
     """The record if `recent_record` read it within RECENT_SECONDS; never a registry read
     (safe on the event loop)."""
-    hit = _RECENT.get(study_id)
-    return hit[1] if hit is not None and time.monotonic() - hit[0] < RECENT_SECONDS else None
+    return _RECENT.get(study_id)
 
 
 def forget_record(study_id: str) -> None:
     """A study changed by a request here (deleted, resumed): no figure of the old one from now on."""
-    _RECENT.pop(study_id, None)
+    _RECENT.pop(study_id)
+    _TYPED.pop(study_id)
 
 
 def recent_record(registry: Registry, study_id: str) -> StudyRecord:
@@ -152,10 +154,42 @@ def recent_record(registry: Registry, study_id: str) -> StudyRecord:
         return rec
     t = time.monotonic()
     rec = record_or_404(registry, study_id)
-    if len(_RECENT) > 4096:
-        _RECENT.clear()
-    _RECENT[study_id] = (t, rec)
+    _RECENT.put(study_id, rec, at=t)
     return rec
+
+
+class Typed:
+    """A study's spec validated (StudySpec) and, when asked for, its Study built: once per
+    process and study (`typed`), not once per request and helper."""
+
+    def __init__(self, spec: StudySpec, study: Study | None = None) -> None:
+        self.spec = spec
+        if study is not None:
+            self.__dict__["study"] = study
+
+    @functools.cached_property
+    def study(self) -> Study:
+        return Study.from_spec(self.spec)
+
+
+# study id -> its Typed spec (service.cache: 4096 studies). A study's spec never changes once
+# submitted (Registry.create is the only writer of it), so the study id is the whole key.
+_TYPED: Bounded[Typed] = Bounded(max_entries=4096)
+
+
+def typed(rec: StudyRecord) -> Typed:
+    """The record's spec, typed: validated on the first use in this process (a ValueError
+    for a spec that no longer validates, as StudySpec.model_validate raises it)."""
+    found = _TYPED.get(rec.id)
+    if found is None:
+        found = Typed(StudySpec.model_validate(rec.spec))
+        _TYPED.put(rec.id, found)
+    return found
+
+
+def keep_typed(study_id: str, spec: StudySpec, study: Study) -> None:
+    """A study just submitted: its spec validated and its Study built at the edge, kept."""
+    _TYPED.put(study_id, Typed(spec, study))
 
 
 # A figure's answer may be kept by a client and asked for again with If-None-Match: it must
@@ -163,16 +197,18 @@ def recent_record(registry: Registry, study_id: str) -> StudyRecord:
 # digest) lets the service answer a repeat with 304 and no body.
 FIGURE_CACHE_CONTROL = "no-cache"
 
+# what AnsweredFigures keeps of an answer: study id, version, headers, body, ETag
+Answer = tuple[str, str, list, bytes, bytes]
+
 
 class AnsweredFigures:
     """Figures as they were answered, by request path and query string, with the study
     version they show: `CachedFigures` (service.app) answers a repeat from here before any
-    routing, while the study's record read within RECENT_SECONDS still has that version."""
+    routing, while the study's record read within RECENT_SECONDS still has that version.
+    Bound: `max_bytes` of bodies (service.cache)."""
 
     def __init__(self, max_bytes: int = 64 * 2**20) -> None:
-        self._entries: OrderedDict[tuple[str, bytes], tuple[str, str, list, bytes, bytes]] = OrderedDict()
-        self._bytes, self._max = 0, max_bytes
-        self._lock = threading.Lock()
+        self._entries: Bounded[Answer] = Bounded(max_bytes=max_bytes, size=lambda answer: len(answer[3]))
 
     def put(self, request: Request, study_id: str, version: str, response: Any) -> None:
         """Keep `response` for repeats, and give it (and them) the validators: ETag and Cache-Control."""
@@ -182,20 +218,12 @@ class AnsweredFigures:
         response.headers["Cache-Control"] = FIGURE_CACHE_CONTROL
         key = (request.url.path, request.scope.get("query_string", b""))
         headers = [(k, v) for k, v in response.raw_headers]
-        with self._lock:
-            old = self._entries.pop(key, None)
-            self._bytes -= len(old[3]) if old else 0
-            self._entries[key] = (study_id, version, headers, body, etag.encode())
-            self._bytes += len(body)
-            while self._bytes > self._max and len(self._entries) > 1:
-                _, dropped = self._entries.popitem(last=False)
-                self._bytes -= len(dropped[3])
+        self._entries.put(key, (study_id, version, headers, body, etag.encode()))
 
-    def lookup(self, path: str, query: bytes) -> tuple[str, str, list, bytes, bytes] | None:
+    def lookup(self, path: str, query: bytes) -> Answer | None:
         """(study id, version, headers, body, ETag) of the last answer to this request, whatever
         the study's version now."""
-        with self._lock:
-            return self._entries.get((path, query))
+        return self._entries.get((path, query))
 
 
 def store_of(registry: Registry, settings: Settings, study_id: str) -> str:

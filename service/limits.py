@@ -80,12 +80,17 @@ def check(study: Study, settings: Settings) -> None:
                                  "use smaller chunks")
 
 
-def trajectory_steps(spec: dict, periods: int, scan: float | None = None, transient: bool = False) -> int:
+def trajectory_steps(spec: dict, periods: int, scan: float | None = None, transient: bool = False, *,
+                     study: Study | None = None, index: int | None = None) -> int:
     """Worst case RK4 steps of one /trajectory request: `periods` integrated densely from the
     stored final state, and with `transient` the cell's stored transient replayed (its whole
     budget and last record at worst), at the scan value asked for (the nearest one; without
-    it, the costliest of the scan)."""
-    study = Study.from_spec(spec)
+    it, the costliest of the scan). `study` and `index` (the scan value's index): the spec's
+    Study and the value resolved where the caller has them."""
+    study = Study.from_spec(spec) if study is None else study
     spp = study.steps_per_period()
-    k = int(np.abs(study.scan_values - scan).argmin()) if scan is not None else int(spp.argmax())
+    if index is not None:
+        k = index
+    else:
+        k = int(np.abs(study.scan_values - scan).argmin()) if scan is not None else int(spp.argmax())
     return ((int(study.worst_case_periods()) if transient else 0) + int(periods)) * int(spp[k])

@@ -14,7 +14,6 @@ import asyncio
 import multiprocessing
 import os
 import threading
-from collections import OrderedDict
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
@@ -27,6 +26,7 @@ from worker.study import units
 from worker.study import FieldError
 
 import figures as plots
+from .cache import Bounded
 from .encoding import encode
 
 
@@ -52,20 +52,37 @@ def _heading(spec: dict, what: str, value: float | None = None) -> str:
     return plots.title(what, scan, value, others)
 
 
+# a spec (its JSON text) -> the StudySpec it validates to, once a process (service.cache: 64
+# specs): a figure's axes and panels ask for it several times, and a render process draws
+# the same few studies over and over
+_SPECS: Bounded[StudySpec] = Bounded(max_entries=64)
+
+
+def typed_spec(spec: dict) -> StudySpec:
+    key = json.dumps(spec, sort_keys=True)
+    found = _SPECS.get(key)
+    if found is None:
+        found = StudySpec.model_validate(spec)
+        _SPECS.put(key, found)
+    return found
+
+
 def axis(spec: dict, quantity: str, out: plots.Output, omega: float | None = None) -> plots.Axis:
     """The figure axis of a quantity: symbol and unit (physical where the spec says how and
     the request did not ask for dimensionless units), and the factor to it."""
-    label, factor = units.axis(spec, quantity, physical=out.physical, omega=omega)
+    label, factor = units.axis(typed_spec(spec), quantity, physical=out.physical, omega=omega)
     return plots.Axis(label, factor)
 
 
-def basin_plot(store: str, spec: dict, value: float, out: plots.Output) -> bytes:
-    labels = queries.basin(store, value)
+def basin_plot(store: str, spec: dict, value: float, out: plots.Output, index: int | None = None) -> bytes:
+    """`index`: the scan index of `value`, where the caller resolved it (the service's
+    request did); the store is opened once."""
+    ds = queries.open_study(store)
+    labels = queries.basin(ds, value)
     scan, xn, yn, _ = _names(spec)
     xd, yd = labels.dims
     at = float(labels[scan])
-    ds = queries.open_study(store)
-    k = int(np.abs(ds.scan.values - at).argmin())
+    k = int(np.abs(ds.scan.values - at).argmin()) if index is None else index
     points = queries.attractor_points(ds, k, xn, yn)
     return plots.basin(labels.values, labels[xd].values, labels[yd].values, queries.basin_catalogue(labels), points,
                        axis(spec, xn, out), axis(spec, yn, out),
@@ -96,7 +113,7 @@ def map_plot(store: str, spec: dict, view: str, x: float | None, y: float | None
     m = queries.parameter_map(store, x, y)
     first, second = m.attrs["scan"], m.attrs["scan2"]
     panels = map_panels(m, view)
-    targets2 = tuple(StudySpec.model_validate(spec).scan2.targets)  # type: ignore[union-attr]  # a map has scan2
+    targets2 = tuple(typed_spec(spec).scan2.targets)  # type: ignore[union-attr]  # a map has scan2
     curves = queries.map_curves(store, first, second, targets2) if spec.get("orbit_continuation") else []
     what = {"response": "response of each initial value", "coexistence": "coexisting responses",
             "dsr": "dynamic stability rate (DSR) of each initial value"}[view]
@@ -257,10 +274,8 @@ class Renderer:
         self._pool = self._new_pool()
         self._closed = False
         self._slots = threading.BoundedSemaphore(processes + queue)
-        self._cache: OrderedDict[tuple, bytes] = OrderedDict()
-        self._cache_bytes = cache_bytes
-        self._lock = threading.Lock()
-        self.hits = self.misses = 0
+        # drawn figures by (study id, study version, the figure's request): `cache_bytes` of them
+        self._cache: Bounded[bytes] = Bounded(max_bytes=cache_bytes)
 
     def _new_pool(self) -> ProcessPoolExecutor:
         # spawn: the API process has threads (Dask client, orchestrator); fork would copy their locks
@@ -269,14 +284,7 @@ class Renderer:
 
     def cached(self, key: tuple | None) -> bytes | None:
         """A finished figure, without touching the store (callers look here first)."""
-        if key is None:
-            return None
-        with self._lock:
-            data = self._cache.get(key)
-            if data is not None:
-                self._cache.move_to_end(key)
-                self.hits += 1
-            return data
+        return None if key is None else self._cache.get(key)
 
     async def run(self, key: tuple | None, fn, *args) -> Any:
         hit = self.cached(key)
@@ -293,11 +301,7 @@ class Renderer:
         finally:
             self._slots.release()
         if key is not None and isinstance(result, bytes):
-            with self._lock:
-                self.misses += 1
-                self._cache[key] = result
-                while sum(map(len, self._cache.values())) > self._cache_bytes and len(self._cache) > 1:
-                    self._cache.popitem(last=False)
+            self._cache.put(key, result)
         return result
 
     def warm(self) -> None:

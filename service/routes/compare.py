@@ -20,7 +20,7 @@ from worker import queries
 from .. import render
 from ..deps import (Auth, OptFinite, RegistryDep, RendererDep, SettingsDep, StoreUnreadable, clean, netcdf_file,
                     reading, record_or_404, store_of, unprocessable)
-from .queries import Dpi, Publication, _as, figure_key, known_parameters, output
+from .answer import Dpi, Publication, as_figure, figure_key, known_parameters, output
 
 router = APIRouter(tags=["queries"], dependencies=[Auth, Depends(known_parameters)])
 
@@ -106,4 +106,4 @@ async def compare(studies: Studies, what: What, registry: RegistryDep, settings:
         if "NotComputed" in str(err):
             raise HTTPException(status_code=409, detail=str(err)) from None
         raise StoreUnreadable(str(err)) from err
-    return _as(format, figure, f"compare-{what}-{'-'.join(ids)}")
+    return as_figure(format, figure, f"compare-{what}-{'-'.join(ids)}")

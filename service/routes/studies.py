@@ -14,7 +14,7 @@ from worker.study import Study
 
 from .. import limits
 from ..deps import (Auth, FastLaneDep, KernelsDep, OrchestratorDep, RegistryDep, SettingsDep, forget_record,
-                    record_or_404, unprocessable)
+                    keep_typed, record_or_404, typed, unprocessable)
 from ..kernels import KernelState
 from ..registry import CANCELLED, DONE, FAILED, QUEUED, RUNNING, STATES, StudyRecord
 from ..schemas import StudyList, StudyPublic, StudyStatus
@@ -60,6 +60,7 @@ def _create(spec: StudySpec, priority: int, key: str | None, response: Response,
     limits.check(study, settings)
     rec, created = registry.create(spec.model_dump(), cells_total=study.spec.n_cells,
                                    blocks_total=len(study.blocks()), priority=priority, key=key)
+    keep_typed(rec.id, spec, study)  # validated once, here at the edge: the study's later requests use it
     response.headers["Location"] = f"/studies/{rec.id}"
     if not created:
         response.status_code = 200
@@ -107,7 +108,7 @@ def _status(registry, kernels: KernelState, study_id: str) -> dict:
     rec = record_or_404(registry, study_id)
     out = described(rec, kernels)
     try:  # the page's scan slider; a registry row from an older spec version may not validate
-        out["scan_values"] = StudySpec.model_validate(rec.spec).scan.array().tolist()
+        out["scan_values"] = typed(rec).spec.scan.array().tolist()
     except ValueError:
         out["scan_values"] = None
     return out
@@ -145,7 +146,7 @@ def resume(study_id: str, registry: RegistryDep, settings: SettingsDep) -> dict:
     if store.has_data():
         expect: set[tuple[int, ...]] | None = None
         if rec.state == DONE and not (rec.spec or {}).get("samples"):  # every block of a done grid is finished
-            expect = set(Study.from_spec(rec.spec).blocks())
+            expect = set(typed(rec).study.blocks())
         report = store.verify(deep=True, spec=rec.spec, expect_blocks=expect)
         if rec.state == DONE and report.clean:
             raise HTTPException(status_code=409, detail="the study is done and its store verifies clean")

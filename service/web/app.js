@@ -291,7 +291,7 @@ $("basin").addEventListener("click", async (ev) => {
   $("traj-what").textContent = `${b.x_name} = ${x.toFixed(3)}, ${b.y_name} = ${y.toFixed(3)}, ${b.scan_name} = ${b.scan}`;
   $("traj-status").textContent = "drawing the stored attractor…";
   $("traj-evidence").textContent = "";
-  const query = `scan=${b.scan}&x=${x}&y=${y}&periods=4&transient=true`;
+  const query = `value=${b.scan}&x=${x}&y=${y}&periods=4&transient=true`;
   const stored = await api(`/studies/${state.study}/trajectory?${query}`);
   if (stored.ok) $("traj-evidence").textContent = evidenceLine(stored.body);
   const ok = await loadImg($("trajectory"), `/studies/${state.study}/trajectory?${query}&format=png`);

@@ -114,8 +114,8 @@ def test_the_continuation_figures_take_the_publication_size(drawn):
                                Output(width=85 / 25.4, title=False))
     assert kept[0].get_figwidth() == pytest.approx(85 / 25.4)
     assert not kept[0].axes[0].get_title()
-    from service.routes import queries
-    assert "pub" in inspect.signature(queries.orbit_continuation).parameters
+    from service.routes import maps
+    assert "pub" in inspect.signature(maps.orbit_continuation).parameters
 
 
 def test_a_narrow_cell_map_keeps_its_title_and_its_axes(drawn):
