@@ -120,11 +120,12 @@ def test_an_unfinished_study_is_not_damage_but_says_what_is_left(tmp_path):
 _KILLED_AT_CREATION = """
 import os, signal, sys
 import worker.store as store
-real = store._write_coordinates
+import worker.store.layout as layout  # where StudyStore._lay_out looks it up
+real = layout._write_coordinates
 def killed(root, study):
     real(root, study)
     os.kill(os.getpid(), signal.SIGKILL)  # mid-layout: arrays written, root attributes not
-store._write_coordinates = killed
+layout._write_coordinates = killed
 from worker.study import Study
 sys.path.insert(0, "tests")
 from helpers import SMALL_SPEC

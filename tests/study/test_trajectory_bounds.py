@@ -8,6 +8,7 @@ import numpy as np
 
 import pgtcore
 from worker import queries
+from worker.queries import trajectories
 from worker.study import Study
 
 from helpers import SMALL_SPEC
@@ -26,7 +27,7 @@ def test_pieces_give_the_steps_of_one_call(monkeypatch):
     spp = int(study.steps_per_period()[0])
     T = 2 * np.pi / params.omega
     t, series = pgtcore.dense_series(params, state[None, :], 12, t0=3 * T, **settings)
-    monkeypatch.setattr(queries, "TRAJECTORY_PIECE_STEPS", 5 * spp)  # 12 periods in pieces of 5, 5, 2
+    monkeypatch.setattr(trajectories, "TRAJECTORY_PIECE_STEPS", 5 * spp)  # 12 periods in pieces of 5, 5, 2
     pieces = queries.dense_decimated(params, state, 12, 3 * T, spp, 10**9, settings)
     assert pieces["stride"] == 1 and pieces["integrated"] == len(t)
     np.testing.assert_allclose(pieces["t"], t, rtol=0, atol=1e-9 * T)

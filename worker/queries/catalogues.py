@@ -1,0 +1,106 @@
+"""The attractor catalogue and what links it along the scan: its rows at one scan value or
+whole (with the transient chaotic sets), the branch diagram's nodes, the bifurcation events."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import xarray as xr
+
+from .common import TRANSIENT, open_study
+
+
+def catalogue(store: str | xr.Dataset, scan_index: int) -> pd.DataFrame:
+    ds = open_study(store)
+    if "attractor_scan" not in ds:
+        return pd.DataFrame()
+    sel = ds.attractor_scan.values == scan_index
+    names = ["label", "branch", "response", "motion", "period", "fraction", "fraction_err", "fraction_asymptotic",
+             "fraction_asymptotic_err", "dsr", "lyapunov", "spectral_radius", "grazing", "continues"]
+    return pd.DataFrame({n: ds[f"attractor_{n}"].values[sel] for n in names if f"attractor_{n}" in ds})
+
+
+EVENT_COLUMNS = ["scan", "scan_before", "scan_after", "kind", "type", "branch_from", "branch_to", "response_from",
+                 "response_to", "fraction", "basin_share", "detail"]
+
+
+def events(store: str | xr.Dataset, include_basin_changes: bool = False) -> pd.DataFrame:
+    """Bifurcation events along the scan (complete, incomplete, new); basin changes between
+    persisting attractors (no bifurcation) only on request."""
+    ds = open_study(store)
+    if "event_scan" not in ds:
+        return pd.DataFrame(columns=EVENT_COLUMNS)
+    k = ds.event_scan.values
+    frame = pd.DataFrame({"scan": ds.scan.values[k] if len(k) else []})
+    for name, var in (("scan_before", "event_scan_before"), ("scan_after", "event_scan_after"), ("kind", "event_kind"),
+                      ("type", "event_type"), ("branch_from", "event_from"), ("branch_to", "event_to"),
+                      ("response_from", "event_response_from"), ("response_to", "event_response_to"),
+                      ("fraction", "event_fraction"), ("basin_share", "event_basin_share"),
+                      ("detail", "event_detail")):
+        if var in ds:
+            frame[name] = ds[var].values
+    if not include_basin_changes and "kind" in frame:
+        frame = frame[frame.kind != "basin-change"].reset_index(drop=True)
+    return frame
+
+
+def branch_nodes(store: str | xr.Dataset) -> list[dict]:
+    """The catalogue as nodes of the branch diagram: one per response and scan value."""
+    ds = open_study(store)
+    if "attractor_scan" not in ds:
+        return []
+    k = ds.attractor_scan.values
+    frame = pd.DataFrame({"scan": ds.scan.values[k], "branch": ds.attractor_branch.values,
+                          "response": ds.attractor_response.values, "motion": ds.attractor_motion.values,
+                          "period": ds.attractor_period.values, "fraction": ds.attractor_fraction.values})
+    if "attractor_fraction_err" in ds:
+        frame["fraction_err"] = ds.attractor_fraction_err.values
+    return frame.to_dict("records")
+
+
+def catalogue_table(store: str | xr.Dataset) -> pd.DataFrame:
+    """The whole attractor catalogue, one row per attractor and scan value (with the value),
+    `kind` "attractor"; then one row per scan value whose cells escaped from chaos after
+    probe_start, `kind` "transient chaotic set" (a chaotic saddle found on the way: no
+    attractor, no label), with its escape rate and the share of cells it still held at the
+    budget (`fraction`: the cells left TRANSIENT)."""
+    ds = open_study(store)
+    if "attractor_scan" not in ds:
+        return pd.DataFrame()
+    k = ds.attractor_scan.values
+    name = ds.attrs.get("spec", {}).get("scan", {}).get("name", "scan")
+    frame = pd.DataFrame({"scan_index": k, name: ds.scan.values[k]})
+    frame["kind"] = "attractor"
+    for n in ("label", "branch", "response", "motion", "period", "fraction", "fraction_err", "dsr", "lyapunov",
+              "spectral_radius", "grazing", "continues"):
+        if f"attractor_{n}" in ds:
+            frame[n] = ds[f"attractor_{n}"].values
+    if "escapes" not in ds:
+        return frame
+    import pgtcore
+
+    leaking = np.flatnonzero(ds.escapes.values > 0)
+    if "fate_set_scan" in ds:  # one row per transient chaotic set past the horizon, its cells' share (label -4)
+        transient = np.flatnonzero(ds.fate_set_attractor.values < 0)
+        at = ds.fate_set_scan.values[transient]
+        seen_only = np.setdiff1d(leaking, at)  # cells escaped, none stayed past its horizon
+        k = np.concatenate([at, seen_only]).astype(int)
+        saddles = pd.DataFrame({"scan_index": k, name: ds.scan.values[k], "kind": "transient chaotic set",
+                                "label": TRANSIENT, "branch": -1, "response": -1,
+                                "motion": int(pgtcore.Motion.CHAOTIC), "period": 0,
+                                "fraction": np.concatenate([ds.fate_set_cells.values[transient], np.zeros(len(seen_only))])
+                                / np.maximum(ds.n_computed.values[k], 1),
+                                "escape_rate": ds.escape_rate.values[k], "escape_rate_err": ds.escape_rate_err.values[k],
+                                "set": np.concatenate([transient, np.full(len(seen_only), -1)]),
+                                "escapes": np.concatenate([ds.fate_set_escapes.values[transient],
+                                                           np.zeros(len(seen_only), dtype=int)])})
+        return pd.concat([frame, saddles], ignore_index=True).sort_values(["scan_index", "kind"], kind="stable") \
+            .reset_index(drop=True)
+    computed = np.maximum(ds.n_computed.values[leaking], 1)
+    saddles = pd.DataFrame({"scan_index": leaking, name: ds.scan.values[leaking], "kind": "transient chaotic set",
+                            "label": -3, "branch": -1, "response": -1, "motion": int(pgtcore.Motion.CHAOTIC),
+                            "period": 0, "fraction": ds.n_transient.values[leaking] / computed,
+                            "escape_rate": ds.escape_rate.values[leaking],
+                            "escape_rate_err": ds.escape_rate_err.values[leaking]})
+    return pd.concat([frame, saddles], ignore_index=True).sort_values(["scan_index", "kind"], kind="stable") \
+        .reset_index(drop=True)

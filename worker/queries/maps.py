@@ -1,0 +1,100 @@
+"""Two-parameter maps: the response of every initial value over the plane of a study with
+`scan2`, and the continuation's curves in that plane."""
+
+from __future__ import annotations
+
+import numpy as np
+import xarray as xr
+
+from api import views
+
+from .common import NotComputed, nearest_index, open_study
+from .continuation import orbit_continuation
+
+
+# A study with a second scan axis (spec `scan2`) is stored along one flattened scan dimension
+# (scan2-major) and viewed as a cube (scan2, scan, x, y): api.views.named. The map is read
+# from that cube as stored; nothing is recomputed.
+
+# The class of a cell's response drawn on a map: period n >= 1 as itself, the others by the
+# reserved labels' codes (-1 not computed, -2 unbounded, -3 undetermined) and two of their own
+RESPONSE_CODES = {-5: "chaotic", -4: "quasiperiodic", **views.RESERVED_LABELS}
+MAP_VIEWS = ("response", "coexistence", "dsr")
+
+
+class NotAMap(LookupError):
+    """The study has one scan axis: it has no two-parameter map (the service answers 409)."""
+
+
+def response_codes(motion: np.ndarray, period: np.ndarray) -> np.ndarray:
+    """Per cell: its period n (periodic), or -4 quasi-periodic, -5 chaotic, -2 unbounded,
+    -3 undetermined, -1 not computed (RESPONSE_CODES)."""
+    import pgtcore
+
+    motion = np.asarray(motion)
+    code = np.full(motion.shape, -1, dtype=np.int16)
+    code[motion == pgtcore.Motion.UNDETERMINED] = -3
+    code[motion == pgtcore.Motion.UNBOUNDED] = -2
+    code[motion == pgtcore.Motion.QUASIPERIODIC] = -4
+    code[motion == pgtcore.Motion.CHAOTIC] = -5
+    periodic = motion == pgtcore.Motion.PERIODIC
+    code[periodic] = np.asarray(period)[periodic]
+    return code
+
+
+def parameter_map(store: str | xr.Dataset, x: float | None = None, y: float | None = None) -> xr.Dataset:
+    """The two-parameter map of a study with `scan2`, dims (scan2, scan, x, y) in the view's
+    names (e.g. eps, omega, x_s1, v_s1), or without x/y where they are given (the nearest
+    initial value): per cell `response` (RESPONSE_CODES, CF flags), `label`, `motion`,
+    `period`, `dsr`; per parameter point `n_attractors` (distinct attractors the initial
+    values reach: coexisting responses), `n_unbounded`, `n_undetermined` and `n_computed`
+    (cells). Raises NotAMap for a one-axis study, NotComputed before any cell is done."""
+    flat = open_study(store)
+    layout = views.scan_axes(flat)
+    if layout is None:
+        raise NotAMap("this study has one scan axis: its spec has no scan2 (the map of a two-parameter study)")
+    cube = views.named(flat)
+    first, second = layout["axes"]
+    names = views.axis_names(flat)
+    xd, yd = names["x"], names["y"]
+    cells = cube[["motion", "period", "label", "dsr"]]
+    xv, yv = cube[xd].values, cube[yd].values
+    if x is not None:
+        cells = cells.isel({xd: [nearest_index(xv, x, "x")]})
+    if y is not None:
+        cells = cells.isel({yd: [nearest_index(yv, y, "y")]})
+    cells = cells.load()
+    if not (cells.motion.values >= 0).any():
+        raise NotComputed("no cell of the map is computed yet")
+    code = response_codes(cells.motion.values, cells.period.values)
+    out = cells.assign(response=(cells.motion.dims, code, {
+        "long_name": "response of the initial value: period n (n >= 1), or a reserved code",
+        **views.flags({**RESPONSE_CODES, **{int(p): f"period-{int(p)}" for p in np.unique(code[code > 0])}})}))
+    per_point = cube[[v for v in ("n_attractors", "n_unbounded", "n_undetermined", "n_computed") if v in cube]].load()
+    out = out.assign({name: per_point[name] for name in per_point.data_vars})
+    out["n_attractors"].attrs["long_name"] = "distinct attractors the initial values reach (coexisting responses)"
+    out.attrs = {**{k: v for k, v in cube.attrs.items() if k in ("title", "Conventions", "source", "spec_json",
+                                                                 "dimensions_json", "scan_axes_json", "pgt_view")},
+                 "scan": first, "scan2": second}
+    return out
+
+
+def map_curves(store: str, scan: str, scan2: str, targets2: tuple[str, ...]) -> list[dict]:
+    """The study's own two-parameter curves from its orbit continuation (fold, period
+    doubling, ... in the plane of the first scan parameter and a second one) that lie in
+    the map's plane: the second parameter is scan2 (or sets what scan2 sets). Empty where
+    the study has none."""
+    try:
+        ds = orbit_continuation(store)
+    except NotComputed:
+        return []
+    seconds = list(ds.attrs.get("curve_parameters", []))
+    out = []
+    for c in range(ds.sizes.get("curve", 0)):
+        second = seconds[c].split("/") if c < len(seconds) else []
+        if second != [scan2] and tuple(second) != tuple(targets2):
+            continue
+        on = ds["curve_point_curve"].values == c
+        out.append({"type": str(ds["curve_type"].values[c]), scan: ds["curve_value"].values[on],
+                    scan2: ds["curve_value2"].values[on]})
+    return out
