@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import zlib
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 from api.spec import StudySpec
@@ -112,64 +113,18 @@ class StoreIntegrity:
         recomputes exactly the damaged blocks and labels the study again."""
         fs, path = _fs(self.url, self.storage_options)
         report = Verification()
-        if not self.root_readable():
-            if repair and spec is not None:
-                self.rebuild_root(Study.from_spec(spec))
-                report.repaired.append("root metadata rebuilt from the spec")
-            else:
-                report.problems.append("the root metadata (zarr.json) cannot be read: resume the study through the "
-                                       "service (its registry keeps the spec) or `pgt verify --repair --spec FILE`")
+        self._verify_root(report, repair, spec)
         study = self._study_of_layout()
         if study is not None:
-            missing = self.missing_layout(study)
-            if missing:
-                # a creation cut short (or arrays deleted): blocks would fail on the missing
-                # arrays, so it is damage, completed from the spec by a repair (every resume)
-                shown = ", ".join(missing[:6]) + (", ..." if len(missing) > 6 else "")
-                report.problems.append(f"the layout is incomplete: {len(missing)} of "
-                                       f"{len(self.layout_names(study))} arrays missing ({shown}); a resume "
-                                       "lays them out again")
-                if repair:
-                    self.complete_layout(study)
-                    report.repaired.append(f"layout completed ({len(missing)} arrays laid out again)")
+            self._verify_layout(report, study, repair)
         if _local(fs) and not fs.exists(f"{path}/progress"):  # object stores have no empty folders
             report.problems.append("progress/ is missing: every block counts as not done")
             if repair:
                 fs.makedirs(f"{path}/progress", exist_ok=True)
         markers = self._markers()
-        names = set()
-        if fs.exists(f"{path}/progress"):
-            names = {p.rsplit("/", 1)[-1] for p in fs.ls(f"{path}/progress", detail=False)}
-        stray = sorted(n for n in names if ".partial-" not in n
-                       and n not in {".".join(map(str, b)) for b in markers})
-        report.stray = stray
-        sizes: dict[str, int | None] = {}
-        if not deep:
-            for p, d in fs.find(path, detail=True).items():
-                sizes[p[len(path) + 1:] if p.startswith(path) else p.lstrip("/")] = d.get("size")
-
-        def changed(key: str, expected: list) -> str | None:
-            if deep:
-                try:
-                    data = fs.cat_file(f"{path}/{key}")
-                except FileNotFoundError:
-                    return f"{key} missing"
-                return f"{key} checksum" if [len(data), zlib.crc32(data)] != list(expected) else None
-            if key not in sizes:
-                return f"{key} missing"
-            return f"{key} size {sizes[key]} != {expected[0]}" if sizes[key] != expected[0] else None
-
-        for block, info in sorted(markers.items()):
-            chunks = info.get("chunks")
-            if chunks is None:
-                report.unverifiable.append(block)
-                continue
-            bad = [why for key, expected in chunks.items() if expected is not None
-                   for why in [changed(key, expected)] if why]
-            if bad:
-                report.damaged[block] = bad
-            else:
-                report.ok += 1
+        report.stray = _stray_markers(fs, path, markers)
+        changed = _chunk_check(fs, path, deep)
+        _verify_blocks(report, markers, changed)
         manifest, unreadable = self._checksums()
         if unreadable:
             report.problems.append(unreadable)
@@ -187,31 +142,113 @@ class StoreIntegrity:
             report.problems.append(f"the study is finished (labelled) but its seal {CHECKSUMS} is missing: "
                                    "its labels and tables cannot be checked; a resume labels and seals it again")
         if manifest is not None:
-            expected_blocks |= {tuple(b) for b in manifest["blocks"] if isinstance(b, list)}
-            for key, expected in manifest["chunks"].items():
-                why = changed(key, expected) if isinstance(expected, list) and len(expected) == 2 else f"{key} entry"
-                if why:
-                    report.postprocessed.append(why)
-            report.sealed = True
+            expected_blocks |= _verify_seal(report, manifest, changed)
         report.missing = sorted(expected_blocks - set(markers))
         if repair:
-            for block, bad in report.damaged.items():
-                for item in bad:
-                    key = item.split(" ", 1)[0]
-                    if not item.endswith("missing") and fs.exists(f"{path}/{key}"):
-                        fs.rm(f"{path}/{key}")
-                fs.rm(self._marker(block))
-            for name in stray:
-                fs.rm(f"{path}/progress/{name}")
-            keys = [item.split(" ", 1)[0] for item in report.postprocessed]
-            for key in keys:
-                if fs.exists(f"{path}/{key}"):
-                    fs.rm(f"{path}/{key}")
-            if report.damaged or report.missing or keys or unreadable or (finished and manifest is None):
-                self.clear_checksums()  # resumed and labelled again, then sealed anew
-            if keys and self.root_readable():
-                self._restore(Study.from_spec(self.spec()), keys)
+            self._repair(fs, path, report, unsealed=bool(unreadable) or (finished and manifest is None))
         return report
+
+    def _verify_root(self, report: "Verification", repair: bool, spec: StudySpec | dict | None) -> None:
+        """`verify`'s first step: the root metadata is readable, or rebuilt from `spec` by a repair."""
+        if not self.root_readable():
+            if repair and spec is not None:
+                self.rebuild_root(Study.from_spec(spec))
+                report.repaired.append("root metadata rebuilt from the spec")
+            else:
+                report.problems.append("the root metadata (zarr.json) cannot be read: resume the study through the "
+                                       "service (its registry keeps the spec) or `pgt verify --repair --spec FILE`")
+
+    def _verify_layout(self, report: "Verification", study: Study, repair: bool) -> None:
+        """Every array the spec implies is there; a repair lays the missing ones out again."""
+        missing = self.missing_layout(study)
+        if missing:
+            # a creation cut short (or arrays deleted): blocks would fail on the missing
+            # arrays, so it is damage, completed from the spec by a repair (every resume)
+            shown = ", ".join(missing[:6]) + (", ..." if len(missing) > 6 else "")
+            report.problems.append(f"the layout is incomplete: {len(missing)} of "
+                                   f"{len(self.layout_names(study))} arrays missing ({shown}); a resume "
+                                   "lays them out again")
+            if repair:
+                self.complete_layout(study)
+                report.repaired.append(f"layout completed ({len(missing)} arrays laid out again)")
+
+    def _repair(self, fs, path: str, report: "Verification", unsealed: bool) -> None:
+        """Remove what `verify` found damaged (the markers of damaged blocks and their damaged
+        chunks, stray markers, damaged labels and tables), unseal a study that is not whole,
+        and lay out again what the spec determines: the next resume recomputes the rest."""
+        for block, bad in report.damaged.items():
+            for item in bad:
+                key = item.split(" ", 1)[0]
+                if not item.endswith("missing") and fs.exists(f"{path}/{key}"):
+                    fs.rm(f"{path}/{key}")
+            fs.rm(self._marker(block))
+        for name in report.stray:
+            fs.rm(f"{path}/progress/{name}")
+        keys = [item.split(" ", 1)[0] for item in report.postprocessed]
+        for key in keys:
+            if fs.exists(f"{path}/{key}"):
+                fs.rm(f"{path}/{key}")
+        if report.damaged or report.missing or keys or unsealed:
+            self.clear_checksums()  # resumed and labelled again, then sealed anew
+        if keys and self.root_readable():
+            self._restore(Study.from_spec(self.spec()), keys)
+
+
+def _stray_markers(fs, path: str, markers: dict[tuple[int, ...], dict]) -> list[str]:
+    """The entries of progress/ that are neither a block's marker nor a marker being written."""
+    names = set()
+    if fs.exists(f"{path}/progress"):
+        names = {p.rsplit("/", 1)[-1] for p in fs.ls(f"{path}/progress", detail=False)}
+    return sorted(n for n in names if ".partial-" not in n
+                  and n not in {".".join(map(str, b)) for b in markers})
+
+
+def _chunk_check(fs, path: str, deep: bool) -> Callable[[str, list], str | None]:
+    """What is wrong with a stored object against its recorded [size, CRC-32] (None: nothing):
+    deep, its CRC-32 (reads it); shallow, its size (from one listing of the store, made here)."""
+    sizes: dict[str, int | None] = {}
+    if not deep:
+        for p, d in fs.find(path, detail=True).items():
+            sizes[p[len(path) + 1:] if p.startswith(path) else p.lstrip("/")] = d.get("size")
+
+    def changed(key: str, expected: list) -> str | None:
+        if deep:
+            try:
+                data = fs.cat_file(f"{path}/{key}")
+            except FileNotFoundError:
+                return f"{key} missing"
+            return f"{key} checksum" if [len(data), zlib.crc32(data)] != list(expected) else None
+        if key not in sizes:
+            return f"{key} missing"
+        return f"{key} size {sizes[key]} != {expected[0]}" if sizes[key] != expected[0] else None
+
+    return changed
+
+
+def _verify_blocks(report: "Verification", markers: dict[tuple[int, ...], dict],
+                   changed: Callable[[str, list], str | None]) -> None:
+    """The data behind every marker: its recorded chunks, each as `changed` checks it."""
+    for block, info in sorted(markers.items()):
+        chunks = info.get("chunks")
+        if chunks is None:
+            report.unverifiable.append(block)
+            continue
+        bad = [why for key, expected in chunks.items() if expected is not None
+               for why in [changed(key, expected)] if why]
+        if bad:
+            report.damaged[block] = bad
+        else:
+            report.ok += 1
+
+
+def _verify_seal(report: "Verification", manifest: dict, changed: Callable[[str, list], str | None]) -> set:
+    """Every object the seal covers against its recorded checksum; returns the sealed blocks."""
+    for key, expected in manifest["chunks"].items():
+        why = changed(key, expected) if isinstance(expected, list) and len(expected) == 2 else f"{key} entry"
+        if why:
+            report.postprocessed.append(why)
+    report.sealed = True
+    return {tuple(b) for b in manifest["blocks"] if isinstance(b, list)}
 
 
 @dataclass
