@@ -290,6 +290,9 @@ def settle_batch(params: Params, ev: Evaluation, *, known_orbits: KnownOrbits | 
     _resolve_on(params, cfg, fields_, advance, invariant)
     rotation = _on_invariant_curve(params, cfg, fields_)
     rotation = np.where(np.isnan(rotation), early_rotation, rotation)
+    # a followed cell the curve test put on a torus after the stages left its chaotic set:
+    # the stopped cells' verdict again, with it (FateRule.finish only ever adds leaks)
+    fates.finish(fields_["motion"], fields_["reason"], fields_["period"])
     fields_.update(fate=fates.fate, horizon=fates.horizon, chaos_onset=fates.onset, chaos_box=fates.boxes,
                    fate_entry=fates.entry,
                    invariant=invariant, rotation=rotation)

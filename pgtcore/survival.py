@@ -307,8 +307,8 @@ class FateRule:
 
     def finish(self, motion: np.ndarray, reason: np.ndarray, period: np.ndarray) -> None:
         """The stopped cells' verdict once every followed cell is decided: a set whose
-        followed cells stood as chaotic (or quasi-periodic), none leaving it (`left_the_set`),
-        is an attractor as far as the budget shows, and its stopped cells share that verdict;
+        followed cells stood as chaotic, none leaving it (`left_the_set`), is an attractor as
+        far as the budget shows, and its stopped cells share that verdict;
         a set any of whose followed cells escaped, or stayed a transient at the budget, is a
         transient chaotic set, and its stopped cells are UNDETERMINED with
         Reason.PAST_HORIZON: their fate is the set's exit distribution."""
@@ -320,7 +320,7 @@ class FateRule:
             members = sorted_[ids == s]
             followed = members[self.fate[members] == Fate.FOLLOWED]
             stopped = members[self.fate[members] == Fate.STOPPED]
-            stood = (motion[followed] == K.M_CHAOTIC) | (motion[followed] == K.M_QUASIPERIODIC)
+            stood = motion[followed] == K.M_CHAOTIC
             if stood.any() and not left_the_set(motion[followed], reason[followed]).any():
                 continue
             motion[stopped] = K.M_UNDETERMINED
@@ -330,15 +330,17 @@ class FateRule:
 
 def left_the_set(motion: np.ndarray, reason: np.ndarray) -> np.ndarray:
     """Which followed cells are evidence that their chaotic set leaks: captured by a periodic
-    orbit or diverged, contracting onto something, or still chaotic while other cells of the
-    value kept escaping (Reason.TRANSIENT). A followed cell undetermined for another reason
+    orbit or by a torus (quasi-periodic: a record that keeps the cyclic order of a closed curve
+    is no longer on a set with a positive exponent; Table 1, eps 0.035, where the saddle's
+    cells settle on the torus), diverged, contracting onto something, or still chaotic while
+    other cells of the value kept escaping (Reason.TRANSIENT). A followed cell undetermined for another reason
     (an exponent near zero for a while, only unstable orbits near it, the budget before
     probe_start) did not leave: on a chaotic attractor a finite record's exponent dips near
     zero now and then (Sect. 4.2, omega 3.5 and 3.65: 1 and 3 of 64 followed cells), and
     counting such a cell as a leak made the whole attractor a transient."""
     motion, reason = np.asarray(motion), np.asarray(reason)
     undetermined = motion == K.M_UNDETERMINED
-    return (motion == K.M_PERIODIC) | (motion == K.M_UNBOUNDED) | (
+    return (motion == K.M_PERIODIC) | (motion == K.M_QUASIPERIODIC) | (motion == K.M_UNBOUNDED) | (
         undetermined & ((reason == Reason.TRANSIENT) | (reason == Reason.CONTRACTING)))
 
 

@@ -252,6 +252,7 @@ def test_a_cell_circling_the_unstable_orbit_is_decided_on_the_torus_before_its_b
     ((K.M_UNDETERMINED, pgtcore.Reason.UNSTABLE_ONLY), True),
     ((K.M_UNDETERMINED, pgtcore.Reason.TRANSIENT), False),  # chaotic while the others kept escaping
     ((K.M_PERIODIC, pgtcore.Reason.NONE), False),  # captured: the set leaks
+    ((K.M_QUASIPERIODIC, pgtcore.Reason.NONE), False),  # on a torus (Table 1, eps 0.035): the set leaks
 ])
 def test_one_followed_cell_left_undetermined_does_not_unmake_an_attractor(odd_one, is_attractor):
     """Sect. 4.2's chaotic attractor at omega 3.5 had 63 of 64 followed cells stand chaotic and
@@ -276,7 +277,8 @@ def test_one_followed_cell_left_undetermined_does_not_unmake_an_attractor(odd_on
     else:
         assert (motion[stopped] == K.M_UNDETERMINED).all() and (reason[stopped] == pgtcore.Reason.PAST_HORIZON).all()
     # the labelling: the chaotic attractor is label 0, the odd cell its own (undetermined or P1, label 1)
-    labels = np.where(motion == K.M_CHAOTIC, 0, np.where(motion == K.M_PERIODIC, 1, UNDETERMINED_LABEL))
+    labels = np.where(motion == K.M_CHAOTIC, 0, np.where(np.isin(motion, (K.M_PERIODIC, K.M_QUASIPERIODIC)), 1,
+                                                          UNDETERMINED_LABEL))
     new, _, sets = resolve_fates(labels, rule.fate, rule.boxes, motion, reason=reason)
     assert len(sets) == 1 and (sets[0].attractor == 0) == is_attractor
     assert ((new[stopped] == 0).all() if is_attractor else (new[stopped] == TRANSIENT_LABEL).all())

@@ -76,7 +76,9 @@ def counts(monkeypatch) -> Counter:
         if field in SCAN_FIELDS:
             seen["scan value resolved"] += 1
         return nearest(values, value, field)
-    monkeypatch.setattr(queries, "nearest_index", resolved)
+    # the package's name (the service's) and each query module's own (worker/queries/ by concept)
+    for module in (queries, queries.basins, queries.trajectories, queries.maps, queries.comparisons):
+        monkeypatch.setattr(module, "nearest_index", resolved)
 
     open_zarr = xr.open_zarr
 

@@ -115,7 +115,7 @@ def resolve_fates(labels: np.ndarray, fate: np.ndarray, boxes: np.ndarray, motio
         found = ChaoticSet(scan, len(members), len(followed), int(on_set.sum()), box,
                            {int(a): int(c) for a, c in zip(*np.unique(destinations, return_counts=True))},
                            members=members)
-        standing = np.isin(motion[followed], (Motion.CHAOTIC, Motion.QUASIPERIODIC))
+        standing = motion[followed] == Motion.CHAOTIC  # a torus a followed cell reached is an exit
         left = left_the_set(motion[followed], reason[followed]) if reason is not None else ~standing
         if standing.any() and not left.any() and len(np.unique(went[standing])) == 1:
             # a chaotic attractor: its cells are on it, no transient, nothing escaped
