@@ -17,8 +17,8 @@ RING_MESH_STIFFNESS = ("own", "sun")  # sun: the literal Eq. (26) reading K_r(t)
 class ParameterError(FieldError):
     """An invalid model parameter; `field` names the offending field (a Params field name)."""
 
-    def __init__(self, field_name: str, message: str) -> None:
-        super().__init__(field_name, message)
+    def __init__(self, field_name: str, message: str, requirement: str | None = None) -> None:
+        super().__init__(field_name, message, requirement=requirement)
 
 
 @dataclass(frozen=True)
@@ -115,7 +115,7 @@ def _validate(p: Params) -> None:
 
     def need(name: str, ok: bool, what: str) -> None:
         if not ok:
-            raise ParameterError(name, f"{what}, got {getattr(p, name)!r}")
+            raise ParameterError(name, f"{what}, got {getattr(p, name)!r}", requirement=what)
 
     need("omega", p.omega > 0, "mesh frequency must be > 0")
     for name in ("eps1", "eps2"):  # an amplitude: a negative one is the positive one half a period later

@@ -30,7 +30,7 @@ _PRESETS = (
     Preset("paper-literal-stiffness", "Eq. (26) read literally, K_r(t) = K_s(t): the planet-ring mesh has the "
            "sun-planet stiffness as the same function of time", {"ring_mesh_stiffness": "sun"}),
     Preset("external-ring-tooth", "the ring tooth as the external tooth of equal tooth count rooted at the base "
-           "circle (the model before issue 8)", {"ring_tooth": "external-equivalent"}),
+           "circle (the project's model before the internal tooth model)", {"ring_tooth": "external-equivalent"}),
     Preset("ring-phase-0", "analytic stiffness with the ring mesh in phase with the sun mesh (ring_mesh_phase 0)",
            {"ring_mesh_phase": 0.0}),
     Preset("no-temperature", "analytic stiffness without the temperature stiffness (Eqs. 32-36 off)",

@@ -339,7 +339,7 @@ def parameter_table() -> list[dict]:
                     pgtcore.Params(**probed)
                 except pgtcore.ParameterError as err:
                     if err.field == name:
-                        ranges.append(err.message.split(", got")[0])
+                        ranges.append(err.requirement or err.message)
                 except (TypeError, ValueError, OverflowError, ZeroDivisionError):
                     pass
         unit, description = units.parameter_doc(name)
