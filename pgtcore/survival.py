@@ -311,7 +311,9 @@ class FateRule:
         far as the budget shows, and its stopped cells share that verdict;
         a set any of whose followed cells escaped, or stayed a transient at the budget, is a
         transient chaotic set, and its stopped cells are UNDETERMINED with
-        Reason.PAST_HORIZON: their fate is the set's exit distribution."""
+        Reason.PAST_HORIZON: their fate is the set's exit distribution; where some of its
+        followed cells landed on a torus, those still chaotic at the end are UNDETERMINED with
+        Reason.TRANSIENT."""
         sorted_ = np.flatnonzero(self.fate != Fate.PREDICTABLE)
         if not sorted_.size:
             return
@@ -326,6 +328,13 @@ class FateRule:
             motion[stopped] = K.M_UNDETERMINED
             reason[stopped] = Reason.PAST_HORIZON
             period[stopped] = 0
+            if (motion[followed] == K.M_QUASIPERIODIC).any():
+                # exits onto a torus, which the staged rule does not count as escapes (they are
+                # decided after it): its confirmation of the samples still chaotic at the budget
+                # rested on no escape being seen, so they are chaotic transients the budget did
+                # not see end (Reason.TRANSIENT, as the staged rule says where exits are captures)
+                on_it = followed[stood]
+                motion[on_it], reason[on_it], period[on_it] = K.M_UNDETERMINED, Reason.TRANSIENT, 0
 
 
 def left_the_set(motion: np.ndarray, reason: np.ndarray) -> np.ndarray:

@@ -276,6 +276,13 @@ def test_one_followed_cell_left_undetermined_does_not_unmake_an_attractor(odd_on
         assert (motion[stopped] == K.M_CHAOTIC).all()
     else:
         assert (motion[stopped] == K.M_UNDETERMINED).all() and (reason[stopped] == pgtcore.Reason.PAST_HORIZON).all()
+    # the other samples: still chaotic, unless the leak was onto a torus, which the staged rule
+    # cannot count as an escape (then they are transients the budget did not see end)
+    others = followed[1:]
+    if odd_one[0] == K.M_QUASIPERIODIC:
+        assert (motion[others] == K.M_UNDETERMINED).all() and (reason[others] == pgtcore.Reason.TRANSIENT).all()
+    else:
+        assert (motion[others] == K.M_CHAOTIC).all()
     # the labelling: the chaotic attractor is label 0, the odd cell its own (undetermined or P1, label 1)
     labels = np.where(motion == K.M_CHAOTIC, 0, np.where(np.isin(motion, (K.M_PERIODIC, K.M_QUASIPERIODIC)), 1,
                                                           UNDETERMINED_LABEL))
