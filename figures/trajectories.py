@@ -9,6 +9,7 @@ from .style import Axis, Output, _axis, _save, _ticks, figure, panels, set_headi
 
 
 TRAJECTORY_PANELS = ("phase", "time", "spectrum", "transient")
+TIME_PERIODS = 8  # forcing periods the time history shows at most (the last ones): more is a solid band
 
 
 def trajectory(series: dict, backlash: float, heading: str, out: Output = Output(), evidence: str = "",
@@ -17,8 +18,11 @@ def trajectory(series: dict, backlash: float, heading: str, out: Output = Output
     """The stored attractor of one cell: its phase portrait with the Poincare points, the
     time history of x_s1, with `spectrum` the amplitude spectrum of a coordinate with the
     mesh-frequency harmonics marked, with `transient` x_s1 at t = k T from t = 0 (the
-    capture marked). `series`: t, x_s1, v_s1 and the Poincare points px, pv. `axes_of`:
-    quantity -> Axis (x_s1, v_s1, t, f), dimensionless where absent."""
+    capture marked). `series`: t, x_s1, v_s1, the Poincare points px, pv and optionally the
+    forcing period T (the time history then shows the last TIME_PERIODS periods, the
+    spectrum all of them). `axes_of`: quantity -> Axis (x_s1, v_s1, t, f), dimensionless
+    where absent. Three or four panels are laid out two by two (one row of four was too
+    small to read at a page's width); one or two side by side."""
     ax_of = {k: _axis(v) for k, v in (axes_of or {}).items()}
     xa = ax_of.get("x_s1", Axis("x_s1 / D0"))
     va = ax_of.get("v_s1", Axis("v_s1 / (D0 w_n)"))
@@ -27,10 +31,17 @@ def trajectory(series: dict, backlash: float, heading: str, out: Output = Output
         (("transient",) if transient is not None else ())
     names = panels(available, out) if out.panel is None or out.panel in TRAJECTORY_PANELS else panels(available, out)
     ratios = {"phase": 1, "time": 1.4, "spectrum": 1.3, "transient": 1.4}
-    fig, axes = figure(out, (sum(3.0 * ratios[n] for n in names) + 0.6, 3.8), 1, len(names), squeeze=False,
-                       gridspec_kw={"width_ratios": [ratios[n] for n in names]})
-    panel = dict(zip(names, axes[0]))
+    if len(names) >= 3:
+        fig, grid = figure(out, (10.5, 7.6), 2, 2, squeeze=False)
+        for ax in grid.flat[len(names):]:
+            ax.set_visible(False)
+        panel = dict(zip(names, grid.flat))
+    else:
+        fig, axes = figure(out, (sum(3.0 * ratios[n] for n in names) + 0.6, 3.8), 1, len(names), squeeze=False,
+                           gridspec_kw={"width_ratios": [ratios[n] for n in names]})
+        panel = dict(zip(names, axes[0]))
     t, x, v = series["t"], series["x_s1"], series["v_s1"]
+    T = series.get("T")
     if "phase" in panel:
         ax = panel["phase"]
         if len(x):
@@ -48,11 +59,16 @@ def trajectory(series: dict, backlash: float, heading: str, out: Output = Output
         ax.set_ylabel(va.label)
     if "time" in panel:
         ax = panel["time"]
+        shown, note = np.ones(len(t), dtype=bool), ""
+        if T and len(t) > 1:
+            total = int(np.floor((t[-1] - t[0]) / T + 1e-9))
+            if total > TIME_PERIODS:
+                shown, note = t >= t[-1] - TIME_PERIODS * T * (1 + 1e-9), f" (last {TIME_PERIODS} of {total} periods)"
         if len(x):
-            ax.plot(ta(t), xa(x), "-", lw=0.7, color="#4477AA")
+            ax.plot(ta(t[shown]), xa(x[shown]), "-", lw=0.7, color="#4477AA")
         for d in (-backlash, backlash):
             ax.axhline(xa.factor * d, color="gray", lw=0.8, ls="--")
-        ax.set_xlabel(ta.label)
+        ax.set_xlabel(ta.label + note)
         ax.set_ylabel(xa.label)
     if "spectrum" in panel and spectrum is not None:
         ax = panel["spectrum"]
@@ -64,6 +80,10 @@ def trajectory(series: dict, backlash: float, heading: str, out: Output = Output
             ax.axvline(fa.factor * h, color="#CC3311", lw=0.7, ls=":", zorder=0)
         ax.set_xlim(0, fa.factor * min(top, 8.5))
         ax.set_xlabel(fa.label + " (dotted: mesh harmonics)")
+        if len(f) > 1:  # the bin width: 1 / (periods of the FFT) in f / f_mesh
+            n = int(round(1.0 / (f[1] - f[0])))
+            ax.text(0.98, 0.97, f"resolution Δf = f_mesh/{n} ({n} periods, Hann window)", transform=ax.transAxes,
+                    ha="right", va="top", fontsize="small", bbox={"fc": "white", "ec": "none", "alpha": 0.8})
         ax.set_ylabel(f"|FFT| of {spectrum.get('coord', 'x_s1')}")
     if "transient" in panel and transient is not None:
         ax = panel["transient"]

@@ -240,7 +240,7 @@ def trajectory(store: str, spec: dict, scan: float, x: float, y: float, periods:
         what = f"cell {xn} = {tr['x']:g}, {yn} = {tr['y']:g}: {tr['motion']}"
         omega = tr["omega"]
         series = {"t": tr["t"], "x_s1": tr["states"]["x_s1"], "v_s1": tr["states"]["v_s1"],
-                  "px": tr["poincare"]["x_s1"], "pv": tr["poincare"]["v_s1"]}
+                  "px": tr["poincare"]["x_s1"], "pv": tr["poincare"]["v_s1"], "T": 2.0 * np.pi / omega}
         return plots.trajectory(series, tr["backlash"], _heading(spec, what, tr["scan"]), out,
                                 evidence=evidence_line(tr), transient=tr.get("transient"), capture=tr.get("capture"),
                                 spectrum=tr.get("spectrum"),

@@ -65,6 +65,8 @@ class StudyStatus(StudyPublic):
     name: str | None = None
     tags: list[str] = []
     scan_name: str | None = None
+    features: list[str] = Field(default=[], description="the spec's sections with a view of their own: "
+                                "orbit_continuation, physical (units), scan2 (a map), samples")
     phase: str | None = None
     kernels: KernelsState | None = None
     scan_values: list[float] | None = None

@@ -29,6 +29,10 @@ class Submission(BaseModel):
     priority: int = Field(default=0, ge=-1000, le=1000, description="higher runs first")
 
 
+# the spec's sections the page shows a panel (or a control) for
+FEATURES = ("orbit_continuation", "physical", "scan2", "samples")
+
+
 def described(rec: StudyRecord, kernels: KernelState) -> dict:
     """The record with what the study is waiting for: a study with nothing done yet while
     the kernels compile says so, with the compilation's step, instead of a silent 0 %."""
@@ -36,6 +40,7 @@ def described(rec: StudyRecord, kernels: KernelState) -> dict:
     spec = rec.spec or {}
     out["name"], out["tags"] = spec.get("name"), spec.get("tags", [])
     out["scan_name"] = spec.get("scan", {}).get("name")
+    out["features"] = [k for k in FEATURES if spec.get(k)]
     if rec.state in (QUEUED, RUNNING) and not rec.cells_done:
         if kernels.compiling:
             out["phase"] = "compiling kernels"

@@ -27,7 +27,8 @@ async function loadImg(img, url) {
   // through fetch, so that a bearer token goes with it; errors shown in the alt text
   img.removeAttribute("src");
   img.dataset.loaded = "";
-  const r = await fetch(url, { headers: headers() });
+  img.dataset.url = url;  // features.js draws it again in other units
+  const r = await fetch(window.pgtFeatures ? pgtFeatures.options(url) : url, { headers: headers() });
   if (!r.ok) { img.alt = "(" + r.status + ") " + (await r.text()).slice(0, 200); return false; }
   const blob = await r.blob();
   img.onload = () => { img.dataset.loaded = "1"; img.hidden = false; };
@@ -144,6 +145,7 @@ window.addEventListener("hashchange", route);
 
 async function openStudy(id) {
   state.study = id; state.basin = null; state.figuresFor = null;
+  if (window.pgtFeatures) pgtFeatures.reset();
   $("trajectory").removeAttribute("src"); $("trajectory").dataset.loaded = "";
   $("traj-status").textContent = "no cell selected";
   const tick = async () => {
@@ -165,6 +167,7 @@ async function openStudy(id) {
       state.figuresFor = id;
       await drawBasin();
       loadFigures(id);
+      if (window.pgtFeatures) pgtFeatures.open(id, st);
     }
     if (["done", "failed", "cancelled"].includes(st.state)) clearInterval(state.timer);
   };
@@ -277,6 +280,10 @@ function share(f) {
   return (p < 10 ? p.toFixed(1) : Math.round(p)) + " %";
 }
 
+// periods drawn on a cell's attractor: its spectrum's resolution is f_mesh / 64, well below the
+// f_mesh / n of a period-n subharmonic (docs/guide.md, "The page")
+const TRAJECTORY_PERIODS = 64;
+
 $("basin").addEventListener("click", async (ev) => {
   const b = state.basin;
   if (!b) return;
@@ -291,7 +298,7 @@ $("basin").addEventListener("click", async (ev) => {
   $("traj-what").textContent = `${b.x_name} = ${x.toFixed(3)}, ${b.y_name} = ${y.toFixed(3)}, ${b.scan_name} = ${b.scan}`;
   $("traj-status").textContent = "drawing the stored attractor…";
   $("traj-evidence").textContent = "";
-  const query = `value=${b.scan}&x=${x}&y=${y}&periods=4&transient=true`;
+  const query = `value=${b.scan}&x=${x}&y=${y}&periods=${TRAJECTORY_PERIODS}&transient=true`;
   const stored = await api(`/studies/${state.study}/trajectory?${query}`);
   if (stored.ok) $("traj-evidence").textContent = evidenceLine(stored.body);
   const ok = await loadImg($("trajectory"), `/studies/${state.study}/trajectory?${query}&format=png`);

@@ -4,16 +4,12 @@ drawn and a trajectory after a click on a cell. Screenshots go to the test's dat
 
 from __future__ import annotations
 
-import shutil
-import tempfile
 import time
 
 import pytest
-
 from procs import Service, wait_for
 
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-DRIVER = shutil.which("chromedriver")
+from browser import CHROMIUM, DRIVER
 
 SPEC_YAML = """name: page test
 tags: [omega, small]
@@ -25,27 +21,6 @@ grid:
 integration: {n_transient: 60, n_record: 16, steps_per_period: 128}
 store: {chunk_scan: 1, chunk_x: 8, chunk_y: 6}
 """
-
-
-@pytest.fixture(scope="module")
-def browser():
-    if not CHROMIUM or not DRIVER:
-        pytest.skip("no chromium/chromedriver binary (apt-get install chromium chromium-driver)")
-    webdriver = pytest.importorskip("selenium.webdriver")
-    from selenium.webdriver.chrome.service import Service as DriverService
-
-    profile = tempfile.mkdtemp(prefix="pgt-chromium-")
-    opts = webdriver.ChromeOptions()
-    opts.binary_location = CHROMIUM
-    for flag in ("--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                 "--disable-background-networking", "--disable-component-update", "--disable-sync",
-                 "--disable-dev-shm-usage", f"--user-data-dir={profile}", "--window-size=1400,1800"):
-        opts.add_argument(flag)
-    driver = webdriver.Chrome(service=DriverService(DRIVER), options=opts)
-    driver.set_page_load_timeout(30)
-    yield driver
-    driver.quit()
-    shutil.rmtree(profile, ignore_errors=True)
 
 
 @pytest.fixture(scope="module")
