@@ -7,7 +7,7 @@
 // open(id, status) once it is done. Each panel is shown only when its study has it: the
 // status's `features` (the spec's sections) and the routes' answers (409: nothing yet).
 "use strict";
-const pgtFeatures = (() => {
+window.pgtFeatures = (() => {
   let units = null;      // null: each route's default (physical where the spec has the scales)
   let opened = null;     // the study whose panels are shown
   const root = () => document.getElementById("features");
