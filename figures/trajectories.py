@@ -64,10 +64,14 @@ def trajectory(series: dict, backlash: float, heading: str, out: Output = Output
             total = int(np.floor((t[-1] - t[0]) / T + 1e-9))
             if total > TIME_PERIODS:
                 shown, note = t >= t[-1] - TIME_PERIODS * T * (1 + 1e-9), f" (last {TIME_PERIODS} of {total} periods)"
-        if len(x):
-            ax.plot(ta(t[shown]), xa(x[shown]), "-", lw=0.7, color="#4477AA")
         for d in (-backlash, backlash):
             ax.axhline(xa.factor * d, color="gray", lw=0.8, ls="--")
+        if shown.any():
+            ax.plot(ta(t[shown]), xa(x[shown]), "-", lw=0.7, color="#4477AA")
+            # the y-range of the response (a backlash line far off left it a flat line at the top)
+            lo, hi = xa(x[shown]).min(), xa(x[shown]).max()
+            span = (hi - lo) or max(abs(hi), 1e-12)
+            ax.set_ylim(lo - 0.08 * span, hi + 0.08 * span)
         ax.set_xlabel(ta.label + note)
         ax.set_ylabel(xa.label)
     if "spectrum" in panel and spectrum is not None:

@@ -30,7 +30,7 @@ window.pgtFeatures = (() => {
 
   function reset() {
     units = null; opened = null;
-    if (root()) root().innerHTML = "";
+    if (root()) { root().innerHTML = ""; delete root().dataset.ready; }
   }
 
   function panel(id, title) {

@@ -70,7 +70,9 @@ def shots(service) -> Path:
 
 
 def open_study(browser, service, sid: str, suffix: str = "") -> None:
+    browser.get("about:blank")  # a whole load: a hash change alone would find the last study's panels
     browser.get(f"{service.url}/#/studies/{sid}{suffix}")
+    wait_for(lambda: sid in browser.find_element("id", "study-title").text, 60, "the study's page")
     wait_for(lambda: "done" in browser.find_element("id", "study-status").text, 120, "study done")
     wait_for(lambda: browser.execute_script("return document.getElementById('features').dataset.ready") == "1",
              120, "feature panels")
