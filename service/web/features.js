@@ -211,7 +211,7 @@ window.pgtFeatures = (() => {
         return;
       }
       table(out, [st.scan_name, "attractor", "fraction", "± error"],
-            a.body.fractions_at.map((f) => [num(f[st.scan_name], 5), f.name, pct(f.fraction), pct(f.fraction_err)]));
+            a.body.fractions_at.map((f) => [num(f.scan !== undefined ? f.scan : f[st.scan_name], 5), f.name, pct(f.fraction), pct(f.fraction_err)]));
     });
   }
 
