@@ -171,6 +171,13 @@ class Client:
     def status(self, study_id: str) -> dict:
         return self._call("GET", f"/studies/{study_id}")
 
+    def axes(self, study_id: str) -> dict[str, np.ndarray]:
+        """The study's scan axes in order, name -> values: one, or two for a map (spec scan2),
+        whose points the other methods take as (value, value2)."""
+        st = self.status(study_id)
+        return {a["name"]: _floats(a["values"]) for a in st.get("axes") or
+                [{"name": st["scan_name"], "values": st.get("scan_values") or []}]}
+
     def cancel(self, study_id: str) -> dict:
         return self._call("POST", f"/studies/{study_id}/cancel")
 
@@ -201,25 +208,27 @@ class Client:
                 bar.close()
 
     # -- results as data ------------------------------------------------------------------------
-    def basin(self, study_id: str, value: float) -> xr.DataArray:
+    def basin(self, study_id: str, value: float, value2: float | None = None) -> xr.DataArray:
         """Attractor labels over the initial values at the scan value nearest `value`: the
         service's selection of the study's dataset (dims e.g. x_s1, v_s1; the scan value
         as a scalar coordinate named after the scanned parameter; units as stored), with
-        `attrs["catalogue_json"]` (see `attractors` for it as a table)."""
-        return self._netcdf(f"/studies/{study_id}/basin", {"value": value, "format": "netcdf"})["label"]
+        `attrs["catalogue_json"]` (see `attractors` for it as a table). A map (spec scan2):
+        the point (value, value2), the scan2 value a scalar coordinate too."""
+        return self._netcdf(f"/studies/{study_id}/basin", {"value": value, "format": "netcdf",
+                                                            **_at2(value2)})["label"]
 
     def bifurcation(self, study_id: str, coord: str = "x_s1", x: float | None = None,
-                    y: float | None = None) -> xr.DataArray:
+                    y: float | None = None, value2: float | None = None) -> xr.DataArray:
         """Poincare points of `coord` along the scan: dims (scan parameter, grid axes, record),
         or (scan parameter, record) for the initial value nearest (x, y)."""
         params = {"coord": coord, "format": "netcdf", **({"x": x} if x is not None else {}),
-                  **({"y": y} if y is not None else {})}
+                  **({"y": y} if y is not None else {}), **_at2(value2)}
         return self._netcdf(f"/studies/{study_id}/bifurcation", params)["poincare"]
 
-    def dsr(self, study_id: str) -> xr.Dataset:
+    def dsr(self, study_id: str, value2: float | None = None) -> xr.Dataset:
         """DSR, DIR and BDIR of mesh s1 per branch along the scan (dims branch, scan
         parameter) and their means over all computed initial values."""
-        r = self._call("GET", f"/studies/{study_id}/dsr")
+        r = self._call("GET", f"/studies/{study_id}/dsr", params=_at2(value2))
         scan = r["scan_name"]
         branches = sorted({int(b) for c in r["rates"].values() for b in c})
         data: dict[str, Any] = {}
@@ -233,16 +242,19 @@ class Client:
                                     {"long_name": f"{name.upper()} of mesh s1, mean over all initial values"})
         return xr.Dataset(data, coords={"branch": branches, scan: (scan, _floats(r["scan"]), {"long_name": scan})})
 
-    def attractors(self, study_id: str, value: float) -> pd.DataFrame:
-        """The attractor catalogue at the scan value nearest `value` (one row per attractor)."""
-        r = self._call("GET", f"/studies/{study_id}/attractors", params={"value": value})
+    def attractors(self, study_id: str, value: float, value2: float | None = None) -> pd.DataFrame:
+        """The attractor catalogue at the scan value nearest `value` (a map: the point (value,
+        value2)), one row per attractor."""
+        r = self._call("GET", f"/studies/{study_id}/attractors", params={"value": value, **_at2(value2)})
         frame = pd.DataFrame(r["attractors"])
         frame.attrs["scan"] = r["scan"]
         return frame
 
-    def events(self, study_id: str, basin_changes: bool = False) -> pd.DataFrame:
-        """Bifurcation events along the scan; basin changes between persisting attractors on request."""
-        r = self._call("GET", f"/studies/{study_id}/events", params={"basin_changes": str(basin_changes).lower()})
+    def events(self, study_id: str, basin_changes: bool = False, value2: float | None = None) -> pd.DataFrame:
+        """Bifurcation events along the scan; basin changes between persisting attractors on
+        request. A map: every slice's (columns scan and scan2), or the slice at `value2`."""
+        r = self._call("GET", f"/studies/{study_id}/events", params={"basin_changes": str(basin_changes).lower(),
+                                                                      **_at2(value2)})
         return pd.DataFrame(r["events"])
 
     def orbit_continuation(self, study_id: str) -> xr.Dataset:
@@ -253,7 +265,7 @@ class Client:
 
     def trajectory(self, study_id: str, scan: float, x: float, y: float, periods: int = 8,
                    transient: bool = False, coord: str = "x_s1",
-                   max_points: int | None = None) -> xr.Dataset:
+                   max_points: int | None = None, value2: float | None = None) -> xr.Dataset:
         """One stored cell over `periods` forcing periods on its stored attractor (drawn from
         its stored final state): every state coordinate over `t` (x_s1 .. v_rN), its Poincare
         points (`poincare_<coord>` over `point`), the amplitude spectrum of `coord`
@@ -264,9 +276,9 @@ class Client:
         transient_v_s1 over `period`), replayed for exactly the stored transient, with
         `capture` and `replay_distance`. At most `max_points` samples come (default: the
         service's PGT_MAX_TRAJECTORY_POINTS): every `stride`-th of `points_integrated` (attrs;
-        `transient_stride` for the replay)."""
-        params: dict = {"scan": scan, "x": x, "y": y, "periods": periods, "coord": coord,
-                        "transient": str(bool(transient)).lower()}
+        `transient_stride` for the replay). A map (spec scan2): the cell at (scan, value2)."""
+        params: dict = {"value": scan, "x": x, "y": y, "periods": periods, "coord": coord,
+                        "transient": str(bool(transient)).lower(), **_at2(value2)}
         if max_points is not None:
             params["max_points"] = max_points
         r = self._call("GET", f"/studies/{study_id}/trajectory", params=params)
@@ -287,7 +299,7 @@ class Client:
             coords["period"] = ("period", np.asarray(r["transient"]["period"], dtype=int),
                                 {"long_name": "period k of t = k T"})
         ds = xr.Dataset(data, coords=coords)
-        keep = ("scan", "x", "y", "omega", "period", "motion", "reason", "label", "transient_periods",
+        keep = ("scan", "value2", "x", "y", "omega", "period", "motion", "reason", "label", "transient_periods",
                 "record_periods", "lyapunov_T", "lyapunov_T_err", "spectral_radius", "residual", "closure", "capture",
                 "replay_distance", "stride", "points_integrated")
         ds.attrs = views.safe_attrs({k: r[k] for k in keep if r.get(k) is not None})
@@ -336,10 +348,10 @@ class Client:
                                                       {"units": "period"})},
                             name="survival")
 
-    def lifetime(self, study_id: str, value: float) -> xr.DataArray:
+    def lifetime(self, study_id: str, value: float, value2: float | None = None) -> xr.DataArray:
         """Transient-lifetime map at one scan value: periods before capture (or integrated, for
         cells never captured: attrs `captured`, a boolean mask)."""
-        r = self._call("GET", f"/studies/{study_id}/lifetime", params={"value": value})
+        r = self._call("GET", f"/studies/{study_id}/lifetime", params={"value": value, **_at2(value2)})
         da = xr.DataArray(np.asarray(r["transient_periods"], dtype=float), dims=(r["x_name"], r["y_name"]),
                           coords={r["x_name"]: _floats(r["x"]), r["y_name"]: _floats(r["y"])},
                           name="transient_periods", attrs={"units": "period", r["scan_name"]: r["scan"]})
@@ -390,11 +402,11 @@ class Client:
         Path(path).write_bytes(data)
         return Path(path)
 
-    def fractions(self, study_id: str) -> xr.Dataset:
+    def fractions(self, study_id: str, value2: float | None = None) -> xr.Dataset:
         """Basin fraction of every branch (and of unbounded / undetermined, not computed)
         along the scan with its standard error sqrt(S (1 - S) / N): `fraction` and
-        `fraction_err` (branch, scan parameter), `n` (scan parameter)."""
-        f = self._call("GET", f"/studies/{study_id}/fractions")
+        `fraction_err` (branch, scan parameter), `n` (scan parameter). A map: the slice at `value2`."""
+        f = self._call("GET", f"/studies/{study_id}/fractions", params=_at2(value2))
         scan = f["scan_name"]
         names = list(f["branches"]) + list(f["reserved"])
         values = [f["branches"][b] for b in f["branches"]] + [f["reserved"][r] for r in f["reserved"]]
@@ -486,6 +498,11 @@ class Client:
 def _open_netcdf(data: bytes) -> xr.Dataset:
     with xr.open_dataset(io.BytesIO(data), engine="h5netcdf") as ds:
         return ds.load()
+
+
+def _at2(value2: float | None) -> dict:
+    """A map's value2 in a query (none for a one-axis study)."""
+    return {} if value2 is None else {"value2": value2}
 
 
 def _json(r: httpx.Response) -> Any:

@@ -74,6 +74,12 @@ def axis(spec: dict, quantity: str, out: plots.Output, omega: float | None = Non
     return plots.Axis(label, factor)
 
 
+def on_slice(store: str, spec: dict, value2: float, fn: Any, *args: Any) -> bytes:
+    """`fn` drawn from a map's slice of fixed scan2 = `value2` (queries.map_slice) as from a
+    one-axis study: the real first axis, the slice's scan2 value among the title's parameters."""
+    return fn(queries.map_slice(store, value2), queries.slice_spec(spec, value2), *args)
+
+
 def basin_plot(store: str, spec: dict, value: float, out: plots.Output, index: int | None = None) -> bytes:
     """`index`: the scan index of `value`, where the caller resolved it (the service's
     request did); the store is opened once."""
@@ -347,10 +353,16 @@ def continuation_plot(store: str, spec: dict, view: str, out: plots.Output, y_ra
     oc = _continuation_arrays(store)
     if view == "curves":
         return plots.continued_curves(oc, axis(spec, scan, out), _heading(spec, "two-parameter curves"), out)
-    data = queries.coloured_bifurcation(store, "x_s1")
+    grid: Any = store
+    what = "continued branches on the bifurcation diagram"
+    if spec.get("scan2"):  # a map: the branches were continued at scan2's first value, on that slice's grid
+        at = float(typed_spec(spec).scan2.array()[0])  # type: ignore[union-attr]
+        grid = queries.map_slice(store, at)
+        what += f" at {spec['scan2']['name']} = {at:g}"
+    data = queries.coloured_bifurcation(grid, "x_s1")
     x = axis(spec, "x_s1", out)
     return plots.continued_branches(data["scan"], data["value"], oc, axis(spec, scan, out),
-                                    _heading(spec, "continued branches on the bifurcation diagram"), out, y_range,
+                                    _heading(spec, what), out, y_range,
                                     coord_axis=plots.Axis(x.label + " at t = kT", x.factor))
 
 

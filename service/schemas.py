@@ -58,6 +58,11 @@ class Stale(BaseModel):
     detail: str
 
 
+class ScanAxis(BaseModel):
+    name: str
+    values: list[float]
+
+
 class StudyStatus(StudyPublic):
     """The record with what the page and `pgt status` show: name, tags, phase (what it waits
     for: "compiling kernels", "queued", "computing", ...) and the scan values."""
@@ -68,6 +73,10 @@ class StudyStatus(StudyPublic):
     phase: str | None = None
     kernels: KernelsState | None = None
     scan_values: list[float] | None = None
+    scan2_name: str | None = Field(default=None, description="a two-parameter map (spec scan2): its second axis")
+    scan2_values: list[float] | None = None
+    axes: list[ScanAxis] | None = Field(default=None, description="every scan axis in order (one, or two for a "
+                                        "map): its points are addressed by value (and value2), never by index")
     stale: Stale | None = None
 
 

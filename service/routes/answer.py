@@ -139,6 +139,8 @@ class Asked:
         self.store = ""  # its URL, once `context` found it
         self._ds: Any = None
         self._scan: int | None = None
+        self._slice: int | None = None  # a map's slice of fixed scan2 (`along`), and its grid value
+        self._value2: float | None = None
 
     # -- the study ------------------------------------------------------------------------
     @property
@@ -151,18 +153,33 @@ class Asked:
         assert self.rec is not None, "the record is read first (figure, context)"
         return typed(self.rec)
 
-    def on_grid(self, **values: float | None) -> None:
-        """422 naming the field for a query value outside the study's scan or grid; a scan
-        value (`value`, or `scan`, its old name on /trajectory) of a two-parameter study is
-        a 409. The scan value is resolved here, once (`scan_index`)."""
+    def along(self, value2: float | None) -> None:
+        """The slice of fixed scan2 a request reads (`value2`, its nearest grid value): a
+        two-parameter study's views along the scan and at one point read that slice as a
+        one-axis study (queries.map_slice), on the real axis. 422 at `value2`: missing for a
+        map, given for a one-axis study, or off the grid."""
         s = self.typed.spec
-        at_one_value = [f for f in ("value", "scan") if values.get(f) is not None]
-        if s.scan2 is not None and at_one_value:
-            # one value of the first scan parameter is a whole slice of points in a map: answering
-            # with one of them (or the point whose index is nearest) would be the wrong cells
-            raise HTTPException(status_code=409, detail=f"a two-parameter study ({s.scan.name} x {s.scan2.name}): "
-                                f"query `{at_one_value[0]}` names one {s.scan.name} value, not a point of the map; "
-                                "GET .../map gives its cells (format=netcdf: every variable of the cube)")
+        if s.scan2 is None:
+            if value2 is not None:
+                raise unprocessable(["query", "value2"], f"study {self.study_id} has one scan axis "
+                                    f"({s.scan.name}): value2 is the second parameter of a two-parameter map")
+            return
+        second = s.scan2.array()
+        if value2 is None:
+            raise unprocessable(["query", "value2"], f"a two-parameter study ({s.scan.name} x {s.scan2.name}): "
+                                f"give value2, the {s.scan2.name} of the slice along {s.scan.name} "
+                                f"({second.min():g} to {second.max():g}, {len(second)} values), or GET .../map")
+        self._slice = queries.nearest_index(second, value2, "value2")  # OutOfGrid: 422 at value2
+        self._value2 = float(second[self._slice])
+
+    def on_grid(self, value2: float | None = None, **values: float | None) -> None:
+        """422 naming the field for a query value outside the study's scan or grid; a map's
+        point is (`value`, `value2`): `value2` missing on a map, or given on a one-axis study,
+        is a 422 at it (`along`). The scan value is resolved here, once (`scan_index`: its
+        index in the slice of a map)."""
+        s = self.typed.spec
+        if value2 is not None or (s.scan2 is not None and any(values.get(f) is not None for f in ("value", "scan"))):
+            self.along(value2)
         xv, yv = s.initial_axes()  # a sampled study: x is the sample index, y is 0
         for field, v in values.items():
             if v is None:
@@ -173,13 +190,31 @@ class Asked:
                 queries.nearest_index({"x": xv, "y": yv}[field], v, field)
 
     def scan_index(self, value: float) -> int:
-        """The index of the scan value nearest `value` (resolved by `on_grid` if it ran)."""
+        """The index of the scan value nearest `value` (resolved by `on_grid` if it ran): in
+        a map, its index in the slice `along` chose."""
         if self._scan is None:
             self._scan = queries.nearest_index(self.typed.spec.scan.array(), value, "value")
         return self._scan
 
+    def point_index(self, value: float) -> int:
+        """The store's flattened scan index of the point (value, the slice's value2)."""
+        return self.scan_index(value) + (self._slice or 0) * len(self.typed.spec.scan.array())
+
     def scan_value(self, value: float) -> float:
         return float(self.typed.spec.scan.array()[self.scan_index(value)])
+
+    def heading(self) -> dict:
+        """The scan's name in a JSON answer, and a map's slice (scan2_name, value2) where one is read."""
+        s2 = self.typed.spec.scan2
+        out: dict = {"scan_name": self.typed.spec.scan.name}
+        if s2 is not None and self._value2 is not None:
+            out.update(scan2_name=s2.name, value2=self._value2)
+        return out
+
+    def at2(self) -> str:
+        """`-<scan2 name><value2>` for a file name of a map's slice, '' otherwise."""
+        s2 = self.typed.spec.scan2
+        return "" if s2 is None or self._value2 is None else f"-{s2.name}{self._value2:g}"
 
     # -- a figure -----------------------------------------------------------------------------
     async def figure(self, what: tuple, fmt: str, dpi: int, pub: dict, name: Callable[[Asked], str],
@@ -210,6 +245,8 @@ class Asked:
 
     async def draw(self, fn: Callable[..., bytes], *args: Any, key: tuple | None = None) -> bytes:
         """`fn(store, spec, *args)` in a render process (its bytes cached under `key`, if one)."""
+        if self._value2 is not None:  # a map's slice: drawn from it as from a one-axis study
+            fn, args = render.on_slice, (self._value2, fn, *args)
         try:
             return await self.renderer.run(key, fn, self.store, self.spec, *args)
         except queries.NotComputed as err:
@@ -244,6 +281,8 @@ class Asked:
         """The store opened (lazily), once a request (call it on a thread: `read`)."""
         if self._ds is None:
             self._ds = queries.open_study(self.store)
+            if self._value2 is not None:
+                self._ds = queries.map_slice(self._ds, self._value2)
         return self._ds
 
     def read(self, fn: Callable[..., Any], *args: Any, pending: bool = False) -> Any:

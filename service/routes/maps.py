@@ -17,27 +17,27 @@ from worker import queries
 from .. import render
 from ..deps import Auth, OptFinite, clean, netcdf_file, reading, unprocessable
 from .answer import Ask, Asked, Dpi, Publication, known_parameters, output
-from .queries import DataFormat
+from .queries import DataFormat, Value2, along
 
 router = APIRouter(prefix="/studies/{study_id}", tags=["queries"], dependencies=[Auth, Depends(known_parameters)])
 
 
 @router.get("/escape-rates", summary="Escape rate from the chaotic set per scan value (transient chaos)")
-async def escape_rates(q: Ask, pub: Publication, format: DataFormat = "json", dpi: Dpi = 150):
+async def escape_rates(q: Ask, pub: Publication, value2: Value2 = None, format: DataFormat = "json", dpi: Dpi = 150):
     """kappa per period with its standard error (or a 95 % bound without an escape), the
     escapes and cell-periods it rests on, the cells left chaotic transients, and the
     Kaplan-Meier survival curve; a figure draws the survival curves with their fits."""
     if format in plots.FORMATS:
-        return await q.figure(("survival",), format, dpi, pub, lambda q: "survival", render.survival_plot,
-                              output(format, dpi, pub))
-    await q.context()
+        return await q.figure(("survival", value2), format, dpi, pub, lambda q: f"survival{q.at2()}",
+                              render.survival_plot, output(format, dpi, pub), check=along(value2))
+    await q.context(along(value2))
     if format == "netcdf":
-        return await q.netcdf(queries.survival, "survival")
+        return await q.netcdf(queries.survival, f"survival{q.at2()}")
     frame = await q.aread(queries.escape_rates)
     if frame.empty:
         raise HTTPException(status_code=409, detail="the study is not labelled yet: escape rates come with it")
     curves = await q.aread(lambda ds: queries.survival(ds).load())
-    return await q.json({"scan_name": q.spec["scan"]["name"], "columns": list(frame.columns),
+    return await q.json({**q.heading(), "columns": list(frame.columns),
                          "rows": frame.to_numpy(), "survival_time": curves["survival_time"].values,
                          "survival": curves.values})
 

@@ -36,6 +36,8 @@ def described(rec: StudyRecord, kernels: KernelState) -> dict:
     spec = rec.spec or {}
     out["name"], out["tags"] = spec.get("name"), spec.get("tags", [])
     out["scan_name"] = spec.get("scan", {}).get("name")
+    if spec.get("scan2"):  # a two-parameter map: its second axis
+        out["scan2_name"] = spec["scan2"].get("name")
     if rec.state in (QUEUED, RUNNING) and not rec.cells_done:
         if kernels.compiling:
             out["phase"] = "compiling kernels"
@@ -108,7 +110,11 @@ def _status(registry, kernels: KernelState, study_id: str) -> dict:
     rec = record_or_404(registry, study_id)
     out = described(rec, kernels)
     try:  # the page's scan slider; a registry row from an older spec version may not validate
-        out["scan_values"] = typed(rec).spec.scan.array().tolist()
+        s = typed(rec).spec
+        out["scan_values"] = s.scan.array().tolist()
+        out["axes"] = [{"name": a.name, "values": a.array().tolist()} for a in s.scan_axes]
+        if s.scan2 is not None:
+            out["scan2_values"] = s.scan2.array().tolist()
     except ValueError:
         out["scan_values"] = None
     return out

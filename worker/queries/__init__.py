@@ -24,7 +24,8 @@ from .comparisons import CHANGE_FLAGS, basin_difference, compare_bifurcation, co
 from .continuation import orbit_continuation
 from .exports import NETCDF_ENGINE, table_view, write_netcdf
 from .fates import ESCAPE_COLUMNS, escape_rates, fate_exits, fate_sets, fractions_at, survival
-from .maps import MAP_VIEWS, RESPONSE_CODES, NotAMap, map_curves, parameter_map, response_codes
+from .maps import (MAP_VIEWS, RESPONSE_CODES, NotAMap, map_curves, map_slice, parameter_map, response_codes,
+                   slice_index, slice_spec)
 from .rates import dsr_curve, rate_curves
 from .trajectories import (TRAJECTORY_PIECE_STEPS, TRAJECTORY_POINTS, TRAJECTORY_VARIABLES, cell_trajectory,
                            dense_decimated, motion_name, spectrum)
@@ -47,7 +48,8 @@ __all__ = [
     "dense_decimated", "cell_trajectory",
     # the orbit continuation, two-parameter maps, comparisons
     "orbit_continuation",
-    "RESPONSE_CODES", "MAP_VIEWS", "NotAMap", "response_codes", "parameter_map", "map_curves",
+    "RESPONSE_CODES", "MAP_VIEWS", "NotAMap", "response_codes", "parameter_map", "map_curves", "map_slice",
+    "slice_index", "slice_spec",
     "CHANGE_FLAGS", "compare_fractions", "compare_bifurcation", "same_grid", "basin_difference",
     # take-away files
     "NETCDF_ENGINE", "write_netcdf", "table_view",

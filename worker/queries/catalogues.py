@@ -7,7 +7,20 @@ import numpy as np
 import pandas as pd
 import xarray as xr
 
+from api import views
+
 from .common import TRANSIENT, open_study
+
+
+def scan_values(ds: xr.Dataset, k: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
+    """The first scan parameter's values at scan indices `k`, and a two-parameter map's
+    second one's (None for a one-axis study): a map's tables are addressed by both values,
+    never by the flattened index."""
+    layout = views.scan_axes(ds)
+    if layout is None:
+        return ds.scan.values[k], None
+    first, second = layout["axes"]
+    return ds[first].values[k], ds[second].values[k]
 
 
 def catalogue(store: str | xr.Dataset, scan_index: int) -> pd.DataFrame:
@@ -31,7 +44,10 @@ def events(store: str | xr.Dataset, include_basin_changes: bool = False) -> pd.D
     if "event_scan" not in ds:
         return pd.DataFrame(columns=EVENT_COLUMNS)
     k = ds.event_scan.values
-    frame = pd.DataFrame({"scan": ds.scan.values[k] if len(k) else []})
+    first, second = scan_values(ds, k)
+    frame = pd.DataFrame({"scan": first})
+    if second is not None:  # a map: the slice's scan2 value
+        frame["scan2"] = second
     for name, var in (("scan_before", "event_scan_before"), ("scan_after", "event_scan_after"), ("kind", "event_kind"),
                       ("type", "event_type"), ("branch_from", "event_from"), ("branch_to", "event_to"),
                       ("response_from", "event_response_from"), ("response_to", "event_response_to"),
@@ -50,11 +66,14 @@ def branch_nodes(store: str | xr.Dataset) -> list[dict]:
     if "attractor_scan" not in ds:
         return []
     k = ds.attractor_scan.values
-    frame = pd.DataFrame({"scan": ds.scan.values[k], "branch": ds.attractor_branch.values,
+    first, second = scan_values(ds, k)
+    frame = pd.DataFrame({"scan": first, "branch": ds.attractor_branch.values,
                           "response": ds.attractor_response.values, "motion": ds.attractor_motion.values,
                           "period": ds.attractor_period.values, "fraction": ds.attractor_fraction.values})
     if "attractor_fraction_err" in ds:
         frame["fraction_err"] = ds.attractor_fraction_err.values
+    if second is not None:
+        frame["scan2"] = second
     return frame.to_dict("records")
 
 
@@ -68,8 +87,15 @@ def catalogue_table(store: str | xr.Dataset) -> pd.DataFrame:
     if "attractor_scan" not in ds:
         return pd.DataFrame()
     k = ds.attractor_scan.values
-    name = ds.attrs.get("spec", {}).get("scan", {}).get("name", "scan")
-    frame = pd.DataFrame({"scan_index": k, name: ds.scan.values[k]})
+    spec = ds.attrs.get("spec", {})
+    name = spec.get("scan", {}).get("name", "scan")
+    name2 = (spec.get("scan2") or {}).get("name")
+
+    def both(k: np.ndarray) -> dict:
+        first, second = scan_values(ds, k)
+        return {name: first} if second is None else {name: first, name2: second}
+
+    frame = pd.DataFrame({"scan_index": k, **both(k)})
     frame["kind"] = "attractor"
     for n in ("label", "branch", "response", "motion", "period", "fraction", "fraction_err", "dsr", "lyapunov",
               "spectral_radius", "grazing", "continues"):
@@ -85,7 +111,7 @@ def catalogue_table(store: str | xr.Dataset) -> pd.DataFrame:
         at = ds.fate_set_scan.values[transient]
         seen_only = np.setdiff1d(leaking, at)  # cells escaped, none stayed past its horizon
         k = np.concatenate([at, seen_only]).astype(int)
-        saddles = pd.DataFrame({"scan_index": k, name: ds.scan.values[k], "kind": "transient chaotic set",
+        saddles = pd.DataFrame({"scan_index": k, **both(k), "kind": "transient chaotic set",
                                 "label": TRANSIENT, "branch": -1, "response": -1,
                                 "motion": int(pgtcore.Motion.CHAOTIC), "period": 0,
                                 "fraction": np.concatenate([ds.fate_set_cells.values[transient], np.zeros(len(seen_only))])
@@ -97,7 +123,7 @@ def catalogue_table(store: str | xr.Dataset) -> pd.DataFrame:
         return pd.concat([frame, saddles], ignore_index=True).sort_values(["scan_index", "kind"], kind="stable") \
             .reset_index(drop=True)
     computed = np.maximum(ds.n_computed.values[leaking], 1)
-    saddles = pd.DataFrame({"scan_index": leaking, name: ds.scan.values[leaking], "kind": "transient chaotic set",
+    saddles = pd.DataFrame({"scan_index": leaking, **both(leaking), "kind": "transient chaotic set",
                             "label": -3, "branch": -1, "response": -1, "motion": int(pgtcore.Motion.CHAOTIC),
                             "period": 0, "fraction": ds.n_transient.values[leaking] / computed,
                             "escape_rate": ds.escape_rate.values[leaking],

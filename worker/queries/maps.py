@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import xarray as xr
 
@@ -97,4 +99,78 @@ def map_curves(store: str, scan: str, scan2: str, targets2: tuple[str, ...]) -> 
         on = ds["curve_point_curve"].values == c
         out.append({"type": str(ds["curve_type"].values[c]), scan: ds["curve_value"].values[on],
                     scan2: ds["curve_value2"].values[on]})
+    return out
+
+
+# A slice of fixed scan2 is a one-axis study of its own: the first scan with the second
+# parameter fixed at the slice's grid value. `map_slice` cuts it from the store (selection
+# only: every stored value as it is), so that every view along the scan (fractions, branches,
+# events, the bifurcation diagram, rates, sections, survival) and every view at one point
+# (basin, catalogue, trajectory) reads it as it reads a one-axis study, on the real axis.
+SLICE_TABLES = (("attractor", "attractor_scan"), ("event", "event_scan"), ("fate_set", "fate_set_scan"),
+                ("fate_exit", "fate_exit_scan"))
+
+
+def slice_spec(spec: dict, value2: float) -> dict:
+    """The one-axis spec of the slice at scan2 = `value2` (a grid value): scan2 dropped, its
+    targets fixed in params."""
+    out = {k: v for k, v in spec.items() if k != "scan2"}
+    second = spec["scan2"]
+    from api.spec import ScanSpec
+
+    targets = ScanSpec.model_validate(second).targets
+    out["params"] = {**(spec.get("params") or {}), **{t: float(value2) for t in targets}}
+    return out
+
+
+def slice_index(store: str | xr.Dataset, value2: float) -> tuple[int, float]:
+    """(the slice nearest `value2`, its scan2 grid value); OutOfGrid (field value2) off the grid."""
+    flat = open_study(store)
+    layout = views.scan_axes(flat)
+    if layout is None:
+        raise NotAMap("this study has one scan axis: value2 (a scan2 value) is for a two-parameter map")
+    n1 = layout["sizes"][0]
+    second = flat[layout["axes"][1]].values[::n1]
+    j = nearest_index(second, value2, "value2")
+    return j, float(second[j])
+
+
+def map_slice(store: str | xr.Dataset, value2: float) -> xr.Dataset:
+    """The slice of fixed scan2 nearest `value2` as a one-axis study store (generic axes:
+    dims scan, x, y; `scan` holds the first parameter's values, scan2 a scalar coordinate;
+    the tables' rows of the slice, their scan indices within it; the spec the slice's own,
+    `slice_spec`). OutOfGrid at `value2` off the grid, NotAMap for a one-axis study."""
+    flat = open_study(store)
+    j, at = slice_index(flat, value2)
+    layout = views.scan_axes(flat)
+    assert layout is not None
+    first, second = layout["axes"]
+    n1 = layout["sizes"][0]
+    lo, hi = j * n1, (j + 1) * n1
+    out = flat.isel(scan=slice(lo, hi))
+    sets = None
+    for table, column in SLICE_TABLES:
+        if column not in out:
+            continue
+        k = out[column].values
+        rows = np.flatnonzero((k >= lo) & (k < hi))
+        if table == "fate_set":
+            sets = rows
+        out = out.isel({table: rows})
+        out[column] = out[column] - np.int32(lo)
+        if table in out.coords:
+            out = out.assign_coords({table: np.arange(len(rows), dtype=out[table].dtype)})
+    if sets is not None and "fate_exit_set" in out:  # an exit's row of its set, in the slice's rows
+        where = np.full(max(int(sets.max()) + 1 if len(sets) else 0, 1), -1, dtype=np.int32)
+        where[sets] = np.arange(len(sets), dtype=np.int32)
+        out["fate_exit_set"] = ("fate_exit", where[out.fate_exit_set.values])
+    values = out[first].values
+    out = out.drop_vars([first, second]).assign_coords(scan=("scan", values, out["scan"].attrs))
+    out = out.assign_coords({second: ((), at, flat[second].attrs)})
+    spec = slice_spec(flat.attrs["spec"], at)
+    names = {**views.axis_names(flat), "scan": first}
+    drop = {"scan_axes", "scan_axes_json", "scan2_targets", "scan2_targets_json"}
+    out.attrs = {**{k: v for k, v in flat.attrs.items() if k not in drop}, "spec": spec,
+                 "spec_json": json.dumps(spec), "dimensions": names, "dimensions_json": json.dumps(names),
+                 "map_slice_json": json.dumps({"scan2": second, "value2": at, "index": j})}
     return out
