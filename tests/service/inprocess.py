@@ -109,8 +109,12 @@ def requests(ids: dict[str, str]) -> list[str]:
                                            "trajectory?scan=4.4&x=0&y=0", "attractors?value=4.4", "dsr?format=png")]
     out += [f"/studies/{g}/map", f"/studies/{g}/map?format=png", f"/studies/{s}/basin?value=4.14",
             f"/studies/{s}/basin?value=4.14&format=png", f"/studies/{s}/lifetime?value=4.14",
-            f"/studies/{m}/basin?value=0.02", f"/studies/{m}/trajectory?scan=0.02&x=1&y=0",
-            f"/studies/{m}/basin?value=0.02&format=png"]
+            f"/studies/{m}/basin?value=0.02&value2=2.7", f"/studies/{m}/trajectory?scan=0.02&value2=2.75&x=1&y=0",
+            f"/studies/{m}/basin?value=0.02&value2=2.75&format=png", f"/studies/{m}/fractions?value2=2.7&format=png",
+            f"/studies/{m}/events", f"/studies/{m}/branches?value2=2.75"]
+    # 422: a map's point without value2 or off its grid, value2 on a one-axis study
+    out += [f"/studies/{m}/basin?value=0.02", f"/studies/{m}/basin?value=0.02&value2=9",
+            f"/studies/{m}/fractions", f"/studies/{g}/fractions?value2=1"]
     # 422
     out += [f"/studies/{g}/basin?value=9", f"/studies/{g}/basin?value=9&format=png", f"/studies/{g}/basin",
             f"/studies/{g}/basin?value=nan", f"/studies/{g}/basin?valeu=4.3", f"/studies/{g}/trajectory?scan=9&x=0&y=0",

@@ -81,7 +81,7 @@ def test_two_parameter_map_through_the_service_and_the_client(service):
     assert httpx.get(url, params={"x": 5.0}, timeout=30).json()["detail"][0]["loc"] == ["query", "x"]
     assert httpx.get(url, params={"view": "basins"}, timeout=30).status_code == 422
     basin = httpx.get(f"{service.url}/studies/{sid}/basin", params={"value": 0.02}, timeout=30)
-    assert basin.status_code == 409 and "two-parameter" in basin.json()["detail"]  # one eps value is not a point
+    assert basin.status_code == 422 and basin.json()["detail"][0]["loc"] == ["query", "value2"]  # one eps value is not a point
     assert httpx.get(url, params={"widht": "3in"}, timeout=30).json()["detail"][0]["loc"] == ["query", "widht"]
 
     # the study's own curve: in the map's plane (eps, omega), drawn over the map
