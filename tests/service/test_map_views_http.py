@@ -170,8 +170,8 @@ def test_no_figure_of_a_map_has_an_axis_in_the_flattened_index(studies, monkeypa
     # the continuation's branch on the real eps axis, over the grid of the slice it ran on
     drawn = Drawn(monkeypatch)
     render.continuation_plot(store, spec, "branches", out)
-    top = drawn.axes[0]
-    assert "eps" in top["xlabel"] and 0.0 < top["xlim"][0] and top["xlim"][1] < 0.1, top
+    assert any("eps" in a["xlabel"] for a in drawn.axes)
+    assert all(0.0 < a["xlim"][0] and a["xlim"][1] < 0.1 for a in drawn.axes), drawn.axes  # panels share eps
     assert all(x.size == 0 or (x.min() > 0.0 and x.max() < 0.1) for a in drawn.axes for x in a["x"])
     # the map itself: both scan parameters on their axes
     drawn = Drawn(monkeypatch)
