@@ -117,7 +117,7 @@ def draw_map(view: str, scan: np.ndarray, scan2: np.ndarray, panels_: list[MapPa
         axes[j // cols][j % cols].set_visible(False)
     if view == "response" or (view != "response" and handles):
         if handles:
-            fig.legend(handles=handles, loc="outside right upper", frameon=False)
+            fig.legend(handles=handles, loc="outside right center", frameon=False)  # upper: over a narrow figure's title
     if view == "coexistence" and mesh is not None:
         bar = fig.colorbar(mesh, ax=axes.ravel().tolist(), ticks=range(0, int(mesh.norm.vmax) + 1))
         bar.set_label("coexisting responses")

@@ -143,7 +143,8 @@ class Drawn:
             for ax in fig.axes:
                 self.axes.append({"xlabel": ax.get_xlabel(), "ylabel": ax.get_ylabel(), "xlim": ax.get_xlim(),
                                   "ylim": ax.get_ylim(), "title": ax.get_title(),
-                                  "x": [np.asarray(line.get_xdata(), float) for line in ax.get_lines()]})
+                                  "x": [np.asarray(line.get_xdata(), float) for line in ax.get_lines()
+                                        if line.get_transform() is ax.transData]})  # not axhline's (0, 1)
             return save(fig, *args, **kw)
 
         monkeypatch.setattr(matplotlib.figure.Figure, "savefig", recording)
