@@ -224,10 +224,11 @@ class Orchestrator:
             t = time.monotonic()
             if t - last_write[0] > 0.5 or p.blocks_done == p.blocks_total:
                 last_write[0] = t
-                rate = p.cells_done / p.elapsed if p.elapsed > 0 else None
+                activity = p.activity.as_dict() if p.activity else None
                 try:  # progress is in the store; the registry copy may lag through an outage
                     if not self.registry.renew(study_id, self.owner, settings.lease_seconds,
-                                               blocks_done=p.blocks_done, cells_done=p.cells_done, rate=rate):
+                                               blocks_done=p.blocks_done, cells_done=p.cells_done, rate=p.rate,
+                                               activity=activity):
                         self._interrupt.setdefault(study_id, "lease lost")
                 except SQLAlchemyError:
                     pass
@@ -273,7 +274,8 @@ class Orchestrator:
             return
         self._persist("completion", lambda: (
             self.registry.renew(study_id, self.owner, settings.lease_seconds, blocks_done=progress.blocks_done,
-                                cells_done=progress.cells_done),
+                                cells_done=progress.cells_done,
+                                activity=progress.activity.as_dict() if progress.activity else None),
             self.registry.transition(study_id, DONE, owner=self.owner, finished_at=now())))
 
     def _after_interrupt(self, study_id: str, reason: str) -> None:

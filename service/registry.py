@@ -14,6 +14,7 @@ import json
 import time
 import uuid
 from datetime import datetime, timezone
+from typing import Any
 
 from sqlalchemy import (JSON, Boolean, DateTime, Float, Integer, String, Text, create_engine, func, inspect, select,
                         text, update)
@@ -78,12 +79,20 @@ class StudyRecord(Base):
     owner: Mapped[str | None] = mapped_column(String(200), nullable=True)
     lease_expires: Mapped[float | None] = mapped_column(Float, nullable=True)
     runs: Mapped[int] = mapped_column(Integer, default=0)  # how many times a process claimed it
+    # the campaign's phases, each with its progress, measured rate and ETA (worker.run.activity),
+    # as the owner last wrote them: read by the service and the status listener alike
+    activity: Mapped[dict | None] = mapped_column(JSON, nullable=True)
 
     def as_dict(self) -> dict:
         eta = None
-        if self.state == RUNNING and self.rate:
+        activity = self.activity if isinstance(self.activity, dict) else None
+        phases = [p for p in (activity or {}).get("phases") or [] if isinstance(p, dict)]
+        current = next((p for p in phases if p.get("name") == (activity or {}).get("phase")), None)
+        if self.state == RUNNING and current is not None:
+            eta = current.get("eta_seconds")  # the running phase's, from its measured rate
+        elif self.state == RUNNING and self.rate:
             eta = (self.cells_total - self.cells_done) / self.rate
-        return {
+        out: dict[str, Any] = {
             "id": self.id, "state": self.state, "priority": self.priority,
             "created_at": _iso(self.created_at), "started_at": _iso(self.started_at),
             "finished_at": _iso(self.finished_at),
@@ -94,6 +103,9 @@ class StudyRecord(Base):
             "error": self.error, "cancel_requested": self.cancel_requested,
             "owner": self.owner, "runs": self.runs or 0,
         }
+        if phases:
+            out["progress"].update(phase=current, phases=phases)
+        return out
 
     @property
     def version(self) -> str:
@@ -110,7 +122,7 @@ def _iso(t: datetime | None) -> str | None:
 
 
 # columns added after the first release: registries created before get them on start
-_ADDED_COLUMNS = {"owner": "VARCHAR(200)", "lease_expires": "FLOAT", "runs": "INTEGER DEFAULT 0"}
+_ADDED_COLUMNS = {"owner": "VARCHAR(200)", "lease_expires": "FLOAT", "runs": "INTEGER DEFAULT 0", "activity": "JSON"}
 
 
 class Registry:
@@ -233,7 +245,8 @@ class Registry:
                 won = s.execute(
                     update(StudyRecord).where(StudyRecord.id == cand.id, StudyRecord.state == QUEUED)
                     .values(state=RUNNING, owner=owner, lease_expires=time.time() + lease_seconds,
-                            started_at=now(), error=None, runs=func.coalesce(StudyRecord.runs, 0) + 1)
+                            started_at=now(), error=None, runs=func.coalesce(StudyRecord.runs, 0) + 1,
+                            activity=None)  # this run measures its own rates
                     .execution_options(synchronize_session=False)).rowcount  # type: ignore[attr-defined]  # a CursorResult
             if won == 1:
                 return self.get(cand.id)

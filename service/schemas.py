@@ -13,14 +13,29 @@ from typing import Any, Literal
 from pydantic import BaseModel, Field
 
 
+class PhaseProgress(BaseModel):
+    """One phase of a study's campaign (docs/campaign.md, "Phases and progress")."""
+
+    name: Literal["integrating", "labelling", "sealing", "continuation"]
+    state: Literal["pending", "running", "done"]
+    done: int
+    total: int = Field(description="continuation: the steps known so far (it grows as branches find bifurcations)")
+    unit: Literal["cells", "steps"]
+    rate: float | None = Field(default=None, description="units a second over the last minute (measured); "
+                               "null before the phase's first unit")
+    eta_seconds: float | None = Field(default=None, description="the phase's time left at that rate")
+
+
 class Progress(BaseModel):
     blocks_done: int
     blocks_total: int
-    cells_done: int
+    cells_done: int = Field(description="cells of finished blocks plus those the running blocks report evaluated")
     cells_total: int
     fraction: float
-    cells_per_second: float | None = None
-    eta_seconds: float | None = None
+    cells_per_second: float | None = Field(default=None, description="the integration's rate over the last minute")
+    eta_seconds: float | None = Field(default=None, description="the running phase's ETA (progress.phase)")
+    phase: PhaseProgress | None = Field(default=None, description="the running phase (null: none running)")
+    phases: list[PhaseProgress] | None = Field(default=None, description="every phase of the campaign, in order")
 
 
 class StudyPublic(BaseModel):
@@ -59,8 +74,9 @@ class Stale(BaseModel):
 
 
 class StudyStatus(StudyPublic):
-    """The record with what the page and `pgt status` show: name, tags, phase (what it waits
-    for: "compiling kernels", "queued", "computing", ...) and the scan values."""
+    """The record with what the page and `pgt status` show: name, tags, phase (what it does
+    or waits for: "queued", "compiling kernels", "starting", "integrating", "labelling",
+    "sealing", "continuation", or the final state) and the scan values."""
 
     name: str | None = None
     tags: list[str] = []

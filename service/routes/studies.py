@@ -30,20 +30,24 @@ class Submission(BaseModel):
 
 
 def described(rec: StudyRecord, kernels: KernelState) -> dict:
-    """The record with what the study is waiting for: a study with nothing done yet while
-    the kernels compile says so, with the compilation's step, instead of a silent 0 %."""
+    """The record with what the study is doing or waiting for: the campaign's phase
+    (integrating, labelling, sealing, continuation; its own progress and ETA under
+    progress.phase), and a study with nothing done yet while the kernels compile says so, with
+    the compilation's step, instead of a silent 0 %."""
     out = rec.as_dict()
     spec = rec.spec or {}
     out["name"], out["tags"] = spec.get("name"), spec.get("tags", [])
     out["scan_name"] = spec.get("scan", {}).get("name")
-    if rec.state in (QUEUED, RUNNING) and not rec.cells_done:
-        if kernels.compiling:
-            out["phase"] = "compiling kernels"
-            out["kernels"] = kernels.as_dict()
-        else:
-            out["phase"] = "starting" if rec.state == RUNNING else "queued"
+    current = out["progress"].get("phase")
+    if rec.state in (QUEUED, RUNNING) and not rec.cells_done and kernels.compiling:
+        out["phase"] = "compiling kernels"
+        out["kernels"] = kernels.as_dict()
+    elif rec.state == RUNNING and current:
+        out["phase"] = current["name"]
+    elif rec.state in (QUEUED, RUNNING) and not rec.cells_done:
+        out["phase"] = "starting" if rec.state == RUNNING else "queued"
     else:
-        out["phase"] = rec.state if rec.state != RUNNING else "computing"
+        out["phase"] = rec.state if rec.state != RUNNING else "integrating"
     expires = rec.lease_expires
     late = time.time() - expires if rec.state == RUNNING and expires is not None else 0.0
     if late > 0 and expires is not None:

@@ -21,6 +21,9 @@ from ..study import Study
 # of one call on the whole block (tests/study/test_slices.py).
 SLICE_STEPS = 5_000_000
 MIN_SLICE, MAX_SLICE = 1, 64
+# a running block tells how many of its cells are evaluated (StoreProgress.write_live) at most
+# this often: one small object a block every few seconds, whatever the slice size
+LIVE_SECONDS = 2.0
 
 
 def cell_outputs(r: pgtcore.Evaluation, poincare_index: list[int]) -> dict[str, np.ndarray]:
@@ -48,6 +51,33 @@ def slice_cells(study: Study) -> int:
     return int(min(MAX_SLICE, max(MIN_SLICE, cells)))
 
 
+def block_cells(study: Study, block: tuple[int, int, int]) -> int:
+    """The cells of one block: its scan values times its initial values."""
+    return int(np.prod([s.stop - s.start for s in study.block_slices(block)]))
+
+
+class LiveCells:
+    """A running block's cells evaluated so far, written to the store's live/ area at most
+    every LIVE_SECONDS (and never for a block that ends sooner). Writing it is best effort: a
+    store that refuses it costs the block nothing, and nothing here touches the block's
+    data or marker."""
+
+    def __init__(self, store: StudyStore, block: tuple[int, int, int], total: int) -> None:
+        self.store, self.name, self.total = store, ".".join(map(str, block)), total
+        self.before = 0  # cells of the scan values already finished
+        self._last = time.monotonic()
+
+    def __call__(self, rows: int) -> None:
+        t = time.monotonic()
+        if t - self._last < LIVE_SECONDS:
+            return
+        self._last = t
+        try:
+            self.store.write_live(self.name, {"cells": self.before + rows, "total": self.total, "at": time.time()})
+        except Exception:  # noqa: BLE001 -- progress only: the block goes on without it
+            pass
+
+
 class Cancelled(Exception):
     """The study's cancel flag was seen between two slices."""
 
@@ -67,13 +97,15 @@ def follow_share(study: Study) -> float:
 
 
 def evaluate_sliced(params: pgtcore.Params, y0: np.ndarray, settings: dict, size: int,
-                    stop: Callable[[], bool] | None = None, share: float | None = None) -> pgtcore.Evaluation:
+                    stop: Callable[[], bool] | None = None, share: float | None = None,
+                    evaluated: Callable[[int], None] | None = None) -> pgtcore.Evaluation:
     """pgtcore.evaluate on all rows of `y0`, `size` cells per call, with one KnownOrbits
     shared by the calls: the same result as one call on all rows (later cells are offered
     the orbits earlier ones found, in the same order). `stop()` is asked before every slice;
     True raises Cancelled. Returns one Evaluation of all rows, the slices concatenated and
     (with shooting) settled once by `pgtcore.settle_batch` over the whole of them, its stages
-    in slices of `size` cells too, with `stop()` asked before each."""
+    in slices of `size` cells too, with `stop()` asked before each. `evaluated(n)` is told
+    the rows evaluated so far after every slice (progress only: it changes no result)."""
     cfg = pgtcore.Integration(**settings)
     known = pgtcore.KnownOrbits(params.n_planets, cfg.largest_period, KNOWN_ORBITS if cfg.share_orbits else 0)
     parts = []
@@ -82,6 +114,8 @@ def evaluate_sliced(params: pgtcore.Params, y0: np.ndarray, settings: dict, size
             raise Cancelled()
         parts.append(pgtcore.evaluate(params, y0[i:i + size], parallel=False, known_orbits=known, settle=False,
                                       **settings))
+        if evaluated is not None:
+            evaluated(min(i + size, len(y0)))
     first = parts[0]
     out = {}
     for name in first.keys():
@@ -126,6 +160,7 @@ def evaluate_block(store_url: str, block: tuple[int, int, int], storage_options:
     cells_done = 0
     state = None
     done = store.done_blocks() if spec.mode == "continuation" else set()
+    live = LiveCells(store, block, sum(block_cells(study, (b, bx, by)) for b in scan_blocks))
     try:
         for bs in scan_blocks:
             ss, xs, ys = study.block_slices((bs, bx, by))
@@ -139,7 +174,7 @@ def evaluate_block(store_url: str, block: tuple[int, int, int], storage_options:
             out = {name: [] for name in CELL_VARIABLES if name not in POSTPROCESSED}
             for k in range(ss.start, ss.stop):
                 y0 = start_states if (spec.mode == "grid" or state is None) else state
-                r = evaluate_sliced(study.params_at(k), y0, settings, size, store.cancel_requested, share)
+                r = evaluate_sliced(study.params_at(k), y0, settings, size, store.cancel_requested, share, live)
                 final = r.final_state
                 if spec.mode == "continuation":
                     bad = ~np.isfinite(final).all(axis=1)
@@ -147,6 +182,7 @@ def evaluate_block(store_url: str, block: tuple[int, int, int], storage_options:
                 for name, values in cell_outputs(r, idx).items():
                     out[name].append(values)
                 cells_done += len(y0)
+                live.before += len(y0)
             for name, parts in out.items():
                 data = np.stack(parts)  # (scan, cells, ...)
                 data = data.reshape((len(parts), nx, ny) + data.shape[2:])

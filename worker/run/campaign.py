@@ -12,14 +12,15 @@ import os
 import time
 
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Callable, Iterator
 
 from distributed import Client, LocalCluster
 from distributed.security import Security
 
 from api.spec import StudySpec
-from .blocks import evaluate_block
+from .activity import CONTINUATION, EMIT_SECONDS, INTEGRATING, LABELLING, Activity
+from .blocks import block_cells, evaluate_block
 from .plugins import WarmKernels
 from . import orbit_continuation
 from .postprocess import label_store
@@ -35,13 +36,23 @@ class Progress:
     cells_done: int
     cells_total: int
     elapsed: float
+    activity: Activity | None = field(default=None, repr=False)  # the phases, each with its rate and ETA
+
+    @property
+    def phase(self) -> str | None:
+        current = self.activity.current if self.activity else None
+        return current.name if current else None
+
+    @property
+    def rate(self) -> float | None:
+        """Cells per second over the recent window (activity.WINDOW) of the integration."""
+        return self.activity[INTEGRATING].rate() if self.activity else None
 
     @property
     def eta(self) -> float | None:
-        if self.cells_done == 0:
-            return None
-        rate = self.cells_done / max(self.elapsed, 1e-9)
-        return (self.cells_total - self.cells_done) / rate
+        """The running phase's ETA from its measured rate (None before it has one)."""
+        current = self.activity.current if self.activity else None
+        return current.eta() if current else None
 
 
 class Interrupted(Exception):
@@ -154,15 +165,63 @@ def _run(study: Study, store: StudyStore, client: Client, on_progress, should_st
     done_before = _done_count(study, store)
     cells_total = study.spec.n_cells  # a sampled study with a target error: its budget, an upper bound
     cells_before = sum(info["cells"] for info in store.block_info())
-    progress = Progress(done_before, total_blocks, cells_before, cells_total, 0.0)
+    follow = study.spec.orbit_continuation is not None and not orbit_continuation.done(store)
+    activity = Activity(cells_total, study.block_grid[0] + 1, follow)
+    progress = Progress(done_before, total_blocks, cells_before, cells_total, 0.0, activity)
+    store.clear_live()  # what a killed run left under way is not under way now
+    activity.enter(INTEGRATING, done=cells_before)
     wave = _Wave(study, store, client, progress, on_progress, should_stop, cancel_timeout)
     wave.run(todo)  # a resumed sampled study first finishes the round it was in
     rounds(study).further_rounds(study, store, client, lambda: wave.run(pending_blocks(study, store)), wave.check_stop)
-    label_store(store.url, client=client, storage_options=store.storage_options)
-    if study.spec.orbit_continuation is not None and not orbit_continuation.done(store):
+    store.clear_live()
+    report = _Reporter(progress, on_progress, wave.started)
+    activity.enter(LABELLING)
+    report()
+
+    def step(phase: str, done: int, total: int) -> None:
+        if activity.current is not activity[phase]:
+            activity.enter(phase, done, total)
+        else:
+            activity[phase].advance(done, total)
+        report(force=done == total)
+
+    label_store(store.url, client=client, storage_options=store.storage_options, on_step=step)
+    if follow:
+        activity.enter(CONTINUATION)
+        report()
         # one task on a worker: a branch is sequential along its arclength
-        client.submit(orbit_continuation.run, store.url, store.storage_options, pure=False).result()
+        future = client.submit(orbit_continuation.run, store.url, store.storage_options, pure=False)
+        while not future.done():
+            time.sleep(0.2)
+            live = store.read_live(orbit_continuation.LIVE_NAME)
+            if live is not None:
+                activity[CONTINUATION].advance(int(live.get("done", 0)), int(live.get("total", 1)))
+            report()
+        future.result()
+        store.clear_live()
+    activity.finish()
+    report(force=True)
     return progress
+
+
+class _Reporter:
+    """Calls on_progress at once when forced, else at most every EMIT_SECONDS."""
+
+    def __init__(self, progress: Progress, on_progress, started: float) -> None:
+        self.progress, self.on_progress, self.started = progress, on_progress, started
+        self.last = 0.0
+
+    def due(self) -> bool:
+        return time.perf_counter() - self.last >= EMIT_SECONDS
+
+    def __call__(self, force: bool = False) -> None:
+        t = time.perf_counter()
+        self.progress.elapsed = t - self.started
+        if not (force or t - self.last >= EMIT_SECONDS):
+            return
+        self.last = t
+        if self.on_progress is not None:
+            self.on_progress(self.progress)
 
 
 def _done_count(study: Study, store: StudyStore) -> int:
@@ -185,14 +244,24 @@ class _Wave:
         self.study, self.store, self.client, self.progress = study, store, client, progress
         self.on_progress, self.should_stop, self.cancel_timeout = on_progress, should_stop, cancel_timeout
         self.started = time.perf_counter()
+        self.finished_cells = progress.cells_done  # of finished blocks, this run's and before
+        self.live: dict[tuple[int, int, int], int] = {}  # running blocks: cells they report evaluated
+        self.caps: dict[tuple[int, int, int], int] = {}
 
     def run(self, blocks: list[tuple[int, int, int]]) -> None:
         client, store, study, progress = self.client, self.store, self.study, self.progress
         threads = max(1, sum(client.nthreads().values()))
         queue = list(blocks)
-        inflight = set()
+        inflight: dict = {}  # future -> its block
+        report = _Reporter(progress, self.on_progress, self.started)
+        integrating = progress.activity[INTEGRATING] if progress.activity else None
+
+        def submit() -> None:
+            block = queue.pop(0)
+            inflight[_submit(client, store, block)] = block
+
         for _ in range(min(len(queue), 2 * threads)):
-            inflight.add(_submit(client, store, queue.pop(0)))
+            submit()
         try:
             while inflight:
                 # poll rather than block on the next result: a stop, a cancel or a lost
@@ -201,25 +270,46 @@ class _Wave:
                 if not finished:
                     time.sleep(0.2)
                 for future in finished:
-                    inflight.discard(future)
+                    block = inflight.pop(future)
                     if future.status == "error":
                         err = future.exception()
                         raise BlockFailed(f"{future.key}: {type(err).__name__}: {err}") from err
                     result = future.result()
                     if result.get("cancelled"):  # a cancel flag left by another run: not done
                         raise Interrupted("cancelled by request")
+                    self.live.pop(block, None)
                     progress.blocks_done += _count_blocks(study, [result["block"]])
-                    progress.cells_done += result["cells"]
-                    progress.elapsed = time.perf_counter() - self.started
-                    if self.on_progress:
-                        self.on_progress(progress)
+                    self.finished_cells += result["cells"]
                     if queue:
-                        inflight.add(_submit(client, store, queue.pop(0)))
-                self.check_stop(inflight)
+                        submit()
+                if finished or report.due():
+                    self._read_live(list(inflight.values()))
+                    progress.cells_done = max(progress.cells_done, self.finished_cells + sum(self.live.values()))
+                    if integrating is not None:
+                        integrating.advance(progress.cells_done)
+                    report(force=bool(finished))
+                self.check_stop(set(inflight))
         except BaseException:
             for future in list(inflight):
                 future.cancel()
             raise
+
+    def _read_live(self, blocks: list[tuple[int, int, int]]) -> None:
+        """The cells the running blocks report (StoreProgress.write_live), each at most its
+        block's cells and never less than seen before (a block retried after a lost worker
+        starts from 0 again: its mark stands until the retry passes it)."""
+        for block in blocks:
+            live = self.store.read_live(".".join(map(str, block)))
+            if live is None:
+                continue
+            try:
+                cells = int(live["cells"])
+            except (KeyError, TypeError, ValueError):
+                continue
+            cap = self.caps.get(block)
+            if cap is None:
+                cap = self.caps[block] = _column_cells(self.study, block)
+            self.live[block] = max(self.live.get(block, 0), min(max(cells, 0), cap))
 
     def check_stop(self, inflight: set | None = None) -> None:
         stop = self.should_stop() if self.should_stop else None
@@ -259,6 +349,13 @@ def _abandon(client: Client, store: StudyStore, futures: set, hard: bool, timeou
                 pass
     for f in futures:
         f.cancel()
+
+
+def _column_cells(study: Study, block: tuple[int, int, int]) -> int:
+    """The cells a submitted block computes at most: a continuation column all its scan chunks."""
+    if study.spec.mode != "continuation":
+        return block_cells(study, block)
+    return sum(block_cells(study, (bs, block[1], block[2])) for bs in range(study.block_grid[0]))
 
 
 def _count_blocks(study: Study, blocks: list[tuple[int, int, int]]) -> int:

@@ -7,9 +7,11 @@ group="orbit_continuation")). Written once, whole, after the grid; a recomputati
 from __future__ import annotations
 
 import json
+import time
 import traceback
 import warnings
 from dataclasses import dataclass, field, replace
+from typing import Callable
 
 import numpy as np
 import zarr
@@ -24,6 +26,7 @@ from ..store import StudyStore
 from ..study import SpecError, Study
 
 GROUP = "orbit_continuation"
+LIVE_NAME = "continuation"  # its live progress object in the store (StoreProgress.write_live)
 
 
 @dataclass
@@ -107,11 +110,14 @@ def _start_state(study: Study, store: StudyStore, index: int) -> tuple[pgtcore.P
         f"at {study.spec.scan.name} = {study.scan_values[k]:g}"
 
 
-def compute(study: Study, store: StudyStore) -> Result:
+def compute(study: Study, store: StudyStore, on_step: Callable[[int, int], None] | None = None) -> Result:
     """Every start both ways (or as asked), then the doubled branches breadth first (each
     distinct period doubling once: one located on two branches, or on a doubled branch
     that returns to it, is not switched at again), then the curves; what failed is kept in
-    `failures` with what was tried, and a start that finds no orbit leaves the others."""
+    `failures` with what was tried, and a start that finds no orbit leaves the others.
+    `on_step(done, total)` is told after every branch, switch and curve: `total` is what is
+    known to be left so far (each curve spec counts one until the curves are chosen), so it
+    grows as branches find period doublings (progress only)."""
     oc = study.spec.orbit_continuation
     assert oc is not None
     settings = dict(study.spec.integration.kernel_settings())
@@ -135,7 +141,15 @@ def compute(study: Study, store: StudyStore) -> Result:
         for direction in ((1, -1) if start.direction == "both" else ((1,) if start.direction == "up" else (-1,))):
             queue.append((p, x, start.period, direction, i, -1, origin))
     bifs: list[tuple[int, Bifurcation]] = []
-    for p, x, period, direction, start_index, parent, origin in queue:
+    count = [0]  # steps begun
+
+    def tell(left: int) -> None:  # a step begins: `left` known steps remain, this one included
+        if on_step is not None:
+            on_step(count[0], count[0] + max(left, 0))
+        count[0] += 1
+
+    for n, (p, x, period, direction, start_index, parent, origin) in enumerate(queue):
+        tell(len(queue) - n + (len(bifs) if oc.switch else 0) + len(oc.curves))
         what = {"start": start_index, "at": float(getattr(p, name[0])), "period": period,
                 "direction": "up" if direction > 0 else "down", "tried": f"Newton from {origin}"}
         if len(out.branches) >= oc.max_branches:
@@ -153,6 +167,7 @@ def compute(study: Study, store: StudyStore) -> Result:
     done = 0
     switched: list[Bifurcation] = []
     while oc.switch and done < len(bifs):
+        tell(len(bifs) - done + len(oc.curves))
         b_index, bif = bifs[done]
         row = done
         done += 1
@@ -179,9 +194,12 @@ def compute(study: Study, store: StudyStore) -> Result:
             continue
         out.tried.append({**what, "outcome": f"branch {len(out.branches)}: {len(br)} points, stop {br.stop}"})
         _add(out, br, row, out.starts[b_index], bifs)
-    for i, curve in enumerate(oc.curves):
-        chosen = _distinct([b for _, b in bifs if b.kind == curve.kind])[: curve.max_curves]
+    chosen_all = [_distinct([b for _, b in bifs if b.kind == curve.kind])[: curve.max_curves] for curve in oc.curves]
+    curves_left = sum(map(len, chosen_all))
+    for i, (curve, chosen) in enumerate(zip(oc.curves, chosen_all)):
         for bif in chosen:
+            tell(curves_left)
+            curves_left -= 1
             p = study.continuation_base.replace(**{t: bif.value for t in name})
             try:
                 out.curves.append(continue_curve(p, bif, name, curve.second, bounds, (curve.start, curve.stop),
@@ -189,6 +207,8 @@ def compute(study: Study, store: StudyStore) -> Result:
                                                  **settings))
             except FieldError as err:
                 out.failures.append({"curve": i, "value": bif.value, "field": err.field, "message": err.message})
+    if on_step is not None:
+        on_step(count[0], count[0])
     return out
 
 
@@ -309,12 +329,21 @@ def _jsonable_all(rows: list[dict]) -> list[dict]:
 
 
 def run(store_url: str, storage_options: dict | None = None) -> dict:
-    """Compute and store the study's orbit continuation (a Dask task); a summary back."""
+    """Compute and store the study's orbit continuation (a Dask task); a summary back. Its
+    steps are told in the store's live area (LIVE_NAME, StoreProgress.write_live) as they
+    begin: best effort, progress only."""
     store = StudyStore(store_url, storage_options)
     study = store.study()
     n_state = 4 * study.base.n_planets
+
+    def told(done: int, total: int) -> None:
+        try:
+            store.write_live(LIVE_NAME, {"done": done, "total": total, "at": time.time()})
+        except Exception:  # noqa: BLE001 -- progress only
+            pass
+
     try:
-        result = compute(study, store)
+        result = compute(study, store, told)
         status, reason = result.status, result.reason()
     except Exception as err:  # noqa: BLE001 - a post-processing step never fails the computed grid
         result = Result(failures=[{"stage": "orbit continuation", "message": f"{type(err).__name__}: {err}",

@@ -8,7 +8,9 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 import warnings
+from typing import Callable
 
 import numpy as np
 import zarr
@@ -105,18 +107,32 @@ def label_chunk(store_url: str, scan_chunk: int, storage_options: dict | None = 
     return catalogues, orbits, sets
 
 
-def label_store(store_url: str, client=None, storage_options: dict | None = None) -> None:
-    """Label every scan value, continue and link attractors along the scan, store the tables."""
+def label_store(store_url: str, client=None, storage_options: dict | None = None,
+                on_step: Callable[[str, int, int], None] | None = None) -> None:
+    """Label every scan value, continue and link attractors along the scan, store the tables,
+    seal. `on_step(phase, done, total)` is told where it stands ("labelling": one step a scan
+    chunk, then one for the links and tables; "sealing": one step), and, while a chunk runs
+    on the cluster, asked again every fraction of a second (progress only)."""
+    step = on_step or (lambda phase, done, total: None)
     store = StudyStore(store_url, storage_options)
     study = store.study()
     store.clear_checksums()  # the labels and tables change now: sealed again at the end
     chunks = range(study.block_grid[0])
+    steps = len(chunks) + 1
+    step("labelling", 0, steps)
     if client is not None:
         futures = client.map(label_chunk, [store_url] * len(chunks), list(chunks), [storage_options] * len(chunks),
                              pure=False)
+        while not all(f.done() for f in futures):  # polled: the phase's progress is told as it goes
+            time.sleep(0.2)
+            step("labelling", sum(f.done() for f in futures), steps)
         per_chunk = client.gather(futures)
     else:
-        per_chunk = [label_chunk(store_url, c, storage_options) for c in chunks]
+        per_chunk = []
+        for c in chunks:
+            per_chunk.append(label_chunk(store_url, c, storage_options))
+            step("labelling", len(per_chunk), steps)
+    step("labelling", len(chunks), steps)
     catalogues = [cat for cats, _, _ in per_chunk for cat in cats]
     orbits = [orb for _, orbs, _ in per_chunk for orb in orbs]
     sets = [found for _, _, per_value in per_chunk for found in per_value]
@@ -128,7 +144,10 @@ def label_store(store_url: str, client=None, storage_options: dict | None = None
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", category=UserWarning)
         zarr.consolidate_metadata(store._mapper())
+    step("labelling", steps, steps)
+    step("sealing", 0, 1)
     store.record_checksums()
+    step("sealing", 1, 1)
 
 
 def link_slices(study, catalogues: list[list[Attractor]], labels: list[np.ndarray], orbits: list[dict[int, object]]

@@ -13,7 +13,7 @@ from api.spec import StudySpec
 
 from ..study import Study
 from .files import _fs, _local, _write_json_whole
-from .schema import CELL_VARIABLES, CHECKSUMS, FINISHED_EVIDENCE, FORMAT_VERSION, POSTPROCESSED
+from .schema import CELL_VARIABLES, CHECKSUMS, FINISHED_EVIDENCE, FORMAT_VERSION, LIVE, POSTPROCESSED
 
 
 class StoreIntegrity:
@@ -30,14 +30,14 @@ class StoreIntegrity:
     def _checked_keys(self) -> dict[str, int | None]:
         """Store-relative keys (with their sizes) that no block marker covers: the labels and
         tables the post-processing writes, the coordinates, the sampled states and every
-        array's metadata. Progress, flags and the root metadata (rebuilt from a spec) are not
-        data."""
+        array's metadata. Progress (markers and live/), flags and the root metadata (rebuilt
+        from a spec) are not data."""
         fs, path = _fs(self.url, self.storage_options)
         out = {}
         block_arrays = tuple(f"{name}/c/" for name in CELL_VARIABLES if name not in POSTPROCESSED)
         for p, d in fs.find(path, detail=True).items():
             key = p[len(path) + 1:] if p.startswith(path) else p.lstrip("/")
-            if (key in ("zarr.json", "cancel", CHECKSUMS) or key.startswith(("progress/", "sampling.json"))
+            if (key in ("zarr.json", "cancel", CHECKSUMS) or key.startswith(("progress/", f"{LIVE}/", "sampling.json"))
                     or ".partial-" in key or key.startswith(block_arrays)):
                 continue
             out[key] = d.get("size")

@@ -1,5 +1,6 @@
 """A campaign's state in its store: the sampled initial values and the sampling rounds, the
-cancel flag, and one marker per finished block with the checksums of what it wrote."""
+cancel flag, one marker per finished block with the checksums of what it wrote, and the live
+progress of work under way (`live/`, apart from the markers: never data, never sealed)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ import zlib
 import numpy as np
 
 from .files import _fs, _write_json_whole
-from .schema import CELL_VARIABLES, POSTPROCESSED
+from .schema import CELL_VARIABLES, LIVE, POSTPROCESSED
 
 
 class StoreProgress:
@@ -55,6 +56,36 @@ class StoreProgress:
     def cancel_requested(self) -> bool:
         fs, path = _fs(self.url, self.storage_options)
         return fs.exists(f"{path}/cancel")
+
+    # -- live progress of work under way ----------------------------------------------------------
+    # One small JSON object per running block ("live/0.1.2": cells evaluated so far) or phase
+    # ("live/continuation": steps), written whole (temporary name, then rename) by the worker
+    # at most every few seconds. In a folder of its own, not in progress/: resume, verify and
+    # the seal read every entry of progress/ as a block's marker, and they never look at live/
+    # (integrity._checked_keys leaves it out of the seal). A killed worker leaves its last
+    # object behind, which says nothing more than "this much was under way"; the campaign
+    # reads only the blocks it has in flight and clears the folder when a phase ends.
+    def write_live(self, name: str, info: dict) -> None:
+        fs, path = _fs(self.url, self.storage_options)
+        fs.makedirs(f"{path}/{LIVE}", exist_ok=True)
+        _write_json_whole(fs, f"{path}/{LIVE}/{name}", info)
+
+    def read_live(self, name: str) -> dict | None:
+        """The live object `name`, or None (none written yet, removed, or unreadable)."""
+        fs, path = _fs(self.url, self.storage_options)
+        try:
+            info = json.loads(fs.cat_file(f"{path}/{LIVE}/{name}"))
+        except (OSError, ValueError):
+            return None
+        return info if isinstance(info, dict) else None
+
+    def clear_live(self) -> None:
+        fs, path = _fs(self.url, self.storage_options)
+        try:
+            if fs.exists(f"{path}/{LIVE}"):
+                fs.rm(f"{path}/{LIVE}", recursive=True)
+        except OSError:  # progress only: a folder that cannot be removed now is removed next time
+            pass
 
     # -- progress ---------------------------------------------------------------------------
     def _marker(self, block: tuple[int, ...]) -> str:

@@ -27,6 +27,7 @@ POSTPROCESSED = {"label", "exit_label"}  # cell variables written after the bloc
 CHECKSUMS = "checksums.json"  # the seal of a finished study: its blocks and its other objects' checksums
 CREATING = ".creating-"  # suffix of the sibling folder a local store is laid out in (StudyStore.create)
 FINISHED_EVIDENCE = "attractor_scan"  # written by the labelling only, after every block (StudyStore.finished)
+LIVE = "live"  # live progress of work under way (StoreProgress.write_live): not data, never sealed
 
 # name: (dtype, extra dims, fill value, description)
 CELL_VARIABLES: dict[str, tuple[str, tuple[str, ...], object, str]] = {
