@@ -497,6 +497,16 @@ def _floats(values: list) -> np.ndarray:
     return np.array([np.nan if v is None else v for v in values], dtype=float)
 
 
+def phase_text(st: dict) -> str:
+    """A study's phase with its own progress, as `pgt status`, `pgt wait` and the page show it:
+    "labelling 3/9 steps", "integrating 120/288 cells", "compiling kernels", "queued"."""
+    phase = st.get("phase") or st["state"]
+    current = (st.get("progress") or {}).get("phase")
+    if current and current.get("name") == phase:
+        return f"{phase} {current['done']}/{current['total']} {current['unit']}"
+    return phase
+
+
 class _Progress:
     """Cells done of a study as a tqdm bar (tqdm.auto picks the notebook widget where one can
     be shown), or a line on stderr without tqdm."""
@@ -514,7 +524,7 @@ class _Progress:
 
     def update(self, st: dict) -> None:
         p = st["progress"]
-        phase = st.get("phase") or st["state"]
+        phase = phase_text(st)
         if self._tqdm is not None:
             if self._bar is None:
                 self._bar = self._tqdm(total=p["cells_total"], initial=p["cells_done"], unit="cells",
@@ -524,7 +534,7 @@ class _Progress:
             self._bar.refresh()
             return
         eta = p.get("eta_seconds")
-        sys.stderr.write(f"\r{phase:>18} {p['fraction']:6.1%} {p['cells_done']}/{p['cells_total']} cells"
+        sys.stderr.write(f"\r{phase:>30} {p['fraction']:6.1%} {p['cells_done']}/{p['cells_total']} cells"
                          f" ETA {'--' if eta is None else f'{eta:.0f} s'}   ")
         sys.stderr.flush()
         self._line = sys.stderr.write

@@ -230,7 +230,7 @@ def create_app(settings: Settings | None = None, *, start_orchestrator: bool = T
     renderer = render.Renderer(settings.plot_processes, settings.plot_queue)
     fast_lane = FastLane()
     answered = AnsweredFigures()
-    kernels = KernelWarmup(on_done=orchestrator.gate.set)
+    kernels = KernelWarmup(on_done=orchestrator.gate.set, record=settings.data_root / "kernel-compiles.json")
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):

@@ -8,20 +8,54 @@ the phase "compiling kernels" with its step and elapsed time.
 
 from __future__ import annotations
 
+import datetime
+import json
 import logging
 import os
+import statistics
 import subprocess
 import sys
 import threading
 import time
+from pathlib import Path
 from typing import Callable
 
 from worker.run import lifeline
 
 log = logging.getLogger("pgt.kernels")
 
-# the ETA's guess for the first compile (cold cache); what it measures is in docs/performance.md
-FIRST_COMPILE_SECONDS = 200.0
+# A warm-up that took this long compiled (a warm cache loads in seconds): its time is recorded
+# (data_root/kernel-compiles.json, the last RECORDS), and status shows their median and the
+# latest one's date as the typical first compile on this machine, not a guess (it varies with
+# the machine's load: 200-230 s quiet, 460 s at load 7-19, on the project's 2-core machine).
+COMPILED_SECONDS = 30.0
+RECORDS = 10
+
+
+def read_compiles(path: Path | None) -> dict | None:
+    """{"seconds": median, "date": the latest's, "samples": n} of the recorded compiles, or None."""
+    try:
+        rows = [r for r in json.loads(path.read_text()) if isinstance(r, dict)] if path else []
+        seconds = sorted(float(r["seconds"]) for r in rows)
+        date = str(rows[-1]["date"]) if rows else None
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    if not seconds:
+        return None
+    return {"seconds": round(statistics.median(seconds), 1), "date": date, "samples": len(seconds)}
+
+
+def record_compile(path: Path, seconds: float) -> None:
+    try:
+        rows = json.loads(path.read_text()) if path.exists() else []
+        rows = rows if isinstance(rows, list) else []
+    except (OSError, ValueError):
+        rows = []
+    rows = (rows + [{"seconds": round(seconds, 1), "date": datetime.date.today().isoformat(),
+                     "load": round(os.getloadavg()[0], 1)}])[-RECORDS:]
+    tmp = path.with_name(path.name + ".partial")
+    tmp.write_text(json.dumps(rows))
+    tmp.replace(path)
 
 
 class KernelState:
@@ -38,6 +72,7 @@ class KernelState:
         self.error: str | None = None
         self.seconds: float | None = None
         self._started: float | None = None
+        self.measured: dict | None = None  # read_compiles: the typical first compile here
 
     @property
     def compiling(self) -> bool:
@@ -47,25 +82,31 @@ class KernelState:
         elapsed = self.seconds if self.seconds is not None else (
             time.monotonic() - self._started if self._started else 0.0)
         return {"state": self.state, "step": self.step, "steps": self.steps, "step_name": self.step_name,
-                "elapsed_seconds": round(elapsed, 1), "typical_first_seconds": FIRST_COMPILE_SECONDS,
+                "elapsed_seconds": round(elapsed, 1),
+                "typical_first_seconds": self.measured["seconds"] if self.measured else None,
+                "typical_measured_on": self.measured["date"] if self.measured else None,
+                "typical_samples": self.measured["samples"] if self.measured else 0,
                 "error": self.error}
 
     def snapshot(self) -> dict:
         return {"state": self.state, "step": self.step, "steps": self.steps, "step_name": self.step_name,
-                "error": self.error, "seconds": self.seconds, "started": self._started}
+                "error": self.error, "seconds": self.seconds, "started": self._started, "measured": self.measured}
 
     @classmethod
     def from_snapshot(cls, snap: dict) -> "KernelState":
         out = cls()
         out.state, out.step, out.steps, out.step_name = snap["state"], snap["step"], snap["steps"], snap["step_name"]
         out.error, out.seconds, out._started = snap["error"], snap["seconds"], snap["started"]
+        out.measured = snap.get("measured")
         return out
 
 
 class KernelWarmup(KernelState):
-    def __init__(self, on_done: Callable[[], None] | None = None) -> None:
+    def __init__(self, on_done: Callable[[], None] | None = None, record: Path | None = None) -> None:
         super().__init__()
         self._on_done = on_done
+        self._record = record  # where this machine's compile times are kept (read_compiles)
+        self.measured = read_compiles(record)
         self._proc: subprocess.Popen | None = None
         self._thread: threading.Thread | None = None
 
@@ -99,6 +140,12 @@ class KernelWarmup(KernelState):
             self.state, self.error = "failed", f"{type(err).__name__}: {err}"
         finally:
             self.seconds = time.monotonic() - (self._started or time.monotonic())
+            if self.state == "ready" and self._record is not None and self.seconds >= COMPILED_SECONDS:
+                try:
+                    record_compile(self._record, self.seconds)
+                    self.measured = read_compiles(self._record)
+                except OSError as err:
+                    log.warning("could not record the compile time: %s", err)
             if self._on_done:
                 self._on_done()
 

@@ -60,7 +60,10 @@ class KernelsState(BaseModel):
     steps: int
     step_name: str
     elapsed_seconds: float
-    typical_first_seconds: float
+    typical_first_seconds: float | None = Field(default=None, description="the median of the first compiles "
+                                                "measured on this machine (null: none measured yet)")
+    typical_measured_on: str | None = Field(default=None, description="the date of the latest of them")
+    typical_samples: int = 0
     error: str | None = None
 
 

@@ -76,7 +76,9 @@ def bar(p: Progress) -> None:
     width = 30
     frac = p.cells_done / max(p.cells_total, 1)
     fill = int(width * frac)
-    rate = p.cells_done / max(p.elapsed, 1e-9)
+    rate = p.rate or 0.0
+    current = p.activity.current if p.activity else None
+    phase = f"{current.name} {current.done}/{current.total} {current.unit}" if current else "done"
     sys.stderr.write(f"\r[{'#' * fill}{'.' * (width - fill)}] {frac:6.1%} {p.blocks_done}/{p.blocks_total} blocks "
-                     f"{rate:8.1f} cells/s ETA {format_seconds(p.eta)}")
+                     f"{rate:8.1f} cells/s {phase} ETA {format_seconds(p.eta)}   ")
     sys.stderr.flush()

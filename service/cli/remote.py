@@ -13,7 +13,7 @@ import os
 import sys
 from typing import Any, Callable
 
-from api.client import Client, default_url, token_is_sendable
+from api.client import Client, default_url, phase_text, token_is_sendable
 from api.spec import load_spec
 
 from .common import FAILED, OK, UNREACHABLE, CliError, count, first_line, format_seconds, positive
@@ -83,9 +83,11 @@ def _with_client(fn: Handler) -> Callable[[argparse.Namespace], int]:
 def status_line(st: dict) -> str:
     p = st["progress"]
     eta = p.get("eta_seconds")
-    phase = st.get("phase")
+    phase = phase_text(st)
+    current = p.get("phase")
+    what = f" ({current['name']})" if current and st["state"] == "running" else ""
     line = (f"{st['id']} {st['state']}{f' ({phase})' if phase and phase != st['state'] else ''} "
-            f"{p['fraction']:.1%} {p['cells_done']}/{p['cells_total']} cells ETA {format_seconds(eta)}")
+            f"{p['fraction']:.1%} {p['cells_done']}/{p['cells_total']} cells ETA{what} {format_seconds(eta)}")
     line += f" ({st['error']})" if st.get("error") else ""
     if st.get("stale"):
         line += f" [stale {st['stale']['seconds']:.0f} s: the registry has taken no progress since]"

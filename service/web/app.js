@@ -42,11 +42,18 @@ function fmtEta(s) {
   return (s / 3600).toFixed(1) + " h";
 }
 
+function typicalCompile(k) {  // measured on this machine (service/kernels.py), never a guess
+  return k.typical_first_seconds == null ? "no compile measured here yet"
+    : `typically ${Math.round(k.typical_first_seconds)} s here, measured ${k.typical_measured_on}`;
+}
+
 function phaseText(st) {
   if (st.phase === "compiling kernels" && st.kernels) {
     const k = st.kernels;
-    return `compiling kernels (step ${k.step}/${k.steps} ${k.step_name}, ${Math.round(k.elapsed_seconds)} s of ~${Math.round(k.typical_first_seconds)} s)`;
+    return `compiling kernels (step ${k.step}/${k.steps} ${k.step_name}, ${Math.round(k.elapsed_seconds)} s; ${typicalCompile(k)})`;
   }
+  const cur = st.progress && st.progress.phase;
+  if (cur && cur.name === st.phase) return `${st.phase} ${cur.done}/${cur.total} ${cur.unit}`;
   return st.phase || st.state;
 }
 
@@ -57,7 +64,7 @@ async function refreshList() {
   const badge = $("kernels");
   if (k && k.state === "compiling") {
     badge.className = "kernels compiling";
-    badge.textContent = `compiling kernels: step ${k.step}/${k.steps} (${Math.round(k.elapsed_seconds)} s; ~${Math.round(k.typical_first_seconds)} s the first time)`;
+    badge.textContent = `compiling kernels: step ${k.step}/${k.steps} (${Math.round(k.elapsed_seconds)} s; ${typicalCompile(k)})`;
   } else {
     badge.className = "kernels";
     badge.textContent = k ? "kernels " + k.state : "";
