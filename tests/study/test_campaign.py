@@ -301,3 +301,43 @@ def test_the_store_is_in_the_studys_names_and_a_format_3_store_is_read_only(clie
     from service.cli import main
 
     assert main(["migrate", old]) != 0
+
+
+# one block of 6 scan values x 24 cells, each cell its whole transient (fixed): a few seconds
+ONE_BLOCK = {"params": {"eps1": 0.14, "eps2": 0.14, "F1": 0.1, "F2": 0.1},
+             "scan": {"name": "omega", "values": [4.4, 4.35, 4.3, 4.25, 4.2, 4.15]},
+             "grid": {"x": {"coord": "x_s", "num": 6}, "y": {"coord": "v_s", "num": 4}},
+             "integration": {"method": "fixed", "n_transient": 600, "n_record": 16, "steps_per_period": 128},
+             "store": {"chunk_scan": 6, "chunk_x": 6, "chunk_y": 4}}
+
+
+def test_a_one_block_study_tells_its_cells_phases_and_eta_as_it_goes(tmp_path, monkeypatch):
+    """Progress inside a block (the worker's live/ object, written after every slice here), the
+    phases in their order, each reported as it runs, and an ETA that moves with the work.
+    Counted, not timed: what the callbacks saw, whatever the machine's speed."""
+    from worker.run import campaign
+
+    monkeypatch.setenv("PGT_LIVE_SECONDS", "0")  # the worker processes read it at import
+    monkeypatch.setattr(campaign, "EMIT_SECONDS", 0.0)
+    seen: list[tuple[str | None, int, int, float | None]] = []
+    url = str(tmp_path / "s.zarr")
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        run_study(url, ONE_BLOCK, client=client,
+                  on_progress=lambda p: seen.append((p.phase, p.cells_done, p.blocks_done, p.eta)))
+    total = 6 * 24
+    inside = [c for phase, c, blocks, _ in seen if phase == "integrating" and blocks == 0 and 0 < c < total]
+    assert inside, seen  # cells done before the (only) block ended
+    cells = [c for _, c, _, _ in seen]
+    assert cells == sorted(cells) and cells[-1] == total
+    order = [phase for i, (phase, *_) in enumerate(seen) if i == 0 or phase != seen[i - 1][0]]
+    assert order == ["integrating", "labelling", "sealing", None], order  # None: every phase done
+    etas = [eta for phase, c, blocks, eta in seen if phase == "integrating" and blocks == 0 and eta is not None]
+    assert len(set(etas)) >= 2, seen  # it moves while the block works
+    store = StudyStore(url)
+    assert store.verify(deep=True).clean  # what the progress wrote is no damage
+    (tmp_path / "s.zarr" / "live").mkdir(exist_ok=True)
+    (tmp_path / "s.zarr" / "live" / "0.0.0").write_text('{"cells": 5}')  # a killed worker's leftover
+    report = store.verify(deep=True)
+    assert report.clean and not report.stray, report
+    assert store.done_blocks() == {(0, 0, 0)}

@@ -17,13 +17,15 @@ since it started. Before its first unit the rate, and the ETA, are unknown (None
 
 from __future__ import annotations
 
+import os
 import time
 from collections import deque
 from dataclasses import dataclass, field
 
 INTEGRATING, LABELLING, SEALING, CONTINUATION = "integrating", "labelling", "sealing", "continuation"
 WINDOW = 60.0  # seconds of samples a rate is measured over
-EMIT_SECONDS = 2.0  # a running phase is reported at least this often, moving or not
+# a running phase is reported at least this often, moving or not (PGT_PROGRESS_SECONDS)
+EMIT_SECONDS = float(os.environ.get("PGT_PROGRESS_SECONDS", "2"))
 
 
 @dataclass

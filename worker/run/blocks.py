@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import socket
 import time
 from typing import Callable
@@ -23,7 +24,8 @@ SLICE_STEPS = 5_000_000
 MIN_SLICE, MAX_SLICE = 1, 64
 # a running block tells how many of its cells are evaluated (StoreProgress.write_live) at most
 # this often: one small object a block every few seconds, whatever the slice size
-LIVE_SECONDS = 2.0
+# (PGT_LIVE_SECONDS, read by each worker process: 0 writes after every slice, for the tests)
+LIVE_SECONDS = float(os.environ.get("PGT_LIVE_SECONDS", "2"))
 
 
 def cell_outputs(r: pgtcore.Evaluation, poincare_index: list[int]) -> dict[str, np.ndarray]:
