@@ -44,6 +44,8 @@ def described(rec: StudyRecord, kernels: KernelState) -> dict:
         out["kernels"] = kernels.as_dict()
     elif rec.state == RUNNING and current:
         out["phase"] = current["name"]
+    elif rec.state == RUNNING and out["progress"].get("phases"):  # every phase done, the end not yet booked
+        out["phase"] = out["progress"]["phases"][-1]["name"]
     elif rec.state in (QUEUED, RUNNING) and not rec.cells_done:
         out["phase"] = "starting" if rec.state == RUNNING else "queued"
     else:

@@ -18,7 +18,8 @@ ONE_BLOCK = {"params": {"eps1": 0.14, "eps2": 0.14, "F1": 0.1, "F2": 0.1},
              "grid": {"x": {"coord": "x_s", "num": 6}, "y": {"coord": "v_s", "num": 4}},
              "integration": {"method": "fixed", "n_transient": 900, "n_record": 16, "steps_per_period": 128},
              "store": {"chunk_scan": 6, "chunk_x": 6, "chunk_y": 4}}
-ORDER = ["queued", "compiling kernels", "starting", "integrating", "labelling", "sealing", "done"]
+WAITING = {"queued", "compiling kernels", "starting"}  # before the work: in whichever order they come
+ORDER = ["integrating", "labelling", "sealing", "done"]
 
 
 @pytest.mark.slow  # a service with its cluster (~1 min on 2 cores): `make test-slow`
@@ -42,7 +43,9 @@ def test_a_one_block_study_shows_cells_phases_and_a_moving_eta(tmp_path):
             assert inside, [s["progress"] for s in seen]
             assert all(s["progress"]["phase"]["unit"] == "cells" for s in inside)
             phases = [s["phase"] for i, s in enumerate(seen) if i == 0 or s["phase"] != seen[i - 1]["phase"]]
-            assert phases == sorted(phases, key=ORDER.index) and "integrating" in phases, phases
+            work = [p for p in phases if p not in WAITING]
+            assert phases[:len(phases) - len(work)] == [p for p in phases if p in WAITING], phases
+            assert work == sorted(work, key=ORDER.index) and work[0] == "integrating" and work[-1] == "done", phases
             etas = {s["progress"]["eta_seconds"] for s in inside} - {None}
             assert len(etas) >= 2, [s["progress"] for s in inside]
             cells = [s["progress"]["cells_done"] for s in seen]
