@@ -8,7 +8,7 @@ processes):
 * brute force A: 20,000 transient periods at most, stopped once the Poincare points repeat
   to 1e-8 (early_stop), then a 256-period record classified by a strict repeat or by the
   exponent: what a careful user runs to settle every transient. A cell that record leaves
-  unresolved and not chaotic is then given the defaults' torus test (pgtcore.torus: a closed
+  unresolved (or calls chaotic with lambda T <= 3 chaos_tol) is then given the defaults' torus test (pgtcore.torus: a closed
   invariant curve over 512 further periods, on which the map rotates), its periods counted
   in A's steps: without it A cannot label a torus (Table 1's eps 0.035 lies past a
   Neimark-Sacker point), and a baseline that cannot resolve what the defaults label is no
@@ -95,10 +95,14 @@ def run_point(args: tuple[str, dict, int, str]) -> dict:
 
 
 def label_tori(p: pgtcore.Params, r: pgtcore.Evaluation, motion: np.ndarray, steps: np.ndarray) -> int:
-    """A brute force's unresolved, non-chaotic cells on a closed invariant curve over the
-    next torus.RECORD periods (the defaults' own test) made quasi-periodic, in place; their
+    """A brute force's unresolved (or barely chaotic) cells on a closed invariant curve over
+    the next torus.RECORD periods (the defaults' own test) made quasi-periodic, in place; their
     periods added to `steps`; returns the steps that test cost."""
-    rows = np.flatnonzero((motion == Motion.UNDETERMINED) & (r["reason"] != Reason.TRANSIENT))
+    # and chaotic records whose exponent is within 3 chaos_tol of zero: over a 256-period record
+    # the torus of Table 1 at eps 0.035 reads lambda T 0.011-0.012 (A's 20 "chaotic" cells there,
+    # each quasi-periodic for B), while a chaotic record cannot keep the curve's cyclic order
+    marginal = (motion == Motion.CHAOTIC) & (r["lyapunov"] * 2 * np.pi / p.omega <= 3 * pgtcore.Integration().chaos_tol)
+    rows = np.flatnonzero(((motion == Motion.UNDETERMINED) & (r["reason"] != Reason.TRANSIENT)) | marginal)
     for i in rows:
         record = pgtcore.stroboscopic(p, r["final_state"][i], RECORD, steps_per_period=r.steps_per_period)
         if invariant_curve_evidence(record).quasiperiodic:
@@ -212,6 +216,7 @@ def main() -> None:
     ap.add_argument("--quick", action="store_true", help="4 points, a 12 x 12 grid, 6 omegas of Fig. 14")
     ap.add_argument("--save", help="npz of the per-point results")
     ap.add_argument("--fig14-only", action="store_true", help="only the Fig. 14 projection (minutes, not an hour)")
+    ap.add_argument("--no-fig14", action="store_true", help="the points only, without the Fig. 14 projection")
     args = ap.parse_args()
     points = dict(list(POINTS.items())[:2] + list(POINTS.items())[4:5] + list(POINTS.items())[2:3]) \
         if args.quick else POINTS
@@ -231,7 +236,8 @@ def main() -> None:
         print(f"points: {', '.join(points)}; {num} x {num} cells each; all runs {wall:.0f} s on 2 processes")
         summary = [compare(n, by[(n, "defaults")], by[(n, "brute")], by[(n, "floor")]) for n in points]
         totals(points, summary)
-        fig14(pool, args)
+        if not args.no_fig14:
+            fig14(pool, args)
     if args.save:
         np.savez(args.save, **{f"{n}|{w}|{k}": v for (n, w), r in by.items() for k, v in r.items()
                               if isinstance(v, np.ndarray)})

@@ -24,7 +24,8 @@ What only the service knows (the kernels' compilation, the scheduler as the orch
 saw it, the dashboard link) it sends over a pipe whenever it changes (PUSH_SECONDS).
 Everything but those four reads is 404 here, so that nothing expensive can queue on this
 port. The listener ends with the service however it ends: it watches the service's PID
-(worker/run/lifeline.py) and exits at the end of its pipe. Spawned, not forked: none of the
+(worker/run/lifeline.py) and exits at the end of its pipe; the service starts it again if it
+ends first (`Listener`). Spawned, not forked: none of the
 service's threads, locks or cluster come with it; its cost is an interpreter with the
 routes' imports (~270 MB resident).
 """
@@ -35,6 +36,7 @@ import logging
 import multiprocessing
 import os
 import re
+import signal
 import socket
 import threading
 from multiprocessing.connection import Connection
@@ -53,6 +55,12 @@ STATUS_PATHS = re.compile(r"^/(health|ready|studies(/[^/]+)?)/?$")
 # scheduler's state) has changed, and sends it to the listener when it has: the listener's
 # /ready and "compiling kernels" phase are at most this much behind the service's
 PUSH_SECONDS = 0.2
+# a listener that ended is started again after these seconds (the last repeats): at once
+# after a single crash, slower if it keeps crashing (each start costs an interpreter, ~3 s)
+RESTART_DELAYS = (0.0, 1.0, 5.0, 30.0)
+# how a listener that was stopped on purpose ends, which is not undone: at the end of its pipe
+# (0), or by SIGTERM / SIGINT (the service's own shutdown signals its process group first)
+STOPPED = (0, -signal.SIGTERM, -signal.SIGINT)
 
 
 class StatusOnly:
@@ -131,28 +139,50 @@ def serve(settings: Settings, sock: socket.socket, updates: Connection, parent: 
 
 
 class Listener:
-    """The listener process, seen from the service."""
+    """The listener process, seen from the service: it is started again when it dies while
+    the service runs (a crash, an OOM kill, a SIGKILL), after RESTART_DELAYS; one stopped on
+    purpose (STOPPED) stays stopped. The
+    service keeps the listening socket open (and never accepts on it), so that requests that
+    come while no listener runs wait in the backlog instead of being refused, and the port
+    cannot be taken by anyone else meanwhile."""
 
-    def __init__(self, process: Any, updates: Connection) -> None:
-        self.process, self._updates = process, updates
+    def __init__(self, spawn: Any, sock: socket.socket) -> None:
+        self._spawn, self._sock = spawn, sock
+        self.process, self._updates = spawn(sock)
+        self.restarts = 0
         self._stop = threading.Event()
 
     @property
     def pid(self) -> int | None:
         return self.process.pid
 
-    def push(self, app: Any, last: dict) -> None:
-        """Send the service's own state each time it changes (a thread of the service)."""
+    def push(self, app: Any, last: dict | None) -> None:
+        """Send the service's own state each time it changes, and start the listener again
+        when it has ended (a thread of the service)."""
         while not self._stop.wait(PUSH_SECONDS):
+            if not self.process.is_alive():
+                if self.process.exitcode in STOPPED or not self._restart():
+                    return
+                last = None  # the new listener starts from the state it was given
             live = live_state(app)
             if live == last:
                 continue
             try:
                 self._updates.send(live)
-            except OSError:  # the listener is gone (it logged why); the service goes on without it
-                log.warning("the status listener (pid %s) has ended: exit code %s", self.pid, self.process.exitcode)
-                return
+            except OSError:  # it ended between the look and the send: the next look restarts it
+                continue
             last = live
+
+    def _restart(self) -> bool:
+        delay = RESTART_DELAYS[min(self.restarts, len(RESTART_DELAYS) - 1)]
+        log.warning("the status listener (pid %s) has ended (exit code %s): starting it again in %.0f s",
+                    self.pid, self.process.exitcode, delay)
+        if self._stop.wait(delay):
+            return False
+        self._updates.close()
+        self.process, self._updates = self._spawn(self._sock)
+        self.restarts += 1
+        return True
 
     def close(self) -> None:
         self._stop.set()
@@ -160,6 +190,7 @@ class Listener:
         self.process.join(timeout=5)
         if self.process.is_alive():
             self.process.terminate()
+        self._sock.close()
 
 
 def start(app: Any, host: str, port: int) -> Listener:
@@ -170,13 +201,16 @@ def start(app: Any, host: str, port: int) -> Listener:
     family = socket.AF_INET6 if ":" in host else socket.AF_INET
     sock = socket.create_server((host, port), family=family, backlog=2048)
     ctx = multiprocessing.get_context("spawn")
-    theirs, ours = ctx.Pipe(duplex=False)
-    live = live_state(app)
-    process = ctx.Process(target=serve, name="pgt-status-listener", daemon=True,
-                          args=(app.state.settings, sock, theirs, os.getpid(), bool(app.state.start_orchestrator), live))
-    process.start()
-    sock.close()  # the listener has its own copy; this process never accepts on it
-    theirs.close()
-    listener = Listener(process, ours)
-    threading.Thread(target=listener.push, args=(app, live), name="pgt-status-push", daemon=True).start()
+
+    def spawn(sock: socket.socket) -> tuple[Any, Connection]:
+        theirs, ours = ctx.Pipe(duplex=False)
+        process = ctx.Process(target=serve, name="pgt-status-listener", daemon=True,
+                              args=(app.state.settings, sock, theirs, os.getpid(), bool(app.state.start_orchestrator),
+                                    live_state(app)))
+        process.start()
+        theirs.close()
+        return process, ours
+
+    listener = Listener(spawn, sock)
+    threading.Thread(target=listener.push, args=(app, None), name="pgt-status-push", daemon=True).start()
     return listener

@@ -190,8 +190,9 @@ def test_a_sigkilled_service_leaves_no_process_behind(tmp_path):
 
 
 def _listening_on(root: psutil.Process, port: int) -> psutil.Process | None:
-    """The process of `root`'s tree that listens on 127.0.0.1:`port`."""
-    for p in [root, *root.children(recursive=True)]:
+    """The process of `root`'s tree that listens on 127.0.0.1:`port`, its children first (the
+    service also holds the status port's socket, for the next listener, and never accepts)."""
+    for p in [*root.children(recursive=True), root]:
         try:
             if any(c.status == psutil.CONN_LISTEN and c.laddr.port == port for c in p.net_connections("tcp")):
                 return p
@@ -213,6 +214,8 @@ def test_the_status_listener_is_a_process_of_its_own_that_ends_with_a_sigkilled_
         assert listener.pid != main.pid and listener.ppid() == main.pid
         assert _listening_on(main, svc.port).pid == main.pid  # the service's own port stays with it
         status_url = f"http://127.0.0.1:{status_port}"
+        # a spawned interpreter importing the routes: ~10 s on a quiet machine, 30-40 s at load 5-12
+        wait_for(lambda: httpx.get(f"{status_url}/health", timeout=5).status_code == 200, 120, "the listener's answer")
         assert httpx.get(f"{status_url}/studies", timeout=30).status_code == 401  # the same token rules
         assert httpx.get(f"{status_url}/studies", timeout=30,
                          headers={"Authorization": f"Bearer {STRONG}"}).json()["total"] == 0
@@ -220,5 +223,35 @@ def test_the_status_listener_is_a_process_of_its_own_that_ends_with_a_sigkilled_
         svc.proc.wait(timeout=30)
         gone, alive = psutil.wait_procs([listener], timeout=10)
         assert not alive, f"the status listener (pid {listener.pid}) outlived the service"
+    finally:
+        svc.stop()
+
+
+@pytest.mark.slow
+def test_a_status_listener_that_dies_is_started_again_on_the_same_port(tmp_path):
+    """A SIGKILLed listener (an OOM kill, an operator's mistake) is replaced by a new child on
+    the same port while the service runs, which answers as before; the socket stays the
+    service's meanwhile, so a request sent in the gap waits instead of being refused."""
+    status_port = free_port()
+    svc = Service(tmp_path, {"PGT_STATUS_PORT": str(status_port), "PGT_API_TOKEN": STRONG}).start(ready=False)
+    auth = {"Authorization": f"Bearer {STRONG}"}
+    status_url = f"http://127.0.0.1:{status_port}"
+    try:
+        main = psutil.Process(svc.proc.pid)
+        first = wait_for(lambda: _listening_on(main, status_port), 60, "a process listening on the status port")
+        assert first.pid != main.pid
+        wait_for(lambda: httpx.get(f"{status_url}/health", timeout=5).status_code == 200, 120, "the listener's answer")
+        assert httpx.get(f"{status_url}/studies", timeout=30, headers=auth).status_code == 200
+        os.kill(first.pid, signal.SIGKILL)
+        # sent at once: answered by the next listener from the backlog, not refused (one request,
+        # waiting as long as a spawn takes on a busy machine)
+        assert httpx.get(f"{status_url}/studies", timeout=120, headers=auth).json()["total"] == 0
+        second = wait_for(lambda: _listening_on(main, status_port), 60, "a new listener")
+        assert second.pid not in (first.pid, main.pid) and second.ppid() == main.pid
+        assert httpx.get(f"{status_url}/health", timeout=30).status_code == 200
+        os.kill(main.pid, signal.SIGKILL)
+        svc.proc.wait(timeout=30)
+        _, alive = psutil.wait_procs([second], timeout=10)
+        assert not alive, f"the restarted listener (pid {second.pid}) outlived the service"
     finally:
         svc.stop()
