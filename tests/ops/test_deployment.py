@@ -255,3 +255,24 @@ def test_a_status_listener_that_dies_is_started_again_on_the_same_port(tmp_path)
         assert not alive, f"the restarted listener (pid {second.pid}) outlived the service"
     finally:
         svc.stop()
+
+
+@pytest.mark.slow
+def test_a_sigterm_to_the_service_group_ends_it_and_its_listener_for_good(tmp_path):
+    """`docker stop`, systemd and `timeout` signal the whole process group: the listener gets
+    the SIGTERM as the service does. It is not started again then (a first version of the
+    restart did, and the service never exited); the service ends, and no child is left."""
+    status_port = free_port()
+    svc = Service(tmp_path, {"PGT_STATUS_PORT": str(status_port), "PGT_API_TOKEN": STRONG}).start(ready=False)
+    try:
+        main = psutil.Process(svc.proc.pid)
+        wait_for(lambda: httpx.get(f"http://127.0.0.1:{status_port}/health", timeout=5).status_code == 200, 120,
+                 "the listener's answer")
+        children = main.children(recursive=True)
+        svc.signal(signal.SIGTERM)
+        svc.proc.wait(timeout=90)
+        _, alive = psutil.wait_procs(children, timeout=30)
+        assert not alive, f"left behind: {[p.pid for p in alive]}"
+        assert "starting it again" not in svc.log.read_text()
+    finally:
+        svc.stop()
