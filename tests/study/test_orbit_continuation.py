@@ -93,7 +93,7 @@ def test_no_branch_study_is_done_with_its_grid_and_the_reason(tmp_path, monkeypa
     assert back.attrs["status"] == "no-branch" and back.sizes.get("branch", 0) == 0
 
     # any other failure of the post-processing step is recorded, not raised: the grid stays
-    def broken(study, store):
+    def broken(study, store, on_step=None):  # compute's signature (on_step: the continuation phase's progress)
         raise RuntimeError("a bug")
 
     monkeypatch.setattr(orbit_continuation, "compute", broken)
