@@ -274,13 +274,26 @@ def _verdict(samples: list[tuple], idle: list[float], rss: list[tuple[float, int
     """The soak's numbers: latencies against idle, failed requests, restarts, the service's memory."""
     status = [s[1] for s in samples if s[0] == "status" and s[1] is not None]
     failed = [s for s in samples if s[1] is None]
+    server_errors = sorted({s[3] for s in samples if s[3] >= 500})
+    unreachable = [s for s in samples if s[3] == -1]
     verdict = {"state": state, "cells": n_cells, "seconds": round(soak_seconds, 1),
                "idle_p50_ms": round(pct(idle, 0.5), 2), "idle_p99_ms": round(pct(idle, 0.99), 2),
                "status_p50_ms": round(pct(status, 0.5), 2), "status_p99_ms": round(pct(status, 0.99), 2),
                "p99_ratio": round(pct(status, 0.99) / pct(idle, 0.99), 2), "requests": len(samples),
-               "failed_requests": len(failed), "worker_kills": cluster.worker_kills,
+               "failed_requests": len(failed), "unreachable_requests": len(unreachable),
+               "server_error_requests": len(failed) - len(unreachable), "server_error_codes": server_errors,
+               "worker_kills": cluster.worker_kills,
                "worker_restarts": cluster.worker_restarts, "scheduler_restarted": scheduler_restarted,
                "service_restarted": service_restarted}
+    # "throughout": the p99 of every 5-minute window (with >= 100 answers), not only of the whole
+    timed = sorted((s[2], s[1]) for s in samples if s[0] == "status" and s[1] is not None)
+    if timed:
+        windows: dict[int, list[float]] = {}
+        for when, latency in timed:
+            windows.setdefault(int((when - timed[0][0]) // 300), []).append(latency)
+        ratios = [pct(w, 0.99) / pct(idle, 0.99) for w in windows.values() if len(w) >= 100]
+        verdict["p99_ratio_worst_5min"] = round(max(ratios), 2) if ratios else None
+        verdict["windows_5min"] = len(ratios)
     if rss:
         quarter = max(1, len(rss) // 4)
         first, last = (statistics.median(r for _, r in part) for part in (rss[:quarter], rss[-quarter:]))
