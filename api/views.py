@@ -141,7 +141,7 @@ def named(ds: xr.Dataset) -> xr.Dataset:
         codes = plain.get(table)
         for var in variables:
             if isinstance(codes, dict) and var in ds:
-                ds[var].attrs.update(flags({**{int(k): v for k, v in codes.items()}, -1: "not computed"}))
+                ds[var].attrs.update(flags({**{int(k): v for k, v in codes.items()}, -1: RESERVED_LABELS[-1]}))
     if "label" in ds:
         ds["label"].attrs.update(flags(RESERVED_LABELS))
     for v in ds.variables.values():

@@ -7,6 +7,6 @@ its attrs and `api.views` reads them from there."""
 from __future__ import annotations
 
 STATE_COORDS = ("x_s", "v_s", "x_r", "v_r")  # the 4N state: x_s1..x_sN, v_s1..v_sN, x_r1..x_rN, v_r1..v_rN
-RESERVED_LABELS = {-4: "chaotic transient", -3: "undetermined", -2: "unbounded", -1: "not computed"}  # pgtcore's LABEL_NAMES
+RESERVED_LABELS = {-4: "transient chaotic set", -3: "undetermined", -2: "unbounded", -1: "not computed"}  # pgtcore's LABEL_NAMES
 
 __all__ = ["RESERVED_LABELS", "STATE_COORDS"]

@@ -9,7 +9,7 @@ diagrams), `along_scan` (basin fractions, DSR/DIR/BDIR), `trajectories` (one cel
 several studies) and `maps` (two-parameter maps) draw them. Imports pgtcore (its vocabulary)
 and matplotlib, nothing of worker, service, api or paper."""
 
-from pgtcore.vocabulary import TRANSIENT_LABEL, Motion
+from pgtcore.vocabulary import MOTION_NAMES, TRANSIENT_LABEL, Motion, attractor_name, name_of_response
 
 from .along_scan import RATE_PANELS, fractions, rates
 from .basins import basin, color_of_label, legend_name, samples, transient_legend
@@ -42,5 +42,5 @@ __all__ = [
     "LONG_PERIOD", "MAP_CLASS_COLORS", "MAP_CLASS_NAMES", "PERIOD_COLORS", "MapPanel", "draw_map", "parameter_map",
     "response_class_color",
     # what the figures' callers name through them: pyplot (Agg set), matplotlib's helpers, the vocabulary
-    "MaxNLocator", "plt", "to_rgb", "Motion", "TRANSIENT_LABEL",
+    "MaxNLocator", "plt", "to_rgb", "Motion", "MOTION_NAMES", "TRANSIENT_LABEL", "attractor_name", "name_of_response",
 ]

@@ -84,7 +84,7 @@ def transient_legend(fates: list[dict]) -> str:
         told = ", ".join(f"{e['name']} {100 * e['share']:.0f} % ({100 * e['low']:.0f}-{100 * e['high']:.0f})"
                          for e in exits) or "none seen"
         parts.append(f"fate of {f['escapes']} exits: {told}")
-    return "transient chaotic set, " + "; ".join(parts)
+    return RESERVED[TRANSIENT_LABEL][0] + ", " + "; ".join(parts)
 
 
 def legend_name(label: int, a: dict | None) -> str:

@@ -8,11 +8,11 @@ from matplotlib.colors import ListedColormap
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
-from pgtcore.vocabulary import LABEL_DISPLAY, LABEL_NAMES, NOT_COMPUTED_LABEL, TRANSIENT_LABEL, Motion
+from pgtcore.vocabulary import NOT_COMPUTED_LABEL, TRANSIENT_LABEL, TRANSIENT_RESPONSE, response_of_name
 
 from .basins import _finish_cell_map
 from .maps import response_class_color
-from .style import (MOTION_COLOR, PALETTE, RESERVED, UNLABELLED, Axis, Output, _axis, _save, _ticks, figure,
+from .style import (PALETTE, RESERVED, UNLABELLED, Axis, Output, _axis, _save, _ticks, figure,
                     margins, place_legend, set_heading, share)
 
 
@@ -23,32 +23,16 @@ STUDY_STYLE = ("-", "--", ":", "-.")
 STUDY_MARKER = ("o", "s", "^", "D", "v", "P", "X", "*")
 
 
-# the stores' names of the reserved labels (worker.queries: LABEL_NAMES) as the catalogue and
-# every other legend say them: -4 is a "transient chaotic set"
-_SAID = {LABEL_NAMES[TRANSIENT_LABEL]: LABEL_DISPLAY[TRANSIENT_LABEL].split(" (")[0]}
-
-
-def response_label(name: str) -> str:
-    """A response class's name in a compared figure's legend (the catalogue's words)."""
-    return _SAID.get(str(name), str(name))
-
-
 def response_color(name: str, order: list[str] | None = None) -> str:
     """A response class's colour, the one /map gives it: periods in PERIOD_COLORS (blues
-    first), chaotic and quasi-periodic in their motion colours, the reserved labels (by the
-    store's or the catalogue's name) in theirs. The periods once took the branch palette,
+    first), chaotic and quasi-periodic in their motion colours, the reserved labels in
+    theirs: the response's code by the vocabulary's table of names, whose names
+    worker.queries.compare_fractions gives. The periods once took the branch palette,
     whose first colour (P1) is a pink next to the chaotic one: the two read as one."""
-    reserved = {LABEL_NAMES[lab]: color for lab, (_, color) in RESERVED.items()}
-    reserved.update({LABEL_DISPLAY[lab].split(" (")[0]: color for lab, (_, color) in RESERVED.items()})
-    if name in reserved:
-        return reserved[name]
-    if name == "chaotic":
-        return MOTION_COLOR[Motion.CHAOTIC]
-    if name == "quasi-periodic":
-        return MOTION_COLOR[Motion.QUASIPERIODIC]
-    if name.startswith("P") and name[1:].isdigit():
-        return response_class_color(int(name[1:]))
-    return UNLABELLED
+    code = response_of_name(str(name))
+    if code is None:
+        return UNLABELLED
+    return RESERVED[TRANSIENT_LABEL][1] if code == TRANSIENT_RESPONSE else response_class_color(code)
 
 
 def compared_fractions(scan: np.ndarray, fractions: np.ndarray, studies: list[str], responses: list[str],
@@ -66,7 +50,7 @@ def compared_fractions(scan: np.ndarray, fractions: np.ndarray, studies: list[st
             ax.plot(sa(scan[ok]), f[ok], STUDY_STYLE[i % len(STUDY_STYLE)], marker=STUDY_MARKER[i % len(STUDY_MARKER)],
                     ms=4, lw=1.3, color=response_color(r, responses), mec="black", mew=0.4)
     shown = [r for j, r in enumerate(responses) if (np.nan_to_num(fractions[:, j]) > 0).any()]
-    handles = [Patch(facecolor=response_color(r, responses), edgecolor="0.4", label=response_label(r))
+    handles = [Patch(facecolor=response_color(r, responses), edgecolor="0.4", label=str(r))
                for r in shown]
     handles += [Line2D([], [], ls=STUDY_STYLE[i % len(STUDY_STYLE)], marker=STUDY_MARKER[i % len(STUDY_MARKER)],
                        color="0.2", ms=4, label=s) for i, s in enumerate(studies)]
@@ -133,9 +117,8 @@ def basin_difference(change: np.ndarray, response_a: np.ndarray, response_b: np.
                Patch(facecolor=CHANGE_COLORS[1], edgecolor="0.4",
                      label=f"changed, {names[0]} -> {names[1]} ({share((change == 1).sum() / total)}):")]
     moved = change == 1
-    said = np.vectorize(response_label, otypes=[str])
-    pairs, counts = np.unique(np.char.add(np.char.add(said(response_a[moved]), " -> "),
-                                          said(response_b[moved])), return_counts=True) if moved.any() \
+    pairs, counts = np.unique(np.char.add(np.char.add(response_a[moved].astype(str), " -> "),
+                                          response_b[moved].astype(str)), return_counts=True) if moved.any() \
         else (np.zeros(0, str), np.zeros(0, int))
     for pair, n in sorted(zip(pairs, counts), key=lambda t: -t[1])[:8]:
         handles.append(Patch(facecolor="white", edgecolor="white", label=f"   {pair}: {n} cell{'s' if n != 1 else ''}"))

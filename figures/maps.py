@@ -10,7 +10,8 @@ from matplotlib.colors import ListedColormap
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
-from pgtcore.vocabulary import NOT_COMPUTED_LABEL, UNBOUNDED_LABEL, UNDETERMINED_LABEL, Motion
+from pgtcore.vocabulary import (CHAOTIC_RESPONSE, NOT_COMPUTED_LABEL, QUASIPERIODIC_RESPONSE, RESPONSE_NAMES,
+                                TRANSIENT_RESPONSE, UNBOUNDED_LABEL, UNDETERMINED_LABEL, Motion, name_of_response)
 
 from .style import MOTION_COLOR, RESERVED, Axis, Output, _axis, _save, _ticks, figure, panels, plt, set_heading
 
@@ -21,11 +22,10 @@ from .style import MOTION_COLOR, RESERVED, Axis, Output, _axis, _save, _ticks, f
 # tones (Paul Tol's bright scheme), the other classes in their motion / reserved colours
 PERIOD_COLORS = {1: "#4477AA", 2: "#66CCEE", 3: "#CCBB44", 4: "#AA3377"}
 LONG_PERIOD = "#332288"  # period 5 and longer, one colour (the legend names the periods present)
-MAP_CLASS_COLORS = {-5: MOTION_COLOR[Motion.CHAOTIC], -4: MOTION_COLOR[Motion.QUASIPERIODIC],
-                    -2: RESERVED[UNBOUNDED_LABEL][1], -3: RESERVED[UNDETERMINED_LABEL][1],
-                    -1: RESERVED[NOT_COMPUTED_LABEL][1]}
-MAP_CLASS_NAMES = {-5: "chaotic", -4: "quasi-periodic", -2: "unbounded", -3: "undetermined (not converged)",
-                   -1: "not computed"}
+MAP_CLASS_COLORS = {CHAOTIC_RESPONSE: MOTION_COLOR[Motion.CHAOTIC], QUASIPERIODIC_RESPONSE: MOTION_COLOR[Motion.QUASIPERIODIC],
+                    UNBOUNDED_LABEL: RESERVED[UNBOUNDED_LABEL][1], UNDETERMINED_LABEL: RESERVED[UNDETERMINED_LABEL][1],
+                    NOT_COMPUTED_LABEL: RESERVED[NOT_COMPUTED_LABEL][1]}
+MAP_CLASS_NAMES = {c: name for c, name in RESPONSE_NAMES.items() if c != TRANSIENT_RESPONSE}  # the vocabulary's
 
 
 def response_class_color(code: int) -> str:
@@ -78,10 +78,9 @@ def draw_map(view: str, scan: np.ndarray, scan2: np.ndarray, panels_: list[MapPa
         for c in present:
             color = response_class_color(c)
             if c >= 5:
-                name = f"period {long[0]}" if len(long) == 1 else f"period {', '.join(map(str, long[:4]))}" + \
-                    (", ..." if len(long) > 4 else "")
+                name = ", ".join(map(name_of_response, long[:4])) + (", ..." if len(long) > 4 else "")
             else:
-                name = f"period {c}" if c >= 1 else MAP_CLASS_NAMES[c]
+                name = name_of_response(c)
             if color not in shown:
                 handles.append(Patch(facecolor=color, edgecolor="#555555", linewidth=0.4, label=name))
                 shown.add(color)

@@ -5,7 +5,8 @@ The matplotlib backend (Agg) is set here, once, before pyplot is imported.
 Colours are keyed by attractor *branch* (an attractor followed along the scan), never by
 the order labels appear in one slice, so one colour is one response across the whole scan.
 The branch palette is Paul Tol's "muted" qualitative scheme (colour-blind safe); unbounded,
-not converged (undetermined) and not computed have reserved colours outside it.
+undetermined (not converged), not computed and the transient chaotic set have reserved
+colours outside it. Every name of a class or a reserved label is pgtcore.vocabulary's.
 """
 
 from __future__ import annotations
@@ -25,11 +26,11 @@ from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.ticker import FuncFormatter, LogLocator, MaxNLocator, NullFormatter  # noqa: E402
 
 from pgtcore.errors import FieldError  # noqa: E402
-from pgtcore.vocabulary import (LABEL_DISPLAY, MOTION_NAMES, NOT_COMPUTED_LABEL, TRANSIENT_LABEL,  # noqa: E402
+from pgtcore.vocabulary import (LABEL_NAMES, MOTION_NAMES, NOT_COMPUTED_LABEL, TRANSIENT_LABEL,  # noqa: E402
                                 UNBOUNDED_LABEL, UNDETERMINED_LABEL, Motion, attractor_name)
 
 PALETTE = ("#CC6677", "#332288", "#DDCC77", "#117733", "#88CCEE", "#882255", "#44AA99", "#999933", "#AA4499")
-RESERVED = {label: (LABEL_DISPLAY[label], color) for label, color in
+RESERVED = {label: (LABEL_NAMES[label], color) for label, color in
             ((NOT_COMPUTED_LABEL, "#EEEEEE"), (UNBOUNDED_LABEL, "#000000"), (UNDETERMINED_LABEL, "#8C8C8C"),
              (TRANSIENT_LABEL, "#C2A5CF"))}
 UNLABELLED = "#BBBBBB"  # computed, not yet matched to a branch (a running study)

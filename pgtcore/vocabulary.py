@@ -1,15 +1,17 @@
 """The words every layer uses for a cell: its motion class, why it is undetermined, the
-reserved attractor labels, their display names, and the layout of the 4N state with its
-kinematic constraint. Defined once here (numpy only, nothing of the project) and imported
+reserved attractor labels, the response codes of a map, and the layout of the 4N state with
+its kinematic constraint. Defined once here (numpy only, nothing of the project) and imported
 everywhere; the Numba kernel (`_kernel/layout.py`) keeps plain int constants derived from these, and
 `api/` (which imports nothing of the project) keeps copies that a test holds equal
 (tests/physics/test_vocabulary.py): the store writes the code tables into its attrs
-(`motion_codes`, `reason_codes`) and `api.views` reads them from there.
+(`motion_codes`, `reason_codes`) and `api.views` reads them from there. The page is given
+the names in the answers it loads (a catalogue record's `name`, a trajectory's `evidence`).
 
-Stored names are the members' lower-case names (`quasiperiodic`, `chaotic`, ...): the
-stores written so far carry them, so they do not change. Display names (`MOTION_NAMES`,
-`LABEL_NAMES`) are for people; `attractor_name` is the one short name of an attractor
-(P3, quasi-periodic, chaotic) used by the catalogue, the page, the figures and the paper.
+Two forms, side by side here and nowhere else. Stored names are the members' lower-case
+names (`quasiperiodic`, `chaotic`, ...: `stored_codes`): the stores written so far carry
+them, so they do not change. Every other name, in JSON answers, figures, the page and the
+paper, is the reader's: `attractor_name` (P3, quasi-periodic, chaotic), `MOTION_NAMES`,
+`LABEL_NAMES` (transient chaotic set, undetermined, ...) and `name_of_response`.
 """
 
 from __future__ import annotations
@@ -75,11 +77,27 @@ UNDETERMINED_LABEL = -3  # not an attractor: the cell's motion was not resolved 
 # exit distribution instead (the store's fate_exit_* tables)
 TRANSIENT_LABEL = -4
 LABEL_NAMES = {NOT_COMPUTED_LABEL: "not computed", UNBOUNDED_LABEL: "unbounded", UNDETERMINED_LABEL: "undetermined",
-               TRANSIENT_LABEL: "chaotic transient"}
+               TRANSIENT_LABEL: "transient chaotic set"}
 RESERVED_OFFSET = -TRANSIENT_LABEL  # label + RESERVED_OFFSET >= 0 for every label, reserved ones first
-# in figures and on the page an undetermined cell is said to be what it is for a reader of a basin map
-LABEL_DISPLAY = {**LABEL_NAMES, UNDETERMINED_LABEL: "not converged (undetermined)",
-                 TRANSIENT_LABEL: "transient chaotic set (fate: its exit distribution)"}
+
+# The response of a cell where studies or a map's cells are compared by class, not by label:
+# period n >= 1 as itself, the reserved labels -1..-3 as their codes, and codes of their own
+# for the classes without a label of their own (labels number attractors, a response names
+# a class): among responses -4 is quasi-periodic, so a cell on TRANSIENT_LABEL is TRANSIENT_RESPONSE.
+QUASIPERIODIC_RESPONSE = -4
+CHAOTIC_RESPONSE = -5
+TRANSIENT_RESPONSE = -6
+RESPONSE_NAMES = {QUASIPERIODIC_RESPONSE: MOTION_NAMES[Motion.QUASIPERIODIC],
+                  CHAOTIC_RESPONSE: MOTION_NAMES[Motion.CHAOTIC],
+                  UNDETERMINED_LABEL: LABEL_NAMES[UNDETERMINED_LABEL], UNBOUNDED_LABEL: LABEL_NAMES[UNBOUNDED_LABEL],
+                  NOT_COMPUTED_LABEL: LABEL_NAMES[NOT_COMPUTED_LABEL], TRANSIENT_RESPONSE: LABEL_NAMES[TRANSIENT_LABEL]}
+# the order of the classes after the periods in a legend or a table of responses
+RESPONSE_ORDER = (QUASIPERIODIC_RESPONSE, CHAOTIC_RESPONSE, UNDETERMINED_LABEL, UNBOUNDED_LABEL, NOT_COMPUTED_LABEL,
+                  TRANSIENT_RESPONSE)
+RESPONSE_OF_LABEL = {NOT_COMPUTED_LABEL: NOT_COMPUTED_LABEL, UNBOUNDED_LABEL: UNBOUNDED_LABEL,
+                     UNDETERMINED_LABEL: UNDETERMINED_LABEL, TRANSIENT_LABEL: TRANSIENT_RESPONSE}
+RESPONSE_OF_MOTION = {Motion.UNDETERMINED: UNDETERMINED_LABEL, Motion.UNBOUNDED: UNBOUNDED_LABEL,
+                      Motion.QUASIPERIODIC: QUASIPERIODIC_RESPONSE, Motion.CHAOTIC: CHAOTIC_RESPONSE}
 
 
 def stored_codes(codes: type[IntEnum]) -> dict[str, str]:
@@ -92,6 +110,33 @@ def attractor_name(motion: int, period: int) -> str:
     if motion == Motion.PERIODIC:
         return f"P{period}"
     return MOTION_NAMES.get(motion, "?")  # type: ignore[call-overload]
+
+
+def response_code(motion: int, period: int) -> int:
+    """The response code of a cell or an attractor of class `motion` (period n for a periodic one)."""
+    if motion == Motion.PERIODIC:
+        return int(period)
+    return RESPONSE_OF_MOTION.get(motion, NOT_COMPUTED_LABEL)  # type: ignore[call-overload]
+
+
+def name_of_response(code: int) -> str:
+    """The name of a response code: P<n> for a period n >= 1, else its class's (RESPONSE_NAMES)."""
+    return attractor_name(Motion.PERIODIC, int(code)) if code >= 1 else RESPONSE_NAMES.get(int(code), "?")
+
+
+def response_of_name(name: str) -> int | None:
+    """The response code a `name_of_response` names (None for a name that is none of them)."""
+    codes = {n: c for c, n in RESPONSE_NAMES.items()}
+    if name in codes:
+        return codes[name]
+    periodic = attractor_name(Motion.PERIODIC, 0)[:-1]  # the prefix of a period's name
+    n = name[len(periodic):]
+    return int(n) if name.startswith(periodic) and n.isdigit() and int(n) >= 1 else None
+
+
+def response_rank(code: int) -> tuple[int, int]:
+    """The order of response codes in a legend: the periods by n, then RESPONSE_ORDER."""
+    return (0, int(code)) if code >= 1 else (1, RESPONSE_ORDER.index(int(code)))
 
 
 # -- the state ---------------------------------------------------------------------------------
@@ -124,12 +169,18 @@ def constraint_violation(y: np.ndarray, n_planets: int, atol: float = 1e-9) -> n
 
 __all__ = [
     "Fate",
-    "LABEL_DISPLAY",
     "LABEL_NAMES",
     "MOTION_NAMES",
     "NOT_COMPUTED_LABEL",
     "REASON_NAMES",
+    "CHAOTIC_RESPONSE",
+    "QUASIPERIODIC_RESPONSE",
     "RESERVED_OFFSET",
+    "RESPONSE_NAMES",
+    "RESPONSE_OF_LABEL",
+    "RESPONSE_OF_MOTION",
+    "RESPONSE_ORDER",
+    "TRANSIENT_RESPONSE",
     "TRANSIENT_LABEL",
     "STATE_COORDS",
     "STATE_INDEX",
@@ -139,6 +190,10 @@ __all__ = [
     "Reason",
     "attractor_name",
     "constraint_violation",
+    "response_code",
+    "name_of_response",
+    "response_of_name",
+    "response_rank",
     "state_index",
     "state_names",
     "stored_codes",

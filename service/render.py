@@ -22,8 +22,7 @@ import numpy as np
 from api.spec import StudySpec, has_map
 from worker import queries
 from worker.run import lifeline
-from worker.study import units
-from worker.study import FieldError
+from worker.study import FieldError, Study, units
 
 import figures as plots
 from .cache import Bounded
@@ -67,6 +66,19 @@ def typed_spec(spec: dict) -> StudySpec:
     return found
 
 
+# a spec (its JSON text) -> its Study, once a process (service.cache: 64 studies), as _SPECS
+_STUDIES: Bounded[Study] = Bounded(max_entries=64)
+
+
+def study_of(spec: dict) -> Study:
+    key = json.dumps(spec, sort_keys=True)
+    found = _STUDIES.get(key)
+    if found is None:
+        found = Study.from_spec(typed_spec(spec))
+        _STUDIES.put(key, found)
+    return found
+
+
 def axis(spec: dict, quantity: str, out: plots.Output, omega: float | None = None) -> plots.Axis:
     """The figure axis of a quantity: symbol and unit (physical where the spec says how and
     the request did not ask for dimensionless units), and the factor to it."""
@@ -84,7 +96,7 @@ def basin_plot(store: str, spec: dict, value: float, out: plots.Output, index: i
     """`index`: the scan index of `value`, where the caller resolved it (the service's
     request did); the store is opened once."""
     ds = queries.open_study(store)
-    labels = queries.basin(ds, value)
+    labels = queries.basin(ds, value, index)
     scan, xn, yn, _ = _names(spec)
     xd, yd = labels.dims
     at = float(labels[scan])
@@ -224,23 +236,29 @@ def lifetime_plot(store: str, spec: dict, value: float, out: plots.Output) -> by
                           axis(spec, yn, out), _heading(spec, "transient lifetimes", float(times[scan])), out)
 
 
-def evidence_line(tr: dict) -> str:
-    """The stored class of a trajectory's cell with its evidence, one line."""
-    if tr["motion"].startswith("period"):
+def evidence_line(tr: dict, replay: bool = False) -> str:
+    """The stored class of a trajectory's cell with its evidence, one line; `replay`: with how
+    far the replayed transient of a periodic cell ends from its orbit (the page's line)."""
+    if tr["motion"] == plots.attractor_name(plots.Motion.PERIODIC, tr["period"]):
+        ends = tr.get("replay_distance")
+        replayed = f" (replay ends {ends:.2g} from the orbit)" if replay and ends is not None else ""
         return (f"stored: {tr['motion']}, spectral radius {tr['spectral_radius']:.4g}, Newton residual "
-                f"{tr['residual']:.1e}, captured after {tr['transient_periods']} periods")
-    if tr["motion"] in ("chaotic", "quasiperiodic"):
+                f"{tr['residual']:.1e}, captured after {tr['transient_periods']} periods{replayed}")
+    if tr["motion"] in (plots.MOTION_NAMES[plots.Motion.CHAOTIC], plots.MOTION_NAMES[plots.Motion.QUASIPERIODIC]):
         return (f"stored: {tr['motion']}, lambda T = {tr['lyapunov_T']:.3g} +- {tr['lyapunov_T_err']:.2g} over the "
                 f"{tr['record_periods']} periods before period {tr['transient_periods']}")
     return f"stored: {tr['motion']} ({tr['reason']}) after {tr['transient_periods']} periods"
 
 
 def trajectory(store: str, spec: dict, scan: float, x: float, y: float, periods: int, transient: bool,
-               out: plots.Output | None, coord: str = "x_s1", max_points: int = queries.TRAJECTORY_POINTS) -> bytes:
+               out: plots.Output | None, coord: str = "x_s1", max_points: int = queries.TRAJECTORY_POINTS,
+               index: int | None = None) -> bytes:
     """The figure, or the JSON bytes (encoded here, in the render process: a long series is
-    megabytes of text the API process's event loop must not spend its time on)."""
+    megabytes of text the API process's event loop must not spend its time on). `index`: the
+    scan index of `scan` the request resolved; the cell's Study is the one of `spec` (the
+    store's own: the registry's spec, or a map slice's), built once a process."""
     tr = queries.cell_trajectory(store, scan, x, y, periods, transient=transient, spectrum_of=coord,
-                                 max_points=max_points)
+                                 max_points=max_points, index=index, study=study_of(spec))
     if out is not None:
         scan_name, xn, yn, _ = _names(spec)
         what = f"cell {xn} = {tr['x']:g}, {yn} = {tr['y']:g}: {tr['motion']}"
@@ -251,7 +269,9 @@ def trajectory(store: str, spec: dict, scan: float, x: float, y: float, periods:
                                 evidence=evidence_line(tr), transient=tr.get("transient"), capture=tr.get("capture"),
                                 spectrum=tr.get("spectrum"),
                                 axes_of={q: axis(spec, q, out, omega=omega) for q in ("x_s1", "v_s1", "t", "f")})
-    return encode({k: v for k, v in tr.items() if k not in ("backlash", "scan_name")})
+    # the page shows the line as it is: the class's name and its evidence, in the vocabulary's words
+    return encode({**{k: v for k, v in tr.items() if k not in ("backlash", "scan_name")},
+                   "evidence": evidence_line(tr, replay=True)})
 
 
 def _ready() -> bool:

@@ -82,7 +82,7 @@ async def parameter_map(q: Ask, pub: Publication, view: MapView = "response", x:
     if format == "netcdf":
         return await q.netcdf(lambda _: m, f"map-{first}-{second}")
     xd, yd = m.response.dims[2:]
-    codes = {int(k): v for k, v in zip(m.response.attrs["flag_values"], m.response.attrs["flag_meanings"].split())}
+    codes = {int(k): plots.name_of_response(int(k)) for k in m.response.attrs["flag_values"]}
     return await q.json({
         "scan_name": first, "scan2_name": second, "scan": m[first].values, "scan2": m[second].values,
         "x_name": xd, "y_name": yd, "x": m[xd].values, "y": m[yd].values,

@@ -67,7 +67,7 @@ async def basin(q: Ask, value: Finite, pub: Publication, value2: Value2 = None, 
     _, nx, ny = q.typed.spec.shape
     if format == "json":
         q.values(2 * nx * ny, "format", "take the map as format=netcdf or png")
-    labels = await q.aread(queries.basin, value, pending=True)
+    labels = await q.aread(queries.basin, value, q.scan_index(value), pending=True)
     if format == "netcdf":
         return await q.netcdf(lambda _: labels, f"basin-{spec['scan']['name']}-"
                               f"{float(labels[spec['scan']['name']]):g}{q.at2()}")
@@ -308,10 +308,11 @@ async def trajectory(q: Ask, at: Annotated[tuple[str, float], Depends(one_scan_v
     if format in plots.FORMATS:
         return await q.figure(("trajectory", scan, value2, x, y, periods, transient, coord, points), format, dpi,
                               pub, lambda q: f"trajectory{q.at2()}", render.trajectory, scan, x, y, periods, transient,
-                              output(format, dpi, pub), coord, points, check=check)
+                              output(format, dpi, pub), coord, points, SCAN_INDEX, check=check)
     await q.context(check)
     # integrated and encoded in a render process: the bytes come back
-    return await q.json(await q.draw(render.trajectory, scan, x, y, periods, transient, None, coord, points))
+    return await q.json(await q.draw(render.trajectory, scan, x, y, periods, transient, None, coord, points,
+                                     q.scan_index(scan)))
 
 
 @router.get("/lifetime", summary="Transient-lifetime map: how long each initial value wanders before capture")

@@ -235,7 +235,7 @@ async function drawBasin() {
     const a = byLabel[lab];
     const li = document.createElement("li");
     const name = lab < 0 ? b.reserved[String(lab)]
-      : a ? `${a.branch >= 0 ? "branch " + a.branch : "label " + lab + " (not yet matched along the scan)"}: ${a.motion === 1 ? "P" + a.period : ["undetermined", "periodic", "quasi-periodic", "chaotic", "unbounded"][a.motion]} (${share(a.fraction)})`
+      : a ? `${a.branch >= 0 ? "branch " + a.branch : "label " + lab + " (not yet matched along the scan)"}: ${a.name} (${share(a.fraction)})`
       : `label ${lab}`;
     li.innerHTML = `<i style="background:${b.colors[String(lab)] || "#bbb"}"></i>`;
     li.appendChild(document.createTextNode(name));
@@ -313,17 +313,9 @@ $("basin").addEventListener("click", async (ev) => {
 });
 
 function evidenceLine(t) {
-  // the class the study stored, with the evidence it rests on (never a fresh classification)
-  const fmt = (v, d) => (v === null || v === undefined ? "–" : Number(v).toPrecision(d));
-  if (t.motion.startsWith("period")) {
-    return `stored: ${t.motion}, spectral radius ${fmt(t.spectral_radius, 4)}, Newton residual ${fmt(t.residual, 2)}, ` +
-      `captured after ${t.transient_periods} periods (replay ends ${fmt(t.replay_distance, 2)} from the orbit)`;
-  }
-  if (t.motion === "chaotic" || t.motion === "quasiperiodic") {
-    return `stored: ${t.motion}, lambda T = ${fmt(t.lyapunov_T, 3)} ± ${fmt(t.lyapunov_T_err, 2)} over the ` +
-      `${t.record_periods} periods before period ${t.transient_periods}`;
-  }
-  return `stored: ${t.motion} (${t.reason}) after ${t.transient_periods} periods`;
+  // the class the study stored, with the evidence it rests on (never a fresh classification),
+  // as the service words it (the vocabulary's names)
+  return t.evidence;
 }
 
 async function loadFigures(id) {

@@ -222,7 +222,7 @@ async function openMapPoint(value, value2) {
     const a = byLabel[lab], li = document.createElement("li");
     li.innerHTML = `<i style="background:${basin.colors[String(lab)] || "#bbb"}"></i>`;
     li.appendChild(document.createTextNode(lab < 0 ? basin.reserved[String(lab)]
-      : a ? `branch ${a.branch}: ${a.motion === 1 ? "P" + a.period : ["undetermined", "periodic", "quasi-periodic", "chaotic", "unbounded"][a.motion]} (${share(a.fraction)})` : `label ${lab}`));
+      : a ? `branch ${a.branch}: ${a.name} (${share(a.fraction)})` : `label ${lab}`));
     legend.appendChild(li);
   }
   document.getElementById("map-slice-title").textContent = `Along ${b.scan_name} at ${b.scan2_name} = ${value2}`;

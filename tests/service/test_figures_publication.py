@@ -192,12 +192,11 @@ def test_compared_classes_in_their_reserved_colours_and_the_catalogue_words(draw
     chaotic = figures.response_color("chaotic")
     assert apart(figures.response_color("P1"), chaotic) > 0.5  # P1 was #CC6677 beside chaotic's #EE6677
     assert figures.response_color("P1") == figures.response_class_color(1)  # as /map colours it
-    for name in ("chaotic transient", "transient chaotic set"):
-        assert figures.response_color(name) == figures.RESERVED[figures.TRANSIENT_LABEL][1]
+    assert figures.response_color("transient chaotic set") == figures.RESERVED[figures.TRANSIENT_LABEL][1]
     assert figures.response_color("undetermined") == figures.RESERVED[-3][1]
     kept = drawn(figures.compare)
     s = np.linspace(1, 2, 5)
-    figures.compared_fractions(s, np.full((2, 3, 5), 0.3), ["a", "b"], ["P1", "chaotic", "chaotic transient"],
+    figures.compared_fractions(s, np.full((2, 3, 5), 0.3), ["a", "b"], ["P1", "chaotic", "transient chaotic set"],
                                "omega", "h")
     texts = [t.get_text() for t in kept[0].axes[0].get_legend().get_texts()]
     assert texts == ["P1", "chaotic", "transient chaotic set", "a", "b"]

@@ -14,6 +14,7 @@ import xarray as xr
 from api.client import Client
 import figures
 from service import render
+from pgtcore.vocabulary import name_of_response
 from worker import queries
 
 # Fig. 10's variant (tests/service/test_orbit_continuation_http.py): at omega = 2.7 the
@@ -69,7 +70,10 @@ def test_two_parameter_map_through_the_service_and_the_client(service):
     body = httpx.get(url, timeout=60).json()
     np.testing.assert_array_equal(np.asarray(body["response"]), m.response.values)
     np.testing.assert_allclose(np.asarray(body["dsr"], float), m.dsr.values)
-    assert body["response_codes"]["1"] == "period_1" and body["colors"]["-5"] == figures.MAP_CLASS_COLORS[-5]
+    # the vocabulary's names (pgtcore.vocabulary.name_of_response), as the flags give them to xarray
+    assert body["response_codes"] == {str(c): name_of_response(c) for c in m.response.attrs["flag_values"]}
+    assert body["response_codes"]["1"] == "P1" and body["response_codes"]["-4"] == "quasi-periodic"
+    assert m.response.attrs["flag_meanings"].split()[0] == "chaotic" and body["colors"]["-5"] == figures.MAP_CLASS_COLORS[-5]
     one = httpx.get(url, params={"x": 1.1, "y": 0.0}, timeout=60).json()
     assert np.asarray(one["response"]).shape == (2, 4, 1, 1)
 

@@ -10,6 +10,10 @@ import pytest
 from procs import Service, wait_for
 
 from browser import CHROMIUM, DRIVER
+from pgtcore.vocabulary import MOTION_NAMES, Motion, attractor_name
+
+# the names the page may show for a class: the vocabulary's, as the service sends them
+NAMES = {*MOTION_NAMES.values(), *(attractor_name(Motion.PERIODIC, n) for n in range(1, 65))}
 
 SPEC_YAML = """name: page test
 tags: [omega, small]
@@ -65,6 +69,10 @@ def test_page_submits_a_study_and_shows_basin_and_trajectory(browser, service):
     # the basin map: drawn on the canvas with the service's colours (not blank)
     # once done, the labels are matched along the scan: the legend names branches
     wait_for(lambda: "branch 0" in browser.find_element(By.ID, "basin-legend").text, 30, "basin legend")
+    # each attractor by the name the service gives it (the vocabulary's: P1, chaotic, ...)
+    legend = browser.find_element(By.ID, "basin-legend").text
+    assert any(line.startswith("branch ") and line.split(": ", 1)[1].split(" (")[0] in NAMES
+               for line in legend.splitlines() if ": " in line), legend
     painted = browser.execute_script(
         "const c = document.getElementById('basin'); const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;"
         "let n = 0; for (let i = 3; i < d.length; i += 4) if (d[i] > 0) n++; return n / (c.width * c.height);")
@@ -85,7 +93,7 @@ def test_page_submits_a_study_and_shows_basin_and_trajectory(browser, service):
     assert browser.execute_script("return document.getElementById('trajectory').naturalWidth") > 300
     # the class shown is the class stored, with its evidence
     evidence = wait_for(lambda: browser.find_element(By.ID, "traj-evidence").text, 30, "stored evidence")
-    assert evidence.startswith("stored: ")
+    assert evidence.startswith("stored: ") and evidence[len("stored: "):].split(",")[0].split(" (")[0] in NAMES, evidence
     for fig in ("bifurcation", "fractions", "rates", "branches", "survival", "lifetime"):
         wait_for(lambda: browser.find_element(By.ID, fig).get_attribute("data-loaded") == "1", 120, fig)
     browser.save_screenshot(str(service.data / "page-study.png"))

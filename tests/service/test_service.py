@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
+from pgtcore.vocabulary import attractor_name
 from worker import queries
 from api.client import Client, ServiceError
 
@@ -44,7 +45,7 @@ def test_submit_complete_query_and_open_over_http(service):
     assert tr.attrs["transient_periods"] == int(stored.transient_periods)
     assert tr.sizes["period"] == int(stored.transient_periods)
     if int(stored.motion) == 1:
-        assert tr.attrs["motion"] == f"period-{int(stored.period)}" and tr.attrs["replay_distance"] < 0.05
+        assert tr.attrs["motion"] == attractor_name(1, int(stored.period)) and tr.attrs["replay_distance"] < 0.05
     else:
         assert tr.attrs["replay_distance"] == 0.0
     rates = client.escape_rates(sid)

@@ -1,7 +1,7 @@
 """What one request costs the service, counted (not timed) in-process: how often a study's
 spec is validated and its Study built, how often a scan value is resolved to an index and
-how often the Zarr store is opened. The goal (issue 31): a spec validated once at the edge
-and kept typed per study; a request resolves its scan value once and opens the store once.
+how often the Zarr store is opened. The goal: a spec validated once at the edge and kept
+typed per study; a request resolves its scan value once and opens the store once.
 
 The counters wrap the real functions: every StudySpec validation (nested in a request
 body too: the spec's own after-validator is counted), Study construction, worker.queries'
@@ -113,6 +113,7 @@ def test_a_basin_figure_and_a_trajectory_resolve_once_and_open_once(client, coun
     sid = client.ids["grid"]
     deps.forget_record(sid)  # as in fresh processes: the spec not typed yet, here and in the render processes
     render._SPECS.clear()
+    render._STUDIES.clear()
     walks = {}
     for name, path, params in (
             ("basin png", "basin", {"value": 4.3, "format": "png"}),
@@ -124,21 +125,19 @@ def test_a_basin_figure_and_a_trajectory_resolve_once_and_open_once(client, coun
         assert r.status_code == 200, r.text
         walks[name] = report(name, counts)
     # the first request of a study validates its registry spec once in the API process (and
-    # once in a render process that draws it); none after. A scan value is resolved once by the
-    # service and once more inside worker.queries.basin, which takes a value, not an index; the
-    # store is opened once (in the render process for a figure)
-    assert walks["basin png"] == {"spec validated": 2, "Study built": 0, "scan value resolved": 2,
-                                  "store opened": 1}
-    assert walks["basin json"] == {"spec validated": 0, "Study built": 0, "scan value resolved": 2,
-                                   "store opened": 1}
-    # a trajectory's cell is read by worker.queries.cell_trajectory, which builds the Study of
-    # the spec stored in the store (validated) and resolves the value itself; the service's own
-    # Study of the study (for the step limit) is built once a process
-    assert walks["trajectory json"] == {"spec validated": 1, "Study built": 2, "scan value resolved": 2,
-                                        "store opened": 1}
-    worker_side = {"spec validated": 1, "Study built": 1, "scan value resolved": 2, "store opened": 1}
-    assert walks["trajectory png"] == worker_side
-    assert walks["trajectory json again"] == worker_side
+    # once in a render process that draws it); none after. A scan value is resolved once, by
+    # the service (Asked.on_grid), which hands its index to worker.queries.basin; the store is
+    # opened once (in the render process for a figure)
+    resolved_once = {"spec validated": 0, "Study built": 0, "scan value resolved": 1, "store opened": 1}
+    assert walks["basin png"] == {**resolved_once, "spec validated": 2}
+    assert walks["basin json"] == resolved_once
+    # a trajectory's cell is read by worker.queries.cell_trajectory with the scan index the
+    # service resolved and the Study of the spec already typed (no stored spec validated
+    # again): the service's Study (for the step limit) and the render process's are each
+    # built once a process
+    assert walks["trajectory json"] == {**resolved_once, "Study built": 2}
+    assert walks["trajectory png"] == resolved_once
+    assert walks["trajectory json again"] == resolved_once
 
 
 def test_one_scan_value_parameter_everywhere_and_the_old_name_still_works(client):

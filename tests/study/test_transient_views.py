@@ -71,7 +71,7 @@ def test_the_trajectory_shows_the_stored_class(stores):
                         assert tr["replay_distance"] == 0.0
                         if motion == pgtcore.Motion.CHAOTIC:
                             assert tr["lyapunov_T"] > 3 * tr["lyapunov_T_err"]
-    assert {"period-1", "chaotic"} <= seen
+    assert {"P1", "chaotic"} <= seen
 
 
 def test_escape_rates_are_stored_and_agree_with_the_cells(stores):

@@ -14,7 +14,7 @@ Pure numpy and pgtcore (no I/O); `worker.run.postprocess` applies them to a stor
 """
 
 from .basins import basin_entropy
-from .catalogue import (LABEL_DISPLAY, LABEL_NAMES, MOTION_NAMES, NOT_COMPUTED_LABEL, TRANSIENT_LABEL, UNBOUNDED_LABEL,
+from .catalogue import (LABEL_NAMES, MOTION_NAMES, NOT_COMPUTED_LABEL, TRANSIENT_LABEL, UNBOUNDED_LABEL,
                         UNDETERMINED_LABEL, Attractor, Motion, attractor_name)
 from .continuation import Continuation, bifurcation_type, continue_orbit, match_continuations
 from .events import Event, link_scan
@@ -22,7 +22,6 @@ from .fates import ChaoticSet, asymptotic_fractions, fractions_at, resolve_fates
 from .matching import PERIODIC_TOL, label_cells, same_attractor
 
 __all__ = [
-    "LABEL_DISPLAY",
     "LABEL_NAMES",
     "MOTION_NAMES",
     "NOT_COMPUTED_LABEL",

@@ -7,11 +7,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pgtcore.vocabulary import (LABEL_DISPLAY, LABEL_NAMES, MOTION_NAMES, NOT_COMPUTED_LABEL, TRANSIENT_LABEL,
+from pgtcore.vocabulary import (LABEL_NAMES, MOTION_NAMES, NOT_COMPUTED_LABEL, TRANSIENT_LABEL,
                                 UNBOUNDED_LABEL, UNDETERMINED_LABEL, Motion, attractor_name)
 
 # the service imports only api and worker: it takes the vocabulary from here
-__all__ = ["LABEL_DISPLAY", "LABEL_NAMES", "MOTION_NAMES", "NOT_COMPUTED_LABEL", "TRANSIENT_LABEL", "UNBOUNDED_LABEL",
+__all__ = ["LABEL_NAMES", "MOTION_NAMES", "NOT_COMPUTED_LABEL", "TRANSIENT_LABEL", "UNBOUNDED_LABEL",
            "UNDETERMINED_LABEL", "Attractor", "Motion", "attractor_name"]
 
 

@@ -11,20 +11,24 @@ import xarray as xr
 
 from api import views
 
+from pgtcore.vocabulary import attractor_name
+
 from .catalogues import catalogue
 from .common import NotComputed, OutOfGrid, branch_at, branch_of_labels, nearest_index, open_study
 from .fates import fate_sets
 
 
-def basin(store: str | xr.Dataset, value: float) -> xr.DataArray:
+def basin(store: str | xr.Dataset, value: float, index: int | None = None) -> xr.DataArray:
     """Attractor labels over the initial-value grid at the scan value nearest `value`
-    (raises OutOfGrid beyond the scan, NotComputed where no cell of that value is done).
+    (raises OutOfGrid beyond the scan, NotComputed where no cell of that value is done);
+    `index`: that scan value's index in the store, where the caller resolved it already (the
+    service's request did: `value` is then not resolved again).
 
     Dims: the grid's coordinates (e.g. x_s1, v_s1), the scan value as a scalar coordinate
     named after the scanned parameter; attrs `catalogue_json` (the attractors at this
     value, JSON records) and `partial` (1: labelled on the fly, the study is running)."""
     ds = open_study(store)
-    k = nearest_index(ds.scan.values, value, "value")
+    k = nearest_index(ds.scan.values, value, "value") if index is None else int(index)
     labels = ds.label.isel(scan=k).load()
     if (labels.values == -1).all():
         if not (ds.motion.isel(scan=k).values >= 0).any():
@@ -58,7 +62,8 @@ def _label_on_the_fly(ds: xr.Dataset, k: int) -> tuple[xr.DataArray, list[dict]]
                                cut.dsr.values.ravel()[computed])
         values[computed] = lab
         records = [{"label": a.label, "branch": -1, "motion": a.motion, "period": a.period,
-                    "fraction": a.cells / (nx * ny), "dsr": a.dsr} for a in cat]
+                    "fraction": a.cells / (nx * ny), "dsr": a.dsr, "name": attractor_name(a.motion, a.period)}
+                   for a in cat]
     out = xr.DataArray(values.reshape(nx, ny), dims=("x", "y"), coords={"x": cut.x, "y": cut.y, "scan": cut.scan},
                        name="label", attrs=dict(ds.label.attrs))
     return out, records

@@ -9,7 +9,11 @@ import xarray as xr
 
 from api import views
 
+from pgtcore.vocabulary import LABEL_NAMES, TRANSIENT_LABEL, attractor_name
+
 from .common import TRANSIENT, open_study
+
+SADDLE = LABEL_NAMES[TRANSIENT_LABEL]  # the `kind` of a catalogue_table row of a transient chaotic set
 
 
 def scan_values(ds: xr.Dataset, k: np.ndarray) -> tuple[np.ndarray, np.ndarray | None]:
@@ -24,13 +28,17 @@ def scan_values(ds: xr.Dataset, k: np.ndarray) -> tuple[np.ndarray, np.ndarray |
 
 
 def catalogue(store: str | xr.Dataset, scan_index: int) -> pd.DataFrame:
+    """The attractors at one scan index, one row each, with `name` (the vocabulary's: P3,
+    chaotic, quasi-periodic) for whoever shows them."""
     ds = open_study(store)
     if "attractor_scan" not in ds:
         return pd.DataFrame()
     sel = ds.attractor_scan.values == scan_index
     names = ["label", "branch", "response", "motion", "period", "fraction", "fraction_err", "fraction_asymptotic",
              "fraction_asymptotic_err", "dsr", "lyapunov", "spectral_radius", "grazing", "continues"]
-    return pd.DataFrame({n: ds[f"attractor_{n}"].values[sel] for n in names if f"attractor_{n}" in ds})
+    frame = pd.DataFrame({n: ds[f"attractor_{n}"].values[sel] for n in names if f"attractor_{n}" in ds})
+    frame["name"] = [attractor_name(int(m), int(p)) for m, p in zip(frame["motion"], frame["period"])]
+    return frame
 
 
 EVENT_COLUMNS = ["scan", "scan_before", "scan_after", "kind", "type", "branch_from", "branch_to", "response_from",
@@ -80,7 +88,7 @@ def branch_nodes(store: str | xr.Dataset) -> list[dict]:
 def catalogue_table(store: str | xr.Dataset) -> pd.DataFrame:
     """The whole attractor catalogue, one row per attractor and scan value (with the value),
     `kind` "attractor"; then one row per scan value whose cells escaped from chaos after
-    probe_start, `kind` "transient chaotic set" (a chaotic saddle found on the way: no
+    probe_start, `kind` SADDLE, "transient chaotic set" (a chaotic saddle found on the way: no
     attractor, no label), with its escape rate and the share of cells it still held at the
     budget (`fraction`: the cells left TRANSIENT)."""
     ds = open_study(store)
@@ -111,7 +119,7 @@ def catalogue_table(store: str | xr.Dataset) -> pd.DataFrame:
         at = ds.fate_set_scan.values[transient]
         seen_only = np.setdiff1d(leaking, at)  # cells escaped, none stayed past its horizon
         k = np.concatenate([at, seen_only]).astype(int)
-        saddles = pd.DataFrame({"scan_index": k, **both(k), "kind": "transient chaotic set",
+        saddles = pd.DataFrame({"scan_index": k, **both(k), "kind": SADDLE,
                                 "label": TRANSIENT, "branch": -1, "response": -1,
                                 "motion": int(pgtcore.Motion.CHAOTIC), "period": 0,
                                 "fraction": np.concatenate([ds.fate_set_cells.values[transient], np.zeros(len(seen_only))])
@@ -123,7 +131,7 @@ def catalogue_table(store: str | xr.Dataset) -> pd.DataFrame:
         return pd.concat([frame, saddles], ignore_index=True).sort_values(["scan_index", "kind"], kind="stable") \
             .reset_index(drop=True)
     computed = np.maximum(ds.n_computed.values[leaking], 1)
-    saddles = pd.DataFrame({"scan_index": leaking, **both(leaking), "kind": "transient chaotic set",
+    saddles = pd.DataFrame({"scan_index": leaking, **both(leaking), "kind": SADDLE,
                             "label": -3, "branch": -1, "response": -1, "motion": int(pgtcore.Motion.CHAOTIC),
                             "period": 0, "fraction": ds.n_transient.values[leaking] / computed,
                             "escape_rate": ds.escape_rate.values[leaking],

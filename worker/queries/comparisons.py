@@ -19,17 +19,30 @@ from .common import NotComputed, OutOfGrid, _study_of, nearest_index, open_study
 CHANGE_FLAGS = {0: "same", 1: "changed", -1: "not compared"}  # -1: a cell not computed in one of the two
 
 
+UNLABELLED = 0  # the response code of a computed cell not matched to an attractor yet (no period is 0)
+
+
 def _responses_at(ds: xr.Dataset, k: int) -> tuple[np.ndarray, np.ndarray]:
-    """The stored labels at scan index k and each cell's response name (P<n>, chaotic, ...;
-    the reserved labels by name) from the catalogue of that scan value."""
-    from pgtcore.vocabulary import LABEL_NAMES, attractor_name
+    """The stored labels at scan index k and each cell's response code (pgtcore.vocabulary:
+    period n, or the code of its class or reserved label) from the catalogue of that scan value."""
+    from pgtcore.vocabulary import RESPONSE_OF_LABEL, response_code
 
     labels = ds.label.isel(scan=k).values
-    names = {int(r["label"]): attractor_name(int(r["motion"]), int(r["period"]))
+    codes = {int(r["label"]): response_code(int(r["motion"]), int(r["period"]))
              for r in catalogue(ds, k).to_dict("records")}
-    names.update(LABEL_NAMES)
-    lookup = np.vectorize(lambda v: names.get(int(v), "unlabelled"), otypes=[object])
-    return labels, lookup(labels) if labels.size else labels.astype(object)
+    codes.update(RESPONSE_OF_LABEL)
+    lookup = np.vectorize(lambda v: codes.get(int(v), UNLABELLED), otypes=[np.int64])
+    return labels, lookup(labels) if labels.size else labels.astype(np.int64)
+
+
+def _response_name(code: int) -> str:
+    from pgtcore.vocabulary import name_of_response
+
+    return "unlabelled" if code == UNLABELLED else name_of_response(code)
+
+
+def _names(codes: np.ndarray) -> np.ndarray:
+    return np.vectorize(_response_name, otypes=[object])(codes) if codes.size else codes.astype(object)
 
 
 def compare_fractions(stores: dict[str, str | xr.Dataset]) -> xr.Dataset:
@@ -38,15 +51,15 @@ def compare_fractions(stores: dict[str, str | xr.Dataset]) -> xr.Dataset:
     scan values (NaN where a study has no such value): `fraction` (study, response, scan)."""
     opened = {name: open_study(s) for name, s in stores.items()}
     scan = np.unique(np.concatenate([ds.scan.values for ds in opened.values()]))
-    per: dict[str, dict[str, np.ndarray]] = {}
+    per: dict[str, dict[int, np.ndarray]] = {}
     for name, ds in opened.items():
-        table: dict[str, np.ndarray] = {}
+        table: dict[int, np.ndarray] = {}
         cells = np.maximum(_study_of(ds).initial_values.counted(ds.label.values.reshape(ds.sizes["scan"], -1))[0], 1)
         for k in range(ds.sizes["scan"]):
             at = int(np.searchsorted(scan, ds.scan.values[k]))
             _, responses = _responses_at(ds, k)
-            kinds, counts = np.unique(responses.ravel().astype(str), return_counts=True)
-            for kind, count in zip(kinds, counts):
+            kinds, counts = np.unique(responses.ravel(), return_counts=True)
+            for kind, count in zip(kinds.tolist(), counts):
                 table.setdefault(kind, np.where(np.isin(scan, ds.scan.values), 0.0, np.nan))[at] = count / cells[k]
         per[name] = table
     order = sorted({r for t in per.values() for r in t}, key=_response_order)
@@ -58,15 +71,15 @@ def compare_fractions(stores: dict[str, str | xr.Dataset]) -> xr.Dataset:
     scan_name = _scan_name(opened)
     return xr.Dataset({"fraction": (("study", "response", scan_name), values,
                                     {"long_name": "basin fraction of the response class"})},
-                      coords={"study": list(per), "response": order,
+                      coords={"study": list(per), "response": [_response_name(c) for c in order],
                               scan_name: (scan_name, scan, {"long_name": scan_name})})
 
 
-def _response_order(name: str) -> tuple:
-    if name.startswith("P") and name[1:].isdigit():
-        return (0, int(name[1:]), name)
-    return (1, ["quasi-periodic", "chaotic", "undetermined", "unbounded", "not computed"].index(name)
-            if name in ("quasi-periodic", "chaotic", "undetermined", "unbounded", "not computed") else 9, name)
+def _response_order(code: int) -> tuple:
+    """The periods by n, then the other classes in the vocabulary's order, unlabelled last."""
+    from pgtcore.vocabulary import response_rank
+
+    return (2, 0) if code == UNLABELLED else response_rank(code)
 
 
 def _scan_name(opened: dict[str, xr.Dataset]) -> str:
@@ -142,6 +155,7 @@ def basin_difference(store_a: str | xr.Dataset, store_b: str | xr.Dataset, value
     la, ra = _responses_at(a, ka)
     lb, rb = _responses_at(b, kb)
     change = np.where((la == -1) | (lb == -1), -1, (ra != rb).astype(np.int8)).astype(np.int8)
+    ra, rb = _names(ra), _names(rb)
     axes = views.axis_names(a)
     dims = (axes.get("x", "x"), axes.get("y", "y"))
     coords = {dims[0]: (dims[0], a.x.values, dict(a.x.attrs)), dims[1]: (dims[1], a.y.values, dict(a.y.attrs)),

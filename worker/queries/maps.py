@@ -10,6 +10,8 @@ import xarray as xr
 
 from api import views
 
+from pgtcore.vocabulary import NOT_COMPUTED_LABEL, RESPONSE_NAMES, RESPONSE_OF_MOTION, TRANSIENT_RESPONSE, Motion, name_of_response
+
 from .common import NotComputed, nearest_index, open_study
 from .continuation import orbit_continuation
 
@@ -19,8 +21,10 @@ from .continuation import orbit_continuation
 # from that cube as stored; nothing is recomputed.
 
 # The class of a cell's response drawn on a map: period n >= 1 as itself, the others by the
-# reserved labels' codes (-1 not computed, -2 unbounded, -3 undetermined) and two of their own
-RESPONSE_CODES = {-5: "chaotic", -4: "quasiperiodic", **views.RESERVED_LABELS}
+# vocabulary's response codes (-1 not computed, -2 unbounded, -3 undetermined, -4
+# quasi-periodic, -5 chaotic); a map's cell is never on a transient set's label, so that
+# code is not among a map's flags
+RESPONSE_CODES = {c: name for c, name in RESPONSE_NAMES.items() if c != TRANSIENT_RESPONSE}
 MAP_VIEWS = ("response", "coexistence", "dsr")
 
 
@@ -30,16 +34,12 @@ class NotAMap(LookupError):
 
 def response_codes(motion: np.ndarray, period: np.ndarray) -> np.ndarray:
     """Per cell: its period n (periodic), or -4 quasi-periodic, -5 chaotic, -2 unbounded,
-    -3 undetermined, -1 not computed (RESPONSE_CODES)."""
-    import pgtcore
-
+    -3 undetermined, -1 not computed (RESPONSE_CODES, pgtcore.vocabulary.response_code)."""
     motion = np.asarray(motion)
-    code = np.full(motion.shape, -1, dtype=np.int16)
-    code[motion == pgtcore.Motion.UNDETERMINED] = -3
-    code[motion == pgtcore.Motion.UNBOUNDED] = -2
-    code[motion == pgtcore.Motion.QUASIPERIODIC] = -4
-    code[motion == pgtcore.Motion.CHAOTIC] = -5
-    periodic = motion == pgtcore.Motion.PERIODIC
+    code = np.full(motion.shape, NOT_COMPUTED_LABEL, dtype=np.int16)
+    for m, c in RESPONSE_OF_MOTION.items():
+        code[motion == m] = c
+    periodic = motion == Motion.PERIODIC
     code[periodic] = np.asarray(period)[periodic]
     return code
 
@@ -71,7 +71,7 @@ def parameter_map(store: str | xr.Dataset, x: float | None = None, y: float | No
     code = response_codes(cells.motion.values, cells.period.values)
     out = cells.assign(response=(cells.motion.dims, code, {
         "long_name": "response of the initial value: period n (n >= 1), or a reserved code",
-        **views.flags({**RESPONSE_CODES, **{int(p): f"period-{int(p)}" for p in np.unique(code[code > 0])}})}))
+        **views.flags({**RESPONSE_CODES, **{int(p): name_of_response(p) for p in np.unique(code[code > 0])}})}))
     per_point = cube[[v for v in ("n_attractors", "n_unbounded", "n_undetermined", "n_computed") if v in cube]].load()
     out = out.assign({name: per_point[name] for name in per_point.data_vars})
     out["n_attractors"].attrs["long_name"] = "distinct attractors the initial values reach (coexisting responses)"

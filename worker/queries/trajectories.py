@@ -6,6 +6,8 @@ from __future__ import annotations
 import numpy as np
 import xarray as xr
 
+from pgtcore.vocabulary import LABEL_NAMES, NOT_COMPUTED_LABEL, attractor_name
+
 from .common import NotComputed, OutOfGrid, nearest_index, open_study
 
 
@@ -15,11 +17,11 @@ TRAJECTORY_VARIABLES = ("motion", "period", "reason", "lyapunov", "lyapunov_err"
 
 
 def motion_name(motion: int, period: int) -> str:
-    import pgtcore
-
+    """A cell's class by the vocabulary's reader name: P<n>, quasi-periodic, chaotic, ...;
+    a cell not computed yet by its reserved label's name."""
     if motion < 0:
-        return "not computed"
-    return f"period-{period}" if motion == pgtcore.Motion.PERIODIC else pgtcore.Motion(motion).name.lower()
+        return LABEL_NAMES[NOT_COMPUTED_LABEL]
+    return attractor_name(motion, period)
 
 
 def spectrum(t: np.ndarray, values: np.ndarray, period: float, per_period: int = 64) -> dict:
@@ -93,7 +95,7 @@ def dense_decimated(params, state: np.ndarray, periods: int, t0: float, steps_pe
 
 def cell_trajectory(store: str | xr.Dataset, scan: float, x: float, y: float, periods: int = 8,
                     transient: bool = False, spectrum_of: str | None = "x_s1",
-                    max_points: int = TRAJECTORY_POINTS) -> dict:
+                    max_points: int = TRAJECTORY_POINTS, index: int | None = None, study=None) -> dict:
     """One stored cell (nearest grid point and scan value) as the study stored it: its class
     and the evidence for it, and a dense series on its attractor integrated from its stored
     final state (on the orbit if periodic, the end of the last record otherwise), so the
@@ -106,14 +108,19 @@ def cell_trajectory(store: str | xr.Dataset, scan: float, x: float, y: float, pe
 
     Output is bounded by `max_points`: the dense series keeps every `stride`-th sample
     (`stride` and `points_integrated` say so), the replayed transient every `stride`-th
-    period of its own; the Poincare points are kept whole."""
+    period of its own; the Poincare points are kept whole.
+
+    Where the caller has them (the service's request), `index` is the scan index of `scan`
+    in the store and `study` the store's Study (worker.study.Study, of the spec the store
+    holds): neither is resolved nor validated again; without them they come from the store."""
     import pgtcore
 
     from ..study import Study
 
     ds = open_study(store)
-    study = Study.from_spec(ds.attrs["spec"])
-    k = nearest_index(study.scan_values, scan, "scan")
+    if study is None:
+        study = Study.from_spec(ds.attrs["spec"])
+    k = nearest_index(study.scan_values, scan, "scan") if index is None else int(index)
     xv, yv = study.spec.initial_axes()  # a sampled study: x is the sample index, y is 0
     i = nearest_index(xv, x, "x")
     j = nearest_index(yv, y, "y")

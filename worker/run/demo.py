@@ -9,11 +9,11 @@ import time
 import numpy as np
 
 import pgtcore
-from pgtcore import Motion, Params
+from pgtcore import Params, attractor_name
 
 
 def _describe(period: int, motion: int) -> str:
-    return f"period-{period}" if motion == Motion.PERIODIC else Motion(motion).name.lower()
+    return attractor_name(motion, period)
 
 
 def main(argv: list[str] | None = None) -> None:

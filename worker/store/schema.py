@@ -109,7 +109,8 @@ def variable_attrs(name: str, doc: str) -> dict:
     if name in UNITS:
         attrs["units"] = UNITS[name]
     if name in FLAGGED:
-        attrs.update(views.flags({**stored_codes(getattr(pgtcore, name.capitalize())), -1: "not computed"}))
+        attrs.update(views.flags({**stored_codes(getattr(pgtcore, name.capitalize())),
+                                    pgtcore.NOT_COMPUTED_LABEL: pgtcore.LABEL_NAMES[pgtcore.NOT_COMPUTED_LABEL]}))
     if name == "label":
         attrs.update(views.flags(views.RESERVED_LABELS))
     return attrs
