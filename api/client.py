@@ -307,11 +307,11 @@ class Client:
             ds.attrs["transient_stride"] = r["transient"]["stride"]
         return ds
 
-    def escape_rates(self, study_id: str) -> pd.DataFrame:
+    def escape_rates(self, study_id: str, value2: float | None = None) -> pd.DataFrame:
         """Per scan value, the escape rate kappa (1/period) of the cells from the chaotic set
         with its standard error, or the 95 % bound without an escape; escapes, cell-periods,
-        cells left chaotic transients, the mean lifetime."""
-        r = self._call("GET", f"/studies/{study_id}/escape-rates")
+        cells left chaotic transients, the mean lifetime. A map: the slice at `value2`."""
+        r = self._call("GET", f"/studies/{study_id}/escape-rates", params=_at2(value2))
         return pd.DataFrame(r["rows"], columns=r["columns"])
 
     def fates(self, study_id: str) -> pd.DataFrame:
@@ -336,9 +336,10 @@ class Client:
                                                          "fraction_err"])
         return frame.rename(columns={"scan": r["scan_name"]})
 
-    def survival(self, study_id: str) -> xr.DataArray:
-        """The stored survival curves S(t): share of each scan value's cells not yet captured."""
-        r = self._call("GET", f"/studies/{study_id}/escape-rates")
+    def survival(self, study_id: str, value2: float | None = None) -> xr.DataArray:
+        """The stored survival curves S(t): share of each scan value's cells not yet captured
+        (a map: of the slice at `value2`)."""
+        r = self._call("GET", f"/studies/{study_id}/escape-rates", params=_at2(value2))
         rates = pd.DataFrame(r["rows"], columns=r["columns"])
         name = r["scan_name"]
         return xr.DataArray(np.asarray(r["survival"], dtype=float).reshape(len(rates), -1),
@@ -424,18 +425,20 @@ class Client:
                                  {"long_name": "initial values the fractions are over"})},
                           coords={"branch": names, scan: (scan, _floats(f["scan"]), {"long_name": scan})})
 
-    def basin_stability(self, study_id: str) -> pd.DataFrame:
+    def basin_stability(self, study_id: str, value2: float | None = None) -> pd.DataFrame:
         """Basin stability along the scan: one row per scan value and attractor (and for
         unbounded / undetermined, labels -2 / -3) with fraction, fraction_err (sqrt(S (1 - S)
-        / N)) and n; for a sampled study also why its sampling stopped (n, target, budget)."""
-        return pd.DataFrame(self._call("GET", f"/studies/{study_id}/basin-stability")["rows"])
+        / N)) and n; for a sampled study also why its sampling stopped (n, target, budget).
+        A map: the slice at `value2`."""
+        return pd.DataFrame(self._call("GET", f"/studies/{study_id}/basin-stability", params=_at2(value2))["rows"])
 
     def samples(self, study_id: str, value: float, coords: builtins.list[str] | None = None, label: int | None = None,
-                branch: int | None = None) -> pd.DataFrame:
+                branch: int | None = None, value2: float | None = None) -> pd.DataFrame:
         """The initial states at the scan value nearest `value` (all, or one attractor's
         `label` or one `branch`'s): columns sample, label, branch and the state coordinates
-        asked for (default all 4N), e.g. two to plot where the basin lies."""
-        params: dict[str, Any] = {"value": value}
+        asked for (default all 4N), e.g. two to plot where the basin lies. A map: at the
+        point (`value`, `value2`)."""
+        params: dict[str, Any] = {"value": value, **_at2(value2)}
         if coords:
             params["coords"] = ",".join(coords)
         if label is not None:
@@ -450,22 +453,24 @@ class Client:
         return frame
 
     def compare(self, studies: builtins.list[str], what: str = "fractions", value: float | None = None,
-                coord: str = "x_s1") -> xr.Dataset:
-        """Two or more studies of one scan parameter side by side, from their stores.
+                coord: str = "x_s1", value2: float | None = None) -> xr.Dataset:
+        """Two or more studies of one scan parameter side by side, from their stores (a map's
+        slice at `value2`, one value for every map among them).
         fractions: `fraction` (study, response, scan parameter) by response class (P1, P2,
         chaotic, unbounded, ...; NaN where a study has no such scan value); bifurcation: every
         attractor's Poincare points of `coord`, one row a point (study, scan parameter, value,
         response, motion, period, fraction); basin: for two studies on one grid at `value`,
         each one's labels and responses and `change` (0 same response, 1 changed, -1 not
         computed in one)."""
-        params: dict[str, Any] = {"studies": ",".join(studies), "what": what, "format": "netcdf", "coord": coord}
+        params: dict[str, Any] = {"studies": ",".join(studies), "what": what, "format": "netcdf", "coord": coord,
+                                  **_at2(value2)}
         if value is not None:
             params["value"] = value
         return self._netcdf("/compare", params)
 
     def compare_plot(self, studies: builtins.list[str], what: str = "fractions", format: str = "png",
                      dpi: int = 150, path: str | os.PathLike | None = None, **query: Any) -> bytes:
-        """The figure of `compare` as the service draws it (query: value, coord and the
+        """The figure of `compare` as the service draws it (query: value, coord, value2 and the
         publication options width, height, font_size, title)."""
         params = {**{k: v for k, v in query.items() if v is not None}, "studies": ",".join(studies), "what": what,
                   "format": format, "dpi": dpi}

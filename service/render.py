@@ -387,29 +387,35 @@ def continuation_plot(store: str, spec: dict, view: str, out: plots.Output, y_ra
 
 
 def compare_plot(stores: dict[str, str], specs: dict[str, dict], what: str, value: float | None, coord: str,
-                 out: plots.Output, labels: dict[str, str] | None = None) -> bytes:
+                 out: plots.Output, labels: dict[str, str] | None = None,
+                 slices: dict[str, float] | None = None) -> bytes:
     """The figure of GET /compare: the studies' fractions or bifurcation diagrams overlaid,
     or the difference of two basin maps (what: fractions | bifurcation | basin); `labels`:
-    study id -> its name in the legend (default: the spec's name, else the id's first 8)."""
+    study id -> its name in the legend (default: the spec's name, else the id's first 8);
+    `slices`: a map's study id -> the scan2 value of its slice compared (the title names it)."""
     first = next(iter(specs.values()))
     scan = first["scan"]["name"]
     label = labels or {sid: specs[sid].get("name") or sid[:8] for sid in stores}
-    names = ", ".join(label[sid] for sid in stores)
+    slices = slices or {}
+    names = ", ".join(label[sid] + (f" ({specs[sid]['scan2']['name']} = {slices[sid]:g})" if sid in slices else "")
+                      for sid in stores)
+    sources = queries.on_slices(stores, slices)
     if what == "fractions":
-        f = queries.compare_fractions(stores)
+        f = queries.compare_fractions(sources)
         return plots.compared_fractions(f[scan].values, f.fraction.values, [label[str(s)] for s in f.study.values],
                                         list(f.response.values), axis(first, scan, out),
                                         f"basin fractions by response: {names}", out)
     if what == "bifurcation":
-        b = queries.compare_bifurcation(stores, coord)
+        b = queries.compare_bifurcation(sources, coord)
         study = b.study.values.astype(str)
         points = {label[n]: {"scan": b[scan].values[study == n], "value": b.value.values[study == n],
                       "periodic": b.motion.values[study == n] == int(plots.Motion.PERIODIC)} for n in stores}
         return plots.compared_bifurcation(points, b[scan].values, axis(first, scan, out), axis(first, coord, out),
                                           f"bifurcation diagrams (every attractor once): {names}", out)
     a, b_ = list(stores)
-    d = queries.basin_difference(stores[a], stores[b_], value, names=(a, b_))
+    d = queries.basin_difference(sources[a], sources[b_], value, names=(a, b_))
     _, xn, yn, _ = _names(first)
     return plots.basin_difference(d.change.values, d[f"response_{a}"].values, d[f"response_{b_}"].values,
                                   d[xn].values, d[yn].values, (label[a], label[b_]), axis(first, xn, out),
-                                  axis(first, yn, out), f"where the response differs: {label[b_]} against {label[a]} at {scan} = {float(d[scan]):g}", out)
+                                  axis(first, yn, out), f"where the response differs: {label[b_]} against {label[a]} at {scan} = {float(d[scan]):g}"
+                                  + (f" ({names})" if slices else ""), out)

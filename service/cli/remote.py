@@ -40,10 +40,15 @@ FETCHABLE = {  # what -> (endpoint, formats it comes in, default suffix)
 VIEWS = {"map": ("response", "coexistence", "dsr"), "orbit-continuation": ("branches", "curves"),
          "compare": ("fractions", "bifurcation", "basin")}
 # results served as JSON only that `fetch` writes as CSV from the client's DataFrame
-AS_FRAME: dict[str, Callable[[Client, str], Any]] = {
+AS_FRAME: dict[str, Callable[..., Any]] = {
     "escape-rates": Client.escape_rates,
     "basin-stability": Client.basin_stability,
 }
+# what a two-parameter map (scan2) serves one slice or point of, at --value2: its routes take
+# value2 (a map without it is the route's 422 at value2, a one-axis study with it too); events
+# come from /events with it (one slice's), from /export without (every slice's, both values)
+ON_SLICE = ("basin", "bifurcation", "fractions", "dsr", "branches", "sections", "trajectory", "escape-rates",
+            "lifetime", "basin-stability", "events", "compare")
 
 Handler = Callable[[argparse.Namespace, Client], int]
 
@@ -168,6 +173,9 @@ def fetch(args: argparse.Namespace, c: Client) -> int:
     if needs_value and args.value is None:
         raise CliError(f"fetch --what {args.what}{f' --view {view}' if view == 'basin' else ''}: give the scan "
                        "value with --value")
+    if args.value2 is not None and args.what not in ON_SLICE:
+        raise CliError(f"fetch --what {args.what} takes no --value2 (a map's scan2 value); it is for "
+                       f"{', '.join(ON_SLICE)}")
     if args.what == "trajectory":
         return _trajectory(args, c)
     others = [s for s in (args.others or "").split(",") if s]
@@ -176,6 +184,7 @@ def fetch(args: argparse.Namespace, c: Client) -> int:
     if others and args.what != "compare":
         raise CliError(f"fetch --with: only --what compare takes other studies, not {args.what}")
     at = f"-{args.value:g}" if args.value is not None and needs_value else ""
+    at += f"-{args.value2:g}" if args.value2 is not None else ""
     name = f"compare-{view}" if args.what == "compare" else f"{args.what}{f'-{view}' if view and view != VIEWS[args.what][0] else ''}"
     out = args.out or f"{args.study_id}-{name}{at}{suffix}"
     fmt = FETCH_FORMATS.get(os.path.splitext(out)[1].lower())
@@ -184,12 +193,16 @@ def fetch(args: argparse.Namespace, c: Client) -> int:
         raise CliError(f"--out {out}: {args.what} comes as {wanted}")
     try:
         if fmt == "csv" and args.what in AS_FRAME:
-            AS_FRAME[args.what](c, args.study_id).to_csv(out, index=False)
+            AS_FRAME[args.what](c, args.study_id, value2=args.value2).to_csv(out, index=False)
+        elif args.what == "events" and args.value2 is not None:
+            if fmt != "csv":
+                raise CliError(f"--out {out}: one slice's events (--value2) come as .csv")
+            c.events(args.study_id, basin_changes=True, value2=args.value2).to_csv(out, index=False)
         elif args.what == "compare":
             # /compare is not under /studies/{id}: the client's figure call sends any format
             c.compare_plot([args.study_id, *others], view or "fractions", format=fmt, dpi=args.dpi, path=out,
                            value=args.value if view == "basin" else None,
-                           coord=args.coord if view == "bifurcation" else None)
+                           coord=args.coord if view == "bifurcation" else None, value2=args.value2)
         else:
             c.download(args.study_id, endpoint, out, **_query(args, endpoint, fmt, view))
     except ConnectionError:
@@ -215,6 +228,8 @@ def _query(args: argparse.Namespace, endpoint: str, fmt: str, view: str | None) 
         query.update({"x": args.x, "y": args.y, "view": view})
     if endpoint == "lifetime":
         query["value"] = args.value
+    if args.what in ON_SLICE:
+        query["value2"] = args.value2  # None: not sent
     if endpoint == "orbit-continuation" and fmt != "netcdf":
         query["view"] = view
     return query
@@ -225,15 +240,17 @@ def _trajectory(args: argparse.Namespace, c: Client) -> int:
     spectrum), or the service's figure."""
     if args.value is None or args.x is None or args.y is None:
         raise CliError("fetch --what trajectory: give the cell with --value (scan), --x and --y")
-    out = args.out or f"{args.study_id}-trajectory-{args.value:g}-{args.x:g}-{args.y:g}.nc"
+    at2 = f"-{args.value2:g}" if args.value2 is not None else ""
+    out = args.out or f"{args.study_id}-trajectory-{args.value:g}{at2}-{args.x:g}-{args.y:g}.nc"
     fmt = FETCH_FORMATS.get(os.path.splitext(out)[1].lower())
     if fmt not in FETCHABLE["trajectory"][1]:
         raise CliError(f"--out {out}: trajectory comes as .nc, .png, .svg, .pdf")
-    query = {"scan": args.value, "x": args.x, "y": args.y, "periods": args.periods, "coord": args.coord or "x_s1"}
+    query = {"scan": args.value, "x": args.x, "y": args.y, "periods": args.periods, "coord": args.coord or "x_s1",
+             "value2": args.value2}
     try:
         if fmt == "netcdf":
             ds = c.trajectory(args.study_id, args.value, args.x, args.y, periods=args.periods,
-                              coord=args.coord or "x_s1")
+                              coord=args.coord or "x_s1", value2=args.value2)
             ds.to_netcdf(out, engine="h5netcdf")
         else:
             c.download(args.study_id, "trajectory", out, format=fmt, dpi=args.dpi, **query)
@@ -285,6 +302,9 @@ def add_commands(sub: Any) -> None:
                          "default ID-WHAT.nc for the dataset, .csv for tables, .png for figures")
     p_fetch.add_argument("--value", type=float, help="basin, lifetime, trajectory, compare --view basin: the "
                          "scan value")
+    p_fetch.add_argument("--value2", type=float, help="a two-parameter map (scan2): the second parameter's value "
+                         "of the slice or point (basin, lifetime, trajectory: the point (--value, --value2); "
+                         "the views along the scan: the slice; compare: every map's slice)")
     p_fetch.add_argument("--view", help="map: response (default), coexistence or dsr; orbit-continuation: "
                          "branches (default) or curves; compare: fractions (default), bifurcation or basin")
     p_fetch.add_argument("--with", dest="others", metavar="ID[,ID...]", help="compare: the other studies "

@@ -31,7 +31,7 @@ function mapSection() {
       <ul id="map-basin-legend" class="legend"></ul>
       <p id="map-basin-status" class="hint">no point selected</p>
     </figure>
-    <figure style="flex: 1 1 640px">
+    <figure id="map-traj-figure">
       <figcaption>Trajectory of the selected cell <span id="map-traj-what" class="hint"></span></figcaption>
       <img id="map-trajectory" hidden alt="trajectory of the selected cell">
       <p id="map-traj-status" class="hint">no cell selected</p>

@@ -98,7 +98,9 @@ def test_operator_guide_names_every_port_variable() -> None:
 
 
 def test_the_fetch_table_names_every_result_pgt_fetches() -> None:
-    from service.cli.remote import FETCHABLE
+    from service.cli.remote import FETCHABLE, ON_SLICE
 
     table = guide_table("### Every result with `pgt fetch`")
     assert set(FETCHABLE) == table.keys()
+    # a map's slice or point: the row of every result that takes --value2 says so, no other does
+    assert {name for name, row in table.items() if "--value2" in row} == set(ON_SLICE)

@@ -2,9 +2,12 @@
 (uvicorn, its LocalCluster, SQLite, Zarr): the status and the client list both axes; the
 basin and the trajectory of a map point by (value, value2) in JSON, NetCDF and PNG, the
 wrong ones a 422 at the field; the views along the scan read the slice of a fixed value2
-on the real first axis; no figure of the map has an axis in the store's flattened scan
+on the real first axis; `pgt fetch --value2` reads them too (without it the route's 422 in
+one line); /compare reads a map by its slice of one value2; the exports carry the values,
+not the flattened index; no figure of the map has an axis in the store's flattened scan
 index; and the page's map view in headless Chromium: the map, a click to a point's basin,
-a click to a cell's trajectory (screenshot in the service's data folder)."""
+a click to a cell's trajectory as large as the one-axis view's (screenshot in the service's
+data folder)."""
 
 from __future__ import annotations
 
@@ -132,6 +135,106 @@ def test_views_along_the_scan_read_one_slice_on_the_real_axis(studies):
     assert set(cat.eps) <= set(EPS) and set(cat.omega) <= set(OMEGA)
 
 
+# the slice omega = 2.75 of the map as a study of its own: one scan axis (eps), the map's grid
+LINE = {**{k: copy.deepcopy(v) for k, v in SPEC.items() if k not in ("scan2", "orbit_continuation")},
+        "name": "eps line", "params": {"omega": 2.75}}
+
+
+def _pgt(capsys, *argv: str) -> tuple[int, str]:
+    """`pgt` as a user runs it against the service (its exit code, its stderr)."""
+    from service.cli import main
+
+    rc = main(list(argv))
+    return rc, capsys.readouterr().err
+
+
+def test_pgt_fetch_addresses_a_map_by_value2(studies, tmp_path, capsys):
+    svc, client, sid, one = studies
+    at = ("--url", svc.url)
+    rc, err = _pgt(capsys, "fetch", sid, *at, "--what", "basin", "--value", "0.03", "--value2", "2.75",
+                   "--out", str(tmp_path / "basin.nc"))
+    assert rc == 0, err
+    labels = xr.open_dataset(tmp_path / "basin.nc", engine="h5netcdf")
+    assert float(labels.eps) == 0.03 and float(labels.omega) == 2.75
+    np.testing.assert_array_equal(labels.label.values, client.basin(sid, 0.03, 2.75).values)
+    for what in ("fractions", "branches"):
+        rc, err = _pgt(capsys, "fetch", sid, *at, "--what", what, "--value2", "2.7", "--out", str(tmp_path / f"{what}.png"))
+        assert rc == 0 and (tmp_path / f"{what}.png").read_bytes().startswith(PNG), err
+    rc, err = _pgt(capsys, "fetch", sid, *at, "--what", "basin-stability", "--value2", "2.75",
+                   "--out", str(tmp_path / "stability.csv"))
+    assert rc == 0, err
+    import pandas as pd
+
+    stability = pd.read_csv(tmp_path / "stability.csv")
+    assert len(stability) and set(stability.scan) <= set(EPS)
+    pd.testing.assert_frame_equal(stability, client.basin_stability(sid, value2=2.75), check_dtype=False)
+    rc, err = _pgt(capsys, "fetch", sid, *at, "--what", "events", "--value2", "2.75", "--out", str(tmp_path / "ev.csv"))
+    assert rc == 0, err
+    assert len(pd.read_csv(tmp_path / "ev.csv")) == len(client.events(sid, basin_changes=True, value2=2.75))
+    rc, err = _pgt(capsys, "fetch", sid, *at, "--what", "trajectory", "--value", "0.03", "--value2", "2.75", "--x", "1",
+                   "--y", "0", "--periods", "2", "--out", str(tmp_path / "cell.nc"))
+    assert rc == 0, err
+    assert xr.open_dataset(tmp_path / "cell.nc", engine="h5netcdf").attrs["omega"] == 2.75
+    # a map without it, a one-axis study with it: the route's 422 at value2, in one line
+    for argv in (("--what", "fractions"), ("--what", "basin", "--value", "0.03"),
+                 ("--what", "escape-rates", "--out", str(tmp_path / "r.csv"))):
+        rc, err = _pgt(capsys, "fetch", sid, *at, *argv)
+        assert rc == 2 and "HTTP 422" in err and "value2" in err and "Traceback" not in err, (argv, err)
+        assert len(err.strip().splitlines()) == 1, err
+    rc, err = _pgt(capsys, "fetch", one, *at, "--what", "fractions", "--value2", "1", "--out", str(tmp_path / "f.png"))
+    assert rc == 2 and "HTTP 422" in err and "value2" in err, err
+    rc, err = _pgt(capsys, "fetch", sid, *at, "--what", "map", "--value2", "2.75")
+    assert rc == 2 and "--value2" in err, err
+
+
+def test_compare_reads_a_maps_slice_by_value2(studies):
+    svc, client, sid, one = studies
+    line = client.submit(copy.deepcopy(LINE), key="eps-line")
+    assert client.wait(line, timeout=600, progress=False)["state"] == "done"
+    store = str(svc.data / "studies" / f"{sid}.zarr")
+    url = f"{svc.url}/compare"
+    both = f"{sid},{line}"
+    for what in ("fractions", "bifurcation"):
+        loc = _field(httpx.get(url, params={"studies": both, "what": what, "format": "json"}, timeout=60))
+        assert loc == ["query", "value2"], what
+    r = httpx.get(url, params={"studies": both, "what": "fractions", "format": "json"}, timeout=60)
+    assert sid in r.text and "omega" in r.text
+    f = client.compare([sid, line], "fractions", value2=2.75)
+    assert f.fraction.dims == ("study", "response", "eps") and f.eps.values.tolist() == EPS  # not 0..7
+    want = queries.compare_fractions({sid: queries.map_slice(store, 2.75)})
+    np.testing.assert_allclose(f.fraction.sel(study=sid, response=list(want.response.values)).values,
+                               want.fraction.values[0])
+    assert json.loads(f.attrs["value2_json"]) == {sid: 2.75}
+    b = client.compare([sid, line], "bifurcation", value2=2.7)
+    assert set(b.eps.values) <= set(EPS) and set(b.study.values) == {sid, line}
+    d = client.compare([sid, line], "basin", value=0.03, value2=2.75)
+    assert float(d.eps) == 0.03
+    np.testing.assert_array_equal(d[f"label_{sid}"].values, client.basin(sid, 0.03, 2.75).values)
+    for what, extra in (("fractions", {}), ("bifurcation", {}), ("basin", {"value": 0.03})):
+        png = httpx.get(url, params={"studies": both, "what": what, "value2": 2.75, **extra}, timeout=180)
+        assert png.status_code == 200 and png.content.startswith(PNG), (what, png.text[:300])
+    # off the map's grid, one value too many, for studies that are no maps: 422 at value2, never a 500
+    for bad in ("3.5", "2.75,2.7", "nan", "x"):
+        assert _field(httpx.get(url, params={"studies": both, "what": "fractions", "value2": bad},
+                                timeout=60)) == ["query", "value2"], bad
+    assert _field(httpx.get(url, params={"studies": f"{line},{sid}", "what": "basin", "value": 0.03, "value2": 9,
+                                         "format": "png"}, timeout=60)) == ["query", "value2"]
+    assert _field(httpx.get(url, params={"studies": f"{sid},{one}", "what": "fractions", "value2": 2.75},
+                            timeout=60)) == ["query", "studies"]  # eps against omega: no common axis
+
+
+def test_the_exports_name_a_maps_points_by_their_values(studies, tmp_path):
+    svc, client, sid, one = studies
+    cat = client.export(sid, format="csv")
+    assert "scan_index" not in cat.columns and {"eps", "omega"} <= set(cat.columns)
+    assert "scan_index" not in client.export(one, format="csv").columns
+    for table, dim in (("catalogue", "attractor"), ("events", "event")):
+        path = client.download(sid, "export", tmp_path / f"{table}.nc", format="netcdf", table=table)
+        ds = xr.open_dataset(path, engine="h5netcdf")
+        assert f"{dim}_scan" not in ds.variables, table  # the flattened index
+        assert set(ds[f"{dim}_eps"].values) <= set(EPS) and set(ds[f"{dim}_omega"].values) <= set(OMEGA), table
+
+
 class Drawn:
     """Every matplotlib figure saved while drawing: its axes' labels and limits."""
 
@@ -224,6 +327,9 @@ def test_the_page_shows_the_map_a_points_basin_and_a_cells_trajectory(studies):
                  "the cell's trajectory")
         assert "x_s1 = 1.1" in browser.find_element(By.ID, "map-traj-what").text
         assert browser.find_element(By.ID, "map-traj-evidence").text.startswith("stored: ")
+        shown = browser.execute_script("return arguments[0].getBoundingClientRect().width",
+                                       browser.find_element(By.ID, "map-trajectory"))
+        assert shown > 700, shown  # the one-axis view's size (760 px and up), not held to 640
         for fig in ("fractions", "branches", "bifurcation", "rates"):
             wait_for(lambda: browser.find_element(By.ID, "map-slice-" + fig).get_attribute("data-loaded") == "1",
                      120, fig)

@@ -174,3 +174,35 @@ def test_an_empty_result_is_written_and_read_back(tmp_path):
     assert ds.attrs["status"] == "no-branch" and ds.attrs["reason"] == "start 0 (up): no period-5 orbit found by Newton"
     assert ds["bifurcation_state"].shape == (0, 12) and list(ds["bifurcation_type"].values) == []
     assert json.loads(ds.attrs["failures"]) == [failure]
+
+
+@pytest.mark.slow  # a LocalCluster, the grid and the continuation: ~30 s on this machine
+def test_the_continuation_phase_has_its_own_progress(tmp_path, monkeypatch):
+    """The campaign's last phase, `continuation`, as the status shows it (Activity.as_dict,
+    what the registry keeps): entered after integrating, labelling and sealing are done, its
+    steps (branches, switches, curves) counted from the worker's live reports while the task
+    runs, done with all of them at the end."""
+    from worker.run import campaign
+
+    monkeypatch.setattr(campaign, "EMIT_SECONDS", 0.0)  # every report reaches on_progress
+    seen: list[dict] = []
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        run_study(str(tmp_path / "oc.zarr"), SPEC, client=client,
+                  on_progress=lambda p: seen.append(p.activity.as_dict()))
+    names = [s["phase"] for i, s in enumerate(seen) if i == 0 or s["phase"] != seen[i - 1]["phase"]]
+    order = ["integrating", "labelling", "sealing", "continuation"]
+    work = [n for n in names if n]
+    assert work == sorted(work, key=order.index) and work[0] == "integrating", names
+    assert names[-2:] == ["continuation", None], names  # then every phase done
+    during = [{p["name"]: p for p in s["phases"]} for s in seen if s["phase"] == "continuation"]
+    assert during, names
+    for phases in during:
+        assert phases["continuation"]["state"] == "running" and phases["continuation"]["unit"] == "steps"
+        assert all(phases[n]["state"] == "done" for n in ("integrating", "labelling", "sealing")), phases
+    steps = [(p["continuation"]["done"], p["continuation"]["total"]) for p in during]
+    assert [d for d, _ in steps] == sorted(d for d, _ in steps)  # never backwards
+    assert max(t for _, t in steps) >= 2, steps  # the branch and its curve at least: counted, not one lump
+    final = {p["name"]: p for p in seen[-1]["phases"]}["continuation"]
+    assert final["state"] == "done" and final["done"] == final["total"] >= 2, final
+    assert queries.orbit_continuation(str(tmp_path / "oc.zarr")).attrs["complete"]

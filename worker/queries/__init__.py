@@ -20,7 +20,8 @@ from .bifurcations import attractor_diagram, attractor_points, bifurcation, colo
 from .catalogues import EVENT_COLUMNS, branch_nodes, catalogue, catalogue_table, events
 from .common import (NO_BRANCH, RESERVED_OFFSET, TRANSIENT, NotComputed, OutOfGrid, branch_at, branch_of_labels,
                      dataset, nearest_index, open_study)
-from .comparisons import CHANGE_FLAGS, basin_difference, compare_bifurcation, compare_fractions, same_grid
+from .comparisons import (CHANGE_FLAGS, basin_difference, compare_bifurcation, compare_fractions, on_slices,
+                          same_grid)
 from .continuation import orbit_continuation
 from .exports import NETCDF_ENGINE, table_view, write_netcdf
 from .fates import ESCAPE_COLUMNS, escape_rates, fate_exits, fate_sets, fractions_at, survival
@@ -50,7 +51,7 @@ __all__ = [
     "orbit_continuation",
     "RESPONSE_CODES", "MAP_VIEWS", "NotAMap", "response_codes", "parameter_map", "map_curves", "map_slice",
     "slice_index", "slice_spec",
-    "CHANGE_FLAGS", "compare_fractions", "compare_bifurcation", "same_grid", "basin_difference",
+    "CHANGE_FLAGS", "on_slices", "compare_fractions", "compare_bifurcation", "same_grid", "basin_difference",
     # take-away files
     "NETCDF_ENGINE", "write_netcdf", "table_view",
 ]

@@ -90,10 +90,22 @@ def catalogue_table(store: str | xr.Dataset) -> pd.DataFrame:
     `kind` "attractor"; then one row per scan value whose cells escaped from chaos after
     probe_start, `kind` SADDLE, "transient chaotic set" (a chaotic saddle found on the way: no
     attractor, no label), with its escape rate and the share of cells it still held at the
-    budget (`fraction`: the cells left TRANSIENT)."""
+    budget (`fraction`: the cells left TRANSIENT). A row names its point by its values (a
+    map's two): the store's scan index orders the rows and is no column."""
     ds = open_study(store)
     if "attractor_scan" not in ds:
         return pd.DataFrame()
+    return _by_values(_catalogue_rows(ds))
+
+
+def _by_values(frame: pd.DataFrame) -> pd.DataFrame:
+    """The rows in the store's scan order, without its index: a map's flattened scan_point is
+    no parameter (the values name the point)."""
+    return frame.sort_values(["scan_index", "kind"], kind="stable").drop(columns="scan_index") \
+        .reset_index(drop=True)
+
+
+def _catalogue_rows(ds: xr.Dataset) -> pd.DataFrame:
     k = ds.attractor_scan.values
     spec = ds.attrs.get("spec", {})
     name = spec.get("scan", {}).get("name", "scan")
@@ -128,13 +140,11 @@ def catalogue_table(store: str | xr.Dataset) -> pd.DataFrame:
                                 "set": np.concatenate([transient, np.full(len(seen_only), -1)]),
                                 "escapes": np.concatenate([ds.fate_set_escapes.values[transient],
                                                            np.zeros(len(seen_only), dtype=int)])})
-        return pd.concat([frame, saddles], ignore_index=True).sort_values(["scan_index", "kind"], kind="stable") \
-            .reset_index(drop=True)
+        return pd.concat([frame, saddles], ignore_index=True)
     computed = np.maximum(ds.n_computed.values[leaking], 1)
     saddles = pd.DataFrame({"scan_index": leaking, **both(leaking), "kind": SADDLE,
                             "label": -3, "branch": -1, "response": -1, "motion": int(pgtcore.Motion.CHAOTIC),
                             "period": 0, "fraction": ds.n_transient.values[leaking] / computed,
                             "escape_rate": ds.escape_rate.values[leaking],
                             "escape_rate_err": ds.escape_rate_err.values[leaking]})
-    return pd.concat([frame, saddles], ignore_index=True).sort_values(["scan_index", "kind"], kind="stable") \
-        .reset_index(drop=True)
+    return pd.concat([frame, saddles], ignore_index=True)

@@ -11,6 +11,7 @@ from api import views
 from .bifurcations import attractor_diagram
 from .catalogues import catalogue
 from .common import NotComputed, OutOfGrid, _study_of, nearest_index, open_study
+from .maps import map_slice
 
 
 # Labels and branches are numbered within one study; what two studies share is the response
@@ -43,6 +44,14 @@ def _response_name(code: int) -> str:
 
 def _names(codes: np.ndarray) -> np.ndarray:
     return np.vectorize(_response_name, otypes=[object])(codes) if codes.size else codes.astype(object)
+
+
+def on_slices(stores: dict[str, str | xr.Dataset], slices: dict[str, float]) -> dict[str, str | xr.Dataset]:
+    """The studies as one-axis studies of their first parameter, what every comparison reads:
+    a map (spec scan2) named in `slices` as its slice of fixed scan2 nearest its value there
+    (map_slice), the others as they are. A map left out would be compared along its store's
+    flattened scan index, which is no parameter: that is the caller's 422 at value2."""
+    return {name: map_slice(s, slices[name]) if name in slices else s for name, s in stores.items()}
 
 
 def compare_fractions(stores: dict[str, str | xr.Dataset]) -> xr.Dataset:

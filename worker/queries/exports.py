@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import xarray as xr
 
+from api import views
+
 from .fates import ESCAPE_COLUMNS
 
 
@@ -37,4 +39,9 @@ def table_view(ds: xr.Dataset, table: str) -> xr.Dataset:
         return ds[[n for n in (*ESCAPE_COLUMNS, "survival") if n in ds]]
     dim = {"catalogue": "attractor", "events": "event"}[table]
     keep = [n for n, v in ds.data_vars.items() if v.dims[:1] == (dim,)]
-    return ds[keep]  # with the coordinates of those variables' dims
+    out = ds[keep]  # with the coordinates of those variables' dims
+    if views.scan_axes(ds) is not None:
+        # a map's row has both values (attractor_eps, attractor_omega, ...); its index into the
+        # store's flattened scan_point addresses no axis of the file
+        out = out.drop_vars([f"{dim}_scan"], errors="ignore")
+    return out
