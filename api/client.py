@@ -366,7 +366,7 @@ class Client:
     def plot(self, study_id: str, what: str = "basin", format: str = "png", dpi: int = 150,
              path: str | os.PathLike | None = None, **query: Any) -> bytes:
         """A figure as the service draws it (`what`: basin, bifurcation, fractions, dsr, branches,
-        sections, trajectory, samples, map; query values such as value=4.4 for a basin, scan/x/y for a
+        sections, trajectory, samples, map; query values such as value=4.4 for a basin, value/x/y for a
         trajectory or view=coexistence for a map); the bytes, also written to `path` if given."""
         if what not in FIGURES:
             raise ValueError(f"what: {what!r} is not a figure ({', '.join(FIGURES)})")

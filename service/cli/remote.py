@@ -245,7 +245,7 @@ def _trajectory(args: argparse.Namespace, c: Client) -> int:
     fmt = FETCH_FORMATS.get(os.path.splitext(out)[1].lower())
     if fmt not in FETCHABLE["trajectory"][1]:
         raise CliError(f"--out {out}: trajectory comes as .nc, .png, .svg, .pdf")
-    query = {"scan": args.value, "x": args.x, "y": args.y, "periods": args.periods, "coord": args.coord or "x_s1",
+    query = {"value": args.value, "x": args.x, "y": args.y, "periods": args.periods, "coord": args.coord or "x_s1",
              "value2": args.value2}
     try:
         if fmt == "netcdf":

@@ -36,7 +36,7 @@ def test_submit_complete_query_and_open_over_http(service):
     r = direct(SPEC, 1)
     np.testing.assert_array_equal(remote.poincare.values[1].reshape(24, 16, 2), r.poincare[:, :, [0, 3]])
     np.testing.assert_array_equal(remote.label.values[1], basin.values)
-    for path in ("dsr", "events", "attractors?value=4.4", "trajectory?scan=4.4&x=0&y=0&periods=2",
+    for path in ("dsr", "events", "attractors?value=4.4", "trajectory?value=4.4&x=0&y=0&periods=2",
                  "escape-rates", "lifetime?value=4.3", "trajectory?scan=4.3&x=0.6&y=1&periods=2&transient=true"):
         assert httpx.get(f"{service.url}/studies/{sid}/{path}", timeout=60).status_code == 200, path
     # the trajectory shows the stored cell: its class, its transient ending on its stored state
@@ -71,7 +71,7 @@ def test_submit_complete_query_and_open_over_http(service):
     assert httpx.get(f"{service.url}/studies/{sid}/trajectory", params={"scan": 4.4, "x": 50, "y": 0}).json()[
         "detail"][0]["loc"] == ["query", "x"]
     for path in ("basin?value=4.3&format=png", "bifurcation?format=png", "dsr?format=png", "fractions?format=png",
-                 "branches?format=png", "sections?format=png", "trajectory?scan=4.4&x=0&y=0&periods=4&format=png",
+                 "branches?format=png", "sections?format=png", "trajectory?value=4.4&x=0&y=0&periods=4&format=png",
                  "escape-rates?format=png", "lifetime?value=4.3&format=png",
                  "trajectory?scan=4.3&x=0.6&y=1&periods=4&transient=true&format=png"):
         r = httpx.get(f"{service.url}/studies/{sid}/{path}", timeout=60)
@@ -113,7 +113,7 @@ def test_a_sampled_study_reports_fractions_with_errors_everywhere(service):
     assert list(mine.columns) == ["sample", "label", "branch", "x_s1", "v_s1"]
     assert len(client.plot(sid, "samples", value=4.14)) > 1000
     for path in ("samples?value=4.14&format=png", "samples?value=4.14&coords=x_s1,x_s2&format=png",
-                 "fractions?format=png", "trajectory?scan=4.14&x=3&y=0&periods=2&format=png"):
+                 "fractions?format=png", "trajectory?value=4.14&x=3&y=0&periods=2&format=png"):
         r = httpx.get(f"{service.url}/studies/{sid}/{path}", timeout=60)
         assert r.status_code == 200 and r.content[:4] == b"\x89PNG", (path, r.text)
     assert httpx.get(f"{service.url}/studies/{sid}/basin", params={"value": 4.14}).status_code == 409
