@@ -124,8 +124,8 @@ def test_the_catalogue_names_the_transient_chaotic_sets(stores):
     assert (saddles.label == pgtcore.TRANSIENT_LABEL).all()
     ds = queries.open_study(url)
     for _, row in saddles[saddles.set >= 0].iterrows():
-        k = int(row.scan_index)
-        assert row.fraction == pytest.approx(float((ds.label.values[k] == pgtcore.TRANSIENT_LABEL).mean()))
+        labels = ds.label.sel(omega=row.omega).values  # the catalogue gives the scan value, not the store's index
+        assert row.fraction == pytest.approx(float((labels == pgtcore.TRANSIENT_LABEL).mean()))
     assert (cat[cat.kind == "attractor"].label >= 0).all()
 
 
