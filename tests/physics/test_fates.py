@@ -230,15 +230,24 @@ def test_a_cell_circling_the_unstable_orbit_is_decided_on_the_torus_before_its_b
     ends them at the first recurrent probe and the same test decides them there: quasi-periodic
     with the torus's rotation number well before the budget, the test's 512 periods counted in
     their work. With the test refusing every curve, they go on to the budget as before: an
-    early look costs time, never a verdict."""
+    early look costs time, never a verdict.
+
+    When each cell is decided is not a property of the cell: its record's exponent is
+    consistent with zero (lambda T ~0.01 +- 0.02 over 64 periods), so it is followed past a
+    horizon and meets the look at a period that depends on rounding. The two cells below took
+    < 2,000 periods on the AVX2 host and 1,344 and 5,064 on an AVX-512 (Zen 5) host; an 8 x 8
+    grid of (-3, 3)^2 on the latter: all 64 quasi-periodic, 61 decided before the budget,
+    median 1,600. So the claim is the grid's: at least 90 % decided before the budget."""
     p = pgtcore.Params(omega=2.7, eps1=0.035, eps2=0.035)
-    y0 = pgtcore.initial_states(p, np.array([-3.0, -2.2]), np.array([-1.4, -2.6]))
-    r = pgtcore.evaluate(p, y0, parallel=False)
+    g = np.linspace(-3, 3, 8)
+    xs, vs = np.meshgrid(g, g, indexing="ij")
+    r = pgtcore.evaluate(p, pgtcore.initial_states(p, xs.ravel(), vs.ravel()), parallel=False)
     assert (r.motion == pgtcore.Motion.QUASIPERIODIC).all()
-    assert (r.transient_periods < 2000).all()
+    assert (r.transient_periods < 5000).mean() >= 0.9
     on_torus = pgtcore.evaluate(p, pgtcore.initial_states(p, np.array([0.0]), np.array([0.1])), parallel=False)
     assert np.abs(r.rotation - on_torus.rotation[0]).max() < 1e-2
     assert (r.work >= r.transient_periods + 512).all()
+    y0 = pgtcore.initial_states(p, np.array([-3.0, -2.2]), np.array([-1.4, -2.6]))
 
     refused = torus.CurveEvidence(disorder=1.0, radius_drift=1.0, rotation=math.nan)
     monkeypatch.setattr(torus, "invariant_curve_evidence", lambda record: refused)

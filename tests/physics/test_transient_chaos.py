@@ -188,7 +188,10 @@ def test_sect_4_2_transients_are_not_stored_as_chaos():
     r = pgtcore.evaluate(p, y0, parallel=False)
     brute = pgtcore.evaluate(p, y0, method="fixed", n_transient=5000, early_stop=True, n_record=256)
     periodic = brute.motion == pgtcore.Motion.PERIODIC
-    assert periodic.sum() >= 15  # measured 19 of 25
+    # enough captured cells for the comparison to mean something (at most one of them may
+    # differ below). How many escape within 5,000 periods is a sample of the escape process,
+    # not a property of the cells: 19 of 25 on the AVX2 host, 12 of 25 on an AVX-512 (Zen 5) host
+    assert periodic.sum() >= 10
     same = (r.motion == brute.motion) & (r.period == brute.period)
     assert (same | (r.motion == pgtcore.Motion.UNDETERMINED))[periodic].all()
     assert same[periodic].mean() >= 0.9
