@@ -122,9 +122,9 @@ def test_the_catalogue_names_the_transient_chaotic_sets(stores):
     for _, row in saddles.iterrows():
         assert row.escape_rate == pytest.approx(float(rates.escape_rate[rates.omega == row.omega].iloc[0]), nan_ok=True)
     assert (saddles.label == pgtcore.TRANSIENT_LABEL).all()
-    ds = queries.open_study(url)
+    named = queries.dataset(url)
     for _, row in saddles[saddles.set >= 0].iterrows():
-        labels = ds.label.sel(omega=row.omega).values  # the catalogue gives the scan value, not the store's index
+        labels = named.label.sel(omega=row.omega).values  # the catalogue gives the scan value, not the store's index
         assert row.fraction == pytest.approx(float((labels == pgtcore.TRANSIENT_LABEL).mean()))
     assert (cat[cat.kind == "attractor"].label >= 0).all()
 
