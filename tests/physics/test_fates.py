@@ -96,7 +96,10 @@ def test_followed_cells_spread_evenly():
         assert abs(chosen.mean() - share) < 2e-3  # low discrepancy: error ~ log(n) / n, not 1 / sqrt(n)
 
 
-@pytest.mark.parametrize("slope,cut_share,share", [(2.05, 0.3, 0.05), (2.1, 0.8, 0.15)])
+# the shallower map (2.05: 20 % still on the saddle at the first stage, 22 s) in `make test-slow`;
+# the steeper one keeps the escape rate and the exit share in make test
+@pytest.mark.parametrize("slope,cut_share,share", [pytest.param(2.05, 0.3, 0.05, marks=pytest.mark.slow),
+                                                   (2.1, 0.8, 0.15)])
 def test_an_open_tent_map_gives_its_escape_rate_and_exit_distribution(slope, cut_share, share):
     """20,000 cells; the horizon ln(2^52) / (0.98 ln s) ~ 50 iterations is passed at the first
     stage (64), where (2 / s)^64 (20 %, 4 %) are still on the saddle; a share of those is

@@ -132,6 +132,8 @@ def test_a_finished_study_accounts_for_every_block_and_checksums_its_labels_and_
     assert_direct(url)
 
 
+@pytest.mark.slow  # 22 s; the same damage repaired through the service's resume stays in make test
+# (tests/ops/test_overnight.py, "root zarr.json truncated")
 def test_a_truncated_root_metadata_is_reported_and_rebuilt_from_the_spec(tmp_path):
     url = str(tmp_path / "s.zarr")
     run_study(url, SPEC, n_workers=1)
