@@ -29,8 +29,22 @@ POSITION_TOL = 1e-6  # both runs bracket each event to 1e-7 in arclength (|dlam/
 
 
 def _start(p: Params) -> np.ndarray:
-    """On the stable period-1 orbit: the stroboscopic map iterated (no Newton)."""
-    return pgtcore.stroboscopic(p, pgtcore.initial_states(p, [1.1], [0.0])[0][None], 400)[-1]
+    """On the period-1 orbit at `p`, reached along its branch from Table 1's eps 0.005 at the
+    default load, where the map iterated from (1.1, 0) lands on it. Iterating the map at `p`
+    itself is a sample where P1 coexists with a chaotic set: at eps 0.03, F 0.05 the AVX2 host's
+    (1.1, 0) reached P1 within 400 periods, while on an AVX-512 (Zen 5) host all 144 cells of a
+    12 x 12 grid of (-3, 3)^2 stay chaotic (lambda T ~0.17) and Newton from there finds nothing."""
+    easy = Params(omega=p.omega)
+    x = pgtcore.stroboscopic(easy, pgtcore.initial_states(easy, [1.1], [0.0])[0][None], 400)[-1]
+    for parameter, field in (("eps", "eps1"), ("F", "F1")):
+        there, here = getattr(p, field), getattr(easy, field)
+        if there != here:
+            branch = continue_orbit(easy, x, 1, parameter, (min(here, there), max(here, there)),
+                                    direction=1 if there > here else -1)
+            assert branch.values[-1] == pytest.approx(there, abs=1e-9), (parameter, branch.stop)
+            x = branch.states[-1]
+            easy = easy.replace(**{field: there, field[:-1] + "2": there})
+    return x
 
 
 @pytest.fixture(scope="module")
