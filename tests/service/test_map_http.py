@@ -81,7 +81,7 @@ def test_two_parameter_map_through_the_service_and_the_client(service):
         png = httpx.get(url, params={"view": view, "format": "png", "width": "120mm", "title": "false"}, timeout=120)
         assert png.status_code == 200 and png.content.startswith(PNG), (view, png.text[:200])
     svg = httpx.get(url, params={"format": "svg"}, timeout=120)
-    assert svg.status_code == 200 and b"<svg" in svg.content and b"period 1" in svg.content  # text stays text
+    assert svg.status_code == 200 and b"<svg" in svg.content and b">P1<" in svg.content  # text stays text (the legend says P1, the vocabulary's name)
     assert httpx.get(url, params={"x": 5.0}, timeout=30).json()["detail"][0]["loc"] == ["query", "x"]
     assert httpx.get(url, params={"view": "basins"}, timeout=30).status_code == 422
     basin = httpx.get(f"{service.url}/studies/{sid}/basin", params={"value": 0.02}, timeout=30)
