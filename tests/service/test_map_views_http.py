@@ -309,7 +309,7 @@ def test_the_page_shows_the_map_a_points_basin_and_a_cells_trajectory(studies):
     try:
         browser.get(f"{svc.url}/#/studies/{sid}")
         wait_for(lambda: browser.find_element(By.ID, "map-view").is_displayed(), 30, "the map view")
-        wait_for(lambda: "period" in browser.find_element(By.ID, "map-legend").text, 30, "the map's legend")
+        wait_for(lambda: "P1" in browser.find_element(By.ID, "map-legend").text, 30, "the map's legend")
         # the one-axis panels (the slider's basin over the flattened scan) are not shown for a map
         assert not browser.find_element(By.ID, "basin").is_displayed()
         wait_for(lambda: browser.find_element(By.ID, "map-image").get_attribute("data-loaded") == "1", 120,
