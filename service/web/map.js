@@ -242,7 +242,7 @@ async function onMapBasinClick(ev) {
     `${basin.x_name} = ${x}, ${basin.y_name} = ${y} at ${basin.scan_name} = ${basin.scan}, ${basin.scan2_name} = ${basin.value2}`;
   const status = document.getElementById("map-traj-status");
   status.textContent = "drawing the stored attractor…";
-  const query = `value=${basin.scan}&value2=${basin.value2}&x=${x}&y=${y}&periods=4&transient=true`;
+  const query = `value=${basin.scan}&value2=${basin.value2}&x=${x}&y=${y}&periods=${TRAJECTORY_PERIODS}&transient=true`;
   const stored = await api(`/studies/${mapState.study}/trajectory?${query}`);
   document.getElementById("map-traj-evidence").textContent = stored.ok ? evidenceLine(stored.body) : "";
   const img = document.getElementById("map-trajectory");
