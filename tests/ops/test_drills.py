@@ -261,9 +261,11 @@ def test_cancel_stops_a_long_running_block_within_seconds_and_disturbs_nobody(tm
 # the transient budget; one 32 x 32 block of them, with shooting (n_transient 32, the default
 # budget 5000). A 16 x 16 block at budget 3000 ended within the test's 20 s once the lockstep
 # kernel became the default (~2x the scalar kernel's steps/s).
+# one block of 48 x 48 cells: 32 x 32 ended within the 20 s before the cancel on an AVX-512 (Zen 5)
+# host; a cancel's latency is one slice's whatever the block's size
 CHAOTIC = {"params": {"eps1": 0.06, "eps2": 0.06}, "scan": {"name": "omega", "values": [2.7]},
-           "grid": {"x": {"coord": "x_s", "num": 32}, "y": {"coord": "v_s", "num": 32}},
-           "integration": {"transient_budget": 5000}, "store": {"chunk_scan": 1, "chunk_x": 32, "chunk_y": 32}}
+           "grid": {"x": {"coord": "x_s", "num": 48}, "y": {"coord": "v_s", "num": 48}},
+           "integration": {"transient_budget": 5000}, "store": {"chunk_scan": 1, "chunk_x": 48, "chunk_y": 48}}
 
 
 @pytest.mark.slow
@@ -284,12 +286,12 @@ def test_cancel_of_a_block_of_expensive_cells_takes_effect_within_one_slice(tmp_
     cells = slice_cells(study)
     worst = study.worst_case_periods() * int(study.steps_per_period().max())
     # one group of lanes on the default lockstep kernel, else what fits SLICE_STEPS; far less than the block
-    assert cells == max(SLICE_STEPS // worst, pgtcore.Integration().lanes) and cells * worst < 1024 * 5000 * 256 / 16
+    assert cells == max(SLICE_STEPS // worst, pgtcore.Integration().lanes) and cells * worst < 2304 * 5000 * 256 / 16
     with service_on_external_cluster(tmp_path, 1) as (dask, svc):
         before = set(dask.scheduler_info()["workers"])
         client = Client(svc.url)
         sid, block = submit_and_wait_for_its_block(client, dask, CHAOTIC, 120)
-        time.sleep(20)  # past the first records (1024 cells x ~320 periods, ~4 s): into the settle stages
+        time.sleep(20)  # past the first records (2304 cells x ~320 periods, ~9 s): into the settle stages
         assert block & running_keys(dask), "the block ended before the cancel"
         assert client.status(sid)["state"] == "running"
         t0 = time.monotonic()
