@@ -240,13 +240,14 @@ def test_a_cell_circling_the_unstable_orbit_is_decided_on_the_torus_before_its_b
     horizon and meets the look at a period that depends on rounding. The two cells below took
     < 2,000 periods on the AVX2 host and 1,344 and 5,064 on an AVX-512 (Zen 5) host; an 8 x 8
     grid of (-3, 3)^2 on the latter: all 64 quasi-periodic, 61 decided before the budget,
-    median 1,600. So the claim is the grid's: at least 90 % decided before the budget."""
+    median 1,600. So the claim is the grid's: at least 80 % decided before the budget (a binomial
+    sample of 64 at ~95 %: 80 % is > 5 SD below)."""
     p = pgtcore.Params(omega=2.7, eps1=0.035, eps2=0.035)
     g = np.linspace(-3, 3, 8)
     xs, vs = np.meshgrid(g, g, indexing="ij")
     r = pgtcore.evaluate(p, pgtcore.initial_states(p, xs.ravel(), vs.ravel()), parallel=False)
     assert (r.motion == pgtcore.Motion.QUASIPERIODIC).all()
-    assert (r.transient_periods < 5000).mean() >= 0.9
+    assert (r.transient_periods < 5000).mean() >= 0.8  # 61 of 64 seen; the look disabled: 0 of them
     on_torus = pgtcore.evaluate(p, pgtcore.initial_states(p, np.array([0.0]), np.array([0.1])), parallel=False)
     assert np.abs(r.rotation - on_torus.rotation[0]).max() < 1e-2
     assert (r.work >= r.transient_periods + 512).all()
