@@ -189,7 +189,7 @@ def test_sect_4_2_transients_are_not_stored_as_chaos():
     brute = pgtcore.evaluate(p, y0, method="fixed", n_transient=5000, early_stop=True, n_record=256)
     periodic = brute.motion == pgtcore.Motion.PERIODIC
     # enough captured cells for the comparison below to mean something (90 % of them the same).
-    # differ below). How many escape within 5,000 periods is a sample of the escape process,
+    # How many escape within 5,000 periods is a sample of the escape process,
     # not a property of the cells: 19 of 25 on the AVX2 host, 12 of 25 on an AVX-512 (Zen 5) host
     assert periodic.sum() >= 6  # a binomial count over 25 cells: 6 is 2.4 SD below the 12 seen, 5 SD below the 19
     same = (r.motion == brute.motion) & (r.period == brute.period)
