@@ -89,7 +89,9 @@ def test_continuation_follows_each_cell_along_the_scan(client, tmp_path):
         y0 = start
         for k in range(3):
             r = pgtcore.evaluate(study.params_at(k), y0, parallel=False, **settings)
-            np.testing.assert_array_equal(ds.final_state.values[k, xs].reshape(15, -1), r.final_state)
+            np.testing.assert_array_equal(ds.final_state.values[k, xs].reshape(15, -1), r.final_state,
+                                          err_msg=f"scan index {k}, columns {xs}: stored {ds.transient_periods.values[k, xs].ravel()}"
+                                          f" periods, direct {r.transient_periods}")
             bad = ~np.isfinite(r.final_state).all(axis=1)
             y0 = np.where(bad[:, None], start, r.final_state)
 
