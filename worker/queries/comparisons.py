@@ -8,6 +8,8 @@ import xarray as xr
 
 from api import views
 
+from pgtcore.vocabulary import RESPONSE_OF_LABEL, name_of_response, response_code, response_rank
+
 from .bifurcations import attractor_diagram
 from .catalogues import catalogue
 from .common import NotComputed, OutOfGrid, _study_of, nearest_index, open_study
@@ -26,8 +28,6 @@ UNLABELLED = 0  # the response code of a computed cell not matched to an attract
 def _responses_at(ds: xr.Dataset, k: int) -> tuple[np.ndarray, np.ndarray]:
     """The stored labels at scan index k and each cell's response code (pgtcore.vocabulary:
     period n, or the code of its class or reserved label) from the catalogue of that scan value."""
-    from pgtcore.vocabulary import RESPONSE_OF_LABEL, response_code
-
     labels = ds.label.isel(scan=k).values
     codes = {int(r["label"]): response_code(int(r["motion"]), int(r["period"]))
              for r in catalogue(ds, k).to_dict("records")}
@@ -37,8 +37,6 @@ def _responses_at(ds: xr.Dataset, k: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _response_name(code: int) -> str:
-    from pgtcore.vocabulary import name_of_response
-
     return "unlabelled" if code == UNLABELLED else name_of_response(code)
 
 
@@ -86,8 +84,6 @@ def compare_fractions(stores: dict[str, str | xr.Dataset]) -> xr.Dataset:
 
 def _response_order(code: int) -> tuple:
     """The periods by n, then the other classes in the vocabulary's order, unlabelled last."""
-    from pgtcore.vocabulary import response_rank
-
     return (2, 0) if code == UNLABELLED else response_rank(code)
 
 

@@ -3,12 +3,17 @@ attractor, its spectrum and optionally its transient replayed."""
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 import xarray as xr
 
 from pgtcore.vocabulary import LABEL_NAMES, NOT_COMPUTED_LABEL, attractor_name
 
 from .common import NotComputed, OutOfGrid, nearest_index, open_study
+
+if TYPE_CHECKING:
+    from ..study import Study
 
 
 TRAJECTORY_VARIABLES = ("motion", "period", "reason", "lyapunov", "lyapunov_err", "transient_periods",
@@ -95,7 +100,8 @@ def dense_decimated(params, state: np.ndarray, periods: int, t0: float, steps_pe
 
 def cell_trajectory(store: str | xr.Dataset, scan: float, x: float, y: float, periods: int = 8,
                     transient: bool = False, spectrum_of: str | None = "x_s1",
-                    max_points: int = TRAJECTORY_POINTS, index: int | None = None, study=None) -> dict:
+                    max_points: int = TRAJECTORY_POINTS, index: int | None = None,
+                    study: Study | None = None) -> dict:
     """One stored cell (nearest grid point and scan value) as the study stored it: its class
     and the evidence for it, and a dense series on its attractor integrated from its stored
     final state (on the orbit if periodic, the end of the last record otherwise), so the

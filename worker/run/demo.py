@@ -12,10 +12,6 @@ import pgtcore
 from pgtcore import Params, attractor_name
 
 
-def _describe(period: int, motion: int) -> str:
-    return attractor_name(motion, period)
-
-
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--basin-size", type=int, default=12, help="initial values per axis of the basin grid")
@@ -34,7 +30,7 @@ def main(argv: list[str] | None = None) -> None:
     started = time.perf_counter()
     for eps in (0.005, 0.02, 0.035, 0.06, 0.16, 0.24):
         r = pgtcore.evaluate(base.replace(eps1=eps, eps2=eps), y0)
-        print(f"{eps:7.3f} {_describe(r.period[0], r.motion[0]):>14} {r.lyapunov[0]:9.4f} {r.dsr[0]:7.4f} "
+        print(f"{eps:7.3f} {attractor_name(r.motion[0], r.period[0]):>14} {r.lyapunov[0]:9.4f} {r.dsr[0]:7.4f} "
               f"{r.dir[0]:7.4f} {r.bdir[0]:7.4f}   [{r.xs1_min[0]:6.3f}, {r.xs1_max[0]:6.3f}]")
 
     n = args.basin_size
@@ -43,9 +39,9 @@ def main(argv: list[str] | None = None) -> None:
     cells = pgtcore.initial_states(study, xs.ravel(), vs.ravel())
     r = pgtcore.evaluate(study, cells)
     print(f"\nBasin grid {n}x{n} over (x_s, x_s') in (-3, 3)^2 at omega = {args.omega}, eps = 0.14, F = 0.1:")
-    kinds, counts = np.unique([_describe(p, m) for p, m in zip(r.period, r.motion)], return_counts=True)
+    kinds, counts = np.unique([attractor_name(m, p) for p, m in zip(r.period, r.motion)], return_counts=True)
     for kind, count in zip(kinds, counts):
-        sel = np.array([_describe(p, m) == kind for p, m in zip(r.period, r.motion)])
+        sel = np.array([attractor_name(m, p) == kind for p, m in zip(r.period, r.motion)])
         print(f"  {kind:>14}: {count / len(cells):6.1%} of cells, mean DSR {np.nanmean(r.dsr[sel]):.4f}")
     print(f"\n{len(cells) + 6} cells in {time.perf_counter() - started:.1f} s (includes first-call compilation)")
 
