@@ -12,12 +12,17 @@ import pytest
 
 from procs import Service, free_port
 
-# one block of 6 scan values x 24 cells, every cell its whole transient (fixed)
+# one block of 6 scan values x 64 cells, every cell its whole transient (fixed): 384 cells in
+# slices of 41-64 cells (worker.run.blocks.slice_cells, settle_batch), each reported as it ends:
+# 6 counts and 6 ETAs in 34 polls here (2026-12-25, AVX-512 host).
+# The registry copy is written at most every 0.5 s (orchestrator.on_progress): with 3 slices
+# (144 cells) a fast CI host ran the middle one in ~0.4 s and the polls saw one ETA only.
 ONE_BLOCK = {"params": {"eps1": 0.14, "eps2": 0.14, "F1": 0.1, "F2": 0.1},
              "scan": {"name": "omega", "values": [4.4, 4.35, 4.3, 4.25, 4.2, 4.15]},
-             "grid": {"x": {"coord": "x_s", "num": 6}, "y": {"coord": "v_s", "num": 4}},
+             "grid": {"x": {"coord": "x_s", "num": 8}, "y": {"coord": "v_s", "num": 8}},
              "integration": {"method": "fixed", "n_transient": 900, "n_record": 16, "steps_per_period": 128},
-             "store": {"chunk_scan": 6, "chunk_x": 6, "chunk_y": 4}}
+             "store": {"chunk_scan": 6, "chunk_x": 8, "chunk_y": 8}}
+CELLS = 6 * 8 * 8
 WAITING = {"queued", "compiling kernels", "starting"}  # before the work: in whichever order they come
 ORDER = ["integrating", "labelling", "sealing", "done"]
 
@@ -39,7 +44,7 @@ def test_a_one_block_study_shows_cells_phases_and_a_moving_eta(tmp_path):
                 time.sleep(0.1)
             assert st["state"] == "done", st
             inside = [s for s in seen if s["phase"] == "integrating" and s["progress"]["blocks_done"] == 0
-                      and 0 < s["progress"]["cells_done"] < 144]
+                      and 0 < s["progress"]["cells_done"] < CELLS]
             assert inside, [s["progress"] for s in seen]
             assert all(s["progress"]["phase"]["unit"] == "cells" for s in inside)
             phases = [s["phase"] for i, s in enumerate(seen) if i == 0 or s["phase"] != seen[i - 1]["phase"]]
