@@ -235,9 +235,11 @@ def test_a_cell_circling_the_unstable_orbit_is_decided_on_the_torus_before_its_b
     their work. With the test refusing every curve, they go on to the budget as before: an
     early look costs time, never a verdict.
 
-    When each cell is decided is not a property of the cell: its record's exponent is
-    consistent with zero (lambda T ~0.01 +- 0.02 over 64 periods), so it is followed past a
-    horizon and meets the look at a period that depends on rounding. The two cells below took
+    When each cell is decided is not a property of the cell: it wanders on a chaotic transient
+    before it settles on the torus (judged at 512-640 periods, its record's exponent was
+    clearly positive: horizons 115-148 periods; the exponent of its last record, on the torus,
+    is ~0.01 +- 0.05 per period), so it is followed past its horizon and meets the look at a
+    period that depends on rounding. The two cells below took
     < 2,000 periods on the AVX2 host and 1,344 and 5,064 on an AVX-512 (Zen 5) host; an 8 x 8
     grid of (-3, 3)^2 on the latter: all 64 quasi-periodic, 61 decided before the budget,
     median 1,600. So the claim is the grid's: at least 80 % decided before the budget (a binomial
