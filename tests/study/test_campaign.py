@@ -133,7 +133,8 @@ def test_continuation_follows_each_cell_along_the_scan(client, tmp_path):
                 warnings.warn(f"this process's evaluate differs from a fresh interpreter's at scan index {k}, "
                               f"columns {xs}, cells {odd.tolist()}: {r.final_state[odd, 0].tolist()} against "
                               f"{fresh[f'final_{bx}_{k}'][odd, 0].tolist()} (x_s1), transients "
-                              f"{r.transient_periods[odd].tolist()} against {fresh[f'periods_{bx}_{k}'][odd].tolist()}")
+                              f"{r.transient_periods[odd].tolist()} against {fresh[f'periods_{bx}_{k}'][odd].tolist()}",
+                              stacklevel=1)
             seed = fresh[f"final_{bx}_{k}"]  # each scan index from the reference's seeds: one odd cell warns once
             y0 = np.where(~np.isfinite(seed).all(axis=1)[:, None], start, seed)
 
