@@ -519,13 +519,23 @@ def _floats(values: list) -> np.ndarray:
     return np.array([np.nan if v is None else v for v in values], dtype=float)
 
 
+def step_text(step: dict | None) -> str:
+    """The running step of a phase (the continuation's branch or curve), as the status lines
+    append it: ", branch at eps 0.0412 (37/200 points)"; "" without one."""
+    if not isinstance(step, dict) or "points" not in step:
+        return ""
+    where = f" at {step['parameter']} {step['value']:.4g}" if step.get("value") is not None else ""
+    return f", {step.get('kind', 'step')}{where} ({step['points']}/{step.get('max_points', '?')} points)"
+
+
 def phase_text(st: dict) -> str:
     """A study's phase with its own progress, as `pgt status`, `pgt wait` and the page show it:
-    "labelling 3/9 steps", "integrating 120/288 cells", "compiling kernels", "queued"."""
+    "labelling 3/9 steps", "integrating 120/288 cells", "continuation 1/3 steps, branch at eps
+    0.0412 (37/200 points)", "compiling kernels", "queued"."""
     phase = st.get("phase") or st["state"]
     current = (st.get("progress") or {}).get("phase")
     if current and current.get("name") == phase:
-        return f"{phase} {current['done']}/{current['total']} {current['unit']}"
+        return f"{phase} {current['done']}/{current['total']} {current['unit']}{step_text(current.get('step'))}"
     return phase
 
 

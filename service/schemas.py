@@ -13,6 +13,18 @@ from typing import Any, Literal
 from pydantic import BaseModel, Field
 
 
+class StepProgress(BaseModel):
+    """The running step of the continuation phase: one branch, switch or curve, point by point."""
+
+    kind: Literal["branch", "switch", "curve"]
+    points: int = Field(description="points the branch or curve has accepted so far")
+    max_points: int = Field(description="at most this many (a branch mostly stops earlier, at a bound)")
+    parameter: str = Field(description="the continued parameter, as the scan names it")
+    value: float = Field(description="the parameter's value at the last point")
+    start: float | None = Field(default=None, description="a branch's start value")
+    bound: float | None = Field(default=None, description="the bound a branch heads for")
+
+
 class PhaseProgress(BaseModel):
     """One phase of a study's campaign (docs/campaign.md, "Phases and progress")."""
 
@@ -24,6 +36,7 @@ class PhaseProgress(BaseModel):
     rate: float | None = Field(default=None, description="units a second over the last minute (measured); "
                                "null before the phase's first unit")
     eta_seconds: float | None = Field(default=None, description="the phase's time left at that rate")
+    step: StepProgress | None = Field(default=None, description="continuation: the running step's own progress")
 
 
 class Progress(BaseModel):

@@ -4,6 +4,7 @@ first point, and `continue_orbit`."""
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Sequence
 
 import numpy as np
@@ -20,10 +21,15 @@ from .settings import _settings_and_cfg
 from .signatures import crossing
 
 
+# told after every point a branch or curve accepts: (points so far, the parameter's value)
+OnPoint = Callable[[int, float], None]
+
+
 class _Tracer(_Locator):
     """One branch's corrector, events and step control."""
 
-    def run(self, first: _Point, direction: int, parameter: tuple[str, ...], period: int) -> Branch:
+    def run(self, first: _Point, direction: int, parameter: tuple[str, ...], period: int,
+            on_point: OnPoint | None = None) -> Branch:
         st = self.st
         if first.tangent[-1] * direction < 0 or (first.tangent[-1] == 0 and direction < 0):
             first.tangent = -first.tangent
@@ -57,11 +63,15 @@ class _Tracer(_Locator):
                         _add_unique(events, self.events(last, clipped, len(points) - 1))
                     points.append(clipped)
                     arclength.append(arclength[-1] + float(np.linalg.norm(clipped.u - last.u)))
+                    if on_point is not None:
+                        on_point(len(points), float(clipped.lam))
                 break
             if st.locate:
                 _add_unique(events, self.events(last, new, len(points) - 1))
             points.append(new)
             arclength.append(arclength[-1] + float(np.linalg.norm(new.u - last.u)))
+            if on_point is not None:
+                on_point(len(points), float(new.lam))
             if len(points) > 3 and np.linalg.norm(new.u - first.u) < 0.5 * ds and arclength[-1] > 4 * ds:
                 stop = "closed"  # back at the start: an isola or a closed loop
                 break
@@ -156,11 +166,13 @@ def _first_point(tracer: _Tracer, x0: np.ndarray, lam0: float) -> _Point:
 
 
 def continue_orbit(params: Params, x0: np.ndarray, period: int, parameter: str | Sequence[str],
-                   bounds: tuple[float, float], *, direction: int = 1, **settings: object) -> Branch:
+                   bounds: tuple[float, float], *, direction: int = 1, on_point: OnPoint | None = None,
+                   **settings: object) -> Branch:
     """Continue the period-`period` orbit through (or near) x0 at `params` in `parameter`
     (a Params field or an alias: eps, F, zeta, D, mu) within `bounds`, starting towards
     increasing (direction +1) or decreasing (-1) parameter. Settings: the fields of
-    `Settings` and of `Integration` (the step grid, event location, the divergence bound)."""
+    `Settings` and of `Integration` (the step grid, event location, the divergence bound).
+    `on_point(points, value)` is told after every point the branch accepts (progress only)."""
     targets = targets_of(parameter)
     st, cfg = _settings_and_cfg(dict(settings))
     x0 = check_states(params, x0)[0]
@@ -176,4 +188,4 @@ def continue_orbit(params: Params, x0: np.ndarray, period: int, parameter: str |
         raise FieldError("bounds", f"must be finite and contain the start value {lam0:g}, got {tuple(bounds)}")
     tracer = _Tracer(_PeriodMap(params, targets, int(period), cfg), st, (lo, hi))
     first = _first_point(tracer, x0, lam0)
-    return tracer.run(first, direction, targets, int(period))
+    return tracer.run(first, direction, targets, int(period), on_point)

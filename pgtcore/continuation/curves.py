@@ -3,6 +3,7 @@ condition, the extended system in (z, lam, lam2) with its corrector, and `contin
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Sequence
 
@@ -180,9 +181,10 @@ class _CurveProblem:
     def inside(self, w: np.ndarray) -> bool:
         return bool(self.box[0][0] <= w[self.d] <= self.box[0][1] and self.box[1][0] <= w[self.d + 1] <= self.box[1][1])
 
-    def half(self, first: tuple, sign: float, ds: float, ds_min: float, ds_max: float, max_points: int
-             ) -> tuple[list[tuple], str]:
-        """The points from `first` along sign x its tangent, and why they stop."""
+    def half(self, first: tuple, sign: float, ds: float, ds_min: float, ds_max: float, max_points: int,
+             on_point: Callable[[int, float], None] | None = None, before: int = 0) -> tuple[list[tuple], str]:
+        """The points from `first` along sign x its tangent, and why they stop; `on_point` is
+        told `before` + the points so far and the first parameter's value after each."""
         pts = [first]
         tangent = sign * first[1]
         step, why = ds, "max_points"
@@ -202,6 +204,8 @@ class _CurveProblem:
                 break
             pts.append(got)
             tangent = got[1]
+            if on_point is not None:
+                on_point(before + len(pts), float(got[0][self.d]))
             if got[6] < 3:
                 step = min(ds_max, step * 1.5)
         return pts, why
@@ -239,14 +243,17 @@ def _curve_of(bif: Bifurcation, t1: tuple[str, ...], t2: tuple[str, ...], d: int
 def continue_curve(params: Params, bif: Bifurcation, parameter: str | Sequence[str], second: str | Sequence[str],
                    bounds: tuple[float, float], bounds2: tuple[float, float], *, ds: float = 0.01,
                    ds_min: float = 1e-5, ds_max: float = 0.05, max_points: int = 200, newton_tol: float = 1e-10,
-                   fd_step: float = 1e-6, **settings: object) -> Curve:
+                   fd_step: float = 1e-6, on_point: Callable[[int, float], None] | None = None,
+                   **settings: object) -> Curve:
     """Continue a located fold, branch point, period doubling or grazing `bif` of a branch in
     `parameter` (which `params` was continued in) together with `second`, both ways from it,
     within `bounds` x `bounds2`. The unknowns are (z, lam, lam2); the equations G = 0, the
     defining condition (a bordered test function of J -+ I, or the extremum minus the level)
-    and the pseudo-arclength row; the condition's gradient by central differences."""
+    and the pseudo-arclength row; the condition's gradient by central differences.
+    `on_point(points, value)` is told after every point of either half (progress only)."""
     t1, t2, cfg, lam2, box = _curve_arguments(params, bif, parameter, second, bounds, bounds2, dict(settings))
     problem = _CurveProblem(params, bif, t1, t2, cfg, lam2, box, fd_step, newton_tol)
     first = problem.start(lam2)
-    halves = [problem.half(first, sign, ds, ds_min, ds_max, max_points) for sign in (1.0, -1.0)]
+    ahead = problem.half(first, 1.0, ds, ds_min, ds_max, max_points, on_point)
+    halves = [ahead, problem.half(first, -1.0, ds, ds_min, ds_max, max_points, on_point, len(ahead[0]) - 1)]
     return _curve_of(bif, t1, t2, problem.d, halves)

@@ -8,7 +8,7 @@ import numpy as np
 
 from ..errors import FieldError
 from ..params import Params
-from .branch import _Tracer
+from .branch import OnPoint, _Tracer
 from .parameters import targets_of
 from .period_map import _PeriodMap
 from .results import Bifurcation, Branch
@@ -35,14 +35,15 @@ def _critical_direction(jac: np.ndarray, basis: np.ndarray) -> np.ndarray:
 
 def switch_period_doubling(params: Params, bif: Bifurcation, parameter: str | Sequence[str],
                            bounds: tuple[float, float], *, amplitude: float = 1e-2,
-                           **settings: object) -> Branch:
+                           on_point: OnPoint | None = None, **settings: object) -> Branch:
     """The branch of doubled orbits (period 2p) born at a located period doubling: the
     predictor leaves the bifurcation along the eigenvector of the multiplier -1, the
     corrector fixes that component (amplitude) and frees the parameter, and the branch is
     continued away from the bifurcation. A corrected point that is not a genuinely doubled
     orbit (P^p(x) = x to 1e3 times the Newton tolerance) is refused. Both signs at
     `amplitude`, then at amplitude / 10 (a doubled branch that turns back close to the
-    bifurcation); a FieldError at `bifurcation` says what each try found."""
+    bifurcation); a FieldError at `bifurcation` says what each try found. `on_point` as in
+    `continue_orbit`."""
     if bif.kind != "period-doubling":
         raise FieldError("bifurcation", f"branch switching needs a period-doubling point, got {bif.kind}")
     targets = targets_of(parameter)
@@ -72,7 +73,7 @@ def switch_period_doubling(params: Params, bif: Bifurcation, parameter: str | Se
                 continue
             point = tracer.orient(point, sign * row)
             direction = 1 if point.tangent[-1] >= 0 else -1
-            return tracer.run(point, direction, targets, 2 * bif.period)
+            return tracer.run(point, direction, targets, 2 * bif.period, on_point)
     raise FieldError("bifurcation", f"no period-{2 * bif.period} orbit found near {'/'.join(targets)} = "
                      f"{bif.value:g} along the multiplier -1's eigenvector (amplitude: outcome) "
                      + "; ".join(tried))

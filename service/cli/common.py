@@ -9,6 +9,8 @@ from typing import TYPE_CHECKING
 
 from pydantic import ValidationError
 
+from api.client import step_text
+
 if TYPE_CHECKING:
     from worker.run.campaign import Progress
 
@@ -78,7 +80,7 @@ def bar(p: Progress) -> None:
     fill = int(width * frac)
     rate = p.rate or 0.0
     current = p.activity.current if p.activity else None
-    phase = f"{current.name} {current.done}/{current.total} {current.unit}" if current else "done"
+    phase = f"{current.name} {current.done}/{current.total} {current.unit}{step_text(current.step)}" if current else "done"
     sys.stderr.write(f"\r[{'#' * fill}{'.' * (width - fill)}] {frac:6.1%} {p.blocks_done}/{p.blocks_total} blocks "
                      f"{rate:8.1f} cells/s {phase} ETA {format_seconds(p.eta)}   ")
     sys.stderr.flush()

@@ -48,13 +48,20 @@ function typicalCompile(k) {  // measured on this machine (service/kernels.py), 
     : `typically ${Math.round(k.typical_first_seconds)} s here, measured ${k.typical_measured_on}`;
 }
 
+// the continuation's running branch or curve, as api/client.py's step_text writes it
+function stepText(step) {
+  if (!step || step.points === undefined) return "";
+  const where = step.value === null || step.value === undefined ? "" : ` at ${step.parameter} ${Number(Number(step.value).toPrecision(4))}`;
+  return `, ${step.kind}${where} (${step.points}/${step.max_points} points)`;
+}
+
 function phaseText(st) {
   if (st.phase === "compiling kernels" && st.kernels) {
     const k = st.kernels;
     return `compiling kernels (step ${k.step}/${k.steps} ${k.step_name}, ${Math.round(k.elapsed_seconds)} s; ${typicalCompile(k)})`;
   }
   const cur = st.progress && st.progress.phase;
-  if (cur && cur.name === st.phase) return `${st.phase} ${cur.done}/${cur.total} ${cur.unit}`;
+  if (cur && cur.name === st.phase) return `${st.phase} ${cur.done}/${cur.total} ${cur.unit}${stepText(cur.step)}`;
   return st.phase || st.state;
 }
 

@@ -35,9 +35,20 @@ def _on_period_1(p: Params) -> np.ndarray:
     return _settled(p, pgtcore.initial_states(p, [1.1], [0.0])[0], 400)[-1]
 
 
+HARMONIC_TOLD: list[tuple[int, float]] = []  # what the harmonic branch told as its points came (on_point)
+
+
 @pytest.fixture(scope="module")
 def harmonic_branch() -> pgtcore.continuation.Branch:
-    return continue_orbit(HARMONIC, _on_period_1(HARMONIC), 1, "eps", (0.0, 0.04), ds=0.002, ds_max=0.01)
+    return continue_orbit(HARMONIC, _on_period_1(HARMONIC), 1, "eps", (0.0, 0.04), ds=0.002, ds_max=0.01,
+                          on_point=lambda points, value: HARMONIC_TOLD.append((points, value)))
+
+
+def test_every_point_a_branch_accepts_is_told_as_it_comes(harmonic_branch):
+    """Progress within one branch (the campaign shows it while a long branch runs): after the
+    first point, each accepted point once, in order, with its parameter value."""
+    assert [n for n, _ in HARMONIC_TOLD] == list(range(2, len(harmonic_branch) + 1))
+    assert [v for _, v in HARMONIC_TOLD] == list(harmonic_branch.values[1:])
 
 
 @pytest.fixture(scope="module")
@@ -82,8 +93,11 @@ def test_doubled_branch_switched_onto_and_stable_beyond(harmonic_branch):
     paper's initial state settles on the same period-2 orbit (to 1e-8), and its two points
     straddle the now unstable period-1 point."""
     pd = next(b for b in harmonic_branch.bifurcations if b.kind == "period-doubling")
-    doubled = switch_period_doubling(HARMONIC, pd, "eps", (0.0, 0.04), ds=0.002, ds_max=0.01, max_points=12)
+    told: list[tuple[int, float]] = []
+    doubled = switch_period_doubling(HARMONIC, pd, "eps", (0.0, 0.04), ds=0.002, ds_max=0.01, max_points=12,
+                                     on_point=lambda n, v: told.append((n, v)))
     assert doubled.period == 2 and len(doubled) >= 5
+    assert told == [(n + 1, v) for n, v in enumerate(doubled.values) if n]  # its points as they came
     assert (doubled.residual <= 1e-10).all()
     assert abs(doubled.values[0] - pd.value) < 1e-4 and (doubled.values[:5] >= pd.value).all()
     assert doubled.stable[:5].all()
@@ -227,8 +241,13 @@ def test_fold_curve_passes_through_the_folds_at_another_eps(backlash_branch):
     from pgtcore.continuation import continue_curve
 
     fold = max((b for b in backlash_branch.bifurcations if b.kind == "fold"), key=lambda b: b.value)
-    curve = continue_curve(BACKLASH, fold, "omega", "eps", (0.8, 1.6), (0.015, 0.026), ds=0.005, max_points=12)
+    told: list[tuple[int, float]] = []
+    curve = continue_curve(BACKLASH, fold, "omega", "eps", (0.8, 1.6), (0.015, 0.026), ds=0.005, max_points=12,
+                           on_point=lambda n, v: told.append((n, v)))
     assert len(curve) >= 6 and (curve.residual <= 1e-10).all()
+    # both halves' points as they came, counted on from the first half's: the curve's length at the end
+    assert [n for n, _ in told] == list(range(2, len(curve) + 1))
+    assert sorted(v for _, v in told) == sorted(curve.values[np.arange(len(curve)) != curve.start, 0])
     assert (np.abs(curve.multipliers - 1).min(axis=1) < 1e-6).all()
     end = int(np.argmax(curve.values[:, 1]))
     omega_c, eps_c = curve.values[end]

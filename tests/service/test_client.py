@@ -308,3 +308,23 @@ def test_pgt_fetches_maps_continuation_and_comparisons(service, study, tmp_path)
     diff = xr.open_dataset(_fetched(sid, "compare", tmp_path / "cmp-basin.nc", service, "--with", other, "--view",
                                     "basin", "--value", "4.2"))
     assert (diff["change"].values == 0).all()  # the same spec at 4.2: the same responses
+
+
+def test_a_continuation_step_is_shown_point_by_point():
+    """The continuation phase's running step (a branch's points as they come, what the worker
+    reports live) in the status answer's schema and in the one line CLI, page and client show."""
+    from api.client import phase_text
+    from service.schemas import PhaseProgress
+    from worker.run.activity import CONTINUATION, Activity
+
+    activity = Activity(cells_total=4, labelling_steps=1, continuation=True)
+    phase = activity.enter(CONTINUATION, total=3)
+    phase.step = {"kind": "branch", "points": 37, "max_points": 200, "parameter": "eps", "value": 0.041234,
+                  "start": 0.02, "bound": 0.1}
+    st = {"state": "running", "phase": CONTINUATION, "progress": {"phase": activity.as_dict()["phases"][-1]}}
+    assert PhaseProgress(**st["progress"]["phase"]).step.points == 37
+    assert phase_text(st) == "continuation 0/3 steps, branch at eps 0.04123 (37/200 points)"
+    activity.finish()
+    assert "step" not in activity.as_dict()["phases"][-1]  # a finished phase has no running step
+    st["progress"]["phase"] = activity.as_dict()["phases"][-1]
+    assert phase_text(st) == "continuation 3/3 steps"

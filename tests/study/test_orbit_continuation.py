@@ -19,6 +19,7 @@ from pgtcore.continuation import continue_orbit
 from worker import queries
 from worker.run import orbit_continuation
 from worker.run.campaign import run_study
+from worker.store import StudyStore
 from worker.study import SpecError, Study
 
 EXAMPLE = Path(__file__).resolve().parents[2] / "examples" / "orbit_continuation.yaml"
@@ -176,6 +177,10 @@ def test_an_empty_result_is_written_and_read_back(tmp_path):
     assert json.loads(ds.attrs["failures"]) == [failure]
 
 
+def final_of(seen: list[dict]) -> dict:
+    return {p["name"]: p for p in seen[-1]["phases"]}["continuation"]
+
+
 @pytest.mark.slow  # a LocalCluster, the grid and the continuation: ~30 s on this machine
 def test_the_continuation_phase_has_its_own_progress(tmp_path, monkeypatch):
     """The campaign's last phase, `continuation`, as the status shows it (Activity.as_dict,
@@ -203,6 +208,21 @@ def test_the_continuation_phase_has_its_own_progress(tmp_path, monkeypatch):
     steps = [(p["continuation"]["done"], p["continuation"]["total"]) for p in during]
     assert [d for d, _ in steps] == sorted(d for d, _ in steps)  # never backwards
     assert max(t for _, t in steps) >= 2, steps  # the branch and its curve at least: counted, not one lump
-    final = {p["name"]: p for p in seen[-1]["phases"]}["continuation"]
+    # within a step, its own points: what the polls saw of the first branch (step 0, eps from
+    # 0.02 up to the scan's 0.035; the polls are 0.2 s apart, so how many they see is the
+    # machine's speed: 1-2 here) is consistent, and the worker tells every point (counted below)
+    inside = [p["continuation"]["step"] for p in during if p["continuation"]["done"] == 0 and "step" in p["continuation"]]
+    branch = [s for s in inside if s["kind"] == "branch"]
+    assert all(s["parameter"] == "eps" and s["start"] == 0.02 and s["bound"] in (0.02, 0.035)
+               and 0.02 - 1e-12 <= s["value"] <= 0.035 + 1e-12 and 2 <= s["points"] <= s["max_points"] == 40
+               for s in branch), branch
+    assert "step" not in final_of(seen), final_of(seen)
+    store = StudyStore(str(tmp_path / "oc.zarr"))
+    told: list[tuple[int, dict | None]] = []
+    again = orbit_continuation.compute(store.study(), store, lambda done, total, step=None: told.append((done, step)))
+    first = [s for d, s in told if d == 0 and s is not None]
+    assert [s["points"] for s in first] == list(range(2, len(again.branches[0]) + 1))
+    assert [s["value"] for s in first] == list(again.branches[0].values[1:])
+    final = final_of(seen)
     assert final["state"] == "done" and final["done"] == final["total"] >= 2, final
     assert queries.orbit_continuation(str(tmp_path / "oc.zarr")).attrs["complete"]

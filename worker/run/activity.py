@@ -8,6 +8,8 @@ rate and ETA (docs/campaign.md, "Phases and progress").
 * sealing: the checksums of what the labelling wrote (one step);
 * continuation: the orbit continuation's branches, period-doubling switches and curves (one
   step each; the total grows as the branches find bifurcations); only when the spec asks.
+  The running step's own progress is its `step`: the points the branch or curve has so far
+  (of its max_points) and where its parameter is now (orbit_continuation.compute).
 
 A phase's rate is measured, never guessed: units done per second over the last WINDOW
 seconds (from the oldest sample of the window to now, so a stalled phase's rate falls and its
@@ -38,6 +40,7 @@ class Phase:
     started: float | None = None  # time.monotonic()
     base: int = 0  # done when this run started it (a resume): not part of the rate
     samples: deque = field(default_factory=deque)  # (monotonic time, done)
+    step: dict | None = None  # the running step's own progress, where the phase reports one
 
     def start(self, done: int = 0, total: int | None = None, t: float | None = None) -> None:
         t = time.monotonic() if t is None else t
@@ -61,6 +64,7 @@ class Phase:
     def finish(self) -> None:
         self.state, self.done = "done", max(self.done, self.total)
         self.total = self.done
+        self.step = None
 
     def rate(self, t: float | None = None) -> float | None:
         if self.state != "running" or self.started is None or not self.samples:
@@ -81,8 +85,11 @@ class Phase:
 
     def as_dict(self, t: float) -> dict:
         rate, eta = self.rate(t), self.eta(t)
-        return {"name": self.name, "state": self.state, "done": self.done, "total": self.total, "unit": self.unit,
-                "rate": None if rate is None else round(rate, 4), "eta_seconds": None if eta is None else round(eta, 1)}
+        out = {"name": self.name, "state": self.state, "done": self.done, "total": self.total, "unit": self.unit,
+               "rate": None if rate is None else round(rate, 4), "eta_seconds": None if eta is None else round(eta, 1)}
+        if self.step is not None and self.state == "running":
+            out["step"] = dict(self.step)
+        return out
 
 
 class Activity:

@@ -196,6 +196,7 @@ def _run(study: Study, store: StudyStore, client: Client, on_progress, should_st
             live = store.read_live(orbit_continuation.LIVE_NAME)
             if live is not None:
                 activity[CONTINUATION].advance(int(live.get("done", 0)), int(live.get("total", 1)))
+                activity[CONTINUATION].step = live.get("step") if isinstance(live.get("step"), dict) else None
             report()
         future.result()
         store.clear_live()

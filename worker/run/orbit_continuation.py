@@ -110,14 +110,17 @@ def _start_state(study: Study, store: StudyStore, index: int) -> tuple[pgtcore.P
         f"at {study.spec.scan.name} = {study.scan_values[k]:g}"
 
 
-def compute(study: Study, store: StudyStore, on_step: Callable[[int, int], None] | None = None) -> Result:
+def compute(study: Study, store: StudyStore, on_step: Callable[..., None] | None = None) -> Result:
     """Every start both ways (or as asked), then the doubled branches breadth first (each
     distinct period doubling once: one located on two branches, or on a doubled branch
     that returns to it, is not switched at again), then the curves; what failed is kept in
     `failures` with what was tried, and a start that finds no orbit leaves the others.
     `on_step(done, total)` is told after every branch, switch and curve: `total` is what is
     known to be left so far (each curve spec counts one until the curves are chosen), so it
-    grows as branches find period doublings (progress only)."""
+    grows as branches find period doublings (progress only). Within a step it is told again
+    after every point the branch or curve accepts, with a third argument: the step's
+    `kind` (branch, switch, curve), `points` so far of `max_points`, the `parameter` and its
+    `value` now, and for a branch the `start` value and the `bound` it heads for."""
     oc = study.spec.orbit_continuation
     assert oc is not None
     settings = dict(study.spec.integration.kernel_settings())
@@ -142,11 +145,25 @@ def compute(study: Study, store: StudyStore, on_step: Callable[[int, int], None]
             queue.append((p, x, start.period, direction, i, -1, origin))
     bifs: list[tuple[int, Bifurcation]] = []
     count = [0]  # steps begun
+    now = [0, 0]  # the running step's (done, total) as told when it began
 
     def tell(left: int) -> None:  # a step begins: `left` known steps remain, this one included
+        now[:] = [count[0], count[0] + max(left, 0)]
         if on_step is not None:
-            on_step(count[0], count[0] + max(left, 0))
+            on_step(*now)
         count[0] += 1
+
+    def along(kind: str, max_points: int, start: float | None = None,
+              bound: float | None = None) -> Callable[[int, float], None] | None:
+        """The running step's points as they come (pgtcore's on_point)."""
+        if on_step is None:
+            return None
+
+        def told(points: int, value: float) -> None:
+            step = {"kind": kind, "points": int(points), "max_points": int(max_points), "parameter": study.spec.scan.name,
+                    "value": float(value), "start": start, "bound": bound}
+            on_step(now[0], now[1], step)
+        return told
 
     for n, (p, x, period, direction, start_index, parent, origin) in enumerate(queue):
         tell(len(queue) - n + (len(bifs) if oc.switch else 0) + len(oc.curves))
@@ -156,7 +173,9 @@ def compute(study: Study, store: StudyStore, on_step: Callable[[int, int], None]
             out.tried.append({**what, "outcome": f"not run: max_branches = {oc.max_branches} reached"})
             continue
         try:
-            br = continue_orbit(p, x, period, name, bounds, direction=direction, **steps, **settings)
+            towards = bounds[1] if direction > 0 else bounds[0]
+            br = continue_orbit(p, x, period, name, bounds, direction=direction,
+                                on_point=along("branch", oc.max_points, what["at"], towards), **steps, **settings)
         except FieldError as err:
             out.failures.append({**what, "field": err.field, "message": err.message})
             out.tried.append({**what, "outcome": "failed"})
@@ -187,7 +206,8 @@ def compute(study: Study, store: StudyStore, on_step: Callable[[int, int], None]
         switched.append(bif)
         p = study.continuation_base.replace(**{t: bif.value for t in name})
         try:
-            br = switch_period_doubling(p, bif, name, bounds, **steps, **settings)
+            br = switch_period_doubling(p, bif, name, bounds, on_point=along("switch", oc.max_points, bif.value),
+                                        **steps, **settings)
         except FieldError as err:
             out.failures.append({**what, "field": err.field, "message": err.message})
             out.tried.append({**what, "outcome": "failed"})
@@ -204,6 +224,7 @@ def compute(study: Study, store: StudyStore, on_step: Callable[[int, int], None]
             try:
                 out.curves.append(continue_curve(p, bif, name, curve.second, bounds, (curve.start, curve.stop),
                                                  max_points=curve.max_points, ds=oc.ds, ds_max=oc.ds_max,
+                                                 on_point=along("curve", 2 * curve.max_points, bif.value),
                                                  **settings))
             except FieldError as err:
                 out.failures.append({"curve": i, "value": bif.value, "field": err.field, "message": err.message})
@@ -336,9 +357,9 @@ def run(store_url: str, storage_options: dict | None = None) -> dict:
     study = store.study()
     n_state = 4 * study.base.n_planets
 
-    def told(done: int, total: int) -> None:
+    def told(done: int, total: int, step: dict | None = None) -> None:
         try:
-            store.write_live(LIVE_NAME, {"done": done, "total": total, "at": time.time()})
+            store.write_live(LIVE_NAME, {"done": done, "total": total, "step": step, "at": time.time()})
         except Exception:  # noqa: BLE001 -- progress only
             pass
 
