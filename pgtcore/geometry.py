@@ -12,9 +12,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import portable
+
 
 def involute(angle: float | np.ndarray) -> float | np.ndarray:
-    return np.tan(angle) - angle
+    return portable.tan(angle) - angle
 
 
 @dataclass(frozen=True)
@@ -55,7 +57,7 @@ class Gear:
         """Half tooth angle at `radius` of the EXTERNAL tooth of this tooth count (also for
         the ring: the "external-equivalent" model); radial flank below the base circle."""
         r = np.maximum(radius, self.base_radius)
-        return self.base_half_angle - involute(np.arccos(self.base_radius / r))
+        return self.base_half_angle - involute(portable.arccos(self.base_radius / r))
 
     @property
     def internal_base_half_angle(self) -> float:
@@ -71,7 +73,7 @@ class Gear:
         if not self.internal:
             return self.half_angle_at(radius)
         r = np.maximum(radius, self.base_radius)
-        return self.internal_base_half_angle + involute(np.arccos(self.base_radius / r))
+        return self.internal_base_half_angle + involute(portable.arccos(self.base_radius / r))
 
     def tooth_thickness(self, radius: float | np.ndarray) -> float | np.ndarray:
         """Arc tooth thickness of this gear's own tooth at `radius` [mm]."""

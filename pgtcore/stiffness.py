@@ -21,6 +21,7 @@ from typing import Callable
 
 import numpy as np
 
+from . import portable
 from .geometry import Gear, PairGeometry, TrainGeometry
 from .params import RING_TOOTH_MODELS
 
@@ -55,7 +56,7 @@ def tian_body_compliance(gear: Gear, alpha1: np.ndarray, E: float, nu: float, wi
     s1 = np.sin(alpha1)[:, None]
     arm = a2 - a
     den = np.sin(a) + arm * np.cos(a)
-    bending = 3.0 * (1.0 + c1 * (arm * np.sin(a) - np.cos(a))) ** 2 * arm * np.cos(a) / (2.0 * E * width * den**3)
+    bending = 3.0 * (1.0 + c1 * (arm * np.sin(a) - np.cos(a))) ** 2 * arm * np.cos(a) / (2.0 * E * width * portable.cube(den))
     shear = 1.2 * (1.0 + nu) * arm * np.cos(a) * c1**2 / (E * width * den)
     axial = arm * np.cos(a) * s1**2 / (2.0 * E * width * den)
     return ((bending + shear + axial) * w).sum(axis=1)
@@ -67,7 +68,7 @@ def _foundation(angle: np.ndarray, ratio: np.ndarray, h_f: float, theta_f: float
     return np.cos(angle) ** 2 / (E * width) * (
         _sainsot("L", h_f, theta_f) * ratio**2
         + _sainsot("M", h_f, theta_f) * ratio
-        + _sainsot("P", h_f, theta_f) * (1.0 + _sainsot("Q", h_f, theta_f) * np.tan(angle) ** 2)
+        + _sainsot("P", h_f, theta_f) * (1.0 + _sainsot("Q", h_f, theta_f) * portable.tan(angle) ** 2)
     )
 
 
@@ -141,7 +142,7 @@ def beam_compliance(
 
     def energy(x: np.ndarray, h: np.ndarray, dx: np.ndarray) -> np.ndarray:
         m = cb * np.abs(x_c - x) - sb * h_c  # moment per unit force
-        density = 3.0 * m**2 / (2.0 * E * width * h**3) + 1.2 * (1.0 + nu) * cb**2 / (E * width * h) + sb**2 / (2.0 * E * width * h)
+        density = 3.0 * m**2 / (2.0 * E * width * portable.cube(h)) + 1.2 * (1.0 + nu) * cb**2 / (E * width * h) + sb**2 / (2.0 * E * width * h)
         return (density * dx).sum(axis=1)
 
     phi_root = math.sqrt(max((root / Rb) ** 2 - 1.0, 0.0))
@@ -155,7 +156,7 @@ def beam_compliance(
         base_angle = gear.base_half_angle
     phi, w = _gauss_nodes(lo, hi)
     psi = base_angle + sign * phi  # flank direction relative to the centre line
-    theta = psi - sign * np.arctan(phi)  # external: alpha_2 - inv(alpha_r); internal: beta_2 + inv(alpha_r)
+    theta = psi - sign * portable.arctan(phi)  # external: alpha_2 - inv(alpha_r); internal: beta_2 + inv(alpha_r)
     r = Rb * np.sqrt(1.0 + phi**2)
     total = energy(r * np.cos(theta), r * np.sin(theta), Rb * phi * np.abs(np.cos(psi)) * w)
     if not gear.internal and root < Rb:
@@ -204,13 +205,13 @@ def thermal_deformation(
     span = math.log(r_tip / r_root)
 
     def rise(x: np.ndarray) -> np.ndarray:
-        return rise_root + (rise_tip - rise_root) * np.log(x / r_root) / span
+        return rise_root + (rise_tip - rise_root) * portable.log(x / r_root) / span
 
     # Integral of the log profile from the root circle to r, in closed form.
     integral = rise_root * (r - r_root) + (rise_tip - rise_root) / span * (
-        r * np.log(r / r_root) - (r - r_root)
+        r * portable.log(r / r_root) - (r - r_root)
     )
-    alpha_r = np.arccos(np.clip(gear.base_radius / r, -1.0, 1.0))
+    alpha_r = portable.arccos(np.clip(gear.base_radius / r, -1.0, 1.0))
     if own_thickness:
         thickness = np.maximum(gear.tooth_thickness(r), 0.0)
     else:

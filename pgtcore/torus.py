@@ -28,6 +28,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import portable
+
 DISORDER = 0.01  # share of the image pairs allowed out of cyclic order
 RADIUS_DRIFT = 0.05  # most relative change of the mean radius between the record's halves
 LOCKED_Q = 32  # a record repeating with a period q <= LOCKED_Q (to REPEAT_TOL) is phase-locked
@@ -91,7 +93,7 @@ def invariant_curve_evidence(points: np.ndarray) -> CurveEvidence:
 
 def _rotation_in(plane: np.ndarray) -> CurveEvidence:
     plane = plane - plane.mean(axis=0)
-    angle = np.arctan2(plane[:, 1], plane[:, 0])
+    angle = portable.arctan2(plane[:, 1], plane[:, 0])
     radius = np.hypot(plane[:, 0], plane[:, 1])
     order = np.argsort(angle[:-1])
     images = angle[1:][order]
