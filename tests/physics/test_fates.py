@@ -242,17 +242,24 @@ def test_a_cell_circling_the_unstable_orbit_is_decided_on_the_torus_before_its_b
     period that depends on rounding. The two cells below took
     < 2,000 periods on the AVX2 host and 1,344 and 5,064 on an AVX-512 (Zen 5) host; an 8 x 8
     grid of (-3, 3)^2 on the latter: all 64 quasi-periodic, 61 decided before the budget,
-    median 1,600. So the claim is the grid's: at least 80 % decided before the budget (a binomial
-    sample of 64 at ~95 %: 80 % is > 5 SD below)."""
+    median 1,600; with the CPU-independent tables (pgtcore/portable.py, other last bits): 61
+    quasi-periodic and 3 still followed at the budget (undetermined, Reason.TRANSIENT: an
+    honest answer, no other class), 54 decided before the budget, median 1,664. So the claims
+    are the grid's: no cell in another class, at least 85 % quasi-periodic and 75 % decided
+    before the budget (two samples: 95-100 % and 84-95 %; as binomial samples of 64 the
+    thresholds are 3.9 and 2.1 SD below the lower ones), against 0 % before the budget without
+    the look."""
     p = pgtcore.Params(omega=2.7, eps1=0.035, eps2=0.035)
     g = np.linspace(-3, 3, 8)
     xs, vs = np.meshgrid(g, g, indexing="ij")
     r = pgtcore.evaluate(p, pgtcore.initial_states(p, xs.ravel(), vs.ravel()), parallel=False)
-    assert (r.motion == pgtcore.Motion.QUASIPERIODIC).all()
-    assert (r.transient_periods < 5000).mean() >= 0.8  # 61 of 64 seen; the look disabled: 0 of them
+    quasi = r.motion == pgtcore.Motion.QUASIPERIODIC
+    assert (quasi | ((r.motion == pgtcore.Motion.UNDETERMINED) & (r.reason == pgtcore.Reason.TRANSIENT))).all()
+    assert quasi.mean() >= 0.85  # 64 and 61 of 64 seen
+    assert (r.transient_periods < 5000).mean() >= 0.75  # 61 and 54 of 64 seen; the look disabled: 0 of them
     on_torus = pgtcore.evaluate(p, pgtcore.initial_states(p, np.array([0.0]), np.array([0.1])), parallel=False)
-    assert np.abs(r.rotation - on_torus.rotation[0]).max() < 1e-2
-    assert (r.work >= r.transient_periods + 512).all()
+    assert np.abs(r.rotation[quasi] - on_torus.rotation[0]).max() < 1e-2
+    assert (r.work[quasi] >= r.transient_periods[quasi] + 512).all()
     y0 = pgtcore.initial_states(p, np.array([-3.0, -2.2]), np.array([-1.4, -2.6]))
 
     refused = torus.CurveEvidence(disorder=1.0, radius_drift=1.0, rotation=math.nan)
