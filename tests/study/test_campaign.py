@@ -78,20 +78,24 @@ def test_study_equals_direct_evaluation(client, tmp_path):
 
 # The chain of seeds the continuation test expects, computed in a new interpreter as a Dask
 # worker computes it (a process with no history): argv spec JSON, output .npz path.
-_CHAIN = """
+DIAGNOSED = ("work", "steps", "fate", "horizon", "chaos_onset", "fate_entry", "lyapunov", "period", "motion", "reason")
+_CHAIN = f"""
+DIAGNOSED = {DIAGNOSED!r}
 import json, sys
 import numpy as np
 import pgtcore
 from worker.study import Study
 study = Study.from_spec(json.loads(sys.argv[1]))
 settings = study.spec.integration.kernel_settings()
-out = {}
+out = {{}}
 for bx, xs in enumerate((slice(0, 3), slice(3, 6))):
     start = study.initial_states(xs, slice(0, 5))
     y0 = start
     for k in range(3):
         r = pgtcore.evaluate(study.params_at(k), y0, parallel=False, **settings)
-        out[f"final_{bx}_{k}"], out[f"periods_{bx}_{k}"] = r.final_state, r.transient_periods
+        out[f"final_{{bx}}_{{k}}"], out[f"periods_{{bx}}_{{k}}"] = r.final_state, r.transient_periods
+        for name in DIAGNOSED:
+            out[f"{{name}}_{{bx}}_{{k}}"] = r[name]
         bad = ~np.isfinite(r.final_state).all(axis=1)
         y0 = np.where(bad[:, None], start, r.final_state)
 np.savez(sys.argv[2], **out)
@@ -133,8 +137,9 @@ def test_continuation_follows_each_cell_along_the_scan(client, tmp_path):
                 warnings.warn(f"this process's evaluate differs from a fresh interpreter's at scan index {k}, "
                               f"columns {xs}, cells {odd.tolist()}: {r.final_state[odd, 0].tolist()} against "
                               f"{fresh[f'final_{bx}_{k}'][odd, 0].tolist()} (x_s1), transients "
-                              f"{r.transient_periods[odd].tolist()} against {fresh[f'periods_{bx}_{k}'][odd].tolist()}",
-                              stacklevel=1)
+                              f"{r.transient_periods[odd].tolist()} against {fresh[f'periods_{bx}_{k}'][odd].tolist()}; "
+                              + "; ".join(f"{name} {r[name][odd].tolist()} against {fresh[f'{name}_{bx}_{k}'][odd].tolist()}"
+                                          for name in DIAGNOSED), stacklevel=1)
             seed = fresh[f"final_{bx}_{k}"]  # each scan index from the reference's seeds: one odd cell warns once
             y0 = np.where(~np.isfinite(seed).all(axis=1)[:, None], start, seed)
 
