@@ -110,6 +110,39 @@ def _start_state(study: Study, store: StudyStore, index: int) -> tuple[pgtcore.P
         f"at {study.spec.scan.name} = {study.scan_values[k]:g}"
 
 
+class _StepReport:
+    """What `compute` tells its on_step: each step as it begins (done, total), the running
+    step's points as they come (done, total, step), and the end (total, total)."""
+
+    def __init__(self, on_step: Callable[..., None] | None, parameter: str) -> None:
+        self.on_step, self.parameter = on_step, parameter
+        self.count = 0  # steps begun
+        self.now = (0, 0)  # the running step's (done, total) as told when it began
+
+    def begin(self, left: int) -> None:
+        """A step begins: `left` known steps remain, this one included."""
+        self.now = (self.count, self.count + max(left, 0))
+        if self.on_step is not None:
+            self.on_step(*self.now)
+        self.count += 1
+
+    def points(self, kind: str, max_points: int, start: float | None = None,
+               bound: float | None = None) -> Callable[[int, float], None] | None:
+        """The running step's on_point for pgtcore (None when nobody listens)."""
+        on_step = self.on_step
+        if on_step is None:
+            return None
+
+        def told(points: int, value: float) -> None:
+            on_step(*self.now, {"kind": kind, "points": int(points), "max_points": int(max_points),
+                                "parameter": self.parameter, "value": float(value), "start": start, "bound": bound})
+        return told
+
+    def end(self) -> None:
+        if self.on_step is not None:
+            self.on_step(self.count, self.count)
+
+
 def compute(study: Study, store: StudyStore, on_step: Callable[..., None] | None = None) -> Result:
     """Every start both ways (or as asked), then the doubled branches breadth first (each
     distinct period doubling once: one located on two branches, or on a doubled branch
@@ -144,29 +177,9 @@ def compute(study: Study, store: StudyStore, on_step: Callable[..., None] | None
         for direction in ((1, -1) if start.direction == "both" else ((1,) if start.direction == "up" else (-1,))):
             queue.append((p, x, start.period, direction, i, -1, origin))
     bifs: list[tuple[int, Bifurcation]] = []
-    count = [0]  # steps begun
-    now = [0, 0]  # the running step's (done, total) as told when it began
-
-    def tell(left: int) -> None:  # a step begins: `left` known steps remain, this one included
-        now[:] = [count[0], count[0] + max(left, 0)]
-        if on_step is not None:
-            on_step(*now)
-        count[0] += 1
-
-    def along(kind: str, max_points: int, start: float | None = None,
-              bound: float | None = None) -> Callable[[int, float], None] | None:
-        """The running step's points as they come (pgtcore's on_point)."""
-        if on_step is None:
-            return None
-
-        def told(points: int, value: float) -> None:
-            step = {"kind": kind, "points": int(points), "max_points": int(max_points), "parameter": study.spec.scan.name,
-                    "value": float(value), "start": start, "bound": bound}
-            on_step(now[0], now[1], step)
-        return told
-
+    report = _StepReport(on_step, study.spec.scan.name)
     for n, (p, x, period, direction, start_index, parent, origin) in enumerate(queue):
-        tell(len(queue) - n + (len(bifs) if oc.switch else 0) + len(oc.curves))
+        report.begin(len(queue) - n + (len(bifs) if oc.switch else 0) + len(oc.curves))
         what = {"start": start_index, "at": float(getattr(p, name[0])), "period": period,
                 "direction": "up" if direction > 0 else "down", "tried": f"Newton from {origin}"}
         if len(out.branches) >= oc.max_branches:
@@ -175,7 +188,7 @@ def compute(study: Study, store: StudyStore, on_step: Callable[..., None] | None
         try:
             towards = bounds[1] if direction > 0 else bounds[0]
             br = continue_orbit(p, x, period, name, bounds, direction=direction,
-                                on_point=along("branch", oc.max_points, what["at"], towards), **steps, **settings)
+                                on_point=report.points("branch", oc.max_points, what["at"], towards), **steps, **settings)
         except FieldError as err:
             out.failures.append({**what, "field": err.field, "message": err.message})
             out.tried.append({**what, "outcome": "failed"})
@@ -186,7 +199,7 @@ def compute(study: Study, store: StudyStore, on_step: Callable[..., None] | None
     done = 0
     switched: list[Bifurcation] = []
     while oc.switch and done < len(bifs):
-        tell(len(bifs) - done + len(oc.curves))
+        report.begin(len(bifs) - done + len(oc.curves))
         b_index, bif = bifs[done]
         row = done
         done += 1
@@ -206,7 +219,7 @@ def compute(study: Study, store: StudyStore, on_step: Callable[..., None] | None
         switched.append(bif)
         p = study.continuation_base.replace(**{t: bif.value for t in name})
         try:
-            br = switch_period_doubling(p, bif, name, bounds, on_point=along("switch", oc.max_points, bif.value),
+            br = switch_period_doubling(p, bif, name, bounds, on_point=report.points("switch", oc.max_points, bif.value),
                                         **steps, **settings)
         except FieldError as err:
             out.failures.append({**what, "field": err.field, "message": err.message})
@@ -218,18 +231,17 @@ def compute(study: Study, store: StudyStore, on_step: Callable[..., None] | None
     curves_left = sum(map(len, chosen_all))
     for i, (curve, chosen) in enumerate(zip(oc.curves, chosen_all)):
         for bif in chosen:
-            tell(curves_left)
+            report.begin(curves_left)
             curves_left -= 1
             p = study.continuation_base.replace(**{t: bif.value for t in name})
             try:
                 out.curves.append(continue_curve(p, bif, name, curve.second, bounds, (curve.start, curve.stop),
                                                  max_points=curve.max_points, ds=oc.ds, ds_max=oc.ds_max,
-                                                 on_point=along("curve", 2 * curve.max_points, bif.value),
+                                                 on_point=report.points("curve", 2 * curve.max_points, bif.value),
                                                  **settings))
             except FieldError as err:
                 out.failures.append({"curve": i, "value": bif.value, "field": err.field, "message": err.message})
-    if on_step is not None:
-        on_step(count[0], count[0])
+    report.end()
     return out
 
 
