@@ -83,7 +83,7 @@ def test_continuation_follows_each_cell_along_the_scan(client, tmp_path):
     Two cells of each column wander on a chaotic set for the whole budget at eps 0.005
     (5,017 periods at lambda T 0.043: ~20 predictability horizons) before a P3 orbit takes
     them, so the point of the cycle they end on is set by the last bit of every step, and in 3
-    of ~8 full-suite runs (2026-12-24/25) one process, a Dask worker or this test's, ended one
+    of about 10 suite runs (2026-12-24/25) one process, a Dask worker or this test's, ended one
     of them on another point of the same cycle than every other process did (transient 5,016
     or 5,018 against 5,017). What differs between those processes is not found (docs/kernel.md,
     "Bit-identity across processes and machines"). Of a cell that used its whole budget the
