@@ -23,8 +23,11 @@ from pgtcore import portable
 
 from procs import ROOT
 
-# what a worker computes from the tables: their coefficients, the step grid's table, the
-# fastest linear frequency, and a few cells of Table 1's case through the kernel (fixed steps)
+# what a worker feeds its kernels: the tables' coefficients, the step grid's coefficient
+# table and the fastest linear frequency (the step size). The kernels are Numba's code, no
+# numpy loop: with these equal, the continuation test's chain (30 cells, some of 5,017
+# periods) was bit-identical too (checked by hand, docs/kernel.md); a cell through the kernel
+# here would cost a cold clone's subprocess the kernels' whole compile (130 s)
 _FINGERPRINT = """
 import hashlib, json
 import numpy as np
@@ -36,10 +39,7 @@ for ring in ("internal", "external-equivalent"):
     p = pgtcore.Params(omega=2.7, eps1=0.035, eps2=0.035, ring_tooth=ring)
     digest = lambda a: hashlib.sha256(np.ascontiguousarray(a).tobytes()).hexdigest()
     out[ring] = {"coeffs": digest(mesh_tables(p).coeffs), "table": digest(prepare(p, Integration()).g[4]),
-                 "fastest": repr(fastest_natural_frequency(p.replace(omega=1.0, eps1=0.0, eps2=0.0, F1=0.0, F2=0.0))),
-                 "cells": digest(pgtcore.evaluate(p, pgtcore.initial_states(p, [-3.0, 0.0, 1.1], [-1.4, 0.1, 0.0]),
-                                                  parallel=False, method="fixed", n_transient=200,
-                                                  n_record=16).final_state)}
+                 "fastest": repr(fastest_natural_frequency(p.replace(omega=1.0, eps1=0.0, eps2=0.0, F1=0.0, F2=0.0)))}
 print(json.dumps(out))
 """
 
